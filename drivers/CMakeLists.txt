@@ -1,2 +1,7 @@
-# Hardware backends live here (cab serial link, servo-DAQ CAN link, and their simulated twins).
-# None exists yet: see drivers/README.md.
+# Hardware backends (cab serial link, servo-DAQ CAN link, and their simulated twins): see
+# drivers/README.md. Each part is wired when its directory exists.
+foreach(part protocol serial can)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
+    add_subdirectory(${part})
+  endif()
+endforeach()

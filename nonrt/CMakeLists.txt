@@ -11,6 +11,11 @@ target_link_libraries(drivesim_driver PUBLIC drivesim_config drivesim_shm drives
 add_subdirectory(latency)
 add_subdirectory(studies)
 add_subdirectory(motion_cli)
+foreach(part audio visual)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
+    add_subdirectory(${part})
+  endif()
+endforeach()
 
 add_executable(drivesim-driver driver/app/driver_main.cpp)
 target_link_libraries(drivesim-driver PRIVATE drivesim_driver drivesim_nonrt_common drivesim_rt

@@ -10,6 +10,9 @@ add_library(drivesim_vehicle STATIC vehicle/src/single_track.cpp)
 target_include_directories(drivesim_vehicle PUBLIC vehicle/include)
 target_link_libraries(drivesim_vehicle PUBLIC drivesim_integrators)
 add_subdirectory(vehicle/lumped16)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/vehicle/multibody14/CMakeLists.txt)
+  add_subdirectory(vehicle/multibody14)
+endif()
 
 # Motion system parts: washout, platform kinematics, actuators and their supervision.
 add_subdirectory(motion/kinematics)

@@ -10,6 +10,12 @@ foreach(part rt/vehicle/wheel rt/vehicle/powertrain rt/vehicle/integrators rt/ve
              rt/motion/kinematics rt/motion/washout rt/motion/actuation)
   add_subdirectory(${part})
 endforeach()
+# Parts that land in stages: wired when their directory exists.
+foreach(part rt/vehicle/multibody14 drivers nonrt/audio nonrt/visual)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
+    add_subdirectory(${part})
+  endif()
+endforeach()
 
 add_executable(rt_config_test rt/config/reader_test.cpp rt/config/rig_test.cpp)
 target_link_libraries(rt_config_test PRIVATE drivesim_config GTest::gtest_main)
