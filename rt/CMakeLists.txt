@@ -18,6 +18,7 @@ endif()
 add_subdirectory(motion/kinematics)
 add_subdirectory(motion/washout)
 add_subdirectory(motion/actuation)
+add_subdirectory(motion/system)
 
 add_library(drivesim_config STATIC config/src/reader.cpp config/src/rig.cpp)
 target_include_directories(drivesim_config PUBLIC config/include)

@@ -7,7 +7,7 @@ add_subdirectory(nonrt/latency)
 set(DRIVESIM_SOURCE_DIR ${PROJECT_SOURCE_DIR})
 
 foreach(part rt/vehicle/wheel rt/vehicle/powertrain rt/vehicle/integrators rt/vehicle/lumped16 rt/road
-             rt/motion/kinematics rt/motion/washout rt/motion/actuation)
+             rt/motion/kinematics rt/motion/washout rt/motion/actuation rt/motion/system)
   add_subdirectory(${part})
 endforeach()
 # Parts that land in stages: wired when their directory exists.

@@ -35,7 +35,7 @@ using Pose = Vector6;
 // Strut lengths l_1…l_6 [m], joint centre to joint centre.
 using StrutLengths = Vector6;
 
-enum PoseAxis : int { kSurge = 0, kSway = 1, kHeave = 2, kRoll = 3, kPitch = 4, kYaw = 5 };
+enum StewartAxis : int { kSurge = 0, kSway = 1, kHeave = 2, kRoll = 3, kPitch = 4, kYaw = 5 };
 
 inline Pose make_pose(double x_m, double y_m, double z_m, double roll_rad, double pitch_rad,
                       double yaw_rad) noexcept {

@@ -1,0 +1,353 @@
+#include "drivesim/motion/motion_chain.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace drivesim::motion {
+
+namespace {
+
+Pose to_pose(const Pose6& p) noexcept { return make_pose(p[0], p[1], p[2], p[3], p[4], p[5]); }
+
+bool finite6(const ActuatorArray& a) noexcept { return all_finite(a.data(), kActuatorCount); }
+
+void fill_rates(const ActuatorArray& now, const ActuatorArray& before, double dt_s,
+                ActuatorArray& rate) noexcept {
+  for (int i = 0; i < kActuatorCount; ++i) rate[i] = dt_s > 0 ? (now[i] - before[i]) / dt_s : 0.0;
+}
+
+}  // namespace
+
+double soft_clamp(double x, double lo, double hi, double knee, double* slope) noexcept {
+  if (slope) *slope = 1.0;
+  if (!(hi - lo > 2.0 * knee) || !(knee > 0)) return std::clamp(x, lo, hi);
+  const double up = hi - knee, down = lo + knee;
+  if (x > up) {
+    const double th = std::tanh((x - up) / knee);
+    if (slope) *slope = 1.0 - th * th;
+    return up + knee * th;
+  }
+  if (x < down) {
+    const double th = std::tanh((down - x) / knee);
+    if (slope) *slope = 1.0 - th * th;
+    return down - knee * th;
+  }
+  return x;
+}
+
+void derive_motion_chain(MotionChainModel& m) {
+  const IkResult ik = inverse_kinematics(m.kinematics, Pose::Zero());
+  const HydraulicActuatorParams& a = m.actuation.actuator;
+  for (int i = 0; i < kActuatorCount; ++i) {
+    const double l = ik.lengths_m[i];
+    if (!ik.ok() || !(l > a.min_length_m() && l < a.max_length_m())) {
+      throw std::invalid_argument("strut " + std::to_string(i + 1) + ": neutral length " +
+                                  std::to_string(l) + " m is outside the actuator stroke");
+    }
+    m.neutral_lengths_m[i] = l;
+  }
+  // Payload: a rigid body with its CG at c = (0, 0, h) above the platform origin. At small
+  // angles the Euler-angle rates are the angular velocity, so in pose coordinates
+  //   M = [[m·I, −m·[c]×], [m·[c]×, I_cg − m·[c]×²]],  g = (0, 0, m·g0, 0, 0, 0)
+  // (the CG straight above the origin puts no moment on it at rest).
+  const double mass = m.payload.mass_kg;
+  const Eigen::Vector3d c(0.0, 0.0, m.payload.cg_above_platform_m);
+  Eigen::Matrix3d cx;
+  cx << 0, -c.z(), c.y(), c.z(), 0, -c.x(), -c.y(), c.x(), 0;
+  m.payload_mass.setZero();
+  m.payload_mass.block<3, 3>(0, 0) = mass * Eigen::Matrix3d::Identity();
+  m.payload_mass.block<3, 3>(0, 3) = -mass * cx;
+  m.payload_mass.block<3, 3>(3, 0) = mass * cx;
+  m.payload_mass.block<3, 3>(3, 3) =
+      Eigen::Matrix3d(m.payload.inertia_cg_kgm2.asDiagonal()) - mass * cx * cx;
+  m.payload_gravity.setZero();
+  m.payload_gravity[2] = mass * m.washout.gravity_mps2;
+}
+
+// ---- The core's chain --------------------------------------------------------------------------
+
+void reset(const MotionChainModel& m, MotionChainState& s, const WashoutInput& initial_cue,
+           const ActuatorArray& measured_m) noexcept {
+  s = MotionChainState{};
+  reset(m.washout, s.washout, initial_cue);
+  s.setpoint_m = measured_m;
+  s.last_measured_m = measured_m;
+  StrutLengths l;
+  for (int i = 0; i < kActuatorCount; ++i) l[i] = measured_m[i];
+  const FkResult fk = forward_kinematics(m.kinematics, l, Pose::Zero(), m.fk);
+  if (fk.ok()) s.measured_pose = fk.pose;
+}
+
+void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput& in,
+          double dt_s, MotionChainOutput& out) noexcept {
+  const ActuationConfig& ac = m.actuation;
+
+  // 1. Washout: the cue to a platform pose inside the envelope.
+  step(m.washout, s.washout, in.cue, dt_s, out.washout);
+
+  // 2. Inverse kinematics of that pose, and the strut rates of its rate (for the feed-forward),
+  //    limited in actuator space. Stroke is the strut limiter's to keep; the joints' cones and
+  //    a non-finite pose are IK failures.
+  const Pose q = to_pose(out.washout.pose);
+  const IkResult ik = inverse_kinematics(m.kinematics, q);
+  const Vector6 live_rate = strut_velocities(m.kinematics, q, to_pose(out.washout.velocity));
+  const KinematicLimits& kl = m.kinematics.limits;
+  const double lo = kl.stroke_min_m + m.strut_limiter.margin_m;
+  const double hi = kl.stroke_max_m - m.strut_limiter.margin_m;
+  ActuatorArray live_rate_mps{};
+  out.strut_limited_mask = 0;
+  for (int i = 0; i < kActuatorCount; ++i) {
+    double slope = 1.0;
+    out.live_length_m[i] = soft_clamp(ik.lengths_m[i], lo, hi, m.strut_limiter.knee_m, &slope);
+    live_rate_mps[i] = live_rate[i] * slope;
+    if (slope < 1.0) out.strut_limited_mask |= static_cast<std::uint8_t>(1u << i);
+  }
+  if (out.strut_limited_mask) ++s.strut_limited_ticks;
+  bool ik_failed = false;
+  out.ik_violation = LimitViolation{};
+  if (!ik.ok()) {
+    const StrutState ss = strut_state(m.kinematics, q);
+    for (int i = 0; i < kActuatorCount && !ik_failed; ++i) {
+      if (!(ss.base_joint_angle_rad[i] <= kl.base_joint_max_angle_rad)) {
+        out.ik_violation = {LimitKind::kBaseJointAngle, i, ss.base_joint_angle_rad[i],
+                            kl.base_joint_max_angle_rad};
+        ik_failed = true;
+      } else if (!(ss.platform_joint_angle_rad[i] <= kl.platform_joint_max_angle_rad)) {
+        out.ik_violation = {LimitKind::kPlatformJointAngle, i, ss.platform_joint_angle_rad[i],
+                            kl.platform_joint_max_angle_rad};
+        ik_failed = true;
+      }
+    }
+    if (ik.violation.kind == LimitKind::kNonFinite) {
+      out.ik_violation = ik.violation;
+      ik_failed = true;
+    }
+  }
+  if (ik_failed) ++s.ik_failures;
+
+  // 3. Feedback: rates by difference, pose by forward kinematics from the last one.
+  if (s.have_measurement) {
+    fill_rates(in.measured_length_m, s.last_measured_m, dt_s, s.measured_rate_mps);
+  } else {
+    s.measured_rate_mps.fill(0.0);
+  }
+  s.last_measured_m = in.measured_length_m;
+  s.have_measurement = true;
+  StrutLengths meas;
+  for (int i = 0; i < kActuatorCount; ++i) meas[i] = in.measured_length_m[i];
+  const FkResult fk = in.feedback_ok ? forward_kinematics(m.kinematics, meas, s.measured_pose, m.fk)
+                                     : FkResult{s.measured_pose, FkStatus::kInvalidLengths, 0, 0};
+  out.fk_status = fk.status;
+  if (fk.ok()) {
+    s.measured_pose = fk.pose;
+  } else if (in.feedback_ok) {
+    ++s.fk_failures;
+  }
+  out.measured_pose = s.measured_pose;
+
+  // 4. The supervisor decides what the PIDs track.
+  const bool non_finite = out.washout.input_rejected || !finite6(out.live_length_m) ||
+                          !finite6(live_rate_mps) ||
+                          (in.feedback_ok && (!finite6(in.measured_length_m) ||
+                                              !finite6(in.measured_force_n)));
+  if (non_finite) ++s.non_finite;
+  SupervisorInput si;
+  si.time_s = in.time_s;
+  si.core_heartbeat = in.core_heartbeat;
+  si.estop = in.estop;
+  si.feedback_ok = in.feedback_ok;
+  si.non_finite = non_finite;
+  si.ik_failed = ik_failed;
+  si.limit_breach = in.feedback_ok && !non_finite &&
+                    limits_breached(ac.supervisor, ac.actuator, in.measured_length_m,
+                                    s.measured_rate_mps);
+  si.resume_request = in.resume_request;
+  si.park_request = in.park_request;
+  si.homing_done = s.homing_done;
+  si.resume_done = s.resume_done;
+  out.supervisor = supervisor_step(ac.supervisor, s.supervisor, si);
+  const SupervisorOutput& so = out.supervisor;
+
+  if (so.start_homing) {
+    ActuatorArray from = s.setpoint_m, from_rate = s.setpoint_rate_mps;
+    if (so.homing_from_measured) {
+      from = in.measured_length_m;
+      from_rate.fill(0.0);
+    }
+    plan_homing(ac.homing, from, from_rate, m.neutral_lengths_m, s.homing);
+  }
+  if (so.start_resume) resume_start(s.resume, ac.homing.resume_ramp_s);
+  s.homing_done = s.resume_done = false;
+  ActuatorArray sp = s.setpoint_m, sp_rate = s.setpoint_rate_mps;
+  switch (so.source) {
+    case SetpointSource::kHoming: {
+      const HomingSample h = homing_step(s.homing, dt_s);
+      sp = h.length_m;
+      sp_rate = h.rate_mps;
+      s.homing_done = h.done;
+      break;
+    }
+    case SetpointSource::kNeutral:
+      sp = m.neutral_lengths_m;
+      sp_rate.fill(0.0);
+      break;
+    case SetpointSource::kResume: {
+      const ResumeSample r =
+          resume_step(s.resume, dt_s, m.neutral_lengths_m, out.live_length_m, live_rate_mps);
+      sp = r.length_m;
+      sp_rate = r.rate_mps;
+      s.resume_done = r.done;
+      break;
+    }
+    case SetpointSource::kLive:
+      sp = out.live_length_m;
+      sp_rate = live_rate_mps;
+      break;
+    case SetpointSource::kNone:
+      // Valves closed: the setpoint follows the measurement, so the disabled PIDs preload for
+      // exactly the setpoint they get when homing starts from the measured state.
+      if (in.feedback_ok) sp = in.measured_length_m;
+      sp_rate.fill(0.0);
+      break;
+  }
+  // A setpoint is never allowed to turn non-finite (the supervisor faults on the cause next).
+  if (!finite6(sp) || !finite6(sp_rate)) {
+    sp = s.setpoint_m;
+    sp_rate.fill(0.0);
+  }
+  s.setpoint_m = sp;
+  s.setpoint_rate_mps = sp_rate;
+
+  // 5. One PID per strut.
+  for (int i = 0; i < kActuatorCount; ++i) {
+    PidState& pid = s.pid[i];
+    if (so.valves_closed) {
+      pid_disable(pid);
+    } else if (!pid.enabled) {
+      pid_enable(pid);  // bumpless: it was tracking the closed valve
+    }
+    PidInput pi;
+    pi.setpoint_m = sp[i];
+    pi.setpoint_rate_mps = sp_rate[i];
+    pi.measured_m = in.measured_length_m[i];
+    pi.measured_force_n = in.measured_force_n[i];
+    pi.track_output = 0.0;
+    const PidOutput u = pid_step(ac.pid, pid, pi, dt_s);
+    out.valve_command[i] = so.valves_closed || !u.valid ? 0.0 : u.command;
+  }
+  out.setpoint_m = sp;
+  out.setpoint_rate_mps = sp_rate;
+  out.homing = so.state != MotionState::kRun && so.state != MotionState::kResuming;
+  s.last_time_s = in.time_s;
+}
+
+// ---- The simulated rig ------------------------------------------------------------------------
+
+namespace {
+
+StrutLoads plant_loads(const MotionChainModel& m, const Pose& pose) noexcept {
+  return strut_loads(strut_jacobian(m.kinematics, pose), m.payload_mass, m.payload_gravity);
+}
+
+}  // namespace
+
+ActuatorArray rest_on_end_stops(const MotionChainModel& m) noexcept {
+  ActuatorArray l;
+  l.fill(m.actuation.actuator.min_length_m());
+  return l;
+}
+
+void reset(const MotionChainModel& m, RigPlantState& s, const ActuatorArray& length_m) noexcept {
+  s = RigPlantState{};
+  StrutLengths l;
+  for (int i = 0; i < kActuatorCount; ++i) l[i] = length_m[i];
+  const FkResult fk = forward_kinematics(m.kinematics, l, Pose::Zero(), m.fk);
+  if (fk.ok()) s.pose = fk.pose;
+  const StrutLoads loads = plant_loads(m, s.pose);
+  for (int i = 0; i < kActuatorCount; ++i) {
+    s.actuator[i] = actuator_rest_state(m.actuation.actuator, length_m[i],
+                                        loads.ok ? loads.force_n[i] : 0.0);
+    s.out[i] = actuator_output(m.actuation.actuator, s.actuator[i]);
+  }
+}
+
+void step(const MotionChainModel& m, RigPlantState& s, const ActuatorArray& valve_command,
+          double dt_s) noexcept {
+  const StrutLoads loads = plant_loads(m, s.pose);
+  if (!loads.ok) ++s.load_failures;
+  StrutLengths l;
+  for (int i = 0; i < kActuatorCount; ++i) {
+    const ActuatorLoad load{loads.ok ? loads.effective_mass_kg[i] : 0.0,
+                            loads.ok ? loads.force_n[i] : 0.0};
+    s.out[i] = actuator_step(m.actuation.actuator, s.actuator[i], valve_command[i], load, dt_s);
+    l[i] = s.out[i].length_m;
+  }
+  const FkResult fk = forward_kinematics(m.kinematics, l, s.pose, m.fk);
+  if (fk.ok()) s.pose = fk.pose;
+  ++s.steps;
+}
+
+// ---- The DAQ's watchdog -----------------------------------------------------------------------
+
+void reset(DaqFailsafeState& s) noexcept { s = DaqFailsafeState{}; }
+
+DaqFailsafeOutput step(const MotionChainModel& m, DaqFailsafeState& s, double time_s,
+                       std::uint64_t core_heartbeat, const ActuatorArray& core_valve_command,
+                       const ActuatorArray& measured_length_m,
+                       const ActuatorArray& measured_force_n, double dt_s) noexcept {
+  const ActuationConfig& ac = m.actuation;
+  if (!s.started) {
+    s.started = true;
+    s.last_heartbeat = core_heartbeat;
+    s.heartbeat_changed_s = time_s;
+    s.last_length_m = measured_length_m;
+  }
+  fill_rates(measured_length_m, s.last_length_m, dt_s, s.rate_mps);
+  s.last_length_m = measured_length_m;
+  if (core_heartbeat != s.last_heartbeat) {
+    s.last_heartbeat = core_heartbeat;
+    s.heartbeat_changed_s = time_s;
+  }
+  const bool stalled = time_s - s.heartbeat_changed_s > ac.supervisor.heartbeat_timeout_s;
+
+  DaqFailsafeOutput out;
+  if (!s.engaged && stalled) {
+    // Take over: park from where the platform is and how it moves, PIDs enabled bumplessly
+    // (they have been tracking the core's commands).
+    s.engaged = true;
+    s.engaged_at_s = time_s;
+    ActuatorArray rate = s.rate_mps;
+    if (!finite6(rate)) rate.fill(0.0);
+    plan_homing(ac.homing, measured_length_m, rate, m.neutral_lengths_m, s.homing);
+    for (auto& pid : s.pid) pid_enable(pid);
+  }
+  if (!s.engaged) {
+    for (int i = 0; i < kActuatorCount; ++i) {
+      PidInput pi;
+      pi.setpoint_m = measured_length_m[i];
+      pi.measured_m = measured_length_m[i];
+      pi.measured_force_n = measured_force_n[i];
+      pi.track_output = std::isfinite(core_valve_command[i]) ? core_valve_command[i] : 0.0;
+      pid_step(ac.pid, s.pid[i], pi, dt_s);
+      out.valve_command[i] = pi.track_output;
+    }
+    return out;
+  }
+  const HomingSample h = homing_step(s.homing, dt_s);
+  for (int i = 0; i < kActuatorCount; ++i) {
+    PidInput pi;
+    pi.setpoint_m = h.length_m[i];
+    pi.setpoint_rate_mps = h.rate_mps[i];
+    pi.measured_m = measured_length_m[i];
+    pi.measured_force_n = measured_force_n[i];
+    const PidOutput u = pid_step(ac.pid, s.pid[i], pi, dt_s);
+    out.valve_command[i] = u.valid ? u.command : 0.0;
+  }
+  out.engaged = true;
+  out.parked = h.done;
+  return out;
+}
+
+}  // namespace drivesim::motion
