@@ -1,0 +1,319 @@
+// drivesim-audio: the audio system. Renders a recorded run (telemetry CSV) into a WAV file
+// and/or through ALSA with the synthesis model of docs/audio.md. (Non-real-time process.)
+
+#include <getopt.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "drivesim/audio/config.hpp"
+#include "drivesim/audio/offline.hpp"
+#include "drivesim/audio/sink.hpp"
+#include "drivesim/audio/telemetry.hpp"
+#include "drivesim/version.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace drivesim;
+
+constexpr const char* kUsage =
+    R"(usage: drivesim-audio --telemetry FILE.csv (--out FILE.wav | --alsa DEVICE) [options]
+
+The audio system: synthesises engine (firing-order harmonics shaped by load, cycle-to-cycle
+variation), tyre rolling noise, tyre squeal from slip, wind, brake and gear-whine noise and the
+environment's ambience from a recorded run, at 48 kHz mono (docs/audio.md).
+
+Offline mode (the only mode today): reads the run's telemetry CSV, interpolates between its
+rows, renders it block by block and writes a WAV file and/or plays it through ALSA at the
+device's pace. Live mode (attaching to a running drivesim-core's shared memory) is not
+implemented yet: the core does not publish engine speed, gear or tyre slip.
+
+The CSV has a header row and one row per tick (or per N ticks); columns are found by name:
+  required  t_s [s, increasing], speed_mps [m/s], engine_rpm [rpm], throttle [0..1],
+            brake [0..1], gear [-1 reverse, 0 neutral, 1..]
+  optional  slip_ratio_max [-], slip_angle_max_rad [rad] (max |kappa|, |alpha| over the
+            four tyres; without both there is no squeal), engine_load [0..1] (used instead
+            of throttle), environment_level [0..1]
+
+options:
+  -t, --telemetry FILE     the run to render (CSV as above)
+  -o, --out FILE           write a WAV file (48000 Hz, mono)
+      --wav-format F       pcm16 (default) or float (32-bit float samples)
+      --alsa DEVICE        play through the ALSA PCM DEVICE ("default", "hw:0,0", "null")
+      --channels N         ALSA channels, each gets the mono mix (default: 2)
+      --period-ms MS       ALSA period to request (default: 5); the device may round it
+      --periods N          ALSA periods per buffer (default: 3); latency ~ period x periods,
+                           warned about when the granted buffer is 20 ms or more
+  -c, --config FILE        synthesis parameters (default: config/audio/sedan.toml in the
+                           working directory, else the one beside the build)
+      --seed N             noise seed (default: audio.seed of the config); the same seed and
+                           run give the same samples, bit for bit
+      --block-ms MS        render block, inputs are sampled once per block (default: 5,
+                           range 0.1 .. 100)
+      --environment LEVEL  ambience level 0..1 (default: the run's environment_level column,
+                           else environment.default_level of the config)
+  -q, --quiet              no progress, only the summary and errors
+  -h, --help               this text
+      --version            print the version
+
+exit status: 0 ok, 1 runtime failure (a sink failed), 2 bad usage, configuration or CSV
+)";
+
+[[noreturn]] void usage_error(const std::string& m) {
+  std::cerr << "drivesim-audio: " << m << "\n(see drivesim-audio --help)\n";
+  std::exit(2);
+}
+
+double number(const char* opt, const char* s, double lo, double hi) {
+  char* end = nullptr;
+  errno = 0;
+  const double v = std::strtod(s, &end);
+  if (end == s || *end || errno || !std::isfinite(v) || v < lo || v > hi) {
+    char b[64];
+    std::snprintf(b, sizeof b, "%g .. %g", lo, hi);
+    usage_error(std::string(opt) + ": '" + s + "' is not a number in " + b);
+  }
+  return v;
+}
+
+fs::path default_config() {
+  const fs::path rel = "config/audio/sedan.toml";
+  if (fs::exists(rel)) return rel;
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const fs::path beside = exe.parent_path().parent_path().parent_path() / rel;
+    if (fs::exists(beside)) return beside;
+  }
+  return rel;
+}
+
+std::string db(double v) {
+  char b[32];
+  if (v <= -199.0) return "-inf dBFS";
+  std::snprintf(b, sizeof b, "%.1f dBFS", v);
+  return b;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  enum {
+    kWavFormat = 256,
+    kAlsa,
+    kChannels,
+    kPeriodMs,
+    kPeriods,
+    kSeed,
+    kBlockMs,
+    kEnvironment,
+    kVersion
+  };
+  static const option longopts[] = {{"telemetry", required_argument, nullptr, 't'},
+                                    {"out", required_argument, nullptr, 'o'},
+                                    {"wav-format", required_argument, nullptr, kWavFormat},
+                                    {"alsa", required_argument, nullptr, kAlsa},
+                                    {"channels", required_argument, nullptr, kChannels},
+                                    {"period-ms", required_argument, nullptr, kPeriodMs},
+                                    {"periods", required_argument, nullptr, kPeriods},
+                                    {"config", required_argument, nullptr, 'c'},
+                                    {"seed", required_argument, nullptr, kSeed},
+                                    {"block-ms", required_argument, nullptr, kBlockMs},
+                                    {"environment", required_argument, nullptr, kEnvironment},
+                                    {"quiet", no_argument, nullptr, 'q'},
+                                    {"help", no_argument, nullptr, 'h'},
+                                    {"version", no_argument, nullptr, kVersion},
+                                    {nullptr, 0, nullptr, 0}};
+  std::optional<fs::path> telemetry, out, config_file;
+  std::optional<std::string> alsa_device;
+  audio::WavOptions wav;
+  audio::AlsaOptions alsa;
+  std::optional<std::uint64_t> seed;
+  std::optional<double> environment;
+  double block_ms = 5.0;
+  bool quiet = false;
+  opterr = 0;
+  int c;
+  while ((c = getopt_long(argc, argv, ":t:o:c:qh", longopts, nullptr)) != -1) {
+    switch (c) {
+      case 't':
+        telemetry = optarg;
+        break;
+      case 'o':
+        out = optarg;
+        break;
+      case 'c':
+        config_file = optarg;
+        break;
+      case kWavFormat:
+        if (std::strcmp(optarg, "pcm16") == 0) {
+          wav.format = audio::WavFormat::kPcm16;
+        } else if (std::strcmp(optarg, "float") == 0) {
+          wav.format = audio::WavFormat::kFloat32;
+        } else {
+          usage_error(std::string("--wav-format: '") + optarg + "' is not pcm16 or float");
+        }
+        break;
+      case kAlsa:
+        alsa_device = optarg;
+        break;
+      case kChannels:
+        alsa.channels = static_cast<unsigned>(number("--channels", optarg, 1, 8));
+        if (alsa.channels != number("--channels", optarg, 1, 8))
+          usage_error("--channels: not a whole number");
+        break;
+      case kPeriodMs:
+        alsa.period_ms = number("--period-ms", optarg, 0.5, 100);
+        break;
+      case kPeriods: {
+        const double p = number("--periods", optarg, 2, 16);
+        if (p != std::floor(p)) usage_error("--periods: not a whole number");
+        alsa.periods = static_cast<unsigned>(p);
+        break;
+      }
+      case kSeed: {
+        char* end = nullptr;
+        errno = 0;
+        const unsigned long long v = std::strtoull(optarg, &end, 10);
+        if (end == optarg || *end || errno || optarg[0] == '-')
+          usage_error(std::string("--seed: '") + optarg + "' is not a non-negative integer");
+        seed = v;
+        break;
+      }
+      case kBlockMs:
+        block_ms = number("--block-ms", optarg, 0.1, 100);
+        break;
+      case kEnvironment:
+        environment = number("--environment", optarg, 0, 1);
+        break;
+      case 'q':
+        quiet = true;
+        break;
+      case 'h':
+        std::cout << kUsage;
+        return 0;
+      case kVersion:
+        std::cout << "drivesim-audio " << kVersion << "\n";
+        return 0;
+      case ':':
+        usage_error(std::string(argv[optind - 1]) + " needs a value");
+      default:
+        usage_error(std::string("unknown option '") + argv[optind - 1] + "'");
+    }
+  }
+  if (optind < argc) usage_error(std::string("unexpected argument '") + argv[optind] + "'");
+  if (!telemetry) {
+    usage_error(
+        "--telemetry FILE.csv is required (live mode from a running core is not "
+        "implemented yet)");
+  }
+  if (!out && !alsa_device) usage_error("nothing to do: give --out FILE.wav and/or --alsa DEVICE");
+
+  // ---- configure (may allocate, may fail with exit 2) ------------------------------------
+  const fs::path cfg_path = config_file ? *config_file : default_config();
+  audio::AudioModel model;
+  audio::Telemetry run;
+  try {
+    model = audio::load_audio_model(cfg_path);
+    run = audio::read_telemetry_csv(*telemetry);
+  } catch (const std::exception& e) {
+    std::cerr << "drivesim-audio: " << e.what() << "\n";
+    return 2;
+  }
+
+  std::vector<std::unique_ptr<audio::AudioSink>> owned;
+  std::unique_ptr<audio::AlsaSink> alsa_sink;
+  std::vector<audio::AudioSink*> sinks;
+  try {
+    if (out) {
+      owned.push_back(audio::open_wav_sink(*out, wav));
+      sinks.push_back(owned.back().get());
+    }
+    if (alsa_device) {
+      alsa.device = *alsa_device;
+      alsa.max_block_frames =
+          static_cast<std::size_t>(std::lround(block_ms * audio::kSampleRateHz / 1000.0));
+      alsa_sink = audio::open_alsa_sink(alsa);
+      sinks.push_back(alsa_sink.get());
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "drivesim-audio: " << e.what() << "\n";
+    return 1;
+  }
+
+  const bool squeal = run.has_slip_ratio || run.has_slip_angle;
+  if (!quiet) {
+    std::cerr << "drivesim-audio: config " << cfg_path.string() << "\n";
+    std::cerr << "drivesim-audio: run " << run.file.string() << ": " << run.rows.size() << " rows, "
+              << run.duration_s() << " s\n";
+    if (!squeal) {
+      std::cerr << "drivesim-audio: the run has no slip_ratio_max or slip_angle_max_rad column:"
+                   " rendering without tyre squeal\n";
+    } else if (!run.has_slip_ratio || !run.has_slip_angle) {
+      std::cerr << "drivesim-audio: squeal from "
+                << (run.has_slip_ratio ? "slip_ratio_max" : "slip_angle_max_rad")
+                << " only (the other column is absent)\n";
+    }
+    if (!run.has_engine_load) std::cerr << "drivesim-audio: engine load from throttle\n";
+    for (auto* s : sinks) std::cerr << "drivesim-audio: output " << s->describe() << "\n";
+    if (alsa_sink && alsa_sink->config().latency_ms() >= 20.0) {
+      std::cerr << "drivesim-audio: warning: ALSA buffer is " << alsa_sink->config().latency_ms()
+                << " ms (>= 20 ms); ask for a smaller --period-ms or fewer --periods\n";
+    }
+  }
+
+  audio::OfflineOptions opt;
+  opt.seed = seed ? *seed : model.seed;
+  opt.block_ms = block_ms;
+  opt.environment_level = environment;
+  opt.default_environment_level = model.environment.default_level;
+  const double dur = run.duration_s();
+  if (!quiet) {
+    opt.progress = [dur](double f) {
+      std::fprintf(stderr, "drivesim-audio: rendering %3.0f%% (%.1f / %.1f s)\n", 100.0 * f,
+                   f * dur, dur);
+    };
+  }
+
+  audio::OfflineSummary sum;
+  try {
+    sum = audio::render_run(model, run, sinks, opt);
+    for (auto* s : sinks) s->close();
+  } catch (const std::exception& e) {
+    std::cerr << "drivesim-audio: " << e.what() << "\n";
+    return 1;
+  }
+
+  std::printf("duration      %.3f s (%llu samples at 48000 Hz, seed %llu)\n", sum.duration_s,
+              static_cast<unsigned long long>(sum.frames),
+              static_cast<unsigned long long>(opt.seed));
+  std::printf("peak          %s (%.4f)\n", db(sum.peak_dbfs).c_str(), sum.peak);
+  std::printf("rms           %s\n", db(sum.rms_dbfs).c_str());
+  for (std::size_t i = 0; i < audio::kComponents; ++i) {
+    const auto comp = static_cast<audio::Component>(i);
+    std::printf("  %-12s %s%s\n", audio::component_name(comp),
+                db(sum.component_rms_dbfs[i]).c_str(),
+                comp == audio::Component::kSqueal && !squeal ? " (no slip columns)" : "");
+  }
+  std::printf("limited       %llu samples\n", static_cast<unsigned long long>(sum.limited_samples));
+  if (sum.nonfinite) {
+    std::printf("non-finite    %llu values replaced by 0\n",
+                static_cast<unsigned long long>(sum.nonfinite));
+  }
+  if (out) std::printf("file          %s\n", out->c_str());
+  if (alsa_sink) {
+    std::printf("alsa          %s, %llu underruns\n", alsa_sink->describe().c_str(),
+                static_cast<unsigned long long>(alsa_sink->underruns()));
+  }
+  return 0;
+}
