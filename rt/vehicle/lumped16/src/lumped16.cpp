@@ -42,12 +42,12 @@ struct Held {
 
 // Per-corner quantities at a state point.
 struct CornerKin {
-  Eigen::Vector3d attach_e;   // attachment (wheel centre at static) in earth [m]
-  Eigen::Vector3d attach_v;   // its velocity, earth [m/s]
-  Eigen::Vector3d wheel_e;    // wheel centre, earth [m]
-  double tyre_deflection_m;   // along the road normal [m]
-  double tyre_rate_mps;       // its rate [m/s]
-  double normal_load_n;       // >= 0 [N]
+  Eigen::Vector3d attach_e;  // attachment (wheel centre at static) in earth [m]
+  Eigen::Vector3d attach_v;  // its velocity, earth [m/s]
+  Eigen::Vector3d wheel_e;   // wheel centre, earth [m]
+  double tyre_deflection_m;  // along the road normal [m]
+  double tyre_rate_mps;      // its rate [m/s]
+  double normal_load_n;      // >= 0 [N]
 };
 
 CornerKin corner(const Lumped16Model& m, const Lumped16Vector& x, const Eigen::Matrix3d& R,
@@ -85,8 +85,8 @@ std::array<double, kCorners> suspension_forces(const Lumped16Model& m, const Lum
     const Lumped16Axle& a = axle(m, i);
     travel[i] = x(kLWheelZ + i) - k[i].attach_e.z();
     const double rate = x(kLWheelVz + i) - k[i].attach_v.z();
-    double fi = m.d.spring_preload_n[i] + a.wheel_rate_n_per_m * travel[i] +
-                a.damping_n_s_per_m * rate;
+    double fi =
+        m.d.spring_preload_n[i] + a.wheel_rate_n_per_m * travel[i] + a.damping_n_s_per_m * rate;
     if (travel[i] > a.bump_clearance_m) {
       fi += a.bump_stiffness_n_per_m * (travel[i] - a.bump_clearance_m);
     }
@@ -137,7 +137,7 @@ Derivative derivative(const Lumped16Model& m, const Lumped16Vector& x, const Hel
   Eigen::Vector3d f_h = Eigen::Vector3d::Zero();  // horizontal forces on the car, earth [N]
   double f_z_body = -ms * kG;                     // vertical force on the sprung mass [N]
   Eigen::Vector3d mom = Eigen::Vector3d::Zero();  // moment about the sprung CG, earth [N·m]
-  std::array<Eigen::Vector3d, kCorners> fh;        // horizontal tyre forces, earth [N]
+  std::array<Eigen::Vector3d, kCorners> fh;       // horizontal tyre forces, earth [N]
   for (int i = 0; i < kCorners; ++i) {
     Eigen::Vector3d tx, ty;
     tyre_axes(R, h.steer_rad[i], h.road[i].n, tx, ty);
@@ -194,6 +194,27 @@ Derivative derivative(const Lumped16Model& m, const Lumped16Vector& x, const Hel
   return out;
 }
 
+// Compliance + roll steer of the front and rear axle [rad] (see lumped16.hpp): kingpin moments
+// and lateral forces from the tyre outputs `t`, suspension roll from the compressions `travel`.
+std::array<double, 2> compliance_steer(const Lumped16Model& m,
+                                       const std::array<WheelOutput, kCorners>& t,
+                                       const std::array<double, kCorners>& travel) noexcept {
+  const SteeringParams& sp = m.powertrain.steering;
+  const double mk_l =
+      t[kFl].mz_nm - sp.mechanical_trail_m * t[kFl].fy_n - sp.scrub_radius_m * t[kFl].fx_n;
+  const double mk_r =
+      t[kFr].mz_nm - sp.mechanical_trail_m * t[kFr].fy_n + sp.scrub_radius_m * t[kFr].fx_n;
+  // Suspension roll, + right side down: the right wheel compressed more than the left.
+  const double roll_f = (travel[kFr] - travel[kFl]) / m.front.track_m;
+  const double roll_r = (travel[kRr] - travel[kRl]) / m.rear.track_m;
+  const double front = m.steering_compliance_rad_per_nm * (mk_l + mk_r) +
+                       m.front.lateral_force_steer_rad_per_n * (t[kFl].fy_n + t[kFr].fy_n) +
+                       m.front.roll_steer_rad_per_rad * roll_f;
+  const double rear = m.rear.lateral_force_steer_rad_per_n * (t[kRl].fy_n + t[kRr].fy_n) +
+                      m.rear.roll_steer_rad_per_rad * roll_r;
+  return {front, rear};
+}
+
 RoadPlane plane_at(const road::Road& road, double x, double y, road::RoadHint& hint) noexcept {
   const road::SurfacePoint sp = road.surface(x, y, hint);
   RoadPlane rp;
@@ -243,25 +264,77 @@ void derive_lumped16(Lumped16Model& m) {
     const Lumped16Axle& a = axle(m, i);
     const double xb = i < 2 ? a_s : a_s - L;
     const double yb = (i % 2 == 0 ? 0.5 : -0.5) * a.track_m;
-    d.attach_body[i] = Eigen::Vector3d(xb, yb, d.static_wheel_centre_height_m[i] - d.sprung_cg_height_m);
+    d.attach_body[i] =
+        Eigen::Vector3d(xb, yb, d.static_wheel_centre_height_m[i] - d.sprung_cg_height_m);
     d.force_point_body[i] = Eigen::Vector3d(xb, yb, a.roll_centre_height_m - d.sprung_cg_height_m);
     d.spring_preload_n[i] = load[i] - a.unsprung_mass_kg * kG;
     d.wheel[i].spin_inertia_kgm2 = a.wheel_spin_inertia_kgm2;
   }
 }
 
+Lumped16Cornering lumped16_cornering(const Lumped16Model& m) noexcept {
+  Lumped16Cornering c;
+  const Lumped16Model::Derived& d = m.d;
+  const double L = d.wheelbase_m, ms = d.sprung_mass_kg;
+  // Roll: the sprung mass's moment about the roll axis (through the two roll centres) carried by
+  // springs and bars in series with the tyres' vertical stiffness, less the sprung weight's
+  // destabilising moment.
+  const double a_s = d.attach_body[kFl].x();  // sprung CG behind the front axle [m]
+  const double h_axis = m.front.roll_centre_height_m +
+                        (m.rear.roll_centre_height_m - m.front.roll_centre_height_m) * a_s / L;
+  const double arm = d.sprung_cg_height_m - h_axis;
+  const double cz = m.tire.dim.vertical_stiffness_n_per_m;
+  auto susp_k = [](const Lumped16Axle& a) {  // springs + bar [N·m/rad of suspension roll]
+    const double t2 = a.track_m * a.track_m;
+    return a.wheel_rate_n_per_m * t2 / 2.0 + a.anti_roll_n_per_m * t2;
+  };
+  auto tyre_k = [cz](const Lumped16Axle& a) { return cz * a.track_m * a.track_m / 2.0; };
+  const double sf = susp_k(m.front), tf = tyre_k(m.front);
+  const double sr = susp_k(m.rear), tr = tyre_k(m.rear);
+  const double k_net = sf * tf / (sf + tf) + sr * tr / (sr + tr) - ms * kG * arm;
+  c.roll_gradient_rad_per_mps2 = k_net > 0.0 ? ms * arm / k_net : 0.0;
+  // In series the same roll moment twists suspension and tyres: the suspension's share of the
+  // body roll is tyre / (suspension + tyre).
+  c.front_suspension_roll_per_body_roll = tf / (sf + tf);
+  c.rear_suspension_roll_per_body_roll = tr / (sr + tr);
+
+  // Steady state: axle lateral force = its share of the mass times a_y (front m·b/L).
+  const double mass_f = m.mass_kg * m.cg_to_rear_m / L, mass_r = m.mass_kg * m.cg_to_front_m / L;
+  const MfCoefficients cf = mf_coefficients(m.tire, d.static_load_n[kFl], 1.0);
+  c.front_pneumatic_trail_m = cf.dt_m;  // the MF trail at zero slip
+  const double t_m = m.powertrain.steering.mechanical_trail_m;
+
+  c.front.tyre_npr = 2.0 * cornering_stiffness_n_per_rad(m.tire, d.static_load_n[kFl]);
+  c.front.steering_rad_per_n = m.steering_compliance_rad_per_nm * (c.front_pneumatic_trail_m + t_m);
+  c.front.lateral_force_rad_per_n = -m.front.lateral_force_steer_rad_per_n;
+  c.front.roll_rad_per_n = -m.front.roll_steer_rad_per_rad * c.roll_gradient_rad_per_mps2 *
+                           c.front_suspension_roll_per_body_roll / mass_f;
+  c.rear.tyre_npr = 2.0 * cornering_stiffness_n_per_rad(m.tire, d.static_load_n[kRl]);
+  c.rear.lateral_force_rad_per_n = -m.rear.lateral_force_steer_rad_per_n;
+  c.rear.roll_rad_per_n = -m.rear.roll_steer_rad_per_rad * c.roll_gradient_rad_per_mps2 *
+                          c.rear_suspension_roll_per_body_roll / mass_r;
+  for (Lumped16AxleCornering* a : {&c.front, &c.rear}) {
+    const double compliance =
+        1.0 / a->tyre_npr + a->steering_rad_per_n + a->lateral_force_rad_per_n + a->roll_rad_per_n;
+    a->effective_npr = compliance > 0.0 ? 1.0 / compliance : 0.0;
+  }
+  return c;
+}
+
 SingleTrackParams equivalent_single_track(const Lumped16Model& m) noexcept {
+  const Lumped16Cornering c = lumped16_cornering(m);
   SingleTrackParams p;
   p.mass_kg = m.mass_kg;
   p.yaw_inertia_kgm2 = m.yaw_inertia_kgm2;
   p.cg_to_front_m = m.cg_to_front_m;
   p.cg_to_rear_m = m.cg_to_rear_m;
-  p.front_cornering_stiffness_npr = 2.0 * cornering_stiffness_n_per_rad(m.tire, m.d.static_load_n[kFl]);
-  p.rear_cornering_stiffness_npr = 2.0 * cornering_stiffness_n_per_rad(m.tire, m.d.static_load_n[kRl]);
+  p.front_cornering_stiffness_npr = c.front.effective_npr;
+  p.rear_cornering_stiffness_npr = c.rear.effective_npr;
   p.steering_ratio = steering_ratio_at_centre(m.powertrain.steering);
   p.drag_area_m2 = m.drag_area_m2;
   p.air_density_kgpm3 = m.air_density_kg_per_m3;
   p.cg_height_m = m.cg_height_m;
+  p.integrator = m.integrator;
   return p;
 }
 
@@ -273,14 +346,15 @@ Lumped16State initial_lumped16_state(const Lumped16Model& m, const road::Road& r
   const RoadPlane rp = plane_at(road, x_m, y_m, hint);
   // Attitude from the road plane at the CG: the slopes along and across the heading.
   const double c = std::cos(yaw_rad), sn = std::sin(yaw_rad);
-  const double slope_x = rp.dzdx * c + rp.dzdy * sn;    // rise per metre forward
-  const double slope_y = -rp.dzdx * sn + rp.dzdy * c;   // rise per metre to the left
+  const double slope_x = rp.dzdx * c + rp.dzdy * sn;   // rise per metre forward
+  const double slope_y = -rp.dzdx * sn + rp.dzdy * c;  // rise per metre to the left
   s.x(kLYaw) = yaw_rad;
   s.x(kLPitch) = -std::atan(slope_x);  // nose up (negative pitch) uphill
   s.x(kLRoll) = std::atan(slope_y);    // left side up: positive roll (right side down)
   s.x(kLX) = x_m;
   s.x(kLY) = y_m;
-  s.x(kLZ) = rp.z0_m + m.d.sprung_cg_height_m / std::sqrt(1.0 + slope_x * slope_x + slope_y * slope_y);
+  s.x(kLZ) =
+      rp.z0_m + m.d.sprung_cg_height_m / std::sqrt(1.0 + slope_x * slope_x + slope_y * slope_y);
   s.x(kLVx) = speed_mps;
   const Eigen::Matrix3d R = body_to_earth(s.x);
   for (int i = 0; i < kCorners; ++i) {
@@ -318,11 +392,19 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
   n.rack_travel_m += follow * (rack_cmd - n.rack_travel_m);
   n.rack_travel_m = std::clamp(n.rack_travel_m, -sp.rack_travel_max_m, sp.rack_travel_max_m);
   const SteeringKinematics kin = steering_kinematics(sp, n.rack_travel_m / sp.rack_per_rad_m);
+  const Eigen::Matrix3d R = body_to_earth(n.x);
+  // Compliance and roll steer from the last tick's tyre outputs and this tick's suspension roll.
+  std::array<double, kCorners> travel{};  // suspension compression [m]
+  for (int i = 0; i < kCorners; ++i) {
+    travel[i] = n.x(kLWheelZ + i) - (n.x(kLZ) + R.row(2).dot(m.d.attach_body[i]));
+  }
+  const std::array<double, 2> delta_c = compliance_steer(m, s.tyre, travel);
+  n.compliance_steer_rad = {delta_c[0], delta_c[0], delta_c[1], delta_c[1]};
   Held h;
-  h.steer_rad = {kin.left_angle_rad, kin.right_angle_rad, 0.0, 0.0};
+  h.steer_rad = {kin.left_angle_rad + delta_c[0], kin.right_angle_rad + delta_c[0], delta_c[1],
+                 delta_c[1]};
 
   // 2. Road planes and the corner kinematics at the tick start.
-  const Eigen::Matrix3d R = body_to_earth(n.x);
   const Eigen::Vector3d v_b = n.x.segment<3>(kLVx);
   const Eigen::Vector3d w_b = n.x.segment<3>(kLP);
   const Eigen::Vector3d v_e = R * v_b;
@@ -370,10 +452,10 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
     h.mz_nm[i] = wo.mz_nm;
   }
 
-  // 5. Sprung and unsprung masses: RK4 with the tyre forces held.
+  // 5. Sprung and unsprung masses with the file's integrator, the tyre forces held.
   const Lumped16Vector x0 = n.x;
   const Lumped16Vector slope = integrate_slope<kLumped16OdeSize>(
-      Integrator::kRk4, n.integrator, n.x, dt_s,
+      m.integrator, n.integrator, n.x, dt_s,
       [&](const Lumped16Vector& x) { return derivative(m, x, h).dx; });
   if (!n.x.allFinite() || std::abs(n.x(kLVx)) > m.max_speed_mps) {
     ++s.non_finite_steps;

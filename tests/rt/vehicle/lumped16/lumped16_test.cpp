@@ -3,6 +3,8 @@
 // from the same parameters, straight braking to rest and holding, and zero heap allocation in
 // step(). Each test states what it expects. No timing assertions.
 
+#include "drivesim/vehicle/lumped16.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -12,10 +14,12 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "alloc_counter.hpp"
 #include "drivesim/config/reader.hpp"
-#include "drivesim/vehicle/lumped16.hpp"
+#include "drivesim/vehicle/steering.hpp"
 
 namespace {
 
@@ -49,6 +53,50 @@ double load_sum(const Lumped16State& s) {
   return f;
 }
 
+constexpr double kDegPerG = kG * 180.0 / M_PI;  // rad/(m/s²) → deg/g
+
+// The shipped vehicle file with text replacements, written next to the temp dir (tyre and power
+// train paths made absolute) and loaded. Returns the path for error checks.
+std::filesystem::path modified_file(std::vector<std::pair<std::string, std::string>> edits) {
+  std::ifstream f(DRIVESIM_SOURCE_DIR "/config/vehicles/acura_tsx_lumped16.toml");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  std::string text = ss.str();
+  const std::string cfg = DRIVESIM_SOURCE_DIR "/config";
+  edits.insert(edits.begin(), {{"\"../tires/", "\"" + cfg + "/tires/"},
+                               {"\"../powertrain/", "\"" + cfg + "/powertrain/"}});
+  for (const auto& [a, b] : edits) {
+    const auto at = text.find(a);
+    EXPECT_NE(at, std::string::npos) << a;
+    if (at != std::string::npos) text.replace(at, a.size(), b);
+  }
+  const std::filesystem::path tmp =
+      std::filesystem::temp_directory_path() / "drivesim_lumped16_modified.toml";
+  std::ofstream o(tmp);
+  o << text;
+  return tmp;
+}
+
+// The ConfigError message of loading `file` ("" if it loads).
+std::string load_error(const std::filesystem::path& file) {
+  try {
+    (void)load_lumped16(file);
+  } catch (const drivesim::config::ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// Throttle PI holding a target speed in D (test-local driver).
+struct SpeedHold {
+  double integral = 0.0;
+  double throttle(double target_mps, double speed_mps, double dt) {
+    const double e = target_mps - speed_mps;
+    integral = std::clamp(integral + 0.1 * e * dt, 0.0, 0.6);
+    return std::clamp(integral + 0.3 * e, 0.0, 1.0);
+  }
+};
+
 }  // namespace
 
 TEST(Lumped16, LoadsTheShippedFileWithDerivedStaticFigures) {
@@ -71,10 +119,11 @@ TEST(Lumped16, StaticEquilibriumLoadsSumToWeightAndSplitByCgPosition) {
   const double L = m.cg_to_front_m + m.cg_to_rear_m;
   const double front = s.wheel_load_n[kFl] + s.wheel_load_n[kFr];
   const double rear = s.wheel_load_n[kRl] + s.wheel_load_n[kRr];
-  std::printf("static loads FL %.1f FR %.1f RL %.1f RR %.1f N, sum %.1f N (m·g %.1f N), "
-              "front share %.4f (b/L %.4f)\n",
-              s.wheel_load_n[0], s.wheel_load_n[1], s.wheel_load_n[2], s.wheel_load_n[3],
-              load_sum(s), w, front / (front + rear), m.cg_to_rear_m / L);
+  std::printf(
+      "static loads FL %.1f FR %.1f RL %.1f RR %.1f N, sum %.1f N (m·g %.1f N), "
+      "front share %.4f (b/L %.4f)\n",
+      s.wheel_load_n[0], s.wheel_load_n[1], s.wheel_load_n[2], s.wheel_load_n[3], load_sum(s), w,
+      front / (front + rear), m.cg_to_rear_m / L);
   EXPECT_NEAR(load_sum(s), w, 0.005 * w);
   EXPECT_NEAR(front / (front + rear), m.cg_to_rear_m / L, 0.02 * m.cg_to_rear_m / L);
   EXPECT_NEAR(rear / (front + rear), m.cg_to_front_m / L, 0.02 * m.cg_to_front_m / L);
@@ -88,40 +137,182 @@ TEST(Lumped16, StaticEquilibriumLoadsSumToWeightAndSplitByCgPosition) {
 }
 
 TEST(Lumped16, SteadyStateYawGainMatchesTheSingleTrackModelInTheLinearRange) {
+  // Steady turns at ~0.15 g and three speeds, the steering wheel held: the yaw rate per road-wheel
+  // angle at the steering wheel (θ_sw / ratio, the single-track model's input) against (1) the
+  // single-track model built by equivalent_single_track() run through the same manoeuvre with
+  // the single-track library and (2) its closed form u / (L + K·u²). At 30 m/s the K·u² term is
+  // twice L, so a wrong understeer gradient cannot pass.
   const Lumped16Model& m = tsx();
   const SingleTrackParams st = equivalent_single_track(m);
-  Lumped16State s = initial_lumped16_state(m, flat(), 0, 0, 0, 20.0, Selector::N);
-  Lumped16Inputs in;
-  in.selector = Selector::N;
-  run(s, in, 0.5);
-  // A small steering-wheel angle: ~0.15 g at 20 m/s.
-  in.steering_wheel_angle_rad = 0.75 * M_PI / 180.0 * st.steering_ratio;
-  run(s, in, 4.0);
-  const double u = s.x(kLVx);
-  const double r = s.x(kLR);
-  const double delta = 0.5 * (s.road_wheel_angle_rad[kFl] + s.road_wheel_angle_rad[kFr]);
-  const double gain = r / delta;
   const double L = st.cg_to_front_m + st.cg_to_rear_m;
-  const double gain_st = u / (L + understeer_gradient(st) * u * u);
-  const double ay = u * r;
-  std::printf("at u = %.2f m/s: delta %.5f rad, r %.5f rad/s, ay %.3f m/s² (%.3f g); yaw gain "
-              "%.3f 1/s, single-track %.3f 1/s (Cf %.0f, Cr %.0f N/rad): %+.1f %%; roll %.3f deg\n",
-              u, delta, r, ay, ay / kG, gain, gain_st, st.front_cornering_stiffness_npr,
-              st.rear_cornering_stiffness_npr, 100.0 * (gain / gain_st - 1.0),
-              s.x(kLRoll) * 180.0 / M_PI);
-  ASSERT_LT(std::abs(ay), 0.3 * kG) << "not in the linear range";
-  ASSERT_GT(std::abs(ay), 0.05 * kG) << "the test must turn";
-  EXPECT_NEAR(gain, gain_st, 0.10 * gain_st);
-  // Steady: the yaw rate has stopped changing.
-  const double r0 = s.x(kLR);
-  run(s, in, 0.5);
-  EXPECT_NEAR(s.x(kLR) / s.x(kLVx), r0 / u, 0.01 * std::abs(r0 / u));
-  // The reported CG acceleration is the centripetal one; the head feels it as specific force.
-  EXPECT_NEAR(s.accel_body_mps2.y(), s.x(kLVx) * s.x(kLR), 0.02 * std::abs(ay));
-  EXPECT_NEAR(specific_force_at(s, Eigen::Vector3d(0.2, 0.37, 0.6)).y(), ay, 0.1 * std::abs(ay));
-  // A left turn rolls the body to the right (positive roll, ISO) and loads the right wheels.
-  EXPECT_GT(s.x(kLRoll), 0.0);
-  EXPECT_GT(s.wheel_load_n[kFr], s.wheel_load_n[kFl]);
+  const double K = understeer_gradient(st);
+  for (const double speed : {15.0, 20.0, 30.0}) {
+    const double delta = 0.15 * kG * (L + K * speed * speed) / (speed * speed);  // ~0.15 g
+    Lumped16State s = initial_lumped16_state(m, flat(), 0, 0, 0, speed, Selector::D);
+    Lumped16Inputs in;
+    in.selector = Selector::D;
+    in.steering_wheel_angle_rad = delta * st.steering_ratio;
+    SpeedHold hold;
+    SingleTrackState ss;
+    ss.vx_mps = speed;
+    SingleTrackControls su;
+    su.road_wheel_angle_rad = road_wheel_angle(st, in.steering_wheel_angle_rad);
+    SpeedHold hold_st;
+    for (int i = 0; i < 8000; ++i) {
+      in.throttle = hold.throttle(speed, s.x(kLVx), kDt);
+      ASSERT_EQ(step(m, s, in, flat(), kDt), StepStatus::kOk) << s.time_s;
+      su.throttle = hold_st.throttle(speed, ss.vx_mps, kDt);
+      ASSERT_EQ(step(st, ss, su, kDt), StepStatus::kOk);
+    }
+    const double u = s.x(kLVx), r = s.x(kLR);
+    const double gain = r / su.road_wheel_angle_rad;
+    const double gain_st = ss.yaw_rate_radps / su.road_wheel_angle_rad;
+    const double gain_formula = u / (L + K * u * u);
+    const double ay = u * r;
+    std::printf(
+        "u %.2f m/s (single-track %.2f): delta %.5f rad, ay %.3f g; yaw gain %.3f 1/s, "
+        "single-track run %.3f 1/s (%+.1f %%), u/(L+K·u²) %.3f 1/s (%+.1f %%); front "
+        "compliance steer %.3f deg; roll %.3f deg\n",
+        u, ss.vx_mps, su.road_wheel_angle_rad, ay / kG, gain, gain_st,
+        100.0 * (gain / gain_st - 1.0), gain_formula, 100.0 * (gain / gain_formula - 1.0),
+        s.compliance_steer_rad[kFl] * 180 / M_PI, s.x(kLRoll) * 180.0 / M_PI);
+    ASSERT_LT(std::abs(ay), 0.3 * kG) << "not in the linear range";
+    ASSERT_GT(std::abs(ay), 0.1 * kG) << "the test must turn";
+    ASSERT_NEAR(u, speed, 0.05) << "the speed hold failed";
+    ASSERT_NEAR(ss.vx_mps, speed, 0.05) << "the single-track speed hold failed";
+    EXPECT_NEAR(gain, gain_st, 0.10 * gain_st) << "at " << speed << " m/s";
+    EXPECT_NEAR(gain, gain_formula, 0.10 * gain_formula) << "at " << speed << " m/s";
+    // The road-wheel angles include the compliance steer, which in a left turn steers the front
+    // to the right (understeer).
+    EXPECT_LT(s.compliance_steer_rad[kFl], 0.0);
+    EXPECT_NEAR(
+        s.road_wheel_angle_rad[kFl] - s.compliance_steer_rad[kFl],
+        steering_kinematics(m.powertrain.steering, in.steering_wheel_angle_rad).left_angle_rad,
+        1e-6);
+    // Steady: the curvature has stopped changing.
+    const double r0 = s.x(kLR);
+    for (int i = 0; i < 500; ++i) {
+      in.throttle = hold.throttle(speed, s.x(kLVx), kDt);
+      ASSERT_EQ(step(m, s, in, flat(), kDt), StepStatus::kOk);
+    }
+    EXPECT_NEAR(s.x(kLR) / s.x(kLVx), r0 / u, 0.01 * std::abs(r0 / u));
+    // The reported CG acceleration is the centripetal one; the head feels it as specific force.
+    EXPECT_NEAR(s.accel_body_mps2.y(), s.x(kLVx) * s.x(kLR), 0.02 * std::abs(ay));
+    EXPECT_NEAR(specific_force_at(s, Eigen::Vector3d(0.2, 0.37, 0.6)).y(), ay, 0.1 * std::abs(ay));
+    // A left turn rolls the body to the right (positive roll, ISO) and loads the right wheels.
+    EXPECT_GT(s.x(kLRoll), 0.0);
+    EXPECT_GT(s.wheel_load_n[kFr], s.wheel_load_n[kFl]);
+  }
+}
+
+TEST(Lumped16, EffectiveAxleCorneringStiffnessesAreTheMeasuredCars) {
+  // The measured car's cornering compliances (docs: Df 6.7, Dr 3.1 deg/g) give axle stiffnesses
+  // W_axle / D = 82.84 and 114.41 kN/rad. In a steady 0.15 g turn each axle's lateral force over
+  // its slip angle at the steering wheel's command (kinematic steer, no compliance) is what a
+  // test track measures; it must be those figures (the tyres alone give 155 / 118 kN/rad).
+  const Lumped16Model& m = tsx();
+  const double L = m.cg_to_front_m + m.cg_to_rear_m;
+  const double w_f = m.mass_kg * kG * m.cg_to_rear_m / L,
+               w_r = m.mass_kg * kG * m.cg_to_front_m / L;
+  const double cf_measured = w_f / (6.7 * M_PI / 180.0);
+  const double cr_measured = w_r / (3.1 * M_PI / 180.0);
+  Lumped16State s = initial_lumped16_state(m, flat(), 0, 0, 0, 20.0, Selector::D);
+  Lumped16Inputs in;
+  in.selector = Selector::D;
+  in.steering_wheel_angle_rad = 0.3;  // ~0.15 g
+  SpeedHold hold;
+  for (int i = 0; i < 8000; ++i) {
+    in.throttle = hold.throttle(20.0, s.x(kLVx), kDt);
+    ASSERT_EQ(step(m, s, in, flat(), kDt), StepStatus::kOk);
+  }
+  const double u = s.x(kLVx), v = s.x(kLVy), r = s.x(kLR);
+  const SteeringKinematics kin =
+      steering_kinematics(m.powertrain.steering, in.steering_wheel_angle_rad);
+  const double x_f = m.d.attach_body[kFl].x(), x_r = m.d.attach_body[kRl].x();  // from sprung CG
+  const double alpha_f = 0.5 * (kin.left_angle_rad + kin.right_angle_rad) - (v + x_f * r) / u;
+  const double alpha_r = -(v + x_r * r) / u;
+  // Axle lateral forces in the body frame.
+  auto body_fy = [&](int i) {
+    const double d = s.road_wheel_angle_rad[i];
+    return s.tyre[i].fx_n * std::sin(d) + s.tyre[i].fy_n * std::cos(d);
+  };
+  const double cf = (body_fy(kFl) + body_fy(kFr)) / alpha_f;
+  const double cr = (body_fy(kRl) + body_fy(kRr)) / alpha_r;
+  const Lumped16Cornering c = lumped16_cornering(m);
+  std::printf(
+      "ay %.3f g: effective Cf %.0f N/rad (measured car %.0f, tyres %.0f), Cr %.0f N/rad "
+      "(measured car %.0f, tyres %.0f); compliance steer front %.3f deg, rear %.3f deg\n",
+      u * r / kG, cf, cf_measured, c.front.tyre_npr, cr, cr_measured, c.rear.tyre_npr,
+      s.compliance_steer_rad[kFl] * 180 / M_PI, s.compliance_steer_rad[kRl] * 180 / M_PI);
+  ASSERT_GT(u * r, 0.1 * kG);
+  ASSERT_LT(u * r, 0.2 * kG);
+  EXPECT_NEAR(cf, cf_measured, 0.05 * cf_measured);
+  EXPECT_NEAR(cr, cr_measured, 0.05 * cr_measured);
+  // And the single-track model the core and vehicle-info use says the same.
+  const SingleTrackParams st = equivalent_single_track(m);
+  EXPECT_NEAR(st.front_cornering_stiffness_npr, cf_measured, 0.02 * cf_measured);
+  EXPECT_NEAR(st.rear_cornering_stiffness_npr, cr_measured, 0.02 * cr_measured);
+  EXPECT_NEAR(understeer_gradient(st) * kDegPerG, 3.6, 0.1);
+}
+
+TEST(Lumped16, ConstantRadiusUndersteerGradientIsTheMeasuredCars) {
+  // ISO 4138 constant radius: R = 100 m, the speed ramped slowly (0.08 m/s²) from 9 to 21 m/s
+  // (0.08 … 0.45 g) by a throttle PI in D, the radius held by a test-local steering controller
+  // (pure pursuit on the circle + an integral on the radial error). On a constant radius the
+  // road-wheel angle at the steering wheel is L/R + K·a_y, so the slope of θ_sw/ratio over a_y
+  // in 0.1–0.4 g is the understeer gradient K; the measured car has 3.6 deg/g.
+  const Lumped16Model& m = tsx();
+  const double R = 100.0, L = m.cg_to_front_m + m.cg_to_rear_m;
+  const double ratio = steering_ratio_at_centre(m.powertrain.steering);
+  const double v0 = 9.0, v1 = 21.0, ramp = 0.08;  // [m/s], [m/s], [m/s²]
+  const Eigen::Vector2d centre(0.0, R);           // left turn from the origin heading +x
+  Lumped16State s = initial_lumped16_state(m, flat(), 0, 0, 0, v0, Selector::D);
+  Lumped16Inputs in;
+  in.selector = Selector::D;
+  SpeedHold hold;
+  double delta_i = 0.0;  // integral part of the road-wheel angle [rad]
+  double sx = 0, sy = 0, sxx = 0, sxy = 0, n = 0, max_radial_error = 0.0;
+  const double settle_s = 10.0, t_end = settle_s + (v1 - v0) / ramp;
+  for (long k = 0; k < std::lround(t_end / kDt); ++k) {
+    const double t = s.time_s;
+    const double target = v0 + ramp * std::max(0.0, t - settle_s);
+    in.throttle = hold.throttle(target, s.x(kLVx), kDt);
+    // Steering: pure pursuit of a point ld ahead on the circle, from the rear axle.
+    const double yaw = s.x(kLYaw);
+    const Eigen::Vector2d fwd(std::cos(yaw), std::sin(yaw)), left(-std::sin(yaw), std::cos(yaw));
+    const Eigen::Vector2d rear =
+        Eigen::Vector2d(s.x(kLX), s.x(kLY)) + m.d.attach_body[kRl].x() * fwd;
+    const Eigen::Vector2d rel = Eigen::Vector2d(s.x(kLX), s.x(kLY)) - centre;
+    const double radial_error = rel.norm() - R;  // > 0 outside the circle
+    const double ld = std::max(8.0, 1.2 * s.x(kLVx));
+    const double theta = std::atan2(rel.y(), rel.x()) + ld / R;
+    const Eigen::Vector2d target_pt =
+        centre + R * Eigen::Vector2d(std::cos(theta), std::sin(theta));
+    const Eigen::Vector2d d = target_pt - rear;
+    const double eta = std::atan2(d.dot(left), d.dot(fwd));
+    const double delta_pp = std::atan(2.0 * L * std::sin(eta) / d.norm());
+    delta_i += 0.002 * radial_error * kDt;
+    in.steering_wheel_angle_rad = (delta_pp + delta_i) * ratio;
+    ASSERT_EQ(step(m, s, in, flat(), kDt), StepStatus::kOk) << t;
+    const double ay = s.x(kLVx) * s.x(kLR);  // = V²/R on the circle
+    if (t > settle_s && ay >= 0.1 * kG && ay <= 0.4 * kG) {
+      const double x = ay / kG, y = in.steering_wheel_angle_rad / ratio * 180.0 / M_PI;
+      sx += x, sy += y, sxx += x * x, sxy += x * y, n += 1;
+      max_radial_error = std::max(max_radial_error, std::abs(radial_error));
+    }
+  }
+  ASSERT_GT(n, 1000) << "the run never covered 0.1–0.4 g";
+  const double slope = (n * sxy - sx * sy) / (n * sxx - sx * sx);  // deg/g
+  const double intercept = (sy - slope * sx) / n;                  // deg
+  std::printf(
+      "constant radius %.0f m: understeer gradient %.2f deg/g (measured car 3.6, "
+      "single-track prediction %.2f), intercept %.3f deg (L/R %.3f deg), radius held "
+      "within %.3f m over 0.1–0.4 g\n",
+      R, slope, understeer_gradient(equivalent_single_track(m)) * kDegPerG, intercept,
+      L / R * 180 / M_PI, max_radial_error);
+  EXPECT_LT(max_radial_error, 0.5) << "the controller did not hold the radius";
+  EXPECT_NEAR(slope, 3.6, 0.15 * 3.6);
+  EXPECT_NEAR(intercept, L / R * 180 / M_PI, 0.2 * L / R * 180 / M_PI);
 }
 
 TEST(Lumped16, StraightBrakingStopsWithoutReversingAndHoldsStill) {
@@ -138,8 +329,8 @@ TEST(Lumped16, StraightBrakingStopsWithoutReversingAndHoldsStill) {
   // Earth x of the body point on the ground under the sprung CG: what the road sees of the car
   // (the CG itself also moves when the body pitches back after the stop).
   auto ground_x = [&] {
-    return s.x(kLX) + body_to_earth(s.x).row(0).dot(
-                          Eigen::Vector3d(0.0, 0.0, -m.d.sprung_cg_height_m));
+    return s.x(kLX) +
+           body_to_earth(s.x).row(0).dot(Eigen::Vector3d(0.0, 0.0, -m.d.sprung_cg_height_m));
   };
   double t_stop = -1.0;
   for (int i = 0; i < 6000; ++i) {
@@ -153,9 +344,10 @@ TEST(Lumped16, StraightBrakingStopsWithoutReversingAndHoldsStill) {
     if (t_stop < 0 && s.x(kLVx) < 0.01) t_stop = s.time_s;
   }
   const double rock_back = x_max - ground_x();
-  std::printf("stopped (< 1 cm/s) after %.2f s at %.2f m; max deceleration %.2f m/s²; rock-back "
-              "%.2f mm (largest tyre deflection %.2f mm)\n",
-              t_stop, x_max, max_decel, 1e3 * rock_back, 1e3 * max_u);
+  std::printf(
+      "stopped (< 1 cm/s) after %.2f s at %.2f m; max deceleration %.2f m/s²; rock-back "
+      "%.2f mm (largest tyre deflection %.2f mm)\n",
+      t_stop, x_max, max_decel, 1e3 * rock_back, 1e3 * max_u);
   ASSERT_GT(t_stop, 0.0) << "did not stop";
   // v² / (2·s) from 20 m/s: a moderate, realistic deceleration.
   EXPECT_GT(max_decel, 2.0);
@@ -225,8 +417,8 @@ TEST(Lumped16, BrakeHoldsTheCarOnATenPercentGradeAndItRollsBackWithout) {
     const double x0 = s.x(kLX);
     go(10.0);
     const double drift = s.x(kLX) - x0;
-    std::printf("10 %% grade, brake pedal %.2f: drift over 10 s %.3f mm, pitch %.2f deg\n",
-                pedal, 1e3 * drift, s.x(kLPitch) * 180 / M_PI);
+    std::printf("10 %% grade, brake pedal %.2f: drift over 10 s %.3f mm, pitch %.2f deg\n", pedal,
+                1e3 * drift, s.x(kLPitch) * 180 / M_PI);
     if (pedal > 0) {
       EXPECT_LT(std::abs(drift), 1e-3);
       EXPECT_NEAR(s.x(kLPitch), -std::atan(0.10), 0.01);  // nose up along the grade
@@ -246,8 +438,8 @@ TEST(Lumped16, PullsAwayInDriveWithTheFrontWheelsDriven) {
   in.brake = 0.0;
   in.throttle = 0.5;
   run(s, in, 5.0);
-  std::printf("after 5 s at half throttle: %.2f m/s, gear %d, engine %.0f rpm\n", s.x(kLVx),
-              s.gear, s.engine_speed_radps * 30.0 / M_PI);
+  std::printf("after 5 s at half throttle: %.2f m/s, gear %d, engine %.0f rpm\n", s.x(kLVx), s.gear,
+              s.engine_speed_radps * 30.0 / M_PI);
   EXPECT_GT(s.x(kLVx), 5.0);
   EXPECT_LT(s.x(kLVx), 30.0);
   EXPECT_GE(s.gear, 1);
@@ -293,34 +485,83 @@ TEST(Lumped16, NonFiniteInputOrBadStepIsRefusedAndLeavesTheStateUnchanged) {
 }
 
 TEST(Lumped16, LoaderRefusesAnOutOfRangeValueNamingFileLineAndKey) {
-  std::ifstream f(DRIVESIM_SOURCE_DIR "/config/vehicles/acura_tsx_lumped16.toml");
-  std::stringstream ss;
-  ss << f.rdbuf();
-  std::string text = ss.str();
-  const std::string cfg = DRIVESIM_SOURCE_DIR "/config";
-  auto replace = [&](const std::string& a, const std::string& b) {
-    const auto at = text.find(a);
-    ASSERT_NE(at, std::string::npos) << a;
-    text.replace(at, a.size(), b);
+  struct Case {
+    std::string from, to, key;
   };
-  replace("\"../tires/", "\"" + cfg + "/tires/");
-  replace("\"../powertrain/", "\"" + cfg + "/powertrain/");
-  replace("wheel_rate_n_per_m = 28000.0", "wheel_rate_n_per_m = -1.0");
-  const std::filesystem::path tmp =
-      std::filesystem::temp_directory_path() / "drivesim_lumped16_bad.toml";
-  {
-    std::ofstream o(tmp);
-    o << text;
+  const Case cases[] = {
+      {"wheel_rate_n_per_m = 28000.0", "wheel_rate_n_per_m = -1.0", "rear_axle.wheel_rate_n_per_m"},
+      {"steering_compliance_rad_per_nm = 7.64e-5", "steering_compliance_rad_per_nm = -1e-5",
+       "chassis.steering_compliance_rad_per_nm"},
+      {"roll_steer_rad_per_rad = -0.08", "roll_steer_rad_per_rad = -0.8",
+       "front_axle.roll_steer_rad_per_rad"},
+      {"lateral_force_steer_rad_per_n = -2.6e-7", "lateral_force_steer_rad_per_n = 3e-5",
+       "rear_axle.lateral_force_steer_rad_per_n"},
+      // In range, but softer than the tyres themselves: the explicit compliance loop's limit.
+      {"steering_compliance_rad_per_nm = 7.64e-5", "steering_compliance_rad_per_nm = 3e-4",
+       "chassis.steering_compliance_rad_per_nm"},
+      // Rear steer with the force stiffer than the tyres' compliance: a negative axle.
+      {"lateral_force_steer_rad_per_n = -2.6e-7", "lateral_force_steer_rad_per_n = 1e-5",
+       "rear_axle.lateral_force_steer_rad_per_n"},
+      {"integrator = \"rk4\"", "integrator = \"rk5\"", "vehicle.integrator"},
+  };
+  for (const Case& c : cases) {
+    const std::string what = load_error(modified_file({{c.from, c.to}}));
+    EXPECT_NE(what.find("drivesim_lumped16_modified.toml:"), std::string::npos)
+        << c.to << ": " << what;
+    EXPECT_NE(what.find(c.key), std::string::npos) << c.to << ": " << what;
   }
-  try {
-    (void)load_lumped16(tmp);
-    FAIL() << "accepted a negative wheel rate";
-  } catch (const drivesim::config::ConfigError& e) {
-    const std::string what = e.what();
-    EXPECT_NE(what.find("drivesim_lumped16_bad.toml:"), std::string::npos) << what;
-    EXPECT_NE(what.find("rear_axle.wheel_rate_n_per_m"), std::string::npos) << what;
+  std::filesystem::remove(std::filesystem::temp_directory_path() /
+                          "drivesim_lumped16_modified.toml");
+}
+
+TEST(Lumped16, ShippedFileStatesItsIntegratorAndAFileWithoutTheKeyGetsRk4) {
+  EXPECT_EQ(tsx().integrator, Integrator::kRk4);
+  const Lumped16Model m = load_lumped16(modified_file({{"integrator = \"rk4\"", ""}}));
+  EXPECT_EQ(m.integrator, Integrator::kRk4);
+  EXPECT_EQ(
+      load_lumped16(modified_file({{"integrator = \"rk4\"", "integrator = \"ab3\""}})).integrator,
+      Integrator::kAb3);
+}
+
+TEST(Lumped16, EveryIntegratorGivesTheSameSteadyTurnAndTheMultistepOnesRestartOnADtChange) {
+  // The same 4 s turn with each method chosen in the file: the yaw rate and roll agree with
+  // RK4's within what the methods' orders allow at 1 ms. AB-k fills its history with k−1 RK4
+  // steps at the start and after every dt change (the core's longer step after an overrun).
+  double r_rk4 = 0.0, roll_rk4 = 0.0;
+  for (const Integrator method : {Integrator::kRk4, Integrator::kEuler, Integrator::kHeun,
+                                  Integrator::kAb2, Integrator::kAb3, Integrator::kAb4}) {
+    const std::string name(integrator_name(method));
+    const Lumped16Model m =
+        load_lumped16(modified_file({{"integrator = \"rk4\"", "integrator = \"" + name + "\""}}));
+    ASSERT_EQ(m.integrator, method);
+    Lumped16State s = initial_lumped16_state(m, flat(), 0, 0, 0, 20.0, Selector::N);
+    Lumped16Inputs in;
+    in.steering_wheel_angle_rad = 0.3;
+    for (int i = 0; i < 4000; ++i) ASSERT_EQ(step(m, s, in, flat(), kDt), StepStatus::kOk) << name;
+    const int k = history_length(method);
+    const std::uint64_t startup =
+        method == Integrator::kAb2 || method == Integrator::kAb3 || method == Integrator::kAb4
+            ? static_cast<std::uint64_t>(k - 1)
+            : 0u;
+    EXPECT_EQ(s.integrator.steps, 4000u) << name;
+    EXPECT_EQ(s.integrator.startup_steps, startup) << name;
+    // One 5 ms step (an overrun) and back to 1 ms: two restarts; the lone long step is an RK4
+    // start-up step, then k−1 more fill the history at 1 ms again.
+    ASSERT_EQ(step(m, s, in, flat(), 5 * kDt), StepStatus::kOk) << name;
+    for (int i = 0; i < 100; ++i) ASSERT_EQ(step(m, s, in, flat(), kDt), StepStatus::kOk) << name;
+    EXPECT_EQ(s.integrator.dt_restarts, 2u) << name;
+    EXPECT_EQ(s.integrator.startup_steps, startup == 0 ? 0u : 2 * startup + 1) << name;
+    if (method == Integrator::kRk4) {
+      r_rk4 = s.x(kLR);
+      roll_rk4 = s.x(kLRoll);
+    }
+    std::printf("%-5s yaw rate %.6f rad/s, roll %.5f deg (rk4 %.6f, %.5f)\n", name.c_str(),
+                s.x(kLR), s.x(kLRoll) * 180 / M_PI, r_rk4, roll_rk4 * 180 / M_PI);
+    EXPECT_NEAR(s.x(kLR), r_rk4, 0.005 * std::abs(r_rk4)) << name;
+    EXPECT_NEAR(s.x(kLRoll), roll_rk4, 0.01 * std::abs(roll_rk4)) << name;
   }
-  std::filesystem::remove(tmp);
+  std::filesystem::remove(std::filesystem::temp_directory_path() /
+                          "drivesim_lumped16_modified.toml");
 }
 
 TEST(Lumped16, LongerStepsAfterOverrunsGiveTheSameSteadyTurn) {

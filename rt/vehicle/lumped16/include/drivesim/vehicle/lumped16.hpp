@@ -19,9 +19,18 @@
 //   3. brake capacities (brake_capacity), driveline (step_driveline, engine speed state) from
 //      the front wheel speeds, park lock as a large brake capacity on the driven wheels;
 //   4. step_wheel per corner (spin, contact deflections, Fx/Fy/Mz in the wheel frame);
-//   5. the sprung + unsprung ODE (20 states) with classical RK4, the wheel-frame tyre forces and
-//      Mz held over the step; the normal loads and the suspension forces are re-evaluated at
-//      every RK4 stage, the road being its tangent plane at each wheel (from step 2).
+//   5. the sprung + unsprung ODE (20 states) with the vehicle file's integrator (model.integrator:
+//      euler, heun, ab2, ab3, ab4 or rk4, default rk4), the wheel-frame tyre forces and Mz held
+//      over the step; the normal loads and the suspension forces are re-evaluated at every stage,
+//      the road being its tangent plane at each wheel (from step 2).
+//
+// Compliance steer (step 1, added to the kinematic road-wheel angles, all four corners):
+//   front  d_delta = c_s·(M_k,FL + M_k,FR) + e_f·(Fy_FL + Fy_FR) + eps_f·phi_s,f
+//   rear   d_delta = e_r·(Fy_RL + Fy_RR) + eps_r·phi_s,r
+// with the kingpin moments M_k = Mz − t_m·Fy ∓ r_s·Fx (left −, right +; t_m, r_s from the
+// power train's steering) and the last tick's tyre outputs (the steering system is stiff next to
+// the tyre's relaxation, so the one-tick lag is well inside the loop's stability; see the doc),
+// phi_s the axle's suspension roll (from the wheel travels, + right side down).
 
 #include <Eigen/Core>
 #include <array>
@@ -43,49 +52,59 @@ enum Corner : int { kFl = 0, kFr = 1, kRl = 2, kRr = 3 };
 inline constexpr int kCorners = 4;
 
 struct Lumped16Axle {
-  double unsprung_mass_kg = 45.0;           // per corner [kg]
-  double track_m = 1.56;                    // between the contact-patch centres [m]
-  double wheel_rate_n_per_m = 42000.0;      // spring, at the wheel centre [N/m]
-  double damping_n_s_per_m = 3000.0;        // damper, at the wheel centre [N·s/m]
-  double anti_roll_n_per_m = 15000.0;       // bar: force per metre of left-right travel [N/m]
-  double roll_centre_height_m = 0.08;       // height at which horizontal tyre forces enter [m]
-  double bump_clearance_m = 0.06;           // compression before the bump stop [m]
-  double bump_stiffness_n_per_m = 200000.0; // bump stop, linear beyond clearance [N/m]
-  double rebound_clearance_m = 0.08;        // extension before the rebound stop [m]
+  double unsprung_mass_kg = 45.0;               // per corner [kg]
+  double track_m = 1.56;                        // between the contact-patch centres [m]
+  double wheel_rate_n_per_m = 42000.0;          // spring, at the wheel centre [N/m]
+  double damping_n_s_per_m = 3000.0;            // damper, at the wheel centre [N·s/m]
+  double anti_roll_n_per_m = 15000.0;           // bar: force per metre of left-right travel [N/m]
+  double roll_centre_height_m = 0.08;           // height at which horizontal tyre forces enter [m]
+  double bump_clearance_m = 0.06;               // compression before the bump stop [m]
+  double bump_stiffness_n_per_m = 200000.0;     // bump stop, linear beyond clearance [N/m]
+  double rebound_clearance_m = 0.08;            // extension before the rebound stop [m]
   double rebound_stiffness_n_per_m = 200000.0;  // [N/m]
-  double wheel_spin_inertia_kgm2 = 1.0;     // wheel + brake + hub (+ driveline share) [kg·m²]
+  double wheel_spin_inertia_kgm2 = 1.0;         // wheel + brake + hub (+ driveline share) [kg·m²]
+  // Compliance and roll steer of this axle (ISO signs: steer + left, lateral force + left, roll
+  // + right side down). Understeer is a front steer against the force (< 0) and a rear steer
+  // with it (> 0).
+  double lateral_force_steer_rad_per_n = 0.0;  // road-wheel steer per N of axle lateral force
+  double roll_steer_rad_per_rad = 0.0;         // road-wheel steer per rad of suspension roll
 };
 
 struct Lumped16Model {
   // Whole vehicle.
-  double mass_kg = 1619.0;              // total [kg]
-  double yaw_inertia_kgm2 = 2746.0;     // whole vehicle about z (used for the sprung yaw) [kg·m²]
-  double cg_to_front_m = 1.041;         // a, total CG to front axle [m]
-  double cg_to_rear_m = 1.629;          // b [m]
-  double cg_height_m = 0.55;            // total CG above ground at static ride [m]
-  double roll_inertia_kgm2 = 500.0;     // sprung mass about its x [kg·m²]
-  double pitch_inertia_kgm2 = 2400.0;   // sprung mass about its y [kg·m²]
+  double mass_kg = 1619.0;             // total [kg]
+  double yaw_inertia_kgm2 = 2746.0;    // whole vehicle about z (used for the sprung yaw) [kg·m²]
+  double cg_to_front_m = 1.041;        // a, total CG to front axle [m]
+  double cg_to_rear_m = 1.629;         // b [m]
+  double cg_height_m = 0.55;           // total CG above ground at static ride [m]
+  double roll_inertia_kgm2 = 500.0;    // sprung mass about its x [kg·m²]
+  double pitch_inertia_kgm2 = 2400.0;  // sprung mass about its y [kg·m²]
   double tyre_vertical_damping_n_s_per_m = 150.0;  // per tyre [N·s/m]
-  double drag_area_m2 = 0.68;           // Cd·A [m²]
-  double air_density_kg_per_m3 = 1.2;   // [kg/m³]
-  double rack_time_constant_s = 0.02;   // rack follow of the driver's command [s]
+  double drag_area_m2 = 0.68;                      // Cd·A [m²]
+  double air_density_kg_per_m3 = 1.2;              // [kg/m³]
+  double rack_time_constant_s = 0.02;              // rack follow of the driver's command [s]
   double park_lock_torque_nm = 8000.0;  // holding capacity of the park pawl per wheel [N·m]
   double max_speed_mps = 90.0;          // state sanity limit [m/s]
   Lumped16Axle front;
-  Lumped16Axle rear{40.0, 1.56, 28000.0, 1900.0, 6000.0, 0.12, 0.06, 200000.0, 0.08, 200000.0, 0.9};
+  Lumped16Axle rear{40.0,     1.56, 28000.0,  1900.0, 6000.0, 0.12, 0.06,
+                    200000.0, 0.08, 200000.0, 0.9,    0.0,    0.0};
+  // Steering-system compliance: front road-wheel steer per N·m of total kingpin moment (both
+  // wheels; rack, tie rods, column and torsion bar with the steering wheel held) [rad/(N·m)].
+  double steering_compliance_rad_per_nm = 0.0;
+  Integrator integrator = Integrator::kRk4;  // method for the 20-state ODE (vehicle file)
 
-  MagicFormulaParams tire;     // the same tyre on all four corners
-  PowertrainConfig powertrain; // driveline, brakes, steering (front-wheel drive)
+  MagicFormulaParams tire;      // the same tyre on all four corners
+  PowertrainConfig powertrain;  // driveline, brakes, steering (front-wheel drive)
 
   // Derived by derive_lumped16() (done by load_lumped16()).
   struct Derived {
     double sprung_mass_kg = 0;
     double wheelbase_m = 0;
-    double sprung_cg_height_m = 0;          // above ground at static ride [m]
+    double sprung_cg_height_m = 0;                        // above ground at static ride [m]
     std::array<Eigen::Vector3d, kCorners> attach_body{};  // wheel centre at static ride, body [m]
     std::array<Eigen::Vector3d, kCorners> force_point_body{};  // roll-centre points, body [m]
-    std::array<double, kCorners> static_load_n{};   // tyre normal load at static ride [N]
-    std::array<double, kCorners> spring_preload_n{}; // spring force at static ride [N]
+    std::array<double, kCorners> static_load_n{};     // tyre normal load at static ride [N]
+    std::array<double, kCorners> spring_preload_n{};  // spring force at static ride [N]
     std::array<double, kCorners> static_wheel_centre_height_m{};  // above ground [m]
     std::array<WheelParams, kCorners> wheel{};
   } d;
@@ -97,8 +116,20 @@ struct Lumped16Model {
 inline constexpr int kLumped16OdeSize = 20;
 using Lumped16Vector = Eigen::Matrix<double, kLumped16OdeSize, 1>;
 enum Lumped16Index : int {
-  kLX = 0, kLY = 1, kLZ = 2, kLRoll = 3, kLPitch = 4, kLYaw = 5, kLVx = 6, kLVy = 7, kLVz = 8,
-  kLP = 9, kLQ = 10, kLR = 11, kLWheelZ = 12, kLWheelVz = 16,
+  kLX = 0,
+  kLY = 1,
+  kLZ = 2,
+  kLRoll = 3,
+  kLPitch = 4,
+  kLYaw = 5,
+  kLVx = 6,
+  kLVy = 7,
+  kLVz = 8,
+  kLP = 9,
+  kLQ = 10,
+  kLR = 11,
+  kLWheelZ = 12,
+  kLWheelVz = 16,
 };
 
 struct Lumped16Inputs {
@@ -113,19 +144,20 @@ struct Lumped16State {
   IntegratorState<kLumped16OdeSize> integrator{};
   std::array<WheelState, kCorners> wheel{};
   DrivelineState driveline{};
-  double rack_travel_m = 0;             // rack position, positive steers left [m] (state)
+  double rack_travel_m = 0;  // rack position, positive steers left [m] (state)
   std::array<road::RoadHint, kCorners> hint{};
 
   // Outputs of the last step.
-  std::array<double, kCorners> wheel_load_n{};     // tyre normal loads [N]
-  std::array<double, kCorners> road_wheel_angle_rad{};  // positive left [rad]
-  std::array<WheelOutput, kCorners> tyre{};        // per-corner tyre output
-  Eigen::Vector3d accel_body_mps2 = Eigen::Vector3d::Zero();   // sprung CG acceleration, body
+  std::array<double, kCorners> wheel_load_n{};          // tyre normal loads [N]
+  std::array<double, kCorners> road_wheel_angle_rad{};  // positive left, incl. compliance [rad]
+  std::array<double, kCorners> compliance_steer_rad{};  // its compliance + roll steer part [rad]
+  std::array<WheelOutput, kCorners> tyre{};             // per-corner tyre output
+  Eigen::Vector3d accel_body_mps2 = Eigen::Vector3d::Zero();  // sprung CG acceleration, body
   Eigen::Vector3d angular_accel_body_radps2 = Eigen::Vector3d::Zero();  // body [rad/s²]
   double engine_speed_radps = 0;
-  int gear = 0;                         // 1 … n in D, -1 in R, 0 in P/N
+  int gear = 0;  // 1 … n in D, -1 in R, 0 in P/N
   double time_s = 0;
-  std::uint64_t non_finite_steps = 0;   // steps refused for a non-finite result
+  std::uint64_t non_finite_steps = 0;  // steps refused for a non-finite result
 };
 
 // Fills model.d from the parameters (not rt-safe only in that it may be called at configure time;
@@ -152,13 +184,34 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
 // Specific force (acceleration minus gravity) at a point fixed to the sprung body, body frame
 // [m/s²] (at rest on flat ground: (0, 0, +g)). point_body: from the sprung CG [m]. Uses the last
 // step's accelerations (rt-safe).
-Eigen::Vector3d specific_force_at(const Lumped16State& s, const Eigen::Vector3d& point_body) noexcept;
+Eigen::Vector3d specific_force_at(const Lumped16State& s,
+                                  const Eigen::Vector3d& point_body) noexcept;
 
 // Body-to-earth rotation of the sprung mass (Z-Y-X Euler angles of the state).
 Eigen::Matrix3d body_to_earth(const Lumped16Vector& x) noexcept;
 
+// Linear-range cornering of one axle (both tyres) at static load, steady state.
+struct Lumped16AxleCornering {
+  double tyre_npr = 0;  // 2·Ky(static corner load) [N/rad]
+  // Slip-angle loss per N of axle lateral force from each compliance (> 0 understeer for the
+  // front, i.e. softer; the rear's terms count the same way: > 0 makes the axle softer) [rad/N].
+  double steering_rad_per_n = 0;       // c_s·(t_p0 + t_m), front only
+  double lateral_force_rad_per_n = 0;  // −e_f (front), −e_r (rear)
+  double roll_rad_per_n = 0;           // −eps·(phi_s / a_y) / (axle mass share)
+  double effective_npr = 0;            // 1 / (1/tyre + the three above) [N/rad]
+};
+struct Lumped16Cornering {
+  Lumped16AxleCornering front, rear;
+  double roll_gradient_rad_per_mps2 = 0;  // body roll / a_y (springs, bars, tyres in series)
+  double front_suspension_roll_per_body_roll = 0;  // phi_s,f / phi [-]
+  double rear_suspension_roll_per_body_roll = 0;   // phi_s,r / phi [-]
+  double front_pneumatic_trail_m = 0;              // t_p0 = Dt at the static front corner load [m]
+};
+Lumped16Cornering lumped16_cornering(const Lumped16Model& m) noexcept;
+
 // The linear single-track model with the same mass, inertia, geometry and steering ratio, and
-// axle cornering stiffnesses 2·Ky(static corner load) of the tyre (for validation).
+// the effective axle cornering stiffnesses of lumped16_cornering(): the tyres 2·Ky(static corner
+// load) in series with the compliance, roll and steering-system steer (for validation).
 SingleTrackParams equivalent_single_track(const Lumped16Model& m) noexcept;
 
 }  // namespace drivesim::vehicle
