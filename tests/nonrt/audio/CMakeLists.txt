@@ -1,0 +1,21 @@
+# Tests of nonrt/audio (mirrors the source), and its benchmark.
+pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
+
+add_executable(nonrt_audio_test
+  synth_test.cpp
+  config_test.cpp
+  telemetry_test.cpp
+  sink_test.cpp
+  offline_test.cpp
+  spectrum.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/../../support/alloc_counter.cpp)
+target_link_libraries(nonrt_audio_test PRIVATE drivesim_audio PkgConfig::SNDFILE GTest::gtest_main)
+target_include_directories(nonrt_audio_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../support)
+target_compile_definitions(nonrt_audio_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
+gtest_discover_tests(nonrt_audio_test TEST_PREFIX "audio." DISCOVERY_TIMEOUT 30)
+
+# Benchmark (run: build/bin/audio_bench; figures in docs/audio.md).
+add_executable(audio_bench audio_bench.cpp)
+target_link_libraries(audio_bench PRIVATE drivesim_audio benchmark::benchmark)
+target_compile_definitions(audio_bench PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
+set_target_properties(audio_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
