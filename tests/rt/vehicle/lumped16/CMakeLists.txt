@@ -9,3 +9,12 @@ target_include_directories(rt_vehicle_lumped16_test PRIVATE ${PROJECT_SOURCE_DIR
 target_compile_definitions(rt_vehicle_lumped16_test PRIVATE
   DRIVESIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(rt_vehicle_lumped16_test DISCOVERY_TIMEOUT 30)
+
+# Cost per step of lumped16 and of the single-track model with each integrator.
+# Run: build/bin/vehicle_models_bench (figures in docs/vehicle/lumped16.md).
+add_executable(vehicle_models_bench ${PROJECT_SOURCE_DIR}/bench/vehicle_models_bench.cpp)
+target_link_libraries(vehicle_models_bench PRIVATE drivesim_lumped16 benchmark::benchmark)
+target_compile_definitions(vehicle_models_bench PRIVATE
+  DRIVESIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+set_target_properties(vehicle_models_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY
+                      ${CMAKE_BINARY_DIR}/bin)

@@ -28,8 +28,8 @@
 //   front  d_delta = c_s·(M_k,FL + M_k,FR) + e_f·(Fy_FL + Fy_FR) + eps_f·phi_s,f
 //   rear   d_delta = e_r·(Fy_RL + Fy_RR) + eps_r·phi_s,r
 // with the kingpin moments M_k = Mz − t_m·Fy ∓ r_s·Fx (left −, right +; t_m, r_s from the
-// power train's steering) and the last tick's tyre outputs (the steering system is stiff next to
-// the tyre's relaxation, so the one-tick lag is well inside the loop's stability; see the doc),
+// power train's steering) from the last tick's tyre outputs (an explicit loop with the pole
+// −C_tyre·D per tick at worst: the loader requires |C_tyre·D| < 1 per axle; see the doc), and
 // phi_s the axle's suspension roll (from the wheel travels, + right side down).
 
 #include <Eigen/Core>
