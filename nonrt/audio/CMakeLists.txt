@@ -25,3 +25,10 @@ target_link_libraries(drivesim-audio PRIVATE drivesim_audio drivesim_version)
 
 include(GNUInstallDirs)
 install(TARGETS drivesim-audio RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# A stand-in source of telemetry with engine speed, gear and tyre slip: a scenario run in
+# virtual time with the lumped 16-DOF vehicle (until the core publishes these).
+add_executable(drivesim-audio-batch app/audio_batch_main.cpp)
+target_link_libraries(drivesim-audio-batch PRIVATE drivesim_lumped16 drivesim_driver
+                      drivesim_version)
+install(TARGETS drivesim-audio-batch RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
