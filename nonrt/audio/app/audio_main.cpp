@@ -235,17 +235,18 @@ int main(int argc, char** argv) {
   std::unique_ptr<audio::AlsaSink> alsa_sink;
   std::vector<audio::AudioSink*> sinks;
   try {
-    if (out) {
-      owned.push_back(audio::open_wav_sink(*out, wav));
-      sinks.push_back(owned.back().get());
-    }
+    // The device first: when it cannot be opened no empty WAV file is left behind.
     if (alsa_device) {
       alsa.device = *alsa_device;
       alsa.max_block_frames =
           static_cast<std::size_t>(std::lround(block_ms * audio::kSampleRateHz / 1000.0));
       alsa_sink = audio::open_alsa_sink(alsa);
-      sinks.push_back(alsa_sink.get());
     }
+    if (out) {
+      owned.push_back(audio::open_wav_sink(*out, wav));
+      sinks.push_back(owned.back().get());
+    }
+    if (alsa_sink) sinks.push_back(alsa_sink.get());
   } catch (const std::exception& e) {
     std::cerr << "drivesim-audio: " << e.what() << "\n";
     return 1;

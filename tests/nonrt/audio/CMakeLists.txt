@@ -14,6 +14,15 @@ target_include_directories(nonrt_audio_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/
 target_compile_definitions(nonrt_audio_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 gtest_discover_tests(nonrt_audio_test TEST_PREFIX "audio." DISCOVERY_TIMEOUT 30)
 
+# The programs as processes.
+add_executable(nonrt_audio_app_test app_test.cpp)
+target_link_libraries(nonrt_audio_app_test PRIVATE PkgConfig::SNDFILE GTest::gtest_main)
+target_compile_definitions(nonrt_audio_app_test PRIVATE
+  DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
+  DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(nonrt_audio_app_test drivesim-audio drivesim-audio-batch)
+gtest_discover_tests(nonrt_audio_app_test TEST_PREFIX "audio." DISCOVERY_TIMEOUT 30)
+
 # Benchmark (run: build/bin/audio_bench; figures in docs/audio.md).
 add_executable(audio_bench audio_bench.cpp)
 target_link_libraries(audio_bench PRIVATE drivesim_audio benchmark::benchmark)
