@@ -51,6 +51,7 @@ SimBus::SimBus(int fd, const SimBusOptions& o, std::string bound_path, std::stri
     : fd_(fd), options_(o), bound_path_(std::move(bound_path)), peer_path_(std::move(peer_path)) {
   filters_[0] = Filter{0, 0};
   rng_ = o.seed ? o.seed : 1;
+  owner_pid_ = ::getpid();
 }
 
 std::pair<std::unique_ptr<SimBus>, std::unique_ptr<SimBus>> SimBus::pair(const SimBusOptions& a,
@@ -90,7 +91,8 @@ SimBus::~SimBus() { close(); }
 void SimBus::close() noexcept {
   if (fd_ >= 0) ::close(fd_);
   fd_ = -1;
-  if (!bound_path_.empty()) ::unlink(bound_path_.c_str());
+  // Only the process that bound the path removes it (not a forked child's copy).
+  if (!bound_path_.empty() && ::getpid() == owner_pid_) ::unlink(bound_path_.c_str());
   bound_path_.clear();
 }
 

@@ -54,7 +54,8 @@ class SimBus final : public Bus {
   // Test injection: force the controller bus-off (send refuses) or back to error-active.
   void inject_bus_off(bool off) noexcept;
   void set_options(const SimBusOptions& o) noexcept { options_ = o; }
-  // Closes the socket (the peer of a pair() then sees kClosed).
+  // Closes the socket (the peer of a pair() then sees kClosed once no process holds its end)
+  // and removes a bound socket path (only in the process that bound it, not in a forked child).
   void close() noexcept;
 
  private:
@@ -67,7 +68,8 @@ class SimBus final : public Bus {
 
   int fd_ = -1;
   SimBusOptions options_;
-  std::string bound_path_;  // bind(): unlinked on close
+  std::string bound_path_;  // bind(): unlinked on close by the process that bound it
+  int owner_pid_ = 0;
   std::string peer_path_;
   std::array<Filter, kMaxFilters> filters_{};
   std::size_t n_filters_ = 1;  // accept everything until set_filters()
