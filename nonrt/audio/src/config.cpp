@@ -45,8 +45,8 @@ AudioModel read_audio_model(const config::Document& doc) {
 
   TableReader e = root.table("engine");
   auto& ep = m.engine;
-  ep.cylinders = static_cast<int>(e.integer("cylinders", 1, 16, "-"));
-  ep.harmonics = static_cast<int>(e.integer("harmonics", 1, kMaxHarmonics, "-"));
+  ep.cylinders = static_cast<int>(e.integer("cylinders", 1, 16, "cylinders"));
+  ep.harmonics = static_cast<int>(e.integer("harmonics", 1, kMaxHarmonics, "harmonics"));
   ep.level_dbfs = e.number("level_dbfs", {-120.0, 0.0}, "dBFS");
   ep.idle_speed_rpm = e.number("idle_speed_rpm", {100.0, 3000.0}, "rpm");
   ep.load_gain_db = e.number("load_gain_db", {0.0, 40.0}, "dB");
