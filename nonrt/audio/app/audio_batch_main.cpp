@@ -38,8 +38,9 @@ options:
   -s, --scenario FILE   the scenario to run
   -o, --csv FILE        where to write the telemetry
       --vehicle FILE    lumped 16-DOF vehicle file (default:
-                        config/vehicles/acura_tsx_lumped16.toml, from the working directory
-                        or beside the build)
+                        config/vehicles/acura_tsx_lumped16.toml, from the working directory,
+                        beside the build, or installed under
+                        PREFIX/share/drivesim/)
       --every N         write every Nth 1 ms tick (default: 10, i.e. 100 rows per second)
   -q, --quiet           only errors
   -h, --help            this text
@@ -60,6 +61,9 @@ fs::path beside_build(const fs::path& rel) {
   if (!ec) {
     const fs::path p = exe.parent_path().parent_path().parent_path() / rel;
     if (fs::exists(p)) return p;
+    // Installed: PREFIX/bin/drivesim-audio-batch and PREFIX/share/drivesim/config/.
+    const fs::path installed = exe.parent_path().parent_path() / "share/drivesim" / rel;
+    if (fs::exists(installed)) return installed;
   }
   return rel;
 }

@@ -55,7 +55,8 @@ options:
       --periods N          ALSA periods per buffer (default: 3); latency ~ period x periods,
                            warned about when the granted buffer is 20 ms or more
   -c, --config FILE        synthesis parameters (default: config/audio/sedan.toml in the
-                           working directory, else the one beside the build)
+                           working directory, else beside the build, else the
+                           installed PREFIX/share/drivesim/config/audio/sedan.toml)
       --seed N             noise seed (default: audio.seed of the config); the same seed and
                            run give the same samples, bit for bit
       --block-ms MS        render block, inputs are sampled once per block (default: 5,
@@ -94,6 +95,9 @@ fs::path default_config() {
   if (!ec) {
     const fs::path beside = exe.parent_path().parent_path().parent_path() / rel;
     if (fs::exists(beside)) return beside;
+    // Installed: PREFIX/bin/drivesim-audio and PREFIX/share/drivesim/config/.
+    const fs::path installed = exe.parent_path().parent_path() / "share/drivesim" / rel;
+    if (fs::exists(installed)) return installed;
   }
   return rel;
 }
