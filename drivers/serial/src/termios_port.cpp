@@ -89,7 +89,9 @@ bool TermiosPort::open(const PortSettings& s, std::string* error) {
   t.c_iflag &= ~static_cast<tcflag_t>(IXON | IXOFF | IXANY);
   if (s.flow == FlowControl::kRtsCts) t.c_cflag |= CRTSCTS;
   if (s.flow == FlowControl::kXonXoff) t.c_iflag |= IXON | IXOFF;
-  t.c_cc[VMIN] = 0;
+  // VMIN = 1 with O_NONBLOCK: an empty buffer reads as EAGAIN (VMIN = 0 would read as 0, which
+  // is indistinguishable from the end of file of a hung-up tty).
+  t.c_cc[VMIN] = 1;
   t.c_cc[VTIME] = 0;
   if (::cfsetispeed(&t, speed) < 0 || ::cfsetospeed(&t, speed) < 0)
     return fail("cfsetspeed failed: " + errno_text(errno));
@@ -118,7 +120,7 @@ IoResult TermiosPort::read(std::span<std::uint8_t> buf, std::int64_t timeout_ns)
   for (;;) {
     const ssize_t n = ::read(fd_, buf.data(), buf.size());
     if (n > 0) return {IoStatus::kOk, static_cast<std::size_t>(n)};
-    if (n == 0) {  // end of file: the other side hung up
+    if (n == 0) {  // end of file: the tty was hung up (vhangup on a USB unplug)
       hung_up_ = true;
       return {IoStatus::kDisconnected, 0};
     }

@@ -1,8 +1,9 @@
 #pragma once
 // The termios backend: any tty the kernel offers (/dev/ttyS*, /dev/ttyUSB*, /dev/ttyACM*) and
 // pseudo-terminals (/dev/pts/*). Opened non-blocking with O_NOCTTY, exclusive (TIOCEXCL), raw
-// (cfmakeraw), CLOCAL|CREAD, VMIN = VTIME = 0; I/O waits with poll(). A hang-up (POLLHUP, EIO, or
-// end of file) marks the port disconnected. Standard rates only (termios_baud_supported).
+// (cfmakeraw), CLOCAL|CREAD, VMIN = 1, VTIME = 0; I/O waits with poll(). A hang-up (POLLHUP, EIO,
+// or end of file) marks the port disconnected. Standard rates only (termios_baud_supported).
+// A pseudo-terminal accepts but ignores the line settings (the kernel keeps CS8, no parity).
 
 #include "drivesim/serial/port.hpp"
 
