@@ -313,11 +313,24 @@ Lumped16Cornering lumped16_cornering(const Lumped16Model& m) noexcept {
   c.rear.lateral_force_rad_per_n = -m.rear.lateral_force_steer_rad_per_n;
   c.rear.roll_rad_per_n = -m.rear.roll_steer_rad_per_rad * c.roll_gradient_rad_per_mps2 *
                           c.rear_suspension_roll_per_body_roll / mass_r;
-  for (Lumped16AxleCornering* a : {&c.front, &c.rear}) {
-    const double compliance =
-        1.0 / a->tyre_npr + a->steering_rad_per_n + a->lateral_force_rad_per_n + a->roll_rad_per_n;
-    a->effective_npr = compliance > 0.0 ? 1.0 / compliance : 0.0;
-  }
+  // The aligning moments act on the body's yaw balance: each axle's lateral force acts as if its
+  // pneumatic trail behind the axle, which moves force from the rear to the front axle:
+  //   Fy_f = m·a_y·(b + t_r)/(L − t_f + t_r),  Fy_r = m·a_y·(a − t_f)/(L − t_f + t_r).
+  // The single-track model has no trail; per N of its axle force (m·a_y·b/L front) the slip angle
+  // is therefore k_f = (b + t_r)·L/(b·(L − t_f + t_r)) times the series value (k_r likewise).
+  const MfCoefficients cr = mf_coefficients(m.tire, d.static_load_n[kRl], 1.0);
+  c.rear_pneumatic_trail_m = cr.dt_m;
+  const double trail_f = c.front_pneumatic_trail_m, trail_r = c.rear_pneumatic_trail_m;
+  const double k_f = (m.cg_to_rear_m + trail_r) * L / (m.cg_to_rear_m * (L - trail_f + trail_r));
+  const double k_r = (m.cg_to_front_m - trail_f) * L / (m.cg_to_front_m * (L - trail_f + trail_r));
+  auto finish = [](Lumped16AxleCornering& a, double k) {
+    const double series =
+        1.0 / a.tyre_npr + a.steering_rad_per_n + a.lateral_force_rad_per_n + a.roll_rad_per_n;
+    a.aligning_moment_rad_per_n = (k - 1.0) * series;
+    a.effective_npr = series * k > 0.0 ? 1.0 / (series * k) : 0.0;
+  };
+  finish(c.front, k_f);
+  finish(c.rear, k_r);
   return c;
 }
 

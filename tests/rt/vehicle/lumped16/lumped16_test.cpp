@@ -87,6 +87,14 @@ std::string load_error(const std::filesystem::path& file) {
   return "";
 }
 
+// Least-squares line y = slope·x + intercept.
+struct LineFit {
+  double sx = 0, sy = 0, sxx = 0, sxy = 0, n = 0;
+  void add(double x, double y) { sx += x, sy += y, sxx += x * x, sxy += x * y, n += 1; }
+  double slope() const { return (n * sxy - sx * sy) / (n * sxx - sx * sx); }
+  double intercept() const { return (sy - slope() * sx) / n; }
+};
+
 // Throttle PI holding a target speed in D (test-local driver).
 struct SpeedHold {
   double integral = 0.0;
@@ -205,17 +213,13 @@ TEST(Lumped16, SteadyStateYawGainMatchesTheSingleTrackModelInTheLinearRange) {
   }
 }
 
-TEST(Lumped16, EffectiveAxleCorneringStiffnessesAreTheMeasuredCars) {
-  // The measured car's cornering compliances (docs: Df 6.7, Dr 3.1 deg/g) give axle stiffnesses
-  // W_axle / D = 82.84 and 114.41 kN/rad. In a steady 0.15 g turn each axle's lateral force over
-  // its slip angle at the steering wheel's command (kinematic steer, no compliance) is what a
-  // test track measures; it must be those figures (the tyres alone give 155 / 118 kN/rad).
+TEST(Lumped16, CorneringCompliancesAreTheMeasuredCars) {
+  // Bundorf's cornering compliance of an axle is its slip angle per g of lateral acceleration,
+  // taken against the steering wheel's command (kinematic steer: the compliance steer counts
+  // into it), so that K = Df − Dr. The measured car: Df 6.7, Dr 3.1 deg/g (its tyres alone,
+  // 2·Ky at the static loads, would give 3.57 and 3.01 deg/g). Measured here as a test track
+  // does: a steady ~0.15 g turn at 20 m/s, the slip angles from the body's velocities at the axles.
   const Lumped16Model& m = tsx();
-  const double L = m.cg_to_front_m + m.cg_to_rear_m;
-  const double w_f = m.mass_kg * kG * m.cg_to_rear_m / L,
-               w_r = m.mass_kg * kG * m.cg_to_front_m / L;
-  const double cf_measured = w_f / (6.7 * M_PI / 180.0);
-  const double cr_measured = w_r / (3.1 * M_PI / 180.0);
   Lumped16State s = initial_lumped16_state(m, flat(), 0, 0, 0, 20.0, Selector::D);
   Lumped16Inputs in;
   in.selector = Selector::D;
@@ -231,28 +235,29 @@ TEST(Lumped16, EffectiveAxleCorneringStiffnessesAreTheMeasuredCars) {
   const double x_f = m.d.attach_body[kFl].x(), x_r = m.d.attach_body[kRl].x();  // from sprung CG
   const double alpha_f = 0.5 * (kin.left_angle_rad + kin.right_angle_rad) - (v + x_f * r) / u;
   const double alpha_r = -(v + x_r * r) / u;
-  // Axle lateral forces in the body frame.
-  auto body_fy = [&](int i) {
-    const double d = s.road_wheel_angle_rad[i];
-    return s.tyre[i].fx_n * std::sin(d) + s.tyre[i].fy_n * std::cos(d);
-  };
-  const double cf = (body_fy(kFl) + body_fy(kFr)) / alpha_f;
-  const double cr = (body_fy(kRl) + body_fy(kRr)) / alpha_r;
+  const double ay_g = u * r / kG;
+  const double d_f = alpha_f / ay_g * 180 / M_PI, d_r = alpha_r / ay_g * 180 / M_PI;  // deg/g
   const Lumped16Cornering c = lumped16_cornering(m);
+  const double L = m.cg_to_front_m + m.cg_to_rear_m;
+  const double w_f = m.mass_kg * kG * m.cg_to_rear_m / L,
+               w_r = m.mass_kg * kG * m.cg_to_front_m / L;
   std::printf(
-      "ay %.3f g: effective Cf %.0f N/rad (measured car %.0f, tyres %.0f), Cr %.0f N/rad "
-      "(measured car %.0f, tyres %.0f); compliance steer front %.3f deg, rear %.3f deg\n",
-      u * r / kG, cf, cf_measured, c.front.tyre_npr, cr, cr_measured, c.rear.tyre_npr,
-      s.compliance_steer_rad[kFl] * 180 / M_PI, s.compliance_steer_rad[kRl] * 180 / M_PI);
-  ASSERT_GT(u * r, 0.1 * kG);
-  ASSERT_LT(u * r, 0.2 * kG);
-  EXPECT_NEAR(cf, cf_measured, 0.05 * cf_measured);
-  EXPECT_NEAR(cr, cr_measured, 0.05 * cr_measured);
-  // And the single-track model the core and vehicle-info use says the same.
+      "ay %.3f g: Df %.2f deg/g (measured car 6.7, tyres %.2f), Dr %.2f deg/g (measured "
+      "car 3.1, tyres %.2f), Df − Dr %.2f deg/g; compliance steer front %.3f deg, rear "
+      "%.3f deg\n",
+      ay_g, d_f, w_f / c.front.tyre_npr * 180 / M_PI, d_r, w_r / c.rear.tyre_npr * 180 / M_PI,
+      d_f - d_r, s.compliance_steer_rad[kFl] * 180 / M_PI,
+      s.compliance_steer_rad[kRl] * 180 / M_PI);
+  ASSERT_GT(ay_g, 0.1);
+  ASSERT_LT(ay_g, 0.2);
+  EXPECT_NEAR(d_f, 6.7, 0.05 * 6.7);
+  EXPECT_NEAR(d_r, 3.1, 0.05 * 3.1);
+  // The single-track model vehicle-info reports has the measured car's axle stiffnesses W/D.
   const SingleTrackParams st = equivalent_single_track(m);
-  EXPECT_NEAR(st.front_cornering_stiffness_npr, cf_measured, 0.02 * cf_measured);
-  EXPECT_NEAR(st.rear_cornering_stiffness_npr, cr_measured, 0.02 * cr_measured);
-  EXPECT_NEAR(understeer_gradient(st) * kDegPerG, 3.6, 0.1);
+  const double cf_measured = w_f / (6.7 * M_PI / 180.0), cr_measured = w_r / (3.1 * M_PI / 180.0);
+  EXPECT_NEAR(st.front_cornering_stiffness_npr, cf_measured, 0.01 * cf_measured);
+  EXPECT_NEAR(st.rear_cornering_stiffness_npr, cr_measured, 0.01 * cr_measured);
+  EXPECT_NEAR(understeer_gradient(st) * kDegPerG, 3.6, 0.05);
 }
 
 TEST(Lumped16, ConstantRadiusUndersteerGradientIsTheMeasuredCars) {
@@ -271,7 +276,8 @@ TEST(Lumped16, ConstantRadiusUndersteerGradientIsTheMeasuredCars) {
   in.selector = Selector::D;
   SpeedHold hold;
   double delta_i = 0.0;  // integral part of the road-wheel angle [rad]
-  double sx = 0, sy = 0, sxx = 0, sxy = 0, n = 0, max_radial_error = 0.0;
+  LineFit fit, band[3];  // 0.1–0.4 g, and 0.1–0.2, 0.2–0.3, 0.3–0.4 g (reported only)
+  double max_radial_error = 0.0;
   const double settle_s = 10.0, t_end = settle_s + (v1 - v0) / ramp;
   for (long k = 0; k < std::lround(t_end / kDt); ++k) {
     const double t = s.time_s;
@@ -297,13 +303,16 @@ TEST(Lumped16, ConstantRadiusUndersteerGradientIsTheMeasuredCars) {
     const double ay = s.x(kLVx) * s.x(kLR);  // = V²/R on the circle
     if (t > settle_s && ay >= 0.1 * kG && ay <= 0.4 * kG) {
       const double x = ay / kG, y = in.steering_wheel_angle_rad / ratio * 180.0 / M_PI;
-      sx += x, sy += y, sxx += x * x, sxy += x * y, n += 1;
+      fit.add(x, y);
+      band[std::clamp(static_cast<int>((x - 0.1) * 10.0), 0, 2)].add(x, y);
       max_radial_error = std::max(max_radial_error, std::abs(radial_error));
     }
   }
-  ASSERT_GT(n, 1000) << "the run never covered 0.1–0.4 g";
-  const double slope = (n * sxy - sx * sy) / (n * sxx - sx * sx);  // deg/g
-  const double intercept = (sy - slope * sx) / n;                  // deg
+  ASSERT_GT(fit.n, 1000) << "the run never covered 0.1–0.4 g";
+  const double slope = fit.slope();          // deg/g
+  const double intercept = fit.intercept();  // deg
+  std::printf("local gradients: %.2f (0.1–0.2 g), %.2f (0.2–0.3 g), %.2f (0.3–0.4 g) deg/g\n",
+              band[0].slope(), band[1].slope(), band[2].slope());
   std::printf(
       "constant radius %.0f m: understeer gradient %.2f deg/g (measured car 3.6, "
       "single-track prediction %.2f), intercept %.3f deg (L/R %.3f deg), radius held "
@@ -490,17 +499,17 @@ TEST(Lumped16, LoaderRefusesAnOutOfRangeValueNamingFileLineAndKey) {
   };
   const Case cases[] = {
       {"wheel_rate_n_per_m = 28000.0", "wheel_rate_n_per_m = -1.0", "rear_axle.wheel_rate_n_per_m"},
-      {"steering_compliance_rad_per_nm = 7.64e-5", "steering_compliance_rad_per_nm = -1e-5",
+      {"steering_compliance_rad_per_nm = 7.24e-5", "steering_compliance_rad_per_nm = -1e-5",
        "chassis.steering_compliance_rad_per_nm"},
       {"roll_steer_rad_per_rad = -0.08", "roll_steer_rad_per_rad = -0.8",
        "front_axle.roll_steer_rad_per_rad"},
-      {"lateral_force_steer_rad_per_n = -2.6e-7", "lateral_force_steer_rad_per_n = 3e-5",
+      {"lateral_force_steer_rad_per_n = -5.3e-7", "lateral_force_steer_rad_per_n = 3e-5",
        "rear_axle.lateral_force_steer_rad_per_n"},
       // In range, but softer than the tyres themselves: the explicit compliance loop's limit.
-      {"steering_compliance_rad_per_nm = 7.64e-5", "steering_compliance_rad_per_nm = 3e-4",
+      {"steering_compliance_rad_per_nm = 7.24e-5", "steering_compliance_rad_per_nm = 3e-4",
        "chassis.steering_compliance_rad_per_nm"},
       // Rear steer with the force stiffer than the tyres' compliance: a negative axle.
-      {"lateral_force_steer_rad_per_n = -2.6e-7", "lateral_force_steer_rad_per_n = 1e-5",
+      {"lateral_force_steer_rad_per_n = -5.3e-7", "lateral_force_steer_rad_per_n = 1e-5",
        "rear_axle.lateral_force_steer_rad_per_n"},
       {"integrator = \"rk4\"", "integrator = \"rk5\"", "vehicle.integrator"},
   };

@@ -190,15 +190,18 @@ Eigen::Vector3d specific_force_at(const Lumped16State& s,
 // Body-to-earth rotation of the sprung mass (Z-Y-X Euler angles of the state).
 Eigen::Matrix3d body_to_earth(const Lumped16Vector& x) noexcept;
 
-// Linear-range cornering of one axle (both tyres) at static load, steady state.
+// Linear-range cornering of one axle (both tyres) at static load, steady state, as the
+// single-track model sees it: slip angle per N of its axle force (m·a_y·b/L front, m·a_y·a/L rear)
+// from each source. The sum is the axle's cornering compliance; D·W_axle is Bundorf's D in
+// rad/g, and the understeer gradient is D_f·W_f − D_r·W_r.
 struct Lumped16AxleCornering {
   double tyre_npr = 0;  // 2·Ky(static corner load) [N/rad]
-  // Slip-angle loss per N of axle lateral force from each compliance (> 0 understeer for the
-  // front, i.e. softer; the rear's terms count the same way: > 0 makes the axle softer) [rad/N].
-  double steering_rad_per_n = 0;       // c_s·(t_p0 + t_m), front only
-  double lateral_force_rad_per_n = 0;  // −e_f (front), −e_r (rear)
-  double roll_rad_per_n = 0;           // −eps·(phi_s / a_y) / (axle mass share)
-  double effective_npr = 0;            // 1 / (1/tyre + the three above) [N/rad]
+  // Slip angle per N [rad/N]; > 0 makes the axle softer (for the front: more understeer).
+  double steering_rad_per_n = 0;         // c_s·(t_p0 + t_m), front only
+  double lateral_force_rad_per_n = 0;    // −e
+  double roll_rad_per_n = 0;             // −eps·(phi_s / a_y) / (axle mass share)
+  double aligning_moment_rad_per_n = 0;  // the aligning moments' share of the yaw balance
+  double effective_npr = 0;  // 1 / (1/tyre + the four above): the single-track stiffness [N/rad]
 };
 struct Lumped16Cornering {
   Lumped16AxleCornering front, rear;
@@ -206,6 +209,7 @@ struct Lumped16Cornering {
   double front_suspension_roll_per_body_roll = 0;  // phi_s,f / phi [-]
   double rear_suspension_roll_per_body_roll = 0;   // phi_s,r / phi [-]
   double front_pneumatic_trail_m = 0;              // t_p0 = Dt at the static front corner load [m]
+  double rear_pneumatic_trail_m = 0;               // the same at the rear [m]
 };
 Lumped16Cornering lumped16_cornering(const Lumped16Model& m) noexcept;
 
