@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "audio_test_support.hpp"
+#include "spectrum.hpp"
 
 namespace drivesim::audio {
 namespace {
@@ -75,6 +76,29 @@ TEST(AudioOffline, NoSlipColumnsMeansNoSqueal) {
   const OfflineSummary sum = render_run(m, run, sinks, {});
   EXPECT_FALSE(sum.squeal_possible);
   EXPECT_EQ(sum.component_rms_dbfs[static_cast<std::size_t>(Component::kSqueal)], -200.0);
+}
+
+TEST(AudioOffline, FiringFrequencyTracksTheRecordedEngineSpeed) {
+  // Rows every 0.5 s of a 1000 → 4000 rpm ramp: between rows the renderer interpolates, so
+  // the firing line (rpm/60 · 2 for four cylinders) follows the ramp, not the rows' steps.
+  const AudioModel m = test::sedan(bit(Component::kEngine));
+  std::string csv = "t_s,speed_mps,engine_rpm,throttle,brake,gear\n";
+  for (int i = 0; i <= 6; ++i) {
+    csv += std::to_string(0.5 * i) + ",10," + std::to_string(1000 + 1000 * i * 0.5) + ",0.3,0,2\n";
+  }
+  const Telemetry run = parse_telemetry_csv(csv, "ramp.csv");
+  MemorySink sink;
+  AudioSink* sinks[] = {&sink};
+  render_run(m, run, sinks, {});
+  for (double t : {0.75, 1.25, 1.9, 2.6}) {
+    const double rpm = 1000.0 + 1000.0 * t;
+    const double f_expected = rpm / 60.0 * 2.0;
+    // 0.1 s around t (the ramp moves the line by ±1.7 Hz inside it).
+    const auto at = static_cast<std::size_t>((t - 0.05) * 48000.0);
+    const std::span<const float> piece(sink.samples.data() + at, 4800);
+    const double f = test::peak_frequency(piece, 20.0, 400.0, 0.5);
+    EXPECT_NEAR(f, f_expected, 3.0) << "t = " << t << " s";
+  }
 }
 
 TEST(AudioOffline, SameSeedSameFile) {
