@@ -1,0 +1,528 @@
+// The multibody 14-DOF model (rt/vehicle/multibody14) against physics on the shipped 2007 Acura
+// TSX file: static wheel loads, the suspension kinematics (designed signs, roll centres), the
+// linear-range yaw-rate gain against its equivalent single-track model, an ISO 4138
+// constant-radius test against the measured understeer gradient, braking and holding on a
+// grade, pulling away from rest, zero heap allocation in step() and refusal of non-finite input.
+// Each test states what it expects. No timing assertions.
+
+#include "drivesim/vehicle/multibody14.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <string>
+
+#include "alloc_counter.hpp"
+#include "drivesim/config/reader.hpp"
+
+namespace {
+
+using namespace drivesim::vehicle;
+namespace road = drivesim::road;
+
+constexpr double kG = 9.80665;  // [m/s²]
+constexpr double kDt = 0.001;   // [s]
+constexpr double kDeg = 180.0 / M_PI;
+
+const Multibody14Model& tsx() {
+  static const Multibody14Model m =
+      load_multibody14(DRIVESIM_SOURCE_DIR "/config/vehicles/acura_tsx_multibody14.toml");
+  return m;
+}
+
+const road::Road& flat() {
+  static const road::Road r;
+  return r;
+}
+
+void run(const Multibody14Model& m, Multibody14State& s, const Multibody14Inputs& in,
+         double seconds, const road::Road& rd = flat()) {
+  const long n = std::lround(seconds / kDt);
+  for (long i = 0; i < n; ++i) {
+    ASSERT_EQ(step(m, s, in, rd, kDt), StepStatus::kOk) << "t = " << s.time_s;
+  }
+}
+
+double load_sum(const Multibody14State& s) {
+  double f = 0;
+  for (double l : s.wheel_load_n) f += l;
+  return f;
+}
+
+}  // namespace
+
+TEST(Multibody14, SuspensionKinematicsHaveTheDesignedSignsAndPlausibleRollCentres) {
+  const Multibody14Model& m = tsx();
+  const char* names[2] = {"front MacPherson", "rear semi-trailing arm"};
+  for (int ax = 0; ax < 2; ++ax) {
+    const KinematicTable& t = m.d.kin[static_cast<std::size_t>(ax)];
+    const double s = 0.05;  // 50 mm of bump / rebound
+    const double camber_bump = t.at(kKinCamber, s) - t.at(kKinCamber, 0.0);
+    const double camber_reb = t.at(kKinCamber, -s) - t.at(kKinCamber, 0.0);
+    const double toe_bump = t.at(kKinToeIn, s) - t.at(kKinToeIn, 0.0);
+    const double track_bump = 2.0 * t.at(kKinCDy, s);
+    const double rc0 = t.at(kKinRollCentre, 0.0);
+    std::printf(
+        "%s: per 50 mm bump camber %+.3f deg (rebound %+.3f), toe-in %+.3f deg, track "
+        "%+.1f mm, wheel centre x %+.1f mm; roll centre %.1f mm at design, %.1f mm at "
+        "+50, %.1f mm at -50; motion ratios spring %.3f damper %.3f bar %.3f\n",
+        names[ax], camber_bump * kDeg, camber_reb * kDeg, toe_bump * kDeg, 1e3 * track_bump,
+        1e3 * t.at(kKinWcDx, s), 1e3 * rc0, 1e3 * t.at(kKinRollCentre, s),
+        1e3 * t.at(kKinRollCentre, -s), t.at(kKinSpringMr, 0.0), t.at(kKinDamperMr, 0.0),
+        t.at(kKinBarMr, 0.0));
+    // Static camber and toe as designed.
+    EXPECT_NEAR(t.at(kKinCamber, 0.0), (ax == 0 ? m.front : m.rear).static_camber_rad, 1e-6);
+    EXPECT_NEAR(t.at(kKinToeIn, 0.0), (ax == 0 ? m.front : m.rear).static_toe_in_rad, 1e-6);
+    // Negative camber gain in bump, positive in rebound (both mechanisms).
+    EXPECT_LT(camber_bump, -0.1 / kDeg);
+    EXPECT_GT(camber_reb, 0.1 / kDeg);
+    // Toe: front toe-out in bump (roll understeer), rear toe-in in bump (roll understeer).
+    if (ax == 0) {
+      EXPECT_LT(toe_bump, 0.0);
+    } else {
+      EXPECT_GT(toe_bump, 0.0);
+    }
+    EXPECT_LT(std::abs(toe_bump), 0.5 / kDeg);  // small: a bump-steer, not a steer
+    // Roll centres: above ground, below the wheel centre; the MacPherson's drops in bump.
+    EXPECT_GT(rc0, 0.01);
+    EXPECT_LT(rc0, 0.20);
+    if (ax == 0) {
+      EXPECT_LT(t.at(kKinRollCentre, s), rc0);
+    }
+    // Motion ratios of a plausible installation.
+    EXPECT_GT(t.at(kKinSpringMr, 0.0), 0.4);
+    EXPECT_LT(t.at(kKinSpringMr, 0.0), 1.05);
+  }
+  const Multibody14Linear lin = linear_figures(m);
+  std::printf(
+      "effective axle cornering stiffness front %.1f kN/rad (tyres %.1f), rear %.1f "
+      "kN/rad (tyres %.1f); roll gradient %.2f deg/g; roll steer front %+.3f rear %+.3f; "
+      "pneumatic trail %.1f mm\n",
+      1e-3 * lin.front_npr, 1e-3 * lin.tyre_front_npr, 1e-3 * lin.rear_npr,
+      1e-3 * lin.tyre_rear_npr, lin.roll_gradient_rad_per_mps2 * kG * kDeg, lin.front_roll_steer,
+      lin.rear_roll_steer, 1e3 * lin.front_pneumatic_trail_m);
+}
+
+TEST(Multibody14, StaticEquilibriumLoadsSumToWeightAndSplitByCgPosition) {
+  const Multibody14Model& m = tsx();
+  Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 0, Selector::P);
+  s.x(kMZ) += 0.02;  // disturb the start: the test sees a settling, not the designed state
+  s.x(kMRoll) = 0.01;
+  Multibody14Inputs in;
+  in.selector = Selector::P;
+  run(m, s, in, 4.0);
+  const double w = m.mass_kg * kG;
+  const double L = m.cg_to_front_m + m.cg_to_rear_m;
+  const double front = s.wheel_load_n[kFl] + s.wheel_load_n[kFr];
+  const double rear = s.wheel_load_n[kRl] + s.wheel_load_n[kRr];
+  std::printf(
+      "static loads FL %.1f FR %.1f RL %.1f RR %.1f N, sum %.1f N (m·g %.1f N), front "
+      "share %.4f (b/L %.4f); travel FL %.2f mm\n",
+      s.wheel_load_n[0], s.wheel_load_n[1], s.wheel_load_n[2], s.wheel_load_n[3], load_sum(s), w,
+      front / (front + rear), m.cg_to_rear_m / L, 1e3 * s.suspension_travel_m[0]);
+  EXPECT_NEAR(load_sum(s), w, 0.005 * w);
+  EXPECT_NEAR(front / (front + rear), m.cg_to_rear_m / L, 0.02 * m.cg_to_rear_m / L);
+  // Symmetric after settling, within what the tyres' lateral deflection keeps at rest: the
+  // disturbed start scrubbed the contact patches sideways (track change) and a stopped tyre does
+  // not relax, so a small left-right jacking difference remains (physical, < 0.1 %).
+  EXPECT_NEAR(s.wheel_load_n[kFl], s.wheel_load_n[kFr], 0.001 * s.wheel_load_n[kFl]);
+  EXPECT_LT(std::abs(s.x(kMVx)), 1e-3);
+  EXPECT_LT(std::abs(s.x(kMVz)), 1e-3);
+  EXPECT_LT(std::abs(s.suspension_travel_m[kFl]), 2e-3);  // back at the design ride height
+  const Eigen::Vector3d f = specific_force_at(s, Eigen::Vector3d(0.2, 0.37, 0.6));
+  EXPECT_NEAR(f.z(), kG, 0.01);
+  EXPECT_NEAR(f.x(), 0.0, 0.01);
+}
+
+TEST(Multibody14, SteadyStateYawGainMatchesTheEquivalentSingleTrackModelInTheLinearRange) {
+  // r/δ at ~20 m/s and ~0.15 g against u/(L + K·u²) of the single-track model whose axle
+  // stiffnesses include the compliance steer, roll steer and roll camber (linear_figures()).
+  const Multibody14Model& m = tsx();
+  const SingleTrackParams st = equivalent_single_track(m);
+  Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 20.0, Selector::N);
+  Multibody14Inputs in;
+  in.selector = Selector::N;
+  run(m, s, in, 0.5);
+  in.steering_wheel_angle_rad = 1.2 / kDeg * st.steering_ratio;  // 1.2° at the road wheels
+  run(m, s, in, 4.0);
+  const double u = s.x(kMVx);
+  const double r = s.x(kMR);
+  const double delta = in.steering_wheel_angle_rad / st.steering_ratio;  // the driver's command
+  const double gain = r / delta;
+  const double L = st.cg_to_front_m + st.cg_to_rear_m;
+  const double gain_st = u / (L + understeer_gradient(st) * u * u);
+  const double ay = u * r;
+  std::printf(
+      "at u = %.2f m/s: delta %.5f rad, r %.5f rad/s, ay %.3f m/s² (%.3f g); yaw gain "
+      "%.3f 1/s, single-track %.3f 1/s (Cf %.0f, Cr %.0f N/rad): %+.1f %%; roll %.3f deg, "
+      "compliance steer FL %.3f deg\n",
+      u, delta, r, ay, ay / kG, gain, gain_st, st.front_cornering_stiffness_npr,
+      st.rear_cornering_stiffness_npr, 100.0 * (gain / gain_st - 1.0), s.x(kMRoll) * kDeg,
+      s.x(kMCompliance + int{kFl}) * kDeg);
+  ASSERT_LT(std::abs(ay), 0.3 * kG) << "not in the linear range";
+  ASSERT_GT(std::abs(ay), 0.05 * kG) << "the test must turn";
+  EXPECT_NEAR(gain, gain_st, 0.10 * gain_st);
+  // Steady: the yaw rate has stopped changing.
+  const double r0 = s.x(kMR);
+  run(m, s, in, 0.5);
+  EXPECT_NEAR(s.x(kMR), r0, 0.01 * std::abs(r0));
+  EXPECT_NEAR(s.accel_body_mps2.y(), s.x(kMVx) * s.x(kMR), 0.02 * std::abs(ay));
+  EXPECT_NEAR(specific_force_at(s, Eigen::Vector3d(0.2, 0.37, 0.6)).y(), ay, 0.1 * std::abs(ay));
+  // A left turn rolls the body to the right (positive roll, ISO), compresses and loads the right
+  // wheels, and the compliance steers the front wheels to the right (understeer).
+  EXPECT_GT(s.x(kMRoll), 0.0);
+  EXPECT_GT(s.wheel_load_n[kFr], s.wheel_load_n[kFl]);
+  EXPECT_GT(s.suspension_travel_m[kFr], s.suspension_travel_m[kFl]);
+  EXPECT_LT(s.x(kMCompliance + int{kFl}), 0.0);
+  // Roll gradient against the roll stiffnesses of the geometry (linear_figures), within 15 %.
+  const double roll_gradient = s.x(kMRoll) / ay;
+  const double roll_expected = linear_figures(m).roll_gradient_rad_per_mps2;
+  std::printf("roll gradient %.2f deg/g (from the roll stiffnesses and roll centres %.2f deg/g)\n",
+              roll_gradient * kG * kDeg, roll_expected * kG * kDeg);
+  EXPECT_NEAR(roll_gradient, roll_expected, 0.15 * roll_expected);
+}
+
+namespace {
+
+// A test-local ISO 4138 constant-radius run: the car drives a circle of radius R (centre to the
+// left of the start) in D while a speed controller ramps the speed slowly up and a steering
+// controller holds the radius. Samples (ay, steering-wheel angle / ratio − L·r/u) are collected
+// once per 10 ms; the understeer gradient is the slope of the least-squares line over the band.
+struct Iso4138Result {
+  double gradient_rad_per_mps2 = 0;  // dδ/day with δ the steering-wheel angle / ratio
+  double max_ay_mps2 = 0;
+  double max_radius_error_m = 0;
+  int samples = 0;
+};
+
+Iso4138Result iso4138(const Multibody14Model& m, double radius_m, double ay_lo, double ay_hi) {
+  Iso4138Result res;
+  const SingleTrackParams st = equivalent_single_track(m);
+  const double L = st.cg_to_front_m + st.cg_to_rear_m;
+  const double v0 = std::sqrt(0.05 * kG * radius_m);
+  const double v1 = std::sqrt(0.45 * kG * radius_m);
+  Multibody14State s = initial_multibody14_state(m, flat(), 0, -radius_m, 0, v0, Selector::D);
+  Multibody14Inputs in;
+  in.selector = Selector::D;
+  double ff = L / radius_m;  // feed-forward road-wheel angle, starts at the kinematic one
+  double sw = st.steering_ratio * ff;
+  double throttle_i = 0.1;
+  const double ramp_mps2 = 0.04;  // slow: quasi-steady (ISO 4138 allows slowly increasing speed)
+  const double t_end = 10.0 + (v1 - v0) / ramp_mps2;
+  double sxx = 0, sx = 0, sy = 0, sxy = 0;
+  int n = 0;
+  for (long k = 0; k < std::lround(t_end / kDt); ++k) {
+    const double t = s.time_s;
+    const double v_target = t < 10.0 ? v0 : std::min(v1, v0 + ramp_mps2 * (t - 10.0));
+    const double u = s.x(kMVx);
+    // Speed: PI on throttle.
+    const double ev = v_target - u;
+    throttle_i = std::clamp(throttle_i + 0.05 * ev * kDt, 0.0, 1.0);
+    in.throttle = std::clamp(throttle_i + 0.3 * ev, 0.0, 1.0);
+    // Steering: path following on the circle (radial and course errors at the CG) around a
+    // slowly integrated feed-forward angle.
+    const double px = s.x(kMX), py = s.x(kMY);
+    const double dist = std::hypot(px, py);
+    const double e_r = dist - radius_m;  // > 0: outside the circle, steer more to the left
+    const double tangent = std::atan2(py, px) + M_PI / 2;
+    const double course = s.x(kMYaw) + std::atan2(s.x(kMVy), std::max(u, 0.1));
+    const double e_course = std::remainder(tangent - course, 2 * M_PI);  // > 0: steer left
+    ff += 0.002 * e_r * kDt;
+    sw = st.steering_ratio * (ff + 0.013 * e_r + 0.35 * e_course);
+    in.steering_wheel_angle_rad = sw;
+    if (step(m, s, in, flat(), kDt) != StepStatus::kOk) {
+      ADD_FAILURE() << "step refused at t = " << s.time_s;
+      return res;
+    }
+    if (t > 10.0) {
+      res.max_radius_error_m = std::max(res.max_radius_error_m, std::abs(e_r));
+    }
+    const double ay = s.x(kMVx) * s.x(kMR);
+    res.max_ay_mps2 = std::max(res.max_ay_mps2, ay);
+    if (t > 10.0 && k % 10 == 0 && ay >= ay_lo && ay <= ay_hi) {
+      const double y = sw / st.steering_ratio - L * s.x(kMR) / s.x(kMVx);
+      sx += ay;
+      sy += y;
+      sxx += ay * ay;
+      sxy += ay * y;
+      ++n;
+    }
+  }
+  res.samples = n;
+  if (n > 2) res.gradient_rad_per_mps2 = (n * sxy - sx * sy) / (n * sxx - sx * sx);
+  return res;
+}
+
+}  // namespace
+
+TEST(Multibody14, Iso4138ConstantRadiusUndersteerGradientMatchesTheMeasuredCar) {
+  // Measured 2007 Acura TSX: 3.6 deg/g (reference.md). Fitted over 0.1 … 0.4 g on R = 100 m.
+  const Multibody14Model& m = tsx();
+  const Iso4138Result r = iso4138(m, 100.0, 0.1 * kG, 0.4 * kG);
+  const double k_deg_per_g = r.gradient_rad_per_mps2 * kDeg * kG;
+  const double k_linear = understeer_gradient(equivalent_single_track(m)) * kDeg * kG;
+  std::printf(
+      "ISO 4138, R = 100 m: understeer gradient %.2f deg/g over 0.1-0.4 g (%d samples; "
+      "measured 3.60 deg/g; equivalent single-track %.2f deg/g); max ay %.2f g; max "
+      "radius error %.2f m\n",
+      k_deg_per_g, r.samples, k_linear, r.max_ay_mps2 / kG, r.max_radius_error_m);
+  ASSERT_GT(r.samples, 100);
+  ASSERT_GT(r.max_ay_mps2, 0.4 * kG);
+  EXPECT_LT(r.max_radius_error_m, 1.0);
+  EXPECT_NEAR(k_deg_per_g, 3.6, 0.15 * 3.6);
+}
+
+TEST(Multibody14, StraightBrakingStopsWithoutReversingAndHoldsStill) {
+  const Multibody14Model& m = tsx();
+  Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 20.0, Selector::N);
+  Multibody14Inputs in;
+  in.selector = Selector::N;
+  in.brake = 0.25;
+  double max_decel = 0.0, max_u = 0.0, x_max = 0.0, min_pitch = 0.0, max_pitch = 0.0;
+  auto ground_x = [&] {
+    return s.x(kMX) +
+           body_to_earth(s.x).row(0).dot(Eigen::Vector3d(0.0, 0.0, -m.d.sprung_cg_height_m));
+  };
+  double t_stop = -1.0;
+  for (int i = 0; i < 6000; ++i) {
+    ASSERT_EQ(step(m, s, in, flat(), kDt), StepStatus::kOk);
+    max_decel = std::max(max_decel, -s.accel_body_mps2.x());
+    for (const WheelState& w : s.wheel) {
+      ASSERT_GE(w.omega_radps, 0.0) << s.time_s;
+      max_u = std::max(max_u, std::abs(w.deflection_x_m));
+    }
+    x_max = std::max(x_max, ground_x());
+    max_pitch = std::max(max_pitch, s.x(kMPitch));
+    min_pitch = std::min(min_pitch, s.x(kMPitch));
+    if (t_stop < 0 && s.x(kMVx) < 0.01) t_stop = s.time_s;
+  }
+  const double rock_back = x_max - ground_x();
+  std::printf(
+      "stopped (< 1 cm/s) after %.2f s at %.2f m; max deceleration %.2f m/s²; dive %.2f "
+      "deg; rock-back %.2f mm (largest tyre deflection %.2f mm)\n",
+      t_stop, x_max, max_decel, max_pitch * kDeg, 1e3 * rock_back, 1e3 * max_u);
+  ASSERT_GT(t_stop, 0.0) << "did not stop";
+  EXPECT_GT(max_decel, 2.0);
+  EXPECT_LT(max_decel, 9.0);
+  EXPECT_GT(max_pitch, 0.0);  // nose dives (positive pitch) under braking
+  EXPECT_GT(x_max, 400.0 / (2.0 * max_decel));
+  EXPECT_LE(rock_back, 1.2 * max_u) << "rolled back further than the tyre deflection";
+  const double x_stop = ground_x();
+  run(m, s, in, 5.0);
+  EXPECT_NEAR(ground_x(), x_stop, 1e-3);
+  EXPECT_LT(std::abs(s.x(kMVx)), 1e-3);
+  for (const WheelState& w : s.wheel) EXPECT_EQ(w.omega_radps, 0.0);
+}
+
+TEST(Multibody14, BrakeHoldsTheCarOnATenPercentGradeAndItRollsBackWithout) {
+  drivesim::road::RoadSpec spec;
+  spec.start.x_m = -100.0;
+  spec.segments.push_back({});
+  spec.segments.back().length_m = 400.0;
+  spec.initial_grade = 0.10;  // rises towards +x
+  const road::Road hill = road::Road::build(spec);
+  const Multibody14Model& m = tsx();
+  for (const double pedal : {0.3, 0.0}) {
+    Multibody14State s = initial_multibody14_state(m, hill, 0, 0, 0, 0, Selector::N);
+    Multibody14Inputs in;
+    in.selector = Selector::N;
+    in.brake = pedal;
+    run(m, s, in, 2.0, hill);  // settle on the springs and tyres
+    const double x0 = s.x(kMX);
+    run(m, s, in, 10.0, hill);
+    const double drift = s.x(kMX) - x0;
+    std::printf("10 %% grade, brake pedal %.2f: drift over 10 s %.4f mm, pitch %.2f deg\n", pedal,
+                1e3 * drift, s.x(kMPitch) * kDeg);
+    if (pedal > 0) {
+      EXPECT_LT(std::abs(drift), 1e-3);
+      EXPECT_NEAR(s.x(kMPitch), -std::atan(0.10), 0.01);  // nose up along the grade
+    } else {
+      EXPECT_LT(drift, -1.0) << "without the brake the car rolls back down";
+    }
+  }
+}
+
+TEST(Multibody14, PullsAwayFromRestInDriveWithTheFrontWheelsDriven) {
+  const Multibody14Model& m = tsx();
+  Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 0, Selector::D);
+  Multibody14Inputs in;
+  in.selector = Selector::D;
+  in.brake = 0.3;
+  run(m, s, in, 1.0);  // garage shift with the brake on
+  EXPECT_LT(std::abs(s.x(kMVx)), 1e-3);
+  in.brake = 0.0;
+  in.throttle = 0.5;
+  double min_pitch = 0.0;
+  for (int i = 0; i < 5000; ++i) {
+    ASSERT_EQ(step(m, s, in, flat(), kDt), StepStatus::kOk);
+    min_pitch = std::min(min_pitch, s.x(kMPitch));
+  }
+  std::printf(
+      "after 5 s at half throttle from rest: %.2f m/s, gear %d, engine %.0f rpm, squat "
+      "%.2f deg\n",
+      s.x(kMVx), s.gear, s.engine_speed_radps * 30.0 / M_PI, min_pitch * kDeg);
+  EXPECT_GT(s.x(kMVx), 5.0);
+  EXPECT_LT(s.x(kMVx), 30.0);
+  EXPECT_GE(s.gear, 1);
+  EXPECT_GT(s.tyre[kFl].kappa, s.tyre[kRl].kappa);
+  EXPECT_GT(s.tyre[kFl].fx_n, 0.0);
+  EXPECT_LT(min_pitch, 0.0);  // nose lifts (negative pitch) when accelerating
+}
+
+TEST(Multibody14, EveryIntegratorFollowsTheReferenceTransientAtOneMillisecond) {
+  // The integrator key: a step steer at 20 m/s and a 0.5 m/s upward kick of the left front
+  // wheel (wheel hop, roll and yaw transients). Each method at 1 ms is compared with RK4 at 0.1 ms
+  // (the reference solution of the same model): yaw rate and roll at 0.3 s and the left front
+  // wheel's peak travel after the kick, within 2 %.
+  Multibody14Model m = tsx();
+  struct Trace {
+    double r = 0, roll = 0, travel_peak = 0;
+  };
+  auto trace = [&](Integrator method, double dt) {
+    m.integrator = method;
+    Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 20.0, Selector::N);
+    Multibody14Inputs in;
+    Trace t;
+    for (long i = 0; i < std::lround(0.6 / dt); ++i) {
+      in.steering_wheel_angle_rad = s.time_s > 0.05 ? 0.6 : 0.0;
+      // The bump: a short heave kick of the left front wheel (as if from a road step).
+      if (std::abs(s.time_s - 0.1) < 0.5 * dt) s.x(kMWheelVz + int{kFl}) += 0.5;
+      if (std::abs(s.time_s - 0.1) < 0.5 * dt) s.integrator.reset();
+      EXPECT_EQ(step(m, s, in, flat(), dt), StepStatus::kOk);
+      t.travel_peak = std::max(t.travel_peak, s.suspension_travel_m[kFl]);
+      if (std::abs(s.time_s - 0.3) < 0.5 * dt) {
+        t.r = s.x(kMR);
+        t.roll = s.x(kMRoll);
+      }
+    }
+    return t;
+  };
+  const Trace ref = trace(Integrator::kRk4, 0.0001);
+  for (const Integrator method : kAllIntegrators) {
+    const Trace t = trace(method, kDt);
+    std::printf(
+        "%-5s at 1 ms: yaw rate at 0.3 s %.5f rad/s (ref %.5f), roll %.4f deg (ref %.4f), "
+        "peak FL travel %.2f mm (ref %.2f)\n",
+        std::string(integrator_name(method)).c_str(), t.r, ref.r, t.roll * kDeg, ref.roll * kDeg,
+        1e3 * t.travel_peak, 1e3 * ref.travel_peak);
+    // First-order Euler is allowed 10 % on the fast wheel-hop peak (ω·dt ≈ 0.075).
+    const double tol = method == Integrator::kEuler ? 0.10 : 0.02;
+    EXPECT_NEAR(t.r, ref.r, 0.02 * std::abs(ref.r)) << integrator_name(method);
+    EXPECT_NEAR(t.roll, ref.roll, 0.02 * std::abs(ref.roll)) << integrator_name(method);
+    EXPECT_NEAR(t.travel_peak, ref.travel_peak, tol * ref.travel_peak) << integrator_name(method);
+  }
+}
+
+TEST(Multibody14, LongerStepsAfterOverrunsGiveTheSameSteadyTurn) {
+  const Multibody14Model& m = tsx();
+  double yaw_rate[3] = {0, 0, 0};
+  const double dts[3] = {0.001, 0.005, 0.010};
+  for (int k = 0; k < 3; ++k) {
+    Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 20.0, Selector::N);
+    Multibody14Inputs in;
+    in.steering_wheel_angle_rad = 0.3;
+    for (long i = 0; i < std::lround(4.0 / dts[k]); ++i) {
+      ASSERT_EQ(step(m, s, in, flat(), dts[k]), StepStatus::kOk) << dts[k] << " " << s.time_s;
+    }
+    yaw_rate[k] = s.x(kMR);
+  }
+  std::printf("yaw rate after 4 s: %.5f (1 ms), %.5f (5 ms), %.5f (10 ms) rad/s\n", yaw_rate[0],
+              yaw_rate[1], yaw_rate[2]);
+  EXPECT_NEAR(yaw_rate[1], yaw_rate[0], 0.02 * std::abs(yaw_rate[0]));
+  EXPECT_NEAR(yaw_rate[2], yaw_rate[0], 0.05 * std::abs(yaw_rate[0]));
+}
+
+TEST(Multibody14, StepDoesNotAllocate) {
+  Multibody14Model m = tsx();
+  for (const Integrator method : kAllIntegrators) {
+    m.integrator = method;
+    Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 15.0, Selector::D);
+    Multibody14Inputs in;
+    in.selector = Selector::D;
+    in.throttle = 0.3;
+    in.steering_wheel_angle_rad = 0.5;
+    ASSERT_EQ(step(m, s, in, flat(), kDt), StepStatus::kOk);  // warm-up outside the count
+    drivesim::test::alloc_counting(true);
+    int bad = 0;
+    for (int i = 0; i < 3000; ++i) {
+      if (i == 1500) in.brake = 0.4;
+      if (step(m, s, in, flat(), kDt) != StepStatus::kOk) ++bad;
+    }
+    drivesim::test::alloc_counting(false);
+    EXPECT_EQ(drivesim::test::alloc_count(), 0u) << integrator_name(method);
+    EXPECT_EQ(bad, 0);
+  }
+}
+
+TEST(Multibody14, NonFiniteInputOrStateIsRefusedCountedAndLeavesTheStateUnchanged) {
+  const Multibody14Model& m = tsx();
+  Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 10.0, Selector::N);
+  Multibody14Inputs in;
+  run(m, s, in, 0.1);
+  const Multibody14Vector before = s.x;
+  const double t = s.time_s;
+  const std::uint64_t count = s.non_finite_steps;
+  in.steering_wheel_angle_rad = std::nan("");
+  EXPECT_EQ(step(m, s, in, flat(), kDt), StepStatus::kNonFinite);
+  in.steering_wheel_angle_rad = 0.0;
+  in.throttle = std::numeric_limits<double>::infinity();
+  EXPECT_EQ(step(m, s, in, flat(), kDt), StepStatus::kNonFinite);
+  in.throttle = 0.0;
+  EXPECT_EQ(step(m, s, in, flat(), 0.0), StepStatus::kNonFinite);
+  EXPECT_EQ(step(m, s, in, flat(), 0.5), StepStatus::kNonFinite);
+  EXPECT_EQ(s.x, before);
+  EXPECT_EQ(s.time_s, t);
+  EXPECT_EQ(s.non_finite_steps, count + 4);
+  // A corrupted state is refused as well (and stays as it is: the caller resets it).
+  Multibody14State bad = s;
+  bad.x(kMWheelZ + int{kRr}) = std::nan("");
+  EXPECT_EQ(step(m, bad, in, flat(), kDt), StepStatus::kNonFinite);
+  EXPECT_EQ(bad.non_finite_steps, count + 5);
+  EXPECT_EQ(bad.time_s, t);
+  EXPECT_EQ(step(m, s, in, flat(), kDt), StepStatus::kOk);  // and the good one carries on
+}
+
+TEST(Multibody14, LoaderRefusesBadValuesNamingFileLineAndKey) {
+  std::ifstream f(DRIVESIM_SOURCE_DIR "/config/vehicles/acura_tsx_multibody14.toml");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string original = ss.str();
+  const std::string cfg = DRIVESIM_SOURCE_DIR "/config";
+  auto attempt = [&](const std::string& from, const std::string& to, const std::string& key) {
+    std::string text = original;
+    auto replace = [&](const std::string& a, const std::string& b) {
+      const auto at = text.find(a);
+      ASSERT_NE(at, std::string::npos) << a;
+      text.replace(at, a.size(), b);
+    };
+    replace("\"../tires/", "\"" + cfg + "/tires/");
+    replace("\"../powertrain/", "\"" + cfg + "/powertrain/");
+    replace(from, to);
+    const std::filesystem::path tmp =
+        std::filesystem::temp_directory_path() / "drivesim_multibody14_bad.toml";
+    {
+      std::ofstream o(tmp);
+      o << text;
+    }
+    try {
+      (void)load_multibody14(tmp);
+      ADD_FAILURE() << "accepted " << to;
+    } catch (const drivesim::config::ConfigError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("drivesim_multibody14_bad.toml:"), std::string::npos) << what;
+      EXPECT_NE(what.find(key), std::string::npos) << what;
+    }
+    std::filesystem::remove(tmp);
+  };
+  attempt("spring_rate_n_per_m = 70000.0", "spring_rate_n_per_m = -1.0",
+          "rear_axle.spring_rate_n_per_m");
+  attempt("integrator = \"rk4\"", "integrator = \"rk5\"", "vehicle.integrator");
+  attempt("wheel_centre_m = [-2.67, 0.78, 0.30]", "wheel_centre_m = [-2.67, 0.78]",
+          "rear_axle.hard_points.wheel_centre_m");
+}
