@@ -593,3 +593,34 @@ TEST(Lumped16, LongerStepsAfterOverrunsGiveTheSameSteadyTurn) {
   EXPECT_NEAR(yaw_rate[1], yaw_rate[0], 0.02 * std::abs(yaw_rate[0]));
   EXPECT_NEAR(yaw_rate[2], yaw_rate[0], 0.05 * std::abs(yaw_rate[0]));
 }
+
+TEST(Lumped16, ComplianceSteerStaysBoundedAtTheLimitAndAtLongSteps) {
+  // The compliance steer is explicit (last tick's tyre forces). A 120 deg steering-wheel step at
+  // 25 m/s drives the front tyres past their peak: at 1 ms and at the core's longest step (10 ms)
+  // every step must be accepted and the compliance steer stay what the saturated forces give
+  // (the peak axle force ~1 g times the front compliance: a few degrees), without oscillating.
+  const Lumped16Model& m = tsx();
+  for (const double dt : {0.001, 0.010}) {
+    Lumped16State s = initial_lumped16_state(m, flat(), 0, 0, 0, 25.0, Selector::N);
+    Lumped16Inputs in;
+    in.steering_wheel_angle_rad = 120.0 * M_PI / 180.0;
+    double max_c = 0.0, max_ay = 0.0, reversals = 0.0, last_d = 0.0, last_c = 0.0;
+    for (long i = 0; i < std::lround(3.0 / dt); ++i) {
+      ASSERT_EQ(step(m, s, in, flat(), dt), StepStatus::kOk) << dt << " " << s.time_s;
+      const double c = s.compliance_steer_rad[kFl];
+      max_c = std::max(max_c, std::abs(c));
+      max_ay = std::max(max_ay, std::abs(s.accel_body_mps2.y()));
+      const double d = c - last_c;
+      if (s.time_s > 0.5 && d * last_d < 0.0 && std::abs(d) > 1e-4) reversals += 1.0;
+      last_d = d;
+      last_c = c;
+    }
+    std::printf(
+        "dt %.0f ms: peak a_y %.2f g, peak front compliance steer %.2f deg, "
+        "%g reversals after 0.5 s\n",
+        1e3 * dt, max_ay / kG, max_c * 180 / M_PI, reversals);
+    EXPECT_GT(max_ay, 0.7 * kG) << "the step must reach the limit";
+    EXPECT_LT(max_c, 5.0 * M_PI / 180.0);
+    EXPECT_LT(reversals, 3.0) << "the compliance loop oscillates";
+  }
+}
