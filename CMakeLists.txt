@@ -32,6 +32,9 @@ configure_file(cmake/version.hpp.in ${CMAKE_BINARY_DIR}/generated/drivesim/versi
 add_library(drivesim_version INTERFACE)
 target_include_directories(drivesim_version INTERFACE ${CMAKE_BINARY_DIR}/generated)
 
+# Parts still being written can be left out of one build tree: -DDRIVESIM_SKIP_PARTS="a;b"
+# (source-tree paths such as drivers/can or nonrt/audio; tests follow their part).
+set(DRIVESIM_SKIP_PARTS "" CACHE STRING "source directories of staged parts to leave out")
 add_subdirectory(shm)
 add_subdirectory(rt)
 add_subdirectory(nonrt)

@@ -42,7 +42,7 @@ namespace {
 struct Msg {
   std::int64_t stamp_ns;  // producer's CLOCK_MONOTONIC at push [ns]
   std::uint64_t seq;
-  std::uint64_t payload[32];
+  std::uint64_t payload[68];
 };
 static_assert(sizeof(Msg) == sizeof(shm::TelemetrySample));
 

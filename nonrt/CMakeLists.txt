@@ -12,7 +12,7 @@ add_subdirectory(latency)
 add_subdirectory(studies)
 add_subdirectory(motion_cli)
 foreach(part audio visual)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt AND NOT "nonrt/${part}" IN_LIST DRIVESIM_SKIP_PARTS)
     add_subdirectory(${part})
   endif()
 endforeach()
@@ -21,7 +21,8 @@ add_executable(drivesim-driver driver/app/driver_main.cpp)
 target_link_libraries(drivesim-driver PRIVATE drivesim_driver drivesim_nonrt_common drivesim_rt
                       drivesim_version)
 
-add_executable(drivesim cli/main.cpp cli/record.cpp cli/status.cpp cli/plot.cpp cli/vehicle_info.cpp)
+add_executable(drivesim cli/main.cpp cli/record.cpp cli/status.cpp cli/plot.cpp cli/vehicle_info.cpp
+               cli/offline.cpp)
 target_link_libraries(drivesim PRIVATE drivesim_latency drivesim_nonrt_common drivesim_config
-                      drivesim_studies drivesim_motion_cli drivesim_lumped16
+                      drivesim_studies drivesim_motion_cli drivesim_lumped16 drivesim_batch
                       drivesim_version)

@@ -10,7 +10,7 @@ add_library(drivesim_vehicle STATIC vehicle/src/single_track.cpp)
 target_include_directories(drivesim_vehicle PUBLIC vehicle/include)
 target_link_libraries(drivesim_vehicle PUBLIC drivesim_integrators)
 add_subdirectory(vehicle/lumped16)
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/vehicle/multibody14/CMakeLists.txt)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/vehicle/multibody14/CMakeLists.txt AND NOT "rt/vehicle/multibody14" IN_LIST DRIVESIM_SKIP_PARTS)
   add_subdirectory(vehicle/multibody14)
 endif()
 
@@ -28,10 +28,17 @@ add_library(drivesim_rt STATIC runtime/src/rt_setup.cpp)
 target_include_directories(drivesim_rt PUBLIC runtime/include)
 target_link_libraries(drivesim_rt PUBLIC drivesim_config drivesim_shm Threads::Threads)
 
-add_library(drivesim_core STATIC core/src/pipeline.cpp)
+add_library(drivesim_core STATIC core/src/pipeline.cpp core/src/vehicle_sim.cpp)
 target_include_directories(drivesim_core PUBLIC core/include)
-target_link_libraries(drivesim_core PUBLIC drivesim_vehicle drivesim_shm)
+target_link_libraries(drivesim_core PUBLIC drivesim_vehicle drivesim_lumped16 drivesim_road
+                      drivesim_motion_system drivesim_config drivesim_shm)
+
+# Batch runs (stepped time, the scenario's driver in-process): drivesim-core --stepped and
+# drivesim offline.
+add_library(drivesim_batch STATIC core/src/batch.cpp)
+target_include_directories(drivesim_batch PUBLIC core/include runtime/include)
+target_link_libraries(drivesim_batch PUBLIC drivesim_core drivesim_driver)
 
 add_executable(drivesim-core core/app/core_main.cpp)
-target_link_libraries(drivesim-core PRIVATE drivesim_core drivesim_rt drivesim_driver
+target_link_libraries(drivesim-core PRIVATE drivesim_batch drivesim_core drivesim_rt drivesim_driver
                       drivesim_nonrt_common drivesim_latency drivesim_version)

@@ -12,7 +12,7 @@ foreach(part rt/vehicle/wheel rt/vehicle/powertrain rt/vehicle/integrators rt/ve
 endforeach()
 # Parts that land in stages: wired when their directory exists.
 foreach(part rt/vehicle/multibody14 drivers nonrt/audio nonrt/visual)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt AND NOT "${part}" IN_LIST DRIVESIM_SKIP_PARTS)
     add_subdirectory(${part})
   endif()
 endforeach()

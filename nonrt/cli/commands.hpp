@@ -13,5 +13,6 @@ int record_main(int argc, char** argv);
 int status_main(int argc, char** argv);
 int plot_main(int argc, char** argv);
 int vehicle_info_main(int argc, char** argv);
+int offline_main(int argc, char** argv);
 
 }  // namespace drivesim::cli

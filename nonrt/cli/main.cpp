@@ -18,6 +18,8 @@ constexpr const char* kUsage = R"(usage: drivesim COMMAND [options]
 commands:
   latency-report     print a core's latency histograms (live or from a file) in cyclictest's
                      format with percentiles, write an SVG plot, or compare two runs
+  offline            run a scenario through the core's whole pipeline (vehicle, washout, IK,
+                     PID, simulated rig) in stepped time, faster than real time, to CSV
   record             record a running core's telemetry to CSV
   status             show a running core's state and counters
   plot               draw a telemetry CSV as an SVG figure (path, speed, steering, pedals)
@@ -53,6 +55,7 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (cmd == "latency-report") return drivesim::latency::latency_report_main(argc - 1, argv + 1);
+  if (cmd == "offline") return drivesim::cli::offline_main(argc - 1, argv + 1);
   if (cmd == "record") return drivesim::cli::record_main(argc - 1, argv + 1);
   if (cmd == "status") return drivesim::cli::status_main(argc - 1, argv + 1);
   if (cmd == "plot") return drivesim::cli::plot_main(argc - 1, argv + 1);

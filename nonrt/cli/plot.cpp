@@ -1,7 +1,10 @@
-// `drivesim plot`: a telemetry CSV (from `drivesim record` or a batch run) as an SVG figure:
-// the path in the plane, speed, steering and yaw rate, accelerations, pedals, loop timing.
+// `drivesim plot`: a telemetry CSV (from `drivesim record` or drivesim offline) as an SVG figure:
+// the path in the plane, speed, steering and yaw rate, specific force at the head, pedals, the
+// motion platform (when the run had one), loop timing.
 
 #include <getopt.h>
+
+#include <algorithm>
 
 #include <cerrno>
 #include <cmath>
@@ -22,9 +25,11 @@ namespace {
 
 constexpr const char* kUsage = R"(usage: drivesim plot TELEMETRY.csv [--out FILE.svg] [--title TEXT]
 
-Draws a telemetry CSV (written by `drivesim record` or `drivesim-core --stepped
---telemetry-csv`) as an SVG figure: the path in the earth frame (equal scales), speed, steering
-and yaw rate, accelerations, pedals and the loop's wake-up latency. Long runs are decimated to
+Draws a telemetry CSV (written by `drivesim record`, `drivesim offline` or `drivesim-core
+--stepped --telemetry-csv`) as an SVG figure: the path in the earth frame (equal scales),
+speed, steering and yaw rate, the specific force at the driver's head, pedals, the motion
+platform's position and its lateral cue against the vehicle's (when the run had a platform), and
+the loop's wake-up latency. Long runs are decimated to
 at most 4000 points per curve for drawing. Default output: the CSV's name with .svg.
 )";
 
@@ -126,14 +131,14 @@ int plot_main(int argc, char** argv) {
   if (title.empty()) title = "Telemetry: " + csv.substr(csv.rfind('/') + 1);
   try {
     const Table t = read_csv(csv);
-    const char* required[] = {"sim_time_s", "x_m", "y_m", "vx_mps", "yaw_rate_radps", "ax_mps2",
-                              "ay_mps2", "steering_wheel_angle_rad", "throttle", "brake"};
+    const char* required[] = {"t_s", "x_m", "y_m", "vx_mps", "yaw_rate_radps", "ax_mps2",
+                              "ay_mps2", "steer_wheel_rad", "throttle", "brake"};
     for (const char* r : required) {
       if (!t.col(r)) throw std::runtime_error(csv + ": no column '" + r + "' in the header");
     }
     const std::size_t n = t.cols[0].size();
     const std::size_t step = std::max<std::size_t>(1, (n + 3999) / 4000);
-    const auto time = decimate(*t.col("sim_time_s"), step);
+    const auto time = decimate(*t.col("t_s"), step);
     auto series = [&](const char* label, const char* col, double scale = 1) {
       return nonrt::PlotSeries{label, time, decimate(*t.col(col), step, scale)};
     };
@@ -143,13 +148,26 @@ int plot_main(int argc, char** argv) {
     panels.push_back(path);
     panels.push_back({"Speed", "t [s]", "[m/s]", {series("vx", "vx_mps")}, false, 160});
     panels.push_back({"Steering and yaw rate", "t [s]", "[deg], [deg/s]",
-                      {series("steering wheel [deg]", "steering_wheel_angle_rad", 180 / M_PI),
+                      {series("steering wheel [deg]", "steer_wheel_rad", 180 / M_PI),
                        series("yaw rate [deg/s]", "yaw_rate_radps", 180 / M_PI)},
                       false, 180});
-    panels.push_back({"Acceleration at the CG (vehicle frame)", "t [s]", "[m/s²]",
-                      {series("ax", "ax_mps2"), series("ay", "ay_mps2")}, false, 180});
+    panels.push_back({"Specific force at the driver's head (vehicle frame)", "t [s]", "[m/s²]",
+                      {series("fx", "ax_mps2"), series("fy", "ay_mps2")}, false, 180});
     panels.push_back({"Pedals", "t [s]", "[0 … 1]",
                       {series("throttle", "throttle"), series("brake", "brake")}, false, 140});
+    // The motion platform, when the run had one (its struts have a length).
+    const std::vector<double>* strut = t.col("len_meas_1_m");
+    const bool platform = strut && t.col("plat_x_m") && t.col("plat_y_m") && t.col("plat_z_m") &&
+                          t.col("plat_fy_mps2") &&
+                          std::any_of(strut->begin(), strut->end(), [](double v) { return v != 0; });
+    if (platform) {
+      panels.push_back({"Motion platform position (from neutral)", "t [s]", "[m]",
+                        {series("x", "plat_x_m"), series("y", "plat_y_m"), series("z", "plat_z_m")},
+                        false, 160});
+      panels.push_back({"Lateral cue: vehicle vs platform specific force", "t [s]", "[m/s²]",
+                        {series("vehicle (head)", "ay_mps2"), series("platform", "plat_fy_mps2")},
+                        false, 160});
+    }
     if (t.col("wake_latency_us") && t.col("compute_us")) {
       panels.push_back({"Loop timing", "t [s]", "[µs]",
                         {{"wake-up latency (max per point)", time,

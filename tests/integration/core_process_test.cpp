@@ -2,6 +2,8 @@
 // No timing assertions: only counts, exit codes and file contents.
 
 #include <gtest/gtest.h>
+
+#include <algorithm>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -98,9 +100,10 @@ TEST_F(CoreProcess, PlotDrawsATelemetryCsvAndRefusesABadOne) {
   EXPECT_EQ(svg.rfind("<svg", 0), 0u);
   std::size_t paths = 0;
   for (auto p = svg.find("<path"); p != std::string::npos; p = svg.find("<path", p + 1)) ++paths;
-  EXPECT_EQ(paths, 10u);  // path, speed, 2 steering, 2 accelerations, 2 pedals, 2 timing
+  // path, speed, 2 steering, 2 accelerations, 2 pedals, 3 platform pose, 2 lateral cue, 2 timing
+  EXPECT_EQ(paths, 15u);
   EXPECT_EQ(svg.find("nan"), std::string::npos);
-  std::ofstream(dir_ / "bad.csv") << "sim_time_s,x_m\n0,1\n0.001,oops\n";
+  std::ofstream(dir_ / "bad.csv") << "t_s,x_m\n0,1\n0.001,oops\n";
   const Result bad = sh(kBin + "/drivesim plot " + (dir_ / "bad.csv").string());
   EXPECT_EQ(bad.status, 1);
   EXPECT_NE(bad.out.find("bad.csv:3: column 'x_m': 'oops' is not a number"), std::string::npos) << bad.out;
@@ -167,16 +170,31 @@ TEST_F(CoreProcess, LiveCoreWithVirtualDriverAndRecorder) {
   std::istringstream in(c);
   std::string line;
   std::getline(in, line);
-  ASSERT_EQ(line.rfind("tick,sim_time_s,gap_before,", 0), 0u);
-  std::uint64_t with_input = 0, lost = 0;
+  ASSERT_EQ(line.rfind("t_s,x_m,y_m,z_m,", 0), 0u);
+  std::vector<std::string> names;
+  {
+    std::stringstream hs(line);
+    for (std::string cell; std::getline(hs, cell, ',');) names.push_back(cell);
+  }
+  const auto index = [&](const std::string& n) {
+    const auto it = std::find(names.begin(), names.end(), n);
+    EXPECT_NE(it, names.end()) << n;
+    return static_cast<std::size_t>(it - names.begin());
+  };
+  const std::size_t gap_col = index("gap_before"), seq_col = index("input_seq"),
+                    valve_col = index("valve_1");
+  std::uint64_t with_input = 0, lost = 0, valve_moving = 0;
   while (std::getline(in, line)) {
     std::vector<std::string> f;
     std::stringstream ls(line);
     for (std::string cell; std::getline(ls, cell, ',');) f.push_back(cell);
-    ASSERT_EQ(f.size(), 21u) << line;
-    lost += std::stoull(f[2]);
-    if (std::stoull(f[17]) > 0) ++with_input;
+    ASSERT_EQ(f.size(), names.size()) << line;
+    lost += std::stoull(f[gap_col]);
+    if (std::stoull(f[seq_col]) > 0) ++with_input;
+    if (std::stod(f[valve_col]) != 0.0) ++valve_moving;
   }
+  // The motion chain ran: the platform homes from its end stops at power-up.
+  EXPECT_GT(valve_moving, rows / 2);
   EXPECT_GT(with_input, rows / 2);
 
   // The saved histogram parses back and accounts for every tick.

@@ -31,7 +31,7 @@ constexpr std::uint32_t kVersion = 1;
 
 struct StressMsg {
   std::uint64_t seq;
-  std::uint64_t payload[33];
+  std::uint64_t payload[69];
 };
 static_assert(sizeof(StressMsg) == sizeof(shm::TelemetrySample));
 
@@ -41,11 +41,11 @@ constexpr std::uint64_t word(std::uint64_t seq, std::size_t i) {
 StressMsg make_msg(std::uint64_t seq) {
   StressMsg m{};
   m.seq = seq;
-  for (std::size_t i = 0; i < 33; ++i) m.payload[i] = word(seq, i);
+  for (std::size_t i = 0; i < 69; ++i) m.payload[i] = word(seq, i);
   return m;
 }
 bool valid(const StressMsg& m) {
-  for (std::size_t i = 0; i < 33; ++i) {
+  for (std::size_t i = 0; i < 69; ++i) {
     if (m.payload[i] != word(m.seq, i)) return false;
   }
   return true;

@@ -33,18 +33,18 @@ constexpr std::uint32_t kVersion = 1;
 
 struct Record {  // the size of shm::TelemetrySample; every word derives from `value`
   std::uint64_t value;
-  std::uint64_t words[33];
+  std::uint64_t words[69];
 };
 static_assert(sizeof(Record) == sizeof(shm::TelemetrySample));
 
 Record make(std::uint64_t v) {
   Record r{};
   r.value = v;
-  for (std::size_t i = 0; i < 33; ++i) r.words[i] = (v + 1) * 0x9e3779b97f4a7c15ull + i;
+  for (std::size_t i = 0; i < 69; ++i) r.words[i] = (v + 1) * 0x9e3779b97f4a7c15ull + i;
   return r;
 }
 bool valid(const Record& r) {
-  for (std::size_t i = 0; i < 33; ++i) {
+  for (std::size_t i = 0; i < 69; ++i) {
     if (r.words[i] != (r.value + 1) * 0x9e3779b97f4a7c15ull + i) return false;
   }
   return true;

@@ -1,5 +1,7 @@
 #include "drivesim/config/rig.hpp"
 
+#include <cstdlib>
+
 #include <cmath>
 
 #include "drivesim/config/reader.hpp"
@@ -44,6 +46,14 @@ ThreadSpec load_thread(const std::filesystem::path& file, const std::string& thr
                       "must describe every real-time thread)");
   }
   return out;
+}
+
+std::string vehicle_model_of(const std::filesystem::path& file, std::string* name) {
+  const Document doc = Document::load(file);
+  TableReader root(doc);
+  TableReader v = root.table("vehicle");
+  if (name) *name = v.string("name");
+  return v.choice("model", {"single_track", "lumped16", "multibody14"});
 }
 
 vehicle::SingleTrackParams load_vehicle(const std::filesystem::path& file, std::string* name) {
@@ -122,6 +132,10 @@ RigConfig load_rig(const std::filesystem::path& rig_file) {
     c.io.safe_brake = io->number("safe_brake", {0, 1}, "pedal fraction", 0.3);
     io->finish();
   }
+  if (auto mo = root.optional_table("motion")) {
+    c.platform_file = mo->path("platform", {});
+    mo->finish();
+  }
   root.finish();
 
   c.core_thread = load_thread(c.threads_file, "core");
@@ -131,8 +145,22 @@ RigConfig load_rig(const std::filesystem::path& rig_file) {
                       " KiB must exceed rt.stack_prefault_kb in " + rig_file.string() + " (" +
                       std::to_string(c.rt.stack_prefault_bytes / 1024) + " KiB) by at least 64 KiB");
   }
-  c.vehicle = load_vehicle(c.vehicle_file, &c.vehicle_name);
+  c.vehicle_model = vehicle_model_of(c.vehicle_file, &c.vehicle_name);
+  if (c.vehicle_model == "single_track") c.vehicle = load_vehicle(c.vehicle_file, &c.vehicle_name);
   return c;
+}
+
+std::filesystem::path default_rig_path() {
+  namespace fs = std::filesystem;
+  if (const char* env = std::getenv("DRIVESIM_CONFIG"); env && *env) return env;
+  if (fs::exists("config/rig.toml")) return "config/rig.toml";
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);  // build/bin/PROGRAM
+  if (!ec) {
+    const fs::path beside = exe.parent_path().parent_path().parent_path() / "config/rig.toml";
+    if (fs::exists(beside)) return beside;
+  }
+  return "config/rig.toml";
 }
 
 }  // namespace drivesim::config

@@ -19,6 +19,7 @@
 
 #include "drivesim/config/reader.hpp"
 #include "drivesim/config/rig.hpp"
+#include "drivesim/core/batch.hpp"
 #include "drivesim/core/pipeline.hpp"
 #include "drivesim/driver/scenario.hpp"
 #include "drivesim/driver/virtual_driver.hpp"
@@ -55,8 +56,11 @@ options:
                            with `drivesim latency-report FILE`)
       --stepped            batch run: virtual time (no sleeping, as fast as the CPU allows,
                            deterministic), the scenario's scripted driver in-process
-      --scenario FILE      scenario for --stepped (default: rig.scenario)
+      --scenario FILE      the scenario: its road and start state (and, with --stepped, its
+                           driver) (default: rig.scenario)
       --telemetry-csv FILE with --stepped: write every tick's telemetry as CSV
+      --fault KIND@T       with --stepped: inject a fault at T seconds: nan, core-stall,
+                           feedback-loss or estop (the motion supervisor parks the platform)
       --check              load and validate the configuration, print it, and exit
   -q, --quiet              only errors
   -h, --help               this text
@@ -76,6 +80,7 @@ struct Options {
   bool stepped = false;
   std::optional<fs::path> scenario;
   std::optional<fs::path> telemetry_csv;
+  std::optional<core::FaultInjection> fault;
   bool check = false;
   bool quiet = false;
 };
@@ -99,7 +104,7 @@ long parse_long(const char* s, const char* opt, long lo, long hi) {
 
 Options parse_args(int argc, char** argv) {
   enum { kInstance = 256, kRequireRt, kPriority, kCpu, kPeriod, kHistOut, kStepped, kScenario,
-         kCsv, kCheck, kVersion };
+         kCsv, kCheck, kVersion, kFault };
   static const option longopts[] = {
       {"config", required_argument, nullptr, 'c'},  {"instance", required_argument, nullptr, kInstance},
       {"duration", required_argument, nullptr, 'd'}, {"require-rt", no_argument, nullptr, kRequireRt},
@@ -108,6 +113,7 @@ Options parse_args(int argc, char** argv) {
       {"histogram-out", required_argument, nullptr, kHistOut},
       {"stepped", no_argument, nullptr, kStepped}, {"scenario", required_argument, nullptr, kScenario},
       {"telemetry-csv", required_argument, nullptr, kCsv}, {"check", no_argument, nullptr, kCheck},
+      {"fault", required_argument, nullptr, kFault},
       {"quiet", no_argument, nullptr, 'q'}, {"help", no_argument, nullptr, 'h'},
       {"version", no_argument, nullptr, kVersion}, {nullptr, 0, nullptr, 0}};
   Options o;
@@ -139,6 +145,13 @@ Options parse_args(int argc, char** argv) {
       case kScenario: o.scenario = optarg; break;
       case kCsv: o.telemetry_csv = optarg; break;
       case kCheck: o.check = true; break;
+      case kFault:
+        try {
+          o.fault = core::parse_fault(optarg);
+        } catch (const std::invalid_argument& e) {
+          usage_error(std::string("--fault: ") + e.what());
+        }
+        break;
       case 'q': o.quiet = true; break;
       case 'h': std::cout << kUsage; std::exit(0);
       case kVersion: std::cout << "drivesim-core " << kVersion << "\n"; std::exit(0);
@@ -150,20 +163,8 @@ Options parse_args(int argc, char** argv) {
   if (o.telemetry_csv && !o.stepped) {
     usage_error("--telemetry-csv needs --stepped (live runs are recorded by `drivesim record`)");
   }
-  if (o.scenario && !o.stepped) usage_error("--scenario needs --stepped (live runs take input from drivesim-driver or the cab)");
+  if (o.fault && !o.stepped) usage_error("--fault needs --stepped (it injects into batch runs)");
   return o;
-}
-
-fs::path default_config() {
-  if (const char* env = std::getenv("DRIVESIM_CONFIG"); env && *env) return env;
-  if (fs::exists("config/rig.toml")) return "config/rig.toml";
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
-    const fs::path beside = exe.parent_path().parent_path().parent_path() / "config/rig.toml";
-    if (fs::exists(beside)) return beside;
-  }
-  return "config/rig.toml";
 }
 
 std::atomic<bool> g_stop{false};
@@ -190,16 +191,23 @@ void write_histograms(const shm::CoreSegment& seg, const std::string& seg_name,
 
 void print_summary(const shm::CoreSegment& seg, const core::CoreData& d, bool stepped) {
   const auto& st = seg.status;
+  const shm::VehicleState& v = d.last_state;
   std::cerr << "drivesim-core: " << st.ticks.load() << " ticks, " << st.overruns.load()
             << " overruns, " << d.inputs_received << " inputs (" << st.inputs_lost.load()
             << " lost), " << d.input_timeouts << " ticks on safe inputs, " << d.model_faults
-            << " model faults; vehicle at x=" << d.vehicle.x_m << " m y=" << d.vehicle.y_m
-            << " m, " << d.vehicle.vx_mps << " m/s after " << d.vehicle.distance_m << " m\n";
+            << " model faults; vehicle at x=" << v.x_m << " m y=" << v.y_m << " m, " << v.vx_mps
+            << " m/s after " << v.distance_m << " m\n";
+  if (d.motion_out.supervisor.latched_cause != motion::FaultCause::kNone || d.daq_out.engaged) {
+    std::cerr << "drivesim-core: motion " << motion::to_string(d.motion_out.supervisor.state)
+              << ", fault " << motion::to_string(d.motion_out.supervisor.latched_cause) << " at "
+              << d.motion_out.supervisor.latched_time_s << " s"
+              << (d.daq_out.engaged ? ", the DAQ's watchdog took over" : "") << "\n";
+  }
   if (!stepped) std::cerr << latency::format_summary(latency::snapshot_from_core(seg));
 }
 
 int run(const Options& opt) {
-  const fs::path cfg_path = opt.config ? *opt.config : default_config();
+  const fs::path cfg_path = opt.config ? *opt.config : config::default_rig_path();
   config::RigConfig cfg;
   try {
     cfg = config::load_rig(cfg_path);
@@ -213,19 +221,27 @@ int run(const Options& opt) {
   if (opt.period_us) cfg.core_thread.period_ns = *opt.period_us * 1000;
   if (opt.require_rt) cfg.rt.require_rt = true;
 
+  // The scenario gives the road and the start state (and the driver in batch runs).
   std::optional<driver::Scenario> scenario;
-  if (opt.stepped) {
-    const fs::path sc = opt.scenario ? *opt.scenario : cfg.scenario_file;
-    if (sc.empty()) {
-      std::cerr << "drivesim-core: --stepped needs a scenario (--scenario FILE or rig.scenario)\n";
-      return 2;
-    }
+  const fs::path sc_file = opt.scenario ? *opt.scenario : cfg.scenario_file;
+  if (opt.stepped && sc_file.empty()) {
+    std::cerr << "drivesim-core: --stepped needs a scenario (--scenario FILE or rig.scenario)\n";
+    return 2;
+  }
+  if (!sc_file.empty()) {
     try {
-      scenario = driver::load_scenario(sc);
+      scenario = driver::load_scenario(sc_file);
     } catch (const config::ConfigError& e) {
       std::cerr << "drivesim-core: scenario refused: " << e.what() << "\n";
       return 2;
     }
+  }
+  core::CoreModel model;
+  try {
+    model = core::build_core_model(cfg, scenario ? &*scenario : nullptr);
+  } catch (const config::ConfigError& e) {
+    std::cerr << "drivesim-core: configuration refused: " << e.what() << "\n";
+    return 2;
   }
 
   if (opt.check) {
@@ -233,18 +249,18 @@ int run(const Options& opt) {
               << "\n  core thread: priority " << cfg.core_thread.priority << ", period "
               << cfg.core_thread.period_ns / 1000 << " µs, cpu " << cfg.core_thread.cpu
               << ", stack " << cfg.core_thread.stack_bytes / 1024 << " KiB\n  vehicle: "
-              << cfg.vehicle_name << " (" << cfg.vehicle_file.string() << ")\n"
-              << "  understeer gradient "
-              << vehicle::understeer_gradient(cfg.vehicle) * 9.80665 * 180.0 / M_PI
-              << " deg/g\n  configuration ok\n";
+              << cfg.vehicle_name << " (" << cfg.vehicle_file.string() << "), model "
+              << core::to_string(model.vehicle.kind) << ", predicted understeer gradient "
+              << vehicle::understeer_gradient(model.vehicle.single_track) * 9.80665 * 180.0 / M_PI
+              << " deg/g\n  motion platform: "
+              << (model.motion ? cfg.platform_file.string() : std::string("none")) << "\n"
+              << "  scenario: " << (scenario ? scenario->name : std::string("none"))
+              << "\n  configuration ok\n";
     return 0;
   }
 
-  core::CoreModel model;
-  model.vehicle = cfg.vehicle;
-  model.period_ns = cfg.core_thread.period_ns;
-  model.input_timeout_ns = cfg.io.input_timeout_ns;
-  model.safe_brake = cfg.io.safe_brake;
+  if (opt.fault) model.fault = *opt.fault;
+  model.motion_start_parked = opt.stepped;  // batch: a rig already homed; live: power-up
 
   // Real-time process set-up, before any thread or large mapping exists.
   rt::RtReport report;
@@ -280,50 +296,24 @@ int run(const Options& opt) {
     if (opt.stepped) {
       // Batch run: the scenario's driver pushes into the same input ring the cab would.
       const double duration = opt.duration_s > 0 ? opt.duration_s : scenario->duration_s;
-      const auto ticks = static_cast<std::uint64_t>(std::llround(duration * 1e9 /
-                                                                 static_cast<double>(model.period_ns)));
       pipe.emplace(model, cs);
-      pipe->begin(0);
-      cs.status.run_state.store(static_cast<std::uint32_t>(shm::CoreRunState::kRunning));
-      shm::RingProducer<shm::DriverInput, 256> drv_ring(cs.driver_input);
-      shm::RingConsumer<shm::TelemetrySample, 8192> tel_ring(cs.telemetry);
       std::optional<nonrt::TelemetryCsv> csv;
       if (opt.telemetry_csv) csv.emplace(*opt.telemetry_csv);
-      driver::ScenarioDriver drv(*scenario);  // scripted, or closed-loop on the state slot
-      const std::int64_t driver_period_ns =
-          static_cast<std::int64_t>(std::llround(1e9 / scenario->driver_rate_hz));
-      std::int64_t next_input_ns = 0;
-      std::uint64_t seq = 0;
-      rt::SteppedClock clock(0);
-      std::uint64_t last_lost = 0;
-      rt::LoopSinks sinks{&cs.wake_latency, &cs.compute_time, &cs.status.ticks, &cs.status.overruns};
-      rt::run_loop(clock, model.period_ns, 0, ticks, g_stop, sinks,
-                   [&](const shm::TickTiming& t) noexcept {
-                     if (t.scheduled_ns >= next_input_ns) {
-                       shm::VehicleState vs{};
-                       cs.vehicle_state.load(vs);  // what a peer would see: the last tick's state
-                       shm::DriverInput in = drv.sample(static_cast<double>(t.scheduled_ns) * 1e-9,
-                                                        driver::observe(vs));
-                       in.seq = ++seq;
-                       in.source_time_ns = t.scheduled_ns;
-                       drv_ring.push(in);
-                       next_input_ns += driver_period_ns;
-                     }
-                     pipe->tick(t);
-                     if (csv) {
-                       shm::TelemetrySample s;
-                       while (tel_ring.pop(s)) {
-                         csv->write(s, tel_ring.lost() - last_lost);
-                         last_lost = tel_ring.lost();
-                       }
-                     }
-                   });
+      const core::BatchResult br = core::run_batch(
+          *pipe, cs, *scenario, duration, g_stop,
+          [&](const shm::TelemetrySample& s, std::uint64_t gap) {
+            if (csv) csv->write(s, gap);
+          });
       if (csv) {
         csv->flush();
         if (!opt.quiet) {
           std::cerr << "drivesim-core: " << csv->rows() << " telemetry rows written to "
                     << opt.telemetry_csv->string() << "\n";
         }
+      }
+      if (!opt.quiet) {
+        std::cerr << "drivesim-core: " << br.sim_s << " s simulated in " << br.wall_s << " s ("
+                  << br.realtime_factor() << "× real time)\n";
       }
     } else {
       rt::RtThread thread;
@@ -332,6 +322,10 @@ int run(const Options& opt) {
       std::int64_t start_ns = 0;
       rt::LoopStats stats;
       pipe.emplace(model, cs);
+      if (scenario) {
+        pipe->init_vehicle(scenario->start.x_m, scenario->start.y_m, scenario->start.yaw_rad,
+                           scenario->start.speed_mps, scenario->start.gear);
+      }
       const rt::RtReport trep = thread.start(cfg.core_thread, cfg.rt.stack_prefault_bytes, [&] {
         rt::RealtimeClock clock;
         // First deadline on a period boundary a little ahead, after everything is in place.

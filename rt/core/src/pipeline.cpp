@@ -4,9 +4,45 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <limits>
 #include <stdexcept>
+#include <string>
 
 namespace drivesim::core {
+
+const char* to_string(FaultInjection::Kind k) noexcept {
+  switch (k) {
+    case FaultInjection::Kind::kNone: return "none";
+    case FaultInjection::Kind::kNan: return "nan";
+    case FaultInjection::Kind::kCoreStall: return "core-stall";
+    case FaultInjection::Kind::kFeedbackLoss: return "feedback-loss";
+    case FaultInjection::Kind::kEstop: return "estop";
+  }
+  return "?";
+}
+
+FaultInjection parse_fault(const std::string& spec) {
+  const auto at = spec.find('@');
+  if (at == std::string::npos) {
+    throw std::invalid_argument("'" + spec + "' is not KIND@T (e.g. estop@10)");
+  }
+  const std::string kind = spec.substr(0, at), time = spec.substr(at + 1);
+  FaultInjection f;
+  if (kind == "nan") f.kind = FaultInjection::Kind::kNan;
+  else if (kind == "core-stall") f.kind = FaultInjection::Kind::kCoreStall;
+  else if (kind == "feedback-loss") f.kind = FaultInjection::Kind::kFeedbackLoss;
+  else if (kind == "estop") f.kind = FaultInjection::Kind::kEstop;
+  else
+    throw std::invalid_argument("'" + kind + "' is not a fault kind (nan, core-stall, " +
+                                "feedback-loss, estop)");
+  char* end = nullptr;
+  f.time_s = std::strtod(time.c_str(), &end);
+  if (time.empty() || *end || !std::isfinite(f.time_s) || f.time_s < 0) {
+    throw std::invalid_argument("'" + time + "' is not a time ≥ 0 in seconds");
+  }
+  return f;
+}
 
 void init_core_segment(shm::CoreSegment& seg, std::int64_t period_ns) {
   auto& st = seg.status;
@@ -39,6 +75,55 @@ CorePipeline::CorePipeline(const CoreModel& model, shm::CoreSegment& segment)
   if (!seg_.telemetry.try_claim_producer(pid)) {
     throw std::runtime_error("the telemetry ring already has a live producer");
   }
+  init_vehicle(0, 0, 0, 0, shm::GearSelector::kDrive);
+  if (model_.motion) {
+    const motion::MotionChainModel& m = *model_.motion;
+    const motion::ActuatorArray l =
+        model_.motion_start_parked ? m.neutral_lengths_m : motion::rest_on_end_stops(m);
+    motion::reset(m, data_.rig, l);
+    motion::reset(m, data_.motion, motion::WashoutInput{}, l);
+    motion::reset(data_.daq);
+  }
+}
+
+void CorePipeline::init_vehicle(double x_m, double y_m, double yaw_rad, double speed_mps,
+                                shm::GearSelector gear) {
+  init(model_.vehicle, data_.vehicle, x_m, y_m, yaw_rad, speed_mps, gear);
+  fill_state(model_.vehicle, data_.vehicle, data_.last_state);
+}
+
+void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState& vs,
+                               bool work) noexcept {
+  const motion::MotionChainModel& m = *model_.motion;
+  motion::ActuatorArray meas{}, force{};
+  for (int i = 0; i < motion::kActuatorCount; ++i) {
+    meas[i] = data_.rig.out[i].length_m;
+    force[i] = data_.rig.out[i].force_n;
+  }
+  if (work) {
+    const FaultInjection& f = model_.fault;
+    motion::MotionChainInput in;
+    in.time_s = t_s;
+    in.cue.specific_force_mps2 = Eigen::Vector3d(vs.head_fx_mps2, vs.head_fy_mps2, vs.head_fz_mps2);
+    in.cue.angular_rate_radps =
+        Eigen::Vector3d(vs.roll_rate_radps, vs.pitch_rate_radps, vs.yaw_rate_radps);
+    in.core_heartbeat = ++data_.heartbeat;
+    in.estop = data_.estop_latched;
+    in.feedback_ok = !(f.kind == FaultInjection::Kind::kFeedbackLoss && t_s >= f.time_s &&
+                       t_s < f.time_s + f.feedback_loss_s);
+    in.measured_length_m = meas;
+    in.measured_force_n = force;
+    // The start-up park is followed by a RESUME; after a fault the operator decides.
+    const motion::SupervisorOutput& so = data_.motion_out.supervisor;
+    in.resume_request = model_.motion_auto_resume && so.state == motion::MotionState::kParked &&
+                        so.latched_cause == motion::FaultCause::kNone;
+    motion::step(m, data_.motion, in, dt_s, data_.motion_out);
+  }
+  // The DAQ's side: its watchdog passes the core's commands through while the heartbeat
+  // advances; the simulated rig moves under what the DAQ applies.
+  data_.daq_out = motion::step(m, data_.daq, t_s, data_.heartbeat,
+                               data_.motion_out.valve_command, meas, force, dt_s);
+  motion::step(m, data_.rig, data_.daq_out.valve_command, dt_s);
 }
 
 void CorePipeline::tick(const shm::TickTiming& timing) noexcept {
@@ -49,81 +134,102 @@ void CorePipeline::tick(const shm::TickTiming& timing) noexcept {
   dt_ns = std::clamp<std::int64_t>(dt_ns, model_.period_ns,
                                    model_.period_ns * model_.max_step_periods);
   data_.sim_ns = sim_ns;
-
-  // Drain the input ring, keep the newest.
-  shm::DriverInput in{};
-  bool fresh = false;
-  while (input_.pop(in)) {
-    data_.input = in;
-    fresh = true;
-    ++data_.inputs_received;
-  }
-  if (fresh) {
-    data_.have_input = true;
-    data_.input_sim_ns = sim_ns;
-  }
-  if (data_.input.flags & shm::kInputEstop) data_.estop_latched = true;
-
-  // Supervision: stale or missing input, or a latched e-stop, gives safe inputs: no throttle,
-  // brake applied, steering held where it was.
-  const bool timed_out =
-      !data_.have_input || (sim_ns - data_.input_sim_ns) > model_.input_timeout_ns;
-  shm::DriverInput used = data_.input;
-  if (timed_out || data_.estop_latched) {
-    used.throttle = 0.0;
-    used.brake = std::max(model_.safe_brake, data_.have_input ? data_.input.brake : 0.0);
-    if (timed_out) ++data_.input_timeouts;
-  }
-
-  vehicle::SingleTrackControls u;
-  u.road_wheel_angle_rad = vehicle::road_wheel_angle(model_.vehicle, used.steering_wheel_angle_rad);
-  u.throttle = std::isfinite(used.throttle) ? std::clamp(used.throttle, 0.0, 1.0) : 0.0;
-  u.brake = std::isfinite(used.brake) ? std::clamp(used.brake, 0.0, 1.0) : 1.0;
-  if (!std::isfinite(u.road_wheel_angle_rad)) u.road_wheel_angle_rad = 0.0;
-  switch (used.gear) {
-    case shm::GearSelector::kPark: u.throttle = 0.0; u.brake = 1.0; break;
-    case shm::GearSelector::kNeutral: u.throttle = 0.0; break;
-    case shm::GearSelector::kReverse: u.reverse = true; break;
-    case shm::GearSelector::kDrive: break;
-  }
-
+  const double t_s = static_cast<double>(sim_ns) * 1e-9;
   const double dt_s = static_cast<double>(dt_ns) * 1e-9;
-  std::uint32_t status = 0;
-  if (vehicle::step(model_.vehicle, data_.vehicle, u, dt_s) != vehicle::StepStatus::kOk) {
-    // Non-finite state: count it and bring the car to rest where it last was valid.
-    ++data_.model_faults;
-    status |= shm::kStateModelFault;
-    data_.vehicle.vx_mps = data_.vehicle.vy_mps = data_.vehicle.yaw_rate_radps = 0.0;
-    data_.vehicle.ax_mps2 = data_.vehicle.ay_mps2 = 0.0;
-    vehicle::reset_integrator(data_.vehicle);  // multistep history is stale after the reset
-  }
-  if (timed_out) status |= shm::kStateInputTimeout;
-  if (data_.estop_latched) status |= shm::kStateEstop;
+  const FaultInjection& f = model_.fault;
 
-  const vehicle::SingleTrackState& v = data_.vehicle;
-  shm::VehicleState out{};
-  out.tick = data_.tick;
-  out.sim_time_ns = sim_ns;
-  out.x_m = v.x_m;
-  out.y_m = v.y_m;
-  out.z_m = model_.vehicle.cg_height_m;
-  out.yaw_rad = v.yaw_rad;
-  out.vx_mps = v.vx_mps;
-  out.vy_mps = v.vy_mps;
-  out.yaw_rate_radps = v.yaw_rate_radps;
-  out.ax_mps2 = v.ax_mps2;
-  out.ay_mps2 = v.ay_mps2;
-  out.road_wheel_angle_rad = u.road_wheel_angle_rad;
-  out.steering_wheel_angle_rad = used.steering_wheel_angle_rad;
-  out.throttle = u.throttle;
-  out.brake = u.brake;
-  out.distance_m = v.distance_m;
-  out.status = status;
-  seg_.vehicle_state.store(out);
-
+  if (f.kind == FaultInjection::Kind::kCoreStall && t_s >= f.time_s) data_.stalled = true;
   shm::TelemetrySample sample{};
-  sample.state = out;
-  sample.input = used;
+  if (data_.stalled) {
+    // Injected: the core's work has stopped (no input, no vehicle, no chain, no heartbeat). The
+    // DAQ's side keeps running; the record continues so the run shows what the DAQ did.
+    if (model_.motion) motion_tick(t_s, dt_s, data_.last_state, false);
+    sample.state = data_.last_state;
+    sample.state.status |= shm::kStateStalled;
+    sample.state.sim_time_ns = sim_ns;
+    sample.input = data_.input;
+  } else {
+    // Drain the input ring, keep the newest.
+    shm::DriverInput in{};
+    bool fresh = false;
+    while (input_.pop(in)) {
+      data_.input = in;
+      fresh = true;
+      ++data_.inputs_received;
+    }
+    if (fresh) {
+      data_.have_input = true;
+      data_.input_sim_ns = sim_ns;
+    }
+    if (data_.input.flags & shm::kInputEstop) data_.estop_latched = true;
+    if (f.kind == FaultInjection::Kind::kEstop && t_s >= f.time_s) data_.estop_latched = true;
+
+    // Supervision: stale or missing input, or a latched e-stop, gives safe inputs: no throttle,
+    // brake applied, steering held where it was.
+    const bool timed_out =
+        !data_.have_input || (sim_ns - data_.input_sim_ns) > model_.input_timeout_ns;
+    shm::DriverInput used = data_.input;
+    if (timed_out || data_.estop_latched) {
+      used.throttle = 0.0;
+      used.brake = std::max(model_.safe_brake, data_.have_input ? data_.input.brake : 0.0);
+      if (timed_out) ++data_.input_timeouts;
+    }
+
+    VehicleSimInput u;
+    u.steering_wheel_angle_rad =
+        std::isfinite(used.steering_wheel_angle_rad) ? used.steering_wheel_angle_rad
+                                                     : data_.vehicle.steering_wheel_angle_rad;
+    u.throttle = std::isfinite(used.throttle) ? std::clamp(used.throttle, 0.0, 1.0) : 0.0;
+    u.brake = std::isfinite(used.brake) ? std::clamp(used.brake, 0.0, 1.0) : 1.0;
+    u.gear = used.gear;
+
+    std::uint32_t status = 0;
+    if (step(model_.vehicle, data_.vehicle, u, dt_s) != vehicle::StepStatus::kOk) {
+      // Non-finite state: count it and bring the car to rest where it last was valid.
+      ++data_.model_faults;
+      status |= shm::kStateModelFault;
+      make_safe(model_.vehicle, data_.vehicle);
+    }
+    if (timed_out) status |= shm::kStateInputTimeout;
+    if (data_.estop_latched) status |= shm::kStateEstop;
+
+    shm::VehicleState out{};
+    fill_state(model_.vehicle, data_.vehicle, out);
+    out.tick = data_.tick;
+    out.sim_time_ns = sim_ns;
+    out.steering_wheel_angle_rad = u.steering_wheel_angle_rad;
+    out.throttle = u.throttle;
+    out.brake = u.brake;
+    out.status = status;
+    if (f.kind == FaultInjection::Kind::kNan && t_s >= f.time_s && t_s < f.time_s + dt_s) {
+      out.head_fy_mps2 = std::numeric_limits<double>::quiet_NaN();  // injected
+    }
+    seg_.vehicle_state.store(out);
+    data_.last_state = out;
+    if (model_.motion) motion_tick(t_s, dt_s, out, true);
+    sample.state = out;
+    sample.input = used;
+  }
+
+  shm::MotionState& ms = sample.motion;
+  if (model_.motion) {
+    const motion::MotionChainOutput& mo = data_.motion_out;
+    for (int a = 0; a < 6; ++a) ms.pose[a] = mo.washout.pose[static_cast<std::size_t>(a)];
+    for (int a = 0; a < 3; ++a) ms.specific_force_mps2[a] = mo.washout.platform_specific_force_mps2[a];
+    for (int i = 0; i < motion::kActuatorCount; ++i) {
+      ms.length_cmd_m[i] = mo.setpoint_m[i];
+      ms.length_meas_m[i] = data_.rig.out[i].length_m;
+      ms.valve_cmd[i] = data_.daq_out.valve_command[i];
+    }
+    ms.supervisor_state = static_cast<std::uint8_t>(mo.supervisor.state);
+    ms.latched_fault = static_cast<std::uint8_t>(mo.supervisor.latched_cause);
+    ms.daq_engaged = data_.daq_out.engaged ? 1 : 0;
+    ms.homing = mo.homing || data_.daq_out.engaged ? 1 : 0;
+    ms.envelope_limited = mo.washout.limited_mask;
+    ms.strut_limited = mo.strut_limited_mask;
+    ms.active_faults = mo.supervisor.active_faults;
+    ms.present = 1;
+  }
   sample.timing = timing;
   if (!telemetry_.push(sample)) ++data_.telemetry_dropped;
 
@@ -133,7 +239,7 @@ void CorePipeline::tick(const shm::TickTiming& timing) noexcept {
   st.inputs_lost.store(input_.lost(), std::memory_order_relaxed);
   st.model_faults.store(data_.model_faults, std::memory_order_relaxed);
   st.telemetry_dropped.store(data_.telemetry_dropped, std::memory_order_relaxed);
-  shm::bump_heartbeat(seg_.header);
+  if (!data_.stalled) shm::bump_heartbeat(seg_.header);
   ++data_.tick;
 }
 

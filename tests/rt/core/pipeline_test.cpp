@@ -206,7 +206,7 @@ TEST(CorePipeline, EstopLatchesSafeInputs) {
 TEST(CorePipeline, DivergentModelIsCountedAndBroughtToRest) {
   TestCore t("mf");
   core::CoreModel model;
-  model.vehicle.max_speed_mps = 2.0;  // a "divergence" the test can provoke
+  model.vehicle.single_track.max_speed_mps = 2.0;  // a "divergence" the test can provoke
   core::CorePipeline pipe(model, t.cs);
   pipe.begin(0);
   shm::RingProducer<shm::DriverInput, 256> in(t.cs.driver_input);

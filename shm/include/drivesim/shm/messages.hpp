@@ -13,7 +13,7 @@
 
 namespace drivesim::shm {
 
-inline constexpr std::uint32_t kLayoutVersion = 1;
+inline constexpr std::uint32_t kLayoutVersion = 2;
 
 // Gear selector as the cab reports it.
 enum class GearSelector : std::int32_t { kPark = 0, kReverse = 1, kNeutral = 2, kDrive = 3 };
@@ -39,6 +39,7 @@ static_assert(sizeof(DriverInput) == 56);
 inline constexpr std::uint32_t kStateInputTimeout = 1u << 0;  // no fresh input: safe inputs used
 inline constexpr std::uint32_t kStateModelFault = 1u << 1;    // non-finite state caught and reset
 inline constexpr std::uint32_t kStateEstop = 1u << 2;         // e-stop latched
+inline constexpr std::uint32_t kStateStalled = 1u << 3;  // batch fault injection: the core's work stopped
 
 // The vehicle as the core computed it at the end of a tick, core → renderers, console, cab.
 struct VehicleState {
@@ -64,11 +65,42 @@ struct VehicleState {
   double throttle;              // accelerator pedal used this tick [0 … 1]
   double brake;                 // brake pedal used this tick [0 … 1]
   double distance_m;            // path length travelled [m]
+  // Specific force (acceleration minus gravity) at the driver's head, vehicle frame: what the
+  // driver feels and what the washout takes; (0, 0, +g) at rest on level ground [m/s²].
+  double head_fx_mps2;
+  double head_fy_mps2;
+  double head_fz_mps2;
+  double engine_speed_radps;    // crankshaft [rad/s]; 0 for a model without an engine
+  double steering_torque_nm;    // steering-wheel reaction torque from the rack [N·m], + left
+  double slip_ratio_max;        // largest |longitudinal slip| over the tyres [-]
+  double slip_angle_max_rad;    // largest |slip angle| over the tyres [rad]
   std::uint32_t status;         // kState* bits
-  std::uint32_t reserved;       // zero
+  std::int32_t gear;            // engaged gear: 1 … n forward, −1 reverse, 0 park/neutral
 };
 static_assert(std::is_trivially_copyable_v<VehicleState>);
-static_assert(sizeof(VehicleState) == 184);
+static_assert(sizeof(VehicleState) == 240);
+
+// The motion system at the end of a tick (washout → IK → supervisor → PID, and the DAQ's
+// feedback), core → recorder, console, renderers. Struts are indexed 0…5 (numbered 1…6).
+struct MotionState {
+  double pose[6];               // platform pose from neutral: x, y, z [m], roll, pitch, yaw [rad]
+  double specific_force_mps2[3];  // felt at the head on the platform, platform frame [m/s²]
+  double length_cmd_m[6];       // strut length setpoints the PIDs track [m]
+  double length_meas_m[6];      // strut lengths measured by the DAQ [m]
+  double valve_cmd[6];          // normalised servo-valve commands sent to the DAQ [−1 … 1]
+  std::uint8_t supervisor_state;  // motion::MotionState: 0 HOLD 1 HOMING 2 PARKED 3 RESUMING 4 RUN 5 FAULT
+  std::uint8_t latched_fault;     // motion::FaultCause of the latched fault (0 none)
+  std::uint8_t homing;            // 1 while not following the cue (hold, fault, homing, parked)
+  std::uint8_t daq_engaged;       // 1 when the DAQ's watchdog has taken over (core stalled)
+  std::uint8_t envelope_limited;  // bit per pose axis: the envelope limiter shaped it
+  std::uint8_t strut_limited;     // bit per strut: the strut limiter shaped it
+  std::uint8_t present;           // 1 when the rig has a motion platform
+  std::uint8_t reserved0;         // zero
+  std::uint32_t active_faults;    // motion::fault_bit()s active this tick
+  std::uint32_t reserved1;        // zero
+};
+static_assert(std::is_trivially_copyable_v<MotionState>);
+static_assert(sizeof(MotionState) == 232);
 
 // How one tick of the loop went.
 struct TickTiming {
@@ -83,10 +115,11 @@ static_assert(sizeof(TickTiming) == 32);
 // One record per tick, core → recorder / DDS bridge.
 struct TelemetrySample {
   VehicleState state;
+  MotionState motion;
   DriverInput input;  // the input the tick used (after the timeout/safe-input logic)
   TickTiming timing;
 };
 static_assert(std::is_trivially_copyable_v<TelemetrySample>);
-static_assert(sizeof(TelemetrySample) == 272);
+static_assert(sizeof(TelemetrySample) == 560);
 
 }  // namespace drivesim::shm

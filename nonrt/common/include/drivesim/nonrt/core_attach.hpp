@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "drivesim/shm/core_segment.hpp"
 
@@ -17,6 +18,9 @@ shm::Segment attach_core(const std::string& instance, double wait_s, bool verbos
 
 // True while the core's writer is alive and its run state is not kStopped (syscall: not rt-safe).
 bool core_running(const shm::Segment& seg);
+
+// The telemetry CSV's columns, in order (docs/telemetry.md).
+std::vector<std::string> telemetry_columns();
 
 // One row per telemetry sample. `gap_before` is the number of ticks lost right before this row
 // (a slow reader lapped by the ring), so a gap is recorded with its size, never silently.

@@ -43,8 +43,16 @@ struct RigConfig {
   RtSpec rt;
   IoSpec io;
   std::string vehicle_name;
-  vehicle::SingleTrackParams vehicle;
+  // The chassis model the vehicle file selects ([vehicle] model): "single_track", "lumped16" or
+  // "multibody14". Only the single-track parameters are read here; the full models are loaded by
+  // their own libraries (rt/core does it) from vehicle_file.
+  std::string vehicle_model = "single_track";
+  vehicle::SingleTrackParams vehicle;  // valid when vehicle_model == "single_track"
+  std::filesystem::path platform_file;  // [motion] platform; empty: no motion platform
 };
+
+// The [vehicle] name and model of a vehicle file, without reading the model's tables.
+std::string vehicle_model_of(const std::filesystem::path& file, std::string* name);
 
 // Loads the rig file and everything it references. Throws ConfigError naming file, line, key.
 RigConfig load_rig(const std::filesystem::path& rig_file);
@@ -54,5 +62,9 @@ vehicle::SingleTrackParams load_vehicle(const std::filesystem::path& file, std::
 ThreadSpec load_thread(const std::filesystem::path& file, const std::string& thread_name);
 
 bool valid_instance_name(const std::string& name);
+
+// The rig file to use when none is given: $DRIVESIM_CONFIG, else config/rig.toml in the working
+// directory, else the one of the source tree the running program was built in.
+std::filesystem::path default_rig_path();
 
 }  // namespace drivesim::config

@@ -1,27 +1,60 @@
 #pragma once
-// The core's per-tick pipeline: driver input ring → input supervision → vehicle model →
-// vehicle-state slot and telemetry ring. Constructed at configure time (not rt-safe); tick() is
-// rt-safe: no allocation, no locks, no syscalls, no logging.
+// The core's per-tick pipeline:
+//   driver input ring → input supervision → vehicle model (on the scenario's road) → specific
+//   force at the head → motion chain (washout → IK → supervisor → PID) → valve commands
+//   → vehicle-state slot and telemetry ring.
+// Until the servo-DAQ link lands (drivers/can), the DAQ's side runs in-process too: the DAQ's
+// heartbeat watchdog and the simulated hydraulic rig, whose measured lengths and forces are the
+// next tick's feedback.
+//
+// Constructed at configure time (not rt-safe). tick() is rt-safe: no allocation, no locks, no
+// syscalls, no logging.
 
 #include <cstdint>
+#include <memory>
 
+#include "drivesim/core/vehicle_sim.hpp"
+#include "drivesim/motion/motion_chain.hpp"
 #include "drivesim/shm/core_segment.hpp"
-#include "drivesim/vehicle/single_track.hpp"
 
 namespace drivesim::core {
 
+// A fault injected at a time in batch runs (--fault KIND@T).
+struct FaultInjection {
+  enum class Kind : std::uint8_t {
+    kNone = 0,
+    kNan = 1,           // one non-finite specific force in the chain at T
+    kCoreStall = 2,     // the core's work stops at T (its heartbeat freezes); the DAQ must act
+    kFeedbackLoss = 3,  // the actuator feedback is lost from T for feedback_loss_s
+    kEstop = 4,         // the e-stop chain opens at T
+  };
+  Kind kind = Kind::kNone;
+  double time_s = 0;              // [s] of simulated time
+  double feedback_loss_s = 0.5;   // [s]
+};
+const char* to_string(FaultInjection::Kind k) noexcept;
+// "nan@12.5", "core-stall@3", "feedback-loss@4", "estop@10"; throws std::invalid_argument.
+FaultInjection parse_fault(const std::string& spec);
+
 // Constant for the run.
 struct CoreModel {
-  vehicle::SingleTrackParams vehicle;
+  VehicleSimModel vehicle;
+  std::shared_ptr<const motion::MotionChainModel> motion;  // null: no motion platform
   std::int64_t period_ns = 1000000;          // nominal tick [ns]
   std::int64_t input_timeout_ns = 50000000;  // stale input → safe inputs [ns]
   double safe_brake = 0.3;                   // brake applied on lost input or e-stop [0 … 1]
   int max_step_periods = 10;                 // longest single step after overruns [periods]
+  // Motion: start parked at neutral (a rig already homed; batch runs) instead of resting on the
+  // end stops (power-up), and RESUME automatically once parked (until the console's operator
+  // RESUME exists, issue 7).
+  bool motion_start_parked = false;
+  bool motion_auto_resume = true;
+  FaultInjection fault;
 };
 
 // Mutable, owned by the RT thread.
 struct CoreData {
-  vehicle::SingleTrackState vehicle;
+  VehicleSimState vehicle;
   shm::DriverInput input{};          // the last fresh input
   std::int64_t input_sim_ns = 0;     // simulated time the last fresh input arrived [ns]
   bool have_input = false;
@@ -33,6 +66,15 @@ struct CoreData {
   std::uint64_t input_timeouts = 0;
   std::uint64_t inputs_received = 0;
   std::uint64_t telemetry_dropped = 0;
+  // Motion (when the model has a platform).
+  motion::MotionChainState motion;
+  motion::MotionChainOutput motion_out;
+  motion::RigPlantState rig;         // the simulated rig (DAQ side)
+  motion::DaqFailsafeState daq;      // the DAQ's watchdog (DAQ side)
+  motion::DaqFailsafeOutput daq_out;
+  std::uint64_t heartbeat = 0;       // the core's own, seen by the DAQ
+  bool stalled = false;              // fault injection: the core's work has stopped
+  shm::VehicleState last_state{};    // published last tick
 };
 
 class CorePipeline {
@@ -41,6 +83,9 @@ class CorePipeline {
   // the producer end of the telemetry ring.
   CorePipeline(const CoreModel& model, shm::CoreSegment& segment);
 
+  // Position the car (configure time, not rt-safe).
+  void init_vehicle(double x_m, double y_m, double yaw_rad, double speed_mps,
+                    shm::GearSelector gear);
   // The loop's first deadline, from which simulated time counts (rt-safe).
   void begin(std::int64_t start_ns) noexcept { data_.start_ns = start_ns; }
   void tick(const shm::TickTiming& timing) noexcept;  // rt-safe
@@ -49,6 +94,8 @@ class CorePipeline {
   const CoreModel& model() const noexcept { return model_; }
 
  private:
+  void motion_tick(double t_s, double dt_s, const shm::VehicleState& vs, bool work) noexcept;
+
   CoreModel model_;
   CoreData data_;
   shm::CoreSegment& seg_;

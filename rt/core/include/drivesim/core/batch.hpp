@@ -1,0 +1,44 @@
+#pragma once
+// Building the core's model from the rig file, and batch runs: the pipeline in stepped
+// (virtual) time with the scenario's driver feeding the same input ring the cab would, as fast as
+// the CPU allows and deterministic. Used by `drivesim-core --stepped` and `drivesim offline`.
+// Not rt-safe (configure time and batch harness); the pipeline's tick inside stays rt-safe.
+
+#include <atomic>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <optional>
+
+#include "drivesim/config/rig.hpp"
+#include "drivesim/core/pipeline.hpp"
+#include "drivesim/driver/scenario.hpp"
+
+namespace drivesim::core {
+
+struct ModelChoices {
+  std::optional<std::filesystem::path> vehicle_file;  // instead of the rig's
+  bool motion = true;                                 // run the motion chain if the rig has one
+};
+
+// The vehicle model on the scenario's road (flat ground without one), the motion chain from the
+// rig's platform file, the rig's timing and safe-input settings. Throws config::ConfigError.
+CoreModel build_core_model(const config::RigConfig& rig, const driver::Scenario* scenario,
+                           const ModelChoices& choices = {});
+
+struct BatchResult {
+  std::uint64_t ticks = 0;
+  double sim_s = 0;   // simulated time [s]
+  double wall_s = 0;  // elapsed CPU-side wall time [s]
+  double realtime_factor() const noexcept { return wall_s > 0 ? sim_s / wall_s : 0; }
+};
+
+// Runs `duration_s` of the scenario on a pipeline bound to `seg` (the car is placed at the
+// scenario's start first). `sink` gets every telemetry sample with the ticks lost before it;
+// `progress` (may be empty) is called about once per simulated second.
+BatchResult run_batch(CorePipeline& pipe, shm::CoreSegment& seg, const driver::Scenario& sc,
+                      double duration_s, const std::atomic<bool>& stop,
+                      const std::function<void(const shm::TelemetrySample&, std::uint64_t)>& sink,
+                      const std::function<void(double sim_s)>& progress = {});
+
+}  // namespace drivesim::core

@@ -1,0 +1,70 @@
+#pragma once
+// The vehicle model the core runs, whichever chassis model the vehicle file selects: the linear
+// single-track reference, or the lumped 16-DOF model on the scenario's road. One interface, so
+// the pipeline, the offline runner and the tests do not care which.
+//
+// Model/data split: VehicleSimModel is built at configure time by load_vehicle_sim() (not
+// rt-safe: reads files, may throw config::ConfigError). init() positions the car (configure time
+// or a run boundary). step() is rt-safe: no allocation, no I/O, no clock.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "drivesim/road/road.hpp"
+#include "drivesim/shm/messages.hpp"
+#include "drivesim/vehicle/lumped16.hpp"
+#include "drivesim/vehicle/single_track.hpp"
+
+namespace drivesim::core {
+
+enum class ChassisModel : std::uint8_t { kSingleTrack = 0, kLumped16 = 1 };
+const char* to_string(ChassisModel m) noexcept;
+
+struct VehicleSimModel {
+  ChassisModel kind = ChassisModel::kSingleTrack;
+  std::string name;
+  vehicle::SingleTrackParams single_track;  // kSingleTrack (and the reference for the others)
+  std::shared_ptr<const vehicle::Lumped16Model> lumped16;  // kLumped16
+  // The ground under the tyres (the scenario's; flat by default).
+  std::shared_ptr<const road::Road> road = std::make_shared<const road::Road>();
+  Eigen::Vector3d head_from_cg_m{-0.45, 0.37, 0.60};  // the driver's head, vehicle frame [m]
+};
+
+struct VehicleSimState {
+  vehicle::SingleTrackState single_track;
+  vehicle::Lumped16State lumped16;
+  double distance_m = 0;               // path length [m]
+  double steering_wheel_angle_rad = 0; // last input, for the steering-wheel rate [rad]
+  double steering_torque_nm = 0;       // reaction torque for the cab [N·m]
+  double road_wheel_angle_rad = 0;     // mean front road-wheel angle [rad]
+};
+
+struct VehicleSimInput {
+  double steering_wheel_angle_rad = 0;  // positive left [rad]
+  double throttle = 0;                  // [0 … 1]
+  double brake = 0;                     // [0 … 1]
+  shm::GearSelector gear = shm::GearSelector::kDrive;
+};
+
+// Loads the vehicle file (its [vehicle] model decides which) over `road` (nullptr: flat ground).
+VehicleSimModel load_vehicle_sim(const std::filesystem::path& vehicle_file,
+                                 std::shared_ptr<const road::Road> road);
+
+// At rest or rolling at speed_mps on the road at (x, y), heading yaw (not rt-safe for lumped16).
+void init(const VehicleSimModel& m, VehicleSimState& s, double x_m, double y_m, double yaw_rad,
+          double speed_mps, shm::GearSelector gear);
+
+// One tick (rt-safe). On kNonFinite the state is unchanged (the caller makes it safe).
+vehicle::StepStatus step(const VehicleSimModel& m, VehicleSimState& s, const VehicleSimInput& in,
+                         double dt_s) noexcept;
+
+// The state as published (every VehicleState field but tick, time, inputs, status). rt-safe.
+void fill_state(const VehicleSimModel& m, const VehicleSimState& s, shm::VehicleState& out) noexcept;
+
+// After a refused step: bring the car to rest where it last was valid (rt-safe).
+void make_safe(const VehicleSimModel& m, VehicleSimState& s) noexcept;
+
+}  // namespace drivesim::core
