@@ -195,6 +195,7 @@ inline constexpr std::size_t kCabMaxBodyBytes = sizeof(PedalFeel);
 inline constexpr std::size_t kCabMaxPacketBytes = kCabHeaderBytes + kCabMaxBodyBytes + kCabCrcBytes;
 // The most bytes one frame takes on the wire, COBS overhead and both 0x00 delimiters included.
 inline constexpr std::size_t kCabMaxFrameBytes = kCabMaxPacketBytes + 1 + 2;
+static_assert(kCabMaxFrameBytes == 33, "docs/protocols/cab.md states 33");
 
 // Body size of a message type; 0 for an unknown type.
 std::size_t cab_body_size(std::uint8_t type) noexcept;
