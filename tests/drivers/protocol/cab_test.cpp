@@ -303,6 +303,54 @@ TEST(CabProtocol, TorqueConversionIsRangeChecked) {
   EXPECT_EQ(raw, 0);
 }
 
+// Random line content (mutated good frames, noise, zeros): never a crash, and every run of bytes
+// between two delimiters is either delivered or counted once.
+TEST(CabProtocol, EveryRunIsDeliveredOrCountedOnce) {
+  std::mt19937 rng(1234);
+  Bytes stream;
+  for (int i = 0; i < 3000; ++i) {
+    Bytes f = frame_bytes(sample_inputs(i), static_cast<std::uint16_t>(i));
+    switch (rng() % 4) {
+      case 0:
+        break;  // intact
+      case 1:
+        f[1 + rng() % (f.size() - 2)] ^= static_cast<std::uint8_t>(1u << (rng() % 8));
+        break;
+      case 2:
+        f.resize(1 + rng() % (f.size() - 1));
+        break;  // truncated
+      case 3:   // noise
+        for (int k = 0, n = static_cast<int>(rng() % 90); k < n; ++k)
+          f.push_back(rng() % 8 == 0 ? 0 : static_cast<std::uint8_t>(rng()));
+        break;
+    }
+    stream.insert(stream.end(), f.begin(), f.end());
+  }
+  stream.push_back(0);
+  std::uint64_t runs = 0;
+  std::size_t len = 0;
+  for (const std::uint8_t b : stream) {
+    if (b != 0) {
+      ++len;
+    } else {
+      runs += len > 0;
+      len = 0;
+    }
+  }
+  CabStreamDecoder d;
+  std::uint64_t delivered = 0;
+  for (std::size_t at = 0; at < stream.size(); at += 61)
+    d.feed({stream.data() + at, std::min<std::size_t>(61, stream.size() - at)},
+           [&](const CabFrame&) { ++delivered; });
+  const CabLinkCounters& c = d.counters();
+  EXPECT_EQ(delivered, c.frames);
+  EXPECT_GT(c.frames, 700u);  // about a quarter intact, plus the noise-tailed ones
+  EXPECT_EQ(c.frames + c.duplicates + c.framing_errors + c.crc_errors + c.version_mismatches +
+                c.unknown_types + c.length_errors + c.range_errors,
+            runs);
+  EXPECT_GT(c.sequence_gaps, 0u);
+}
+
 TEST(CabProtocol, EncodeAndStreamDecodeDoNotAllocate) {
   Bytes out(kCabMaxFrameBytes);
   CabStreamDecoder d;

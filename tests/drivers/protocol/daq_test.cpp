@@ -5,7 +5,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <iterator>
 #include <limits>
+#include <random>
 
 #include "alloc_counter.hpp"
 
@@ -254,6 +256,40 @@ TEST(DaqProtocol, StaleCountersAreRefusedAndGapsCounted) {
   t.reset();
   EXPECT_EQ(send(3), DaqError::kNone);  // after a reset anything is fresh
   EXPECT_STRNE(to_string(DaqError::kStale), "?");
+}
+
+// Random frames into every decoder: each answers one of its declared results, and whatever it
+// accepts encodes back to the same payload (decode is exact on what it accepts).
+TEST(DaqProtocol, RandomFramesDecodeOrAreRefusedAndAcceptedOnesReencode) {
+  std::mt19937 rng(99);
+  const std::uint16_t ids[] = {kFaultId,      kControlId,    kValveCommandId0, kValveCommandId1,
+                               kPositionId0,  kPositionId1,  kPressureAId0,    kPressureAId1,
+                               kPressureBId0, kPressureBId1, kStatusId,        0x123};
+  int accepted = 0;
+  auto check = [&](const can::Frame& f, auto msg) {
+    const DaqError e = decode(f, msg);
+    ASSERT_LE(static_cast<int>(e), static_cast<int>(DaqError::kStale));
+    if (e != DaqError::kNone) return;
+    ++accepted;
+    can::Frame g;
+    ASSERT_EQ(encode(msg, g), DaqError::kNone) << "id " << f.id;
+    EXPECT_TRUE(can::same_payload(f, g)) << "id " << f.id;
+  };
+  for (int i = 0; i < 20000; ++i) {
+    can::Frame f;
+    f.id = ids[rng() % std::size(ids)];
+    f.dlc = rng() % 3 == 0 ? static_cast<std::uint8_t>(rng() % 9)
+                           : (f.id == kFaultId || f.id == kControlId ? 4 : 8);
+    for (std::uint8_t k = 0; k < f.dlc; ++k) f.data[k] = static_cast<std::uint8_t>(rng());
+    if (rng() % 2) f.data[7] = 0;  // more often inside the declared ranges
+    check(f, ValveCommandFrame{});
+    check(f, PositionFrame{});
+    check(f, PressureFrame{});
+    check(f, StatusFrame{});
+    check(f, FaultFrame{});
+    check(f, ControlFrame{});
+  }
+  EXPECT_GT(accepted, 1000);
 }
 
 TEST(DaqProtocol, EncodeAndDecodeDoNotAllocate) {
