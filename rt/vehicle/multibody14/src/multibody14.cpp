@@ -42,6 +42,7 @@ struct Held {
   std::array<double, kCorners> fx_n{};                   // wheel frame [N]
   std::array<double, kCorners> fy_n{};                   // wheel frame, with camber thrust [N]
   std::array<double, kCorners> mz_nm{};                  // about the road normal [N·m]
+  std::array<double, kCorners> drive_fx_n{};             // part of fx from the (inboard) drive [N]
   std::array<double, kCorners> compliance_target_rad{};  // quasi-static compliance steer [rad]
   double compliance_rate_1ps = 0;                        // 1/tau [1/s]
 };
@@ -52,6 +53,7 @@ struct CornerKin {
   double travel_rate_mps = 0;  // [m/s]
   Eigen::Vector3d contact_b;   // contact point, body [m]
   Eigen::Vector3d path_b;      // d(contact)/ds horizontal part, body [-]
+  double drive_path_dx = 0;    // d(wheel centre x)/ds − d(contact x)/ds [-]
   Eigen::Vector3d attach_e;    // body point of the design wheel centre, earth [m]
   Eigen::Vector3d attach_v;    // its velocity, earth [m/s]
   double normal_load_n = 0;    // >= 0 [N]
@@ -74,6 +76,7 @@ CornerKin corner(const Multibody14Model& m, const Multibody14Vector& x, const Ei
   const double s = k.travel_m;
   k.contact_b = m.d.contact_body[i] + Eigen::Vector3d(t.at(kKinCDx, s), sg * t.at(kKinCDy, s), s);
   k.path_b = Eigen::Vector3d(t.at(kKinDCxDs, s), sg * t.at(kKinDCyDs, s), 0.0);
+  k.drive_path_dx = t.at(kKinDWxDs, s) - k.path_b.x();
   // Tyre deflection along the road normal, from the wheel-centre height over the road under the
   // contact point.
   const Eigen::Vector3d ce = pos + R * k.contact_b;
@@ -171,7 +174,12 @@ Derivative derivative(const Multibody14Model& m, const Multibody14Vector& x,
     // Virtual work of the tyre force on the travel: its vertical part plus the horizontal part
     // along the contact point's path (the jacking force of the linkage).
     const Eigen::Vector3d path_e = R * k[i].path_b;
-    const double jack = ft.x() * path_e.x() + ft.y() * path_e.y();
+    // An outboard brake reacts on the carrier: the contact force works on the contact point's
+    // path. The drive torque comes through the half-shaft (reacted by the body): that part of
+    // Fx works on the wheel centre's path (anti-squat / anti-lift from the geometry).
+    const Eigen::Vector3d drive_path_e = R * Eigen::Vector3d(k[i].drive_path_dx, 0.0, 0.0);
+    const double jack =
+        ft.x() * path_e.x() + ft.y() * path_e.y() + scale * h.drive_fx_n[i] * tx.dot(drive_path_e);
     const double mu_i = axle(m, i).unsprung_mass_kg;
     dx(kMWheelZ + i) = x(kMWheelVz + i);
     dx(kMWheelVz + i) = (ft.z() + jack - fs[i]) / mu_i - kG;
@@ -541,6 +549,7 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
     const double peak = peak_lateral_force_n(m.tire, wi.fz_n, wi.mu);
     wo.fy_n = std::clamp(wo.fy_n + thrust, -peak, peak);
     h.fx_n[i] = wo.fx_n;
+    h.drive_fx_n[i] = wi.drive_torque_nm / std::max(0.05, wo.loaded_radius_m);
     h.fy_n[i] = wo.fy_n;
     h.mz_nm[i] = wo.mz_nm;
   }

@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -103,10 +104,41 @@ TEST(Multibody14, SuspensionKinematicsHaveTheDesignedSignsAndPlausibleRollCentre
   std::printf(
       "effective axle cornering stiffness front %.1f kN/rad (tyres %.1f), rear %.1f "
       "kN/rad (tyres %.1f); roll gradient %.2f deg/g; roll steer front %+.3f rear %+.3f; "
-      "pneumatic trail %.1f mm\n",
+      "pneumatic trail front %.1f rear %.1f mm; equivalent single-track understeer gradient %.2f "
+      "deg/g\n",
       1e-3 * lin.front_npr, 1e-3 * lin.tyre_front_npr, 1e-3 * lin.rear_npr,
       1e-3 * lin.tyre_rear_npr, lin.roll_gradient_rad_per_mps2 * kG * kDeg, lin.front_roll_steer,
-      lin.rear_roll_steer, 1e3 * lin.front_pneumatic_trail_m);
+      lin.rear_roll_steer, 1e3 * lin.front_pneumatic_trail_m, 1e3 * lin.rear_pneumatic_trail_m,
+      understeer_gradient(equivalent_single_track(m)) * kG * kDeg);
+}
+
+TEST(Multibody14, TrailingArmRatesMatchTheClosedFormOfItsPivotAxis) {
+  // An independent check of the solver: a rigid arm on a revolute axis u through P turns by
+  // dθ = ds / (u × (W − P))_z for a wheel-centre rise ds, and its spin axis a turns by u × a·dθ,
+  // so at design d(camber)/ds = −(u × a)_z / (u × (W − P))_z / cos(camber) and, with
+  // toe-in = atan2(a_x, a_y), d(toe-in)/ds = (a_y·da_x − a_x·da_y) / (a_x² + a_y²). The loader
+  // moved the points rigidly: the differences used here are unchanged.
+  const Multibody14Model& m = tsx();
+  const TrailingArmPoints& p = m.rear_points;
+  const Eigen::Vector3d u = (p.pivot_outer - p.pivot_inner).normalized();
+  const double lever = u.cross(p.wheel_centre - p.pivot_inner).z();
+  const double g0 = m.rear.static_camber_rad, t0 = m.rear.static_toe_in_rad;
+  const Eigen::Vector3d a = std::cos(g0) * Eigen::Vector3d(std::sin(t0), std::cos(t0), 0.0) -
+                            std::sin(g0) * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d da = u.cross(a) / lever;  // d(axis)/ds
+  const double camber_rate = -da.z() / std::sqrt(1.0 - a.z() * a.z());
+  // toe-in = atan2(a_x, a_y) for the outward axis a of the left wheel (heading a × z).
+  const double toe_rate = (a.y() * da.x() - a.x() * da.y()) / (a.x() * a.x() + a.y() * a.y());
+  const KinematicTable& t = m.d.kin[1];
+  const double h = 0.005;
+  const double camber_rate_table = (t.at(kKinCamber, h) - t.at(kKinCamber, -h)) / (2 * h);
+  const double toe_rate_table = (t.at(kKinToeIn, h) - t.at(kKinToeIn, -h)) / (2 * h);
+  std::printf(
+      "semi-trailing arm at design: camber %.4f rad/m (closed form %.4f), toe-in %.4f "
+      "rad/m (closed form %.4f)\n",
+      camber_rate_table, camber_rate, toe_rate_table, toe_rate);
+  EXPECT_NEAR(camber_rate_table, camber_rate, 0.03 * std::abs(camber_rate));
+  EXPECT_NEAR(toe_rate_table, toe_rate, 0.03 * std::abs(toe_rate));
 }
 
 TEST(Multibody14, StaticEquilibriumLoadsSumToWeightAndSplitByCgPosition) {

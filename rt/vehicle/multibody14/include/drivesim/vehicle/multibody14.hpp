@@ -65,7 +65,8 @@ enum KinField : int {
   kKinDamperMr = 9,     // d(damper compression)/ds [-]
   kKinBarMr = 10,       // d(bar link vertical)/ds [-]
   kKinRollCentre = 11,  // roll-centre height above ground (force-based, this corner) [m]
-  kKinFields = 12,
+  kKinDWxDs = 12,       // d(wheel-centre x)/ds [-] (the path an inboard drive force works on)
+  kKinFields = 13,
 };
 
 struct KinematicTable {
