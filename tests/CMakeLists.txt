@@ -58,3 +58,10 @@ add_test(NAME systemd_units
   COMMAND ${CMAKE_COMMAND} -E env DRIVESIM_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY}
           bash ${CMAKE_CURRENT_SOURCE_DIR}/systemd/verify_units.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(systemd_units PROPERTIES SKIP_RETURN_CODE 77)
+
+# Whole-pipeline batch runs on the shipped rig: validation of the vehicle models against the
+# reference manoeuvres, the motion chain on every scenario, injected faults.
+add_executable(rt_core_batch_test rt/core/batch_test.cpp)
+target_link_libraries(rt_core_batch_test PRIVATE drivesim_batch GTest::gtest_main)
+target_compile_definitions(rt_core_batch_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
+gtest_discover_tests(rt_core_batch_test DISCOVERY_TIMEOUT 30)

@@ -100,7 +100,7 @@ TEST(Scenario, ShippedFilesSayWhatTheyAre) {
   road::RoadHint h;
   EXPECT_NEAR(hill.road.pose_at(250, 0, h).grade, 0.10, 1e-12);
   ASSERT_FALSE(hill.virtual_driver.stops.empty());
-  EXPECT_DOUBLE_EQ(hill.virtual_driver.stops[0].wait_s, 10.0);
+  EXPECT_DOUBLE_EQ(hill.virtual_driver.stops[0].wait_s, 12.0);
   EXPECT_TRUE(hill.environment.fog_visibility_m.has_value());
 
   const auto step = driver::load_scenario(kScenarios / "iso7401-step-steer.toml");
