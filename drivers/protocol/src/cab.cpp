@@ -1,5 +1,6 @@
 #include "drivesim/protocol/cab.hpp"
 
+#include <cmath>
 #include <cstring>
 
 #include "drivesim/protocol/cobs.hpp"
@@ -222,6 +223,32 @@ void CabStreamDecoder::reset_stream() noexcept {
   len_ = 0;
   overflow_ = false;
   have_seq_ = false;
+}
+
+bool instruments_from_si(double speed_mps, double engine_speed_radps, std::uint8_t selector,
+                         std::int8_t gear, std::uint16_t lamps, Instruments& out) noexcept {
+  Instruments m{};
+  if (!to_scaled<std::uint16_t>(std::fabs(speed_mps), kSpeedScale, m.speed_mps_x100) ||
+      !to_scaled<std::uint16_t>(engine_speed_radps, kEngineSpeedScale, m.engine_speed_radps_x10))
+    return false;
+  m.selector = selector;
+  m.gear = gear;
+  m.lamps = lamps;
+  if (!cab_valid(m)) return false;
+  out = m;
+  return true;
+}
+
+bool pedal_feel_from_si(double preload_n, double stiffness_n_per_m, double damping_ns_per_m,
+                        double friction_n, PedalFeelParams& out) noexcept {
+  PedalFeelParams p{};
+  if (!to_scaled<std::uint16_t>(preload_n, 10.0, p.preload_n_x10) ||
+      !to_scaled<std::uint16_t>(stiffness_n_per_m, 1.0, p.stiffness_n_per_m) ||
+      !to_scaled<std::uint16_t>(damping_ns_per_m, 10.0, p.damping_ns_per_m_x10) ||
+      !to_scaled<std::uint16_t>(friction_n, 10.0, p.friction_n_x10))
+    return false;
+  out = p;
+  return true;
 }
 
 bool torque_to_wire(double torque_nm, std::int16_t& out) noexcept {

@@ -74,6 +74,29 @@ Calibrated CalibrationTable::apply(std::int64_t raw) const noexcept {
   return {values_[i - 1] + f * (values_[i] - values_[i - 1]), false};
 }
 
+std::int64_t CalibrationTable::raw_for(double value) const noexcept {
+  if (n_ < 2) return 0;
+  const bool rising = values_[n_ - 1] > values_[0];
+  const auto to_raw = [](double c) { return static_cast<std::int64_t>(std::llround(c)); };
+  // Past the first end (or NaN): the first count; past the last end: the last count.
+  if (!(rising ? value > values_[0] : value < values_[0])) return to_raw(counts_[0]);
+  if (rising ? value >= values_[n_ - 1] : value <= values_[n_ - 1]) {
+    // The first count reaching the end value (a flat tail keeps its first point).
+    std::size_t i = n_ - 1;
+    while (i > 0 && values_[i - 1] == values_[n_ - 1]) --i;
+    return to_raw(counts_[i]);
+  }
+  for (std::size_t i = 1; i < n_; ++i) {
+    const double v0 = values_[i - 1], v1 = values_[i];
+    if (rising ? value <= v1 : value >= v1) {
+      if (v1 == v0) return to_raw(counts_[i - 1]);
+      const double f = (value - v0) / (v1 - v0);
+      return to_raw(counts_[i - 1] + f * (counts_[i] - counts_[i - 1]));
+    }
+  }
+  return to_raw(counts_[n_ - 1]);
+}
+
 CalibratedInputs calibrate(const CabInputs& in, const CabCalibration& cal) noexcept {
   const Calibrated s = cal.steering.apply(in.steering_counts);
   const Calibrated a = cal.accelerator.apply(in.accelerator_counts);

@@ -351,6 +351,31 @@ TEST(CabProtocol, EveryRunIsDeliveredOrCountedOnce) {
   EXPECT_GT(c.sequence_gaps, 0u);
 }
 
+TEST(CabProtocol, InstrumentAndPedalFeelConversionsAreRangeChecked) {
+  Instruments in{};
+  ASSERT_TRUE(instruments_from_si(-12.345, 314.16, kCabGearReverse, -1, kLampAbs, in));
+  EXPECT_EQ(in.speed_mps_x100, 1235);  // magnitude, rounded
+  EXPECT_EQ(in.engine_speed_radps_x10, 3142);
+  EXPECT_EQ(in.gear, -1);
+  EXPECT_EQ(in.lamps, kLampAbs);
+  const Instruments before = in;
+  EXPECT_FALSE(instruments_from_si(700.0, 100, kCabGearDrive, 1, 0, in));  // > 655.35 m/s
+  EXPECT_FALSE(instruments_from_si(10.0, -1.0, kCabGearDrive, 1, 0, in));  // negative rad/s
+  EXPECT_FALSE(instruments_from_si(NAN, 100, kCabGearDrive, 1, 0, in));
+  EXPECT_FALSE(instruments_from_si(10.0, 100, 4, 1, 0, in));  // no selector 4
+  EXPECT_FALSE(instruments_from_si(10.0, 100, kCabGearDrive, 10, 0, in));
+  EXPECT_EQ(std::memcmp(&in, &before, sizeof in), 0);
+  PedalFeelParams p{};
+  ASSERT_TRUE(pedal_feel_from_si(15.0, 8000.0, 2.5, 3.0, p));
+  EXPECT_EQ(p.preload_n_x10, 150);
+  EXPECT_EQ(p.stiffness_n_per_m, 8000);
+  EXPECT_EQ(p.damping_ns_per_m_x10, 25);
+  EXPECT_EQ(p.friction_n_x10, 30);
+  EXPECT_FALSE(pedal_feel_from_si(-1.0, 8000.0, 2.5, 3.0, p));
+  EXPECT_FALSE(pedal_feel_from_si(15.0, 70000.0, 2.5, 3.0, p));
+  EXPECT_EQ(p.preload_n_x10, 150);
+}
+
 TEST(CabProtocol, EncodeAndStreamDecodeDoNotAllocate) {
   Bytes out(kCabMaxFrameBytes);
   CabStreamDecoder d;

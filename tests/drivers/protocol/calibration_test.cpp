@@ -45,6 +45,25 @@ TEST(Calibration, FallingTablesAndDeadBandsAreMonotonic) {
   EXPECT_DOUBLE_EQ(dead.apply(2200).value, 0.5);
 }
 
+TEST(Calibration, RawForInvertsTheTable) {
+  const CalibrationTable t = table({0, 400, 4000, 4095}, {0.0, 0.0, 1.0, 1.0});
+  EXPECT_EQ(t.raw_for(0.5), 2200);
+  EXPECT_EQ(t.raw_for(0.0), 0);     // the dead band's first count
+  EXPECT_EQ(t.raw_for(1e-9), 400);  // just past it
+  EXPECT_EQ(t.raw_for(1.0), 4000);  // the flat tail's first count
+  EXPECT_EQ(t.raw_for(7.0), 4000);
+  EXPECT_EQ(t.raw_for(-1.0), 0);
+  EXPECT_EQ(t.raw_for(NAN), 0);
+  const CalibrationTable falling = table({-10, 0, 10}, {2.0, 0.0, -2.0});
+  EXPECT_EQ(falling.raw_for(1.0), -5);
+  EXPECT_EQ(falling.raw_for(-3.0), 10);
+  EXPECT_EQ(falling.raw_for(3.0), -10);
+  // apply(raw_for(v)) is v within one count's worth on a strictly monotonic stretch.
+  const CalibrationTable steer = table({-20480, 0, 20480}, {-7.853982, 0.0, 7.853982});
+  for (double v = -7.8; v < 7.8; v += 0.37)
+    EXPECT_NEAR(steer.apply(steer.raw_for(v)).value, v, 7.853982 / 20480);
+}
+
 TEST(Calibration, RefusesBadTablesNamingThePoint) {
   CalibrationTable t;
   std::size_t bad = 99;

@@ -290,6 +290,13 @@ class CabStreamDecoder {
   CabDecodeError last_error_ = CabDecodeError::kNone;
 };
 
+// SI → wire for the host's messages, range-checked: false (and `out` untouched) when a value is
+// not finite or does not fit its field. The speed shown is the magnitude of speed_mps.
+bool instruments_from_si(double speed_mps, double engine_speed_radps, std::uint8_t selector,
+                         std::int8_t gear, std::uint16_t lamps, Instruments& out) noexcept;
+bool pedal_feel_from_si(double preload_n, double stiffness_n_per_m, double damping_ns_per_m,
+                        double friction_n, PedalFeelParams& out) noexcept;
+
 // Torque helpers (range-checked): false for a non-finite value or |τ| > 32.767 N·m.
 bool torque_to_wire(double torque_nm, std::int16_t& out) noexcept;
 inline double torque_from_wire(std::int16_t raw) noexcept {

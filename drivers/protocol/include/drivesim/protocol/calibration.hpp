@@ -48,6 +48,10 @@ CalibrationError make_calibration(std::span<const double> counts, std::span<cons
 class CalibrationTable {
  public:
   Calibrated apply(std::int64_t raw) const noexcept;  // rt-safe
+  // The inverse, for a simulated cab: the raw count (rounded to the nearest) whose value is
+  // `value`, held at the table's ends; on a flat stretch, its first count. NaN gives the first
+  // count. rt-safe.
+  std::int64_t raw_for(double value) const noexcept;
   std::size_t size() const noexcept { return n_; }
   std::span<const double> counts() const noexcept { return {counts_.data(), n_}; }
   std::span<const double> values() const noexcept { return {values_.data(), n_}; }
