@@ -3,6 +3,6 @@
 add_library(drivesim_can_frame INTERFACE)
 target_include_directories(drivesim_can_frame INTERFACE include)
 
-add_library(drivesim_can STATIC src/bus.cpp src/socketcan.cpp src/sim_bus.cpp)
+add_library(drivesim_can STATIC src/bus.cpp src/socketcan.cpp src/sim_bus.cpp src/open_bus.cpp)
 target_include_directories(drivesim_can PUBLIC include)
-target_link_libraries(drivesim_can PUBLIC drivesim_can_frame)
+target_link_libraries(drivesim_can PUBLIC drivesim_can_frame drivesim_config)

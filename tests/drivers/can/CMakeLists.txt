@@ -2,6 +2,7 @@
 add_executable(drivers_can_test
   sim_bus_test.cpp
   socketcan_test.cpp
+  open_bus_test.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/../../support/alloc_counter.cpp)
 target_link_libraries(drivers_can_test PRIVATE drivesim_can drivesim_protocol GTest::gtest_main)
 target_include_directories(drivers_can_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../support)
