@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -139,6 +140,40 @@ TEST(Multibody14, TrailingArmRatesMatchTheClosedFormOfItsPivotAxis) {
       camber_rate_table, camber_rate, toe_rate_table, toe_rate);
   EXPECT_NEAR(camber_rate_table, camber_rate, 0.03 * std::abs(camber_rate));
   EXPECT_NEAR(toe_rate_table, toe_rate, 0.03 * std::abs(toe_rate));
+}
+
+TEST(Multibody14, MacPhersonRollCentreMatchesTheInstantCentreConstruction) {
+  // The textbook front-view construction (Reimpell): the instant centre of a MacPherson corner is
+  // where the perpendicular to the strut axis through the top mount meets the lower-arm line
+  // (from its pivot axis to the ball joint); the roll centre is where the line from the contact
+  // point to that instant centre crosses the centre plane. Independent of the 3-D Newton solver
+  // and of the table's force-based roll centre; they agree up to the 3-D effects of the small
+  // caster and the arm axis's slight sweep (within 10 %).
+  const Multibody14Model& m = tsx();
+  const MacPhersonPoints& p = m.front_points;
+  auto yz = [](const Eigen::Vector3d& v) { return Eigen::Vector2d(v.y(), v.z()); };
+  const Eigen::Vector3d strut = p.strut_top_mount - p.strut_lower_mount;
+  const Eigen::Vector2d t = yz(p.strut_top_mount);
+  const Eigen::Vector2d d1(strut.z(), -strut.y());  // perpendicular to the strut, front view
+  const double f = (p.lower_ball_joint.x() - p.lower_arm_front_pivot.x()) /
+                   (p.lower_arm_rear_pivot.x() - p.lower_arm_front_pivot.x());
+  const Eigen::Vector2d a =
+      yz(p.lower_arm_front_pivot + f * (p.lower_arm_rear_pivot - p.lower_arm_front_pivot));
+  const Eigen::Vector2d b = yz(p.lower_ball_joint);
+  const Eigen::Vector2d d2 = b - a;
+  // t + λ·d1 = a + μ·d2
+  Eigen::Matrix2d A;
+  A << d1, -d2;
+  const Eigen::Vector2d lm = A.colPivHouseholderQr().solve(a - t);
+  const Eigen::Vector2d ic = t + lm(0) * d1;
+  const Eigen::Vector2d c(m.d.track_m[0] / 2.0, 0.0);  // contact point at design
+  const double rc_construction = c.y() + (ic.y() - c.y()) * (0.0 - c.x()) / (ic.x() - c.x());
+  const double rc_table = m.d.kin[0].at(kKinRollCentre, 0.0);
+  std::printf(
+      "MacPherson instant centre y %.3f z %.3f m; roll centre %.1f mm (construction) vs "
+      "%.1f mm (solved table)\n",
+      ic.x(), ic.y(), 1e3 * rc_construction, 1e3 * rc_table);
+  EXPECT_NEAR(rc_table, rc_construction, 0.10 * std::abs(rc_construction));
 }
 
 TEST(Multibody14, StaticEquilibriumLoadsSumToWeightAndSplitByCgPosition) {
