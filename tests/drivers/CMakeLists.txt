@@ -2,3 +2,4 @@
 add_subdirectory(protocol)
 add_subdirectory(serial)
 add_subdirectory(can)
+add_subdirectory(fuzz)
