@@ -38,11 +38,12 @@ struct RoadPlane {
 // What the ODE holds over a step.
 struct Held {
   std::array<RoadPlane, kCorners> road{};
-  std::array<double, kCorners> steer_rad{};              // total steer to the body, + left [rad]
-  std::array<double, kCorners> fx_n{};                   // wheel frame [N]
-  std::array<double, kCorners> fy_n{};                   // wheel frame, with camber thrust [N]
-  std::array<double, kCorners> mz_nm{};                  // about the road normal [N·m]
-  std::array<double, kCorners> drive_fx_n{};             // part of fx from the (inboard) drive [N]
+  std::array<Eigen::Vector3d, kCorners> heading_b{};  // wheel heading (cos, sin of steer, 0), body
+  std::array<double, kCorners> steer_rad{};           // total steer to the body, + left [rad]
+  std::array<double, kCorners> fx_n{};                // wheel frame [N]
+  std::array<double, kCorners> fy_n{};                // wheel frame, with camber thrust [N]
+  std::array<double, kCorners> mz_nm{};               // about the road normal [N·m]
+  std::array<double, kCorners> drive_fx_n{};          // part of fx from the (inboard) drive [N]
   std::array<double, kCorners> compliance_target_rad{};  // quasi-static compliance steer [rad]
   double compliance_rate_1ps = 0;                        // 1/tau [1/s]
 };
@@ -57,6 +58,7 @@ struct CornerKin {
   Eigen::Vector3d attach_e;    // body point of the design wheel centre, earth [m]
   Eigen::Vector3d attach_v;    // its velocity, earth [m/s]
   double normal_load_n = 0;    // >= 0 [N]
+  KinematicTable::Row kin{};   // the table interpolated at the travel
 };
 
 CornerKin corner(const Multibody14Model& m, const Multibody14Vector& x, const Eigen::Matrix3d& R,
@@ -71,12 +73,13 @@ CornerKin corner(const Multibody14Model& m, const Multibody14Vector& x, const Ei
   const double vzw = x(kMWheelVz + i);
   k.travel_m = zw - k.attach_e.z();
   k.travel_rate_mps = vzw - k.attach_v.z();
-  const KinematicTable& t = table(m, i);
+  k.kin = table(m, i).row_at(k.travel_m);
+  const KinematicTable::Row& t = k.kin;
   const double sg = side(i);
   const double s = k.travel_m;
-  k.contact_b = m.d.contact_body[i] + Eigen::Vector3d(t.at(kKinCDx, s), sg * t.at(kKinCDy, s), s);
-  k.path_b = Eigen::Vector3d(t.at(kKinDCxDs, s), sg * t.at(kKinDCyDs, s), 0.0);
-  k.drive_path_dx = t.at(kKinDWxDs, s) - k.path_b.x();
+  k.contact_b = m.d.contact_body[i] + Eigen::Vector3d(t[kKinCDx], sg * t[kKinCDy], s);
+  k.path_b = Eigen::Vector3d(t[kKinDCxDs], sg * t[kKinDCyDs], 0.0);
+  k.drive_path_dx = t[kKinDWxDs] - k.path_b.x();
   // Tyre deflection along the road normal, from the wheel-centre height over the road under the
   // contact point.
   const Eigen::Vector3d ce = pos + R * k.contact_b;
@@ -104,12 +107,12 @@ std::array<double, kCorners> suspension_forces(const Multibody14Model& m,
   std::array<double, kCorners> bar_mr{};
   for (int i = 0; i < kCorners; ++i) {
     const Multibody14Axle& a = axle(m, i);
-    const KinematicTable& t = table(m, i);
+    const KinematicTable::Row& t = k[i].kin;
     const double s = k[i].travel_m;
-    const double comp = t.at(kKinSpringComp, s);
-    const double mr_s = t.at(kKinSpringMr, s);
-    const double mr_d = t.at(kKinDamperMr, s);
-    bar_mr[i] = t.at(kKinBarMr, s);
+    const double comp = t[kKinSpringComp];
+    const double mr_s = t[kKinSpringMr];
+    const double mr_d = t[kKinDamperMr];
+    bar_mr[i] = t[kKinBarMr];
     bar[i] = bar_mr[i] * s;
     double fi = (m.d.spring_preload_n[i] + a.spring_rate_n_per_m * comp) * mr_s +
                 a.damping_n_s_per_m * mr_d * mr_d * k[i].travel_rate_mps;
@@ -127,9 +130,9 @@ std::array<double, kCorners> suspension_forces(const Multibody14Model& m,
 }
 
 // Unit wheel heading in the road plane and the in-plane lateral direction (earth).
-void tyre_axes(const Eigen::Matrix3d& R, double steer, const Eigen::Vector3d& n,
+void tyre_axes(const Eigen::Matrix3d& R, const Eigen::Vector3d& heading_b, const Eigen::Vector3d& n,
                Eigen::Vector3d& tx, Eigen::Vector3d& ty) noexcept {
-  const Eigen::Vector3d h = R * Eigen::Vector3d(std::cos(steer), std::sin(steer), 0.0);
+  const Eigen::Vector3d h = R * heading_b;
   Eigen::Vector3d t = h - h.dot(n) * n;
   const double len = t.norm();
   tx = len > 1e-9 ? Eigen::Vector3d(t / len) : Eigen::Vector3d(1, 0, 0);
@@ -165,7 +168,7 @@ Derivative derivative(const Multibody14Model& m, const Multibody14Vector& x,
   std::array<Eigen::Vector3d, kCorners> rc;       // contact points from the CG, earth [m]
   for (int i = 0; i < kCorners; ++i) {
     Eigen::Vector3d tx, ty;
-    tyre_axes(R, h.steer_rad[i], h.road[i].n, tx, ty);
+    tyre_axes(R, h.heading_b[i], h.road[i].n, tx, ty);
     const double fz = k[i].normal_load_n;
     out.fz[i] = fz;
     out.travel[i] = k[i].travel_m;
@@ -258,10 +261,15 @@ double derivative_at_zero(const KinematicTable& t, int field) noexcept {
 }  // namespace
 
 Eigen::Matrix3d body_to_earth(const Multibody14Vector& x) noexcept {
-  return (Eigen::AngleAxisd(x(kMYaw), Eigen::Vector3d::UnitZ()) *
-          Eigen::AngleAxisd(x(kMPitch), Eigen::Vector3d::UnitY()) *
-          Eigen::AngleAxisd(x(kMRoll), Eigen::Vector3d::UnitX()))
-      .toRotationMatrix();
+  // Rz(yaw)·Ry(pitch)·Rx(roll), written out (three sin/cos pairs instead of three AngleAxis).
+  const double sf = std::sin(x(kMRoll)), cf = std::cos(x(kMRoll));
+  const double st = std::sin(x(kMPitch)), ct = std::cos(x(kMPitch));
+  const double sp = std::sin(x(kMYaw)), cp = std::cos(x(kMYaw));
+  Eigen::Matrix3d R;
+  R << cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf,  //
+      sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf,   //
+      -st, ct * sf, ct * cf;
+  return R;
 }
 
 bool derive_multibody14(Multibody14Model& m) {
@@ -528,6 +536,7 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
     const Eigen::Vector3d vc =
         v_b + w_b.cross(ck[i].contact_b) + ck[i].path_b * ck[i].travel_rate_mps;
     const double c = std::cos(h.steer_rad[i]), sn = std::sin(h.steer_rad[i]);
+    h.heading_b[i] = Eigen::Vector3d(c, sn, 0.0);
     WheelInput wi;
     wi.fz_n = ck[i].normal_load_n;
     wi.vx_mps = c * vc.x() + sn * vc.y();

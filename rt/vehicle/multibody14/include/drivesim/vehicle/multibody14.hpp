@@ -74,8 +74,11 @@ struct KinematicTable {
   double s_min_m = -0.12;           // first row's travel [m]
   double ds_m = 0.005;              // row spacing [m]
   std::array<std::array<double, kKinFields>, kRows> row{};
-  // Linear interpolation of one field at travel s (clamped to the table) (rt-safe).
+  using Row = std::array<double, kKinFields>;
+  // Linear interpolation of one field / of every field at travel s (clamped to the table)
+  // (rt-safe).
   double at(int field, double s_m) const noexcept;
+  Row row_at(double s_m) const noexcept;
 };
 
 using Point3 = Eigen::Vector3d;  // a hard point, design frame [m]
