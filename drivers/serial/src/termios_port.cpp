@@ -103,6 +103,9 @@ bool TermiosPort::open(const PortSettings& s, std::string* error) {
 }
 
 void TermiosPort::close() noexcept {
+  // Release exclusivity first: it belongs to the tty, and outlives this descriptor when someone
+  // else (a pty master's own slave descriptor) keeps the tty open.
+  if (fd_ >= 0 && !hung_up_) ::ioctl(fd_, TIOCNXCL);
   if (fd_ >= 0) ::close(fd_);
   fd_ = -1;
   hung_up_ = false;
