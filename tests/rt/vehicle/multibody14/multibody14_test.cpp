@@ -505,6 +505,62 @@ TEST(Multibody14, LongerStepsAfterOverrunsGiveTheSameSteadyTurn) {
   EXPECT_NEAR(yaw_rate[2], yaw_rate[0], 0.05 * std::abs(yaw_rate[0]));
 }
 
+TEST(Multibody14, HardManoeuvresOnASlopedRoadStayFiniteAndWithinTheTravel) {
+  // Robustness of the rt path: a limit step steer at 25 m/s (tyres saturate, the inner wheels
+  // unload), full lock at walking pace in D, reversing with lock, over a road with a grade
+  // change (vertical curve) and cross-slope. Every step must succeed, the travel stay inside the
+  // table (±0.12 m), the loads non-negative, and the car come to rest when braked.
+  drivesim::road::RoadSpec spec;
+  spec.start.x_m = -50.0;
+  spec.segments.push_back({});
+  spec.segments.back().length_m = 2000.0;
+  spec.lanes = 16;  // wide: the manoeuvres leave the reference line
+  spec.off_road_mu = 1.0;
+  spec.grades.push_back({150.0, 0.06, 40.0});
+  spec.cross_slope = 0.03;
+  const road::Road rd = road::Road::build(spec);
+  const Multibody14Model& m = tsx();
+  struct Case {
+    const char* name;
+    double speed_mps, sw_rad, throttle, seconds;
+    Selector sel;
+  };
+  const Case cases[] = {
+      {"limit step steer 25 m/s", 25.0, 2.5, 0.0, 4.0, Selector::N},
+      {"full lock 2 m/s in D", 2.0, 8.0, 0.05, 8.0, Selector::D},
+      {"reverse with lock", 0.0, -8.0, 0.15, 6.0, Selector::R},
+  };
+  for (const Case& c : cases) {
+    Multibody14State s = initial_multibody14_state(m, rd, 0, 0, 0, c.speed_mps, c.sel);
+    Multibody14Inputs in;
+    in.selector = c.sel;
+    in.throttle = c.throttle;
+    double max_travel = 0, min_load = 1e9, max_ay = 0;
+    for (long i = 0; i < std::lround(c.seconds / kDt); ++i) {
+      in.steering_wheel_angle_rad = s.time_s > 0.2 ? c.sw_rad : 0.0;
+      ASSERT_EQ(step(m, s, in, rd, kDt), StepStatus::kOk) << c.name << " t = " << s.time_s;
+      for (int k = 0; k < kCorners; ++k) {
+        max_travel = std::max(max_travel, std::abs(s.suspension_travel_m[k]));
+        min_load = std::min(min_load, s.wheel_load_n[k]);
+      }
+      max_ay = std::max(max_ay, std::abs(s.accel_body_mps2.y()));
+    }
+    // Then brake to rest.
+    in.throttle = 0.0;
+    in.brake = 0.6;
+    run(m, s, in, 6.0, rd);
+    std::printf(
+        "%s: max |travel| %.1f mm, min load %.0f N, max |ay| %.2f g; after braking "
+        "%.4f m/s\n",
+        c.name, 1e3 * max_travel, min_load, max_ay / kG, std::hypot(s.x(kMVx), s.x(kMVy)));
+    EXPECT_TRUE(s.x.allFinite());
+    EXPECT_LT(max_travel, 0.12);
+    EXPECT_GE(min_load, 0.0);
+    EXPECT_LT(std::hypot(s.x(kMVx), s.x(kMVy)), 0.01);
+    EXPECT_EQ(s.non_finite_steps, 0u);
+  }
+}
+
 TEST(Multibody14, StepDoesNotAllocate) {
   Multibody14Model m = tsx();
   for (const Integrator method : kAllIntegrators) {
