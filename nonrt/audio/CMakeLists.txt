@@ -1,6 +1,6 @@
 # drivesim_audio: vehicle sound synthesis (pure library: model, state, render), its
-# configuration, the telemetry reader, the WAV (libsndfile) and ALSA sinks, and the
-# drivesim-audio program (docs/audio.md).
+# configuration, the telemetry reader, the WAV (libsndfile) and ALSA sinks; drivesim_audio_live:
+# rendering from a running core's vehicle state; and the drivesim-audio program (docs/audio.md).
 pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
 pkg_check_modules(ALSA REQUIRED IMPORTED_TARGET alsa)
 
@@ -20,15 +20,13 @@ target_include_directories(drivesim_audio PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/inc
 target_link_libraries(drivesim_audio PUBLIC drivesim_audio_synth drivesim_config
                       PRIVATE PkgConfig::SNDFILE PkgConfig::ALSA)
 
+# Live mode: a peer of the core that reads its vehicle-state seqlock (shared memory).
+add_library(drivesim_audio_live STATIC src/live.cpp)
+target_include_directories(drivesim_audio_live PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(drivesim_audio_live PUBLIC drivesim_audio drivesim_nonrt_common)
+
 add_executable(drivesim-audio app/audio_main.cpp)
-target_link_libraries(drivesim-audio PRIVATE drivesim_audio drivesim_version)
+target_link_libraries(drivesim-audio PRIVATE drivesim_audio_live drivesim_config drivesim_version)
 
 include(GNUInstallDirs)
 install(TARGETS drivesim-audio RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-
-# A stand-in source of telemetry with engine speed, gear and tyre slip: a scenario run in
-# virtual time with the lumped 16-DOF vehicle (until the core publishes these).
-add_executable(drivesim-audio-batch app/audio_batch_main.cpp)
-target_link_libraries(drivesim-audio-batch PRIVATE drivesim_lumped16 drivesim_driver
-                      drivesim_version)
-install(TARGETS drivesim-audio-batch RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

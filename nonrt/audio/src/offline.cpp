@@ -9,6 +9,21 @@
 
 namespace drivesim::audio {
 
+OfflineSummary summarise(const AudioState& s, std::uint64_t frames) noexcept {
+  OfflineSummary sum;
+  sum.duration_s = static_cast<double>(frames) / kSampleRateHz;
+  sum.frames = frames;
+  sum.peak = s.peak;
+  sum.peak_dbfs = to_dbfs(s.peak);
+  sum.rms_dbfs = output_rms_dbfs(s);
+  sum.limited_samples = s.limited_samples;
+  sum.nonfinite = s.nonfinite_inputs + s.nonfinite_samples;
+  for (std::size_t c = 0; c < kComponents; ++c) {
+    sum.component_rms_dbfs[c] = component_rms_dbfs(s, static_cast<Component>(c));
+  }
+  return sum;
+}
+
 OfflineSummary render_run(const AudioModel& model, const Telemetry& run,
                           std::span<AudioSink* const> sinks, const OfflineOptions& o) {
   const double block_ms = std::clamp(o.block_ms, 0.1, 100.0);
@@ -38,17 +53,7 @@ OfflineSummary render_run(const AudioModel& model, const Telemetry& run,
     }
   }
 
-  OfflineSummary sum;
-  sum.duration_s = static_cast<double>(done) / kSampleRateHz;
-  sum.frames = done;
-  sum.peak = s.peak;
-  sum.peak_dbfs = to_dbfs(s.peak);
-  sum.rms_dbfs = output_rms_dbfs(s);
-  sum.limited_samples = s.limited_samples;
-  sum.nonfinite = s.nonfinite_inputs + s.nonfinite_samples;
-  for (std::size_t c = 0; c < kComponents; ++c) {
-    sum.component_rms_dbfs[c] = component_rms_dbfs(s, static_cast<Component>(c));
-  }
+  OfflineSummary sum = summarise(s, done);
   sum.squeal_possible = run.has_slip_ratio || run.has_slip_angle;
   return sum;
 }

@@ -152,6 +152,10 @@ Telemetry parse_telemetry_csv(const std::string& text, const std::string& name) 
     throw TelemetryError(name + ": needs at least two data rows, has " +
                          std::to_string(run.rows.size()));
   }
+  // A run that starts with the simulation (its first row within one row interval after 0) is
+  // rendered from 0; a recording that began mid-run from its first row.
+  const double t0 = run.rows[0].t_s, dt = run.rows[1].t_s - t0;
+  run.start_s = t0 > 0.0 && t0 <= dt * (1.0 + 1e-6) ? 0.0 : t0;
   return run;
 }
 
@@ -168,7 +172,7 @@ AudioInputs inputs_at(const Telemetry& run, double t_s, std::size_t& cursor,
   const auto& r = run.rows;
   AudioInputs in;
   if (r.empty()) return in;
-  const double t = r.front().t_s + t_s;
+  const double t = run.start_s + t_s;
   if (cursor >= r.size()) cursor = r.size() - 1;
   while (cursor > 0 && r[cursor].t_s > t) --cursor;
   while (cursor + 1 < r.size() && r[cursor + 1].t_s <= t) ++cursor;

@@ -7,21 +7,34 @@ add_executable(nonrt_audio_test
   telemetry_test.cpp
   sink_test.cpp
   offline_test.cpp
+  live_test.cpp
   spectrum.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/../../support/alloc_counter.cpp)
-target_link_libraries(nonrt_audio_test PRIVATE drivesim_audio PkgConfig::SNDFILE GTest::gtest_main)
+target_link_libraries(nonrt_audio_test PRIVATE drivesim_audio_live PkgConfig::SNDFILE
+                      GTest::gtest_main)
 target_include_directories(nonrt_audio_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../support)
 target_compile_definitions(nonrt_audio_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 gtest_discover_tests(nonrt_audio_test TEST_PREFIX "audio." DISCOVERY_TIMEOUT 30)
 
-# The programs as processes.
+# The program as a process, offline (on `drivesim offline` output too).
 add_executable(nonrt_audio_app_test app_test.cpp)
 target_link_libraries(nonrt_audio_app_test PRIVATE PkgConfig::SNDFILE GTest::gtest_main)
 target_compile_definitions(nonrt_audio_app_test PRIVATE
   DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
   DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-add_dependencies(nonrt_audio_app_test drivesim-audio drivesim-audio-batch)
+add_dependencies(nonrt_audio_app_test drivesim-audio drivesim)
 gtest_discover_tests(nonrt_audio_app_test TEST_PREFIX "audio." DISCOVERY_TIMEOUT 30)
+
+# Live mode against a real drivesim-core and drivesim-driver (shared memory, wall-clock time:
+# run alone, like the integration tests).
+add_executable(nonrt_audio_live_test live_process_test.cpp)
+target_link_libraries(nonrt_audio_live_test PRIVATE PkgConfig::SNDFILE GTest::gtest_main)
+target_compile_definitions(nonrt_audio_live_test PRIVATE
+  DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
+  DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(nonrt_audio_live_test drivesim-audio drivesim-core drivesim-driver)
+gtest_discover_tests(nonrt_audio_live_test TEST_PREFIX "audio." DISCOVERY_TIMEOUT 30
+                     PROPERTIES RUN_SERIAL TRUE)
 
 # Benchmark (run: build/bin/audio_bench; figures in docs/audio.md).
 add_executable(audio_bench audio_bench.cpp)

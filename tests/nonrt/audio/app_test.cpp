@@ -1,14 +1,17 @@
-// Tests of nonrt/audio/app: drivesim-audio and drivesim-audio-batch as processes.
+// Tests of nonrt/audio/app: drivesim-audio as a process, on its own and on `drivesim offline`
+// output (the live mode against a real core is in live_process_test.cpp).
 
 #include <gtest/gtest.h>
 #include <sndfile.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -39,9 +42,12 @@ fs::path temp(const std::string& name) {
 TEST(AudioApp, HelpDocumentsEveryOption) {
   const Result r = run("drivesim-audio --help");
   EXPECT_EQ(r.status, 0);
-  for (const char* opt : {"--telemetry", "--out", "--wav-format", "--alsa", "--channels",
-                          "--period-ms", "--periods", "--config", "--seed", "--block-ms",
-                          "--environment", "--quiet", "--help", "--version", "Live mode"}) {
+  for (const char* opt :
+       {"--telemetry",     "--out",     "--wav-format", "--alsa",    "--channels",
+        "--period-ms",     "--periods", "--config",     "--seed",    "--block-ms",
+        "--environment",   "--quiet",   "--help",       "--version", "--live",
+        "--instance",      "--wait",    "--duration",   "Live mode", "Offline mode",
+        "drivesim offline"}) {
     EXPECT_NE(r.output.find(opt), std::string::npos) << opt;
   }
 }
@@ -57,26 +63,76 @@ TEST(AudioApp, MissingColumnIsRefusedNamingFileAndColumn) {
   fs::remove(csv);
 }
 
-TEST(AudioApp, ScenarioRunRendersToAWavFile) {
-  const fs::path csv = temp("demo.csv"), wav = temp("demo.wav");
-  const Result b =
-      run("drivesim-audio-batch --scenario config/scenarios/demo.toml --csv " + csv.string());
-  ASSERT_EQ(b.status, 0) << b.output;
-  const Result a = run("drivesim-audio --telemetry " + csv.string() + " --out " + wav.string());
-  ASSERT_EQ(a.status, 0) << a.output;
-  EXPECT_NE(a.output.find("rendering 100%"), std::string::npos) << a.output;
-  EXPECT_NE(a.output.find("duration      20.000 s"), std::string::npos) << a.output;
-  EXPECT_NE(a.output.find("peak"), std::string::npos);
-  EXPECT_NE(a.output.find("file          " + wav.string()), std::string::npos) << a.output;
+// The WAV's RMS in dBFS (and its frame count and rate).
+struct WavInfo {
+  int rate = 0, channels = 0;
+  long long frames = 0;
+  double rms_dbfs = -200.0;
+};
+WavInfo read_wav(const fs::path& wav) {
+  WavInfo w;
   SF_INFO info{};
   SNDFILE* f = sf_open(wav.c_str(), SFM_READ, &info);
-  ASSERT_NE(f, nullptr);
-  EXPECT_EQ(info.samplerate, 48000);
-  EXPECT_EQ(info.channels, 1);
-  EXPECT_EQ(info.frames, 20 * 48000);
+  if (!f) return w;
+  w.rate = info.samplerate;
+  w.channels = info.channels;
+  w.frames = info.frames;
+  std::vector<float> x(static_cast<std::size_t>(info.frames) *
+                       static_cast<std::size_t>(info.channels));
+  const auto n = sf_readf_float(f, x.data(), info.frames);
   sf_close(f);
-  fs::remove(csv);
+  double e = 0.0;
+  for (sf_count_t i = 0; i < n * info.channels; ++i)
+    e += double(x[std::size_t(i)]) * x[std::size_t(i)];
+  if (n > 0 && e > 0.0) w.rms_dbfs = 10.0 * std::log10(e / double(n * info.channels));
+  return w;
+}
+
+// The core's batch run writes the CSV drivesim-audio reads: the column names match.
+TEST(AudioApp, DrivesimOfflineRunRendersToAWavFile) {
+  const fs::path dir = temp("offline"), wav = temp("offline.wav");
+  fs::remove_all(dir);
+  const Result b =
+      run("drivesim offline -q --vehicle config/vehicles/acura_tsx_lumped16.toml "
+          "--scenario config/scenarios/demo.toml --duration 5 --out " +
+          dir.string());
+  ASSERT_EQ(b.status, 0) << b.output;
+  const Result a = run("drivesim-audio --telemetry " + (dir / "telemetry.csv").string() +
+                       " --out " + wav.string());
+  ASSERT_EQ(a.status, 0) << a.output;
+  EXPECT_NE(a.output.find("rendering 100%"), std::string::npos) << a.output;
+  EXPECT_NE(a.output.find("duration      5.000 s (240000 samples"), std::string::npos) << a.output;
+  EXPECT_EQ(a.output.find("without tyre squeal"), std::string::npos) << a.output;
+  EXPECT_NE(a.output.find("file          " + wav.string()), std::string::npos) << a.output;
+  const WavInfo w = read_wav(wav);
+  EXPECT_EQ(w.rate, 48000);
+  EXPECT_EQ(w.channels, 1);
+  EXPECT_EQ(w.frames, 5 * 48000);
+  EXPECT_GT(w.rms_dbfs, -40.0) << a.output;  // the pull-away: engine and wheelspin
+  EXPECT_LT(w.rms_dbfs, -3.0) << a.output;
+  fs::remove_all(dir);
   fs::remove(wav);
+}
+
+TEST(AudioApp, ModeUsageErrorsAndNoCore) {
+  const fs::path wav = temp("nocore.wav");
+  Result r = run("drivesim-audio --live --telemetry x.csv --out " + wav.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("exclude each other"), std::string::npos) << r.output;
+  r = run("drivesim-audio --out " + wav.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  r = run("drivesim-audio --telemetry x.csv --duration 3 --out " + wav.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("--duration is for --live"), std::string::npos) << r.output;
+  r = run("drivesim-audio --live --instance 'bad/name' --out " + wav.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  const std::string inst = "audionocore" + std::to_string(::getpid());
+  r = run("drivesim-audio --live --wait 0 --instance " + inst + " --out " + wav.string());
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("no running drivesim-core for instance '" + inst + "'"),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(wav));
 }
 
 TEST(AudioApp, RunWithoutSlipColumnsSaysThereIsNoSqueal) {

@@ -34,6 +34,9 @@ struct OfflineSummary {
   bool squeal_possible = false;  // the run has a slip column
 };
 
+// The meters of a rendering (state) after `frames` samples; squeal_possible is left false.
+OfflineSummary summarise(const AudioState& state, std::uint64_t frames) noexcept;
+
 // Throws std::runtime_error when a sink fails (its error() text).
 OfflineSummary render_run(const AudioModel& model, const Telemetry& run,
                           std::span<AudioSink* const> sinks, const OfflineOptions& options);
