@@ -396,6 +396,8 @@ Multibody14Linear linear_figures(const Multibody14Model& m) noexcept {
   // forces balance as F_f·(a − t_f) = F_r·(b + t_r), so K = m/(L + t_r − t_f)·((b + t_r)/C_f −
   // (a − t_f)/C_r). Folded into the axle stiffnesses so the single-track model with the same a,
   // b has that K and the same axle-force ratios.
+  o.front_axle_force_npr = o.front_npr;
+  o.rear_axle_force_npr = o.rear_npr;
   const double tf = cf.dt_m;
   const double tr = mf_coefficients(m.tire, m.d.static_load_n[kRl], 1.0).dt_m;
   o.rear_pneumatic_trail_m = tr;

@@ -255,6 +255,47 @@ TEST(Multibody14, SteadyStateYawGainMatchesTheEquivalentSingleTrackModelInTheLin
   EXPECT_NEAR(roll_gradient, roll_expected, 0.15 * roll_expected);
 }
 
+TEST(Multibody14, AxleCorneringStiffnessesInASteadyTurnMatchTheLinearFigures) {
+  // In a steady turn at ~0.1 g: each axle's lateral force (body frame) over its geometric slip
+  // angle (front: steering-wheel angle / ratio − (v + a_s·r)/u, rear: −(v − b_s·r)/u at the
+  // sprung-CG reference) against linear_figures(), which solves the same compliance, roll steer
+  // and camber thrust analytically. For the shipped file and for a variant with lateral-force
+  // compliance steer on both axles, no steering compliance and no camber thrust. Within 4 % (the
+  // analysis neglects load transfer and the trail's growth with load).
+  Multibody14Model variant = tsx();
+  variant.steering_compliance_rad_per_nm = 0.0;
+  variant.front.lateral_compliance_steer_rad_per_n = -6e-7;  // steers out of the turn: understeer
+  variant.rear.lateral_compliance_steer_rad_per_n = 4e-7;    // steers into the turn: understeer
+  variant.front.camber_thrust_per_rad = variant.rear.camber_thrust_per_rad = 0.0;
+  for (const Multibody14Model* mp : {&tsx(), static_cast<const Multibody14Model*>(&variant)}) {
+    const Multibody14Model& m = *mp;
+    const double ratio = equivalent_single_track(m).steering_ratio;
+    Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 20.0, Selector::N);
+    Multibody14Inputs in;
+    in.steering_wheel_angle_rad = 0.75 / kDeg * ratio;
+    run(m, s, in, 4.0);
+    const double u = s.x(kMVx), v = s.x(kMVy), r = s.x(kMR);
+    const double as = m.d.sprung_cg_behind_front_m, bs = m.d.wheelbase_m - as;
+    const double alpha_f = in.steering_wheel_angle_rad / ratio - (v + as * r) / u;
+    const double alpha_r = -(v - bs * r) / u;
+    double f_front = 0, f_rear = 0;
+    for (int i = 0; i < kCorners; ++i) {
+      const double d = s.road_wheel_angle_rad[i];
+      const double fy = s.tyre[i].fy_n * std::cos(d) + s.tyre[i].fx_n * std::sin(d);
+      (i < 2 ? f_front : f_rear) += fy;
+    }
+    const Multibody14Linear lin = linear_figures(m);
+    std::printf(
+        "%s: ay %.2f m/s²; front %.1f kN/rad (linear %.1f), rear %.1f kN/rad (linear "
+        "%.1f)\n",
+        mp == &variant ? "lateral-force compliance variant" : "shipped", u * r,
+        1e-3 * f_front / alpha_f, 1e-3 * lin.front_axle_force_npr, 1e-3 * f_rear / alpha_r,
+        1e-3 * lin.rear_axle_force_npr);
+    EXPECT_NEAR(f_front / alpha_f, lin.front_axle_force_npr, 0.04 * lin.front_axle_force_npr);
+    EXPECT_NEAR(f_rear / alpha_r, lin.rear_axle_force_npr, 0.04 * lin.rear_axle_force_npr);
+  }
+}
+
 namespace {
 
 // A test-local ISO 4138 constant-radius run: the car drives a circle of radius R (centre to the

@@ -265,7 +265,11 @@ Eigen::Matrix3d body_to_earth(const Multibody14Vector& x) noexcept;
 struct Multibody14Linear {
   double tyre_front_npr = 0, tyre_rear_npr = 0;  // 2·Ky(static corner load) per axle [N/rad]
   double front_npr = 0, rear_npr = 0;            // effective axle cornering stiffness [N/rad]
-  double roll_gradient_rad_per_mps2 = 0;         // body roll / ay [rad/(m/s²)]
+  // Axle lateral force per geometric axle slip angle (steering-wheel angle / ratio − (v ± l·r)/u
+  // at the axle), compliance, roll steer and camber thrust included, before the aligning
+  // moments' yaw share is folded into front_npr / rear_npr [N/rad].
+  double front_axle_force_npr = 0, rear_axle_force_npr = 0;
+  double roll_gradient_rad_per_mps2 = 0;                   // body roll / ay [rad/(m/s²)]
   double front_roll_centre_m = 0, rear_roll_centre_m = 0;  // at design [m]
   double front_roll_steer = 0, rear_roll_steer = 0;  // steer / suspension roll, + left [rad/rad]
   double front_pneumatic_trail_m = 0;                // at static load, small slip [m]
