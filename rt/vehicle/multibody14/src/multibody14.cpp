@@ -272,7 +272,7 @@ Eigen::Matrix3d body_to_earth(const Multibody14Vector& x) noexcept {
   return R;
 }
 
-bool derive_multibody14(Multibody14Model& m) {
+bool derive_multibody14(Multibody14Model& m, int* failed_axle) {
   Multibody14Model::Derived& d = m.d;
   const double L = m.cg_to_front_m + m.cg_to_rear_m;
   d.wheelbase_m = L;
@@ -307,10 +307,12 @@ bool derive_multibody14(Multibody14Model& m) {
       *q += shift;
     }
   }
-  if (!build_macpherson_table(m.front_points, m.front.static_camber_rad, m.front.static_toe_in_rad,
-                              rf, d.kin[0]) ||
-      !build_trailing_arm_table(m.rear_points, m.rear.static_camber_rad, m.rear.static_toe_in_rad,
-                                rr, d.kin[1])) {
+  const bool front_ok = build_macpherson_table(m.front_points, m.front.static_camber_rad,
+                                               m.front.static_toe_in_rad, rf, d.kin[0]);
+  const bool rear_ok = build_trailing_arm_table(m.rear_points, m.rear.static_camber_rad,
+                                                m.rear.static_toe_in_rad, rr, d.kin[1]);
+  if (!front_ok || !rear_ok) {
+    if (failed_axle != nullptr) *failed_axle = front_ok ? 1 : 0;
     return false;
   }
 

@@ -142,10 +142,11 @@ Multibody14Model load_multibody14(const std::filesystem::path& file) {
   m.tire = load_tire(tire_file);
   m.powertrain =
       load_powertrain(powertrain_file, ChassisGeometry{L, 2.0 * m.front_points.wheel_centre.y()});
-  if (!derive_multibody14(m)) {
+  int failed = 0;
+  if (!derive_multibody14(m, &failed)) {
     TableReader(doc)
-        .table("front_axle")
-        .fail("hard_points", "a suspension does not assemble over ±0.12 m of wheel travel");
+        .table(failed == 0 ? "front_axle" : "rear_axle")
+        .fail("hard_points", "the suspension does not assemble over ±0.12 m of wheel travel");
   }
   if (m.d.sprung_cg_height_m <= m.tire.dim.unloaded_radius_m * 0.5) {
     TableReader(doc).table("chassis").fail("cg_height_m", "sprung CG below the wheel centres");

@@ -679,6 +679,7 @@ TEST(Multibody14, LoaderRefusesBadValuesNamingFileLineAndKey) {
       ADD_FAILURE() << "accepted " << to;
     } catch (const drivesim::config::ConfigError& e) {
       const std::string what = e.what();
+      std::printf("refused: %s\n", what.c_str());
       EXPECT_NE(what.find("drivesim_multibody14_bad.toml:"), std::string::npos) << what;
       EXPECT_NE(what.find(key), std::string::npos) << what;
     }
@@ -689,4 +690,7 @@ TEST(Multibody14, LoaderRefusesBadValuesNamingFileLineAndKey) {
   attempt("integrator = \"rk4\"", "integrator = \"rk5\"", "vehicle.integrator");
   attempt("wheel_centre_m = [-2.67, 0.78, 0.30]", "wheel_centre_m = [-2.67, 0.78]",
           "rear_axle.hard_points.wheel_centre_m");
+  // A tie rod 1 cm long: the strut cannot travel ±0.12 m with it.
+  attempt("tie_rod_inner_m = [-0.14, 0.33, 0.194]", "tie_rod_inner_m = [-0.14, 0.69, 0.19]",
+          "front_axle.hard_points");
 }

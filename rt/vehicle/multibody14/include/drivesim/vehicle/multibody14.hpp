@@ -234,8 +234,9 @@ struct Multibody14State {
 };
 
 // Fills model.d from the parameters (configure time; builds the kinematic tables). Returns
-// false if a suspension does not assemble. Called by load_multibody14().
-bool derive_multibody14(Multibody14Model& m);
+// false if a suspension does not assemble (failed_axle: 0 front, 1 rear). Called by
+// load_multibody14().
+bool derive_multibody14(Multibody14Model& m, int* failed_axle = nullptr);
 
 // Reads config/vehicles/*_multibody14.toml and the tyre and power-train files it names
 // (relative paths from its directory). Throws config::ConfigError "FILE:LINE:COL: key '…': rule".
