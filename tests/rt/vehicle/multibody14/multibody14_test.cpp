@@ -456,6 +456,39 @@ TEST(Multibody14, BrakeHoldsTheCarOnATenPercentGradeAndItRollsBackWithout) {
   }
 }
 
+TEST(Multibody14, StopsDownATenPercentGradeAndHoldsWithTheBrake) {
+  // Rolling DOWN the grade at 10 m/s (heading −x), brake pedal 0.4: the car stops, then (pedal
+  // held) settles for 2 s and must not creep: < 1 mm over the next 10 s, and at rest.
+  drivesim::road::RoadSpec spec;
+  spec.start.x_m = -300.0;
+  spec.segments.push_back({});
+  spec.segments.back().length_m = 600.0;
+  spec.initial_grade = 0.10;  // rises towards +x
+  const road::Road hill = road::Road::build(spec);
+  const Multibody14Model& m = tsx();
+  Multibody14State s = initial_multibody14_state(m, hill, 0, 0, M_PI, 10.0, Selector::N);
+  Multibody14Inputs in;
+  in.selector = Selector::N;
+  in.brake = 0.4;
+  double t_stop = -1.0;
+  for (int i = 0; i < 8000 && t_stop < 0; ++i) {
+    ASSERT_EQ(step(m, s, in, hill, kDt), StepStatus::kOk) << s.time_s;
+    if (std::hypot(s.x(kMVx), s.x(kMVy)) < 0.01) t_stop = s.time_s;
+  }
+  ASSERT_GT(t_stop, 0.0) << "did not stop on the grade";
+  run(m, s, in, 2.0, hill);
+  const double x0 = s.x(kMX), y0 = s.x(kMY);
+  run(m, s, in, 10.0, hill);
+  const double drift = std::hypot(s.x(kMX) - x0, s.x(kMY) - y0);
+  std::printf(
+      "down a 10 %% grade from 10 m/s, pedal 0.40: stopped after %.2f s; drift over the "
+      "next 10 s %.4f mm; pitch %.2f deg\n",
+      t_stop, 1e3 * drift, s.x(kMPitch) * kDeg);
+  EXPECT_LT(drift, 1e-3);
+  EXPECT_LT(std::hypot(s.x(kMVx), s.x(kMVy)), 1e-4);
+  EXPECT_NEAR(s.x(kMPitch), std::atan(0.10), 0.01);  // nose down the grade
+}
+
 TEST(Multibody14, PullsAwayFromRestInDriveWithTheFrontWheelsDriven) {
   const Multibody14Model& m = tsx();
   Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 0, Selector::D);
