@@ -10,9 +10,7 @@ add_library(drivesim_vehicle STATIC vehicle/src/single_track.cpp)
 target_include_directories(drivesim_vehicle PUBLIC vehicle/include)
 target_link_libraries(drivesim_vehicle PUBLIC drivesim_integrators)
 add_subdirectory(vehicle/lumped16)
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/vehicle/multibody14/CMakeLists.txt AND NOT "rt/vehicle/multibody14" IN_LIST DRIVESIM_SKIP_PARTS)
-  add_subdirectory(vehicle/multibody14)
-endif()
+add_subdirectory(vehicle/multibody14)
 
 # Motion system parts: washout, platform kinematics, actuators and their supervision.
 add_subdirectory(motion/kinematics)
@@ -30,7 +28,7 @@ target_link_libraries(drivesim_rt PUBLIC drivesim_config drivesim_shm Threads::T
 
 add_library(drivesim_core STATIC core/src/pipeline.cpp core/src/vehicle_sim.cpp)
 target_include_directories(drivesim_core PUBLIC core/include)
-target_link_libraries(drivesim_core PUBLIC drivesim_vehicle drivesim_lumped16 drivesim_road
+target_link_libraries(drivesim_core PUBLIC drivesim_vehicle drivesim_lumped16 drivesim_multibody14 drivesim_road
                       drivesim_motion_system drivesim_config drivesim_shm)
 
 # Batch runs (stepped time, the scenario's driver in-process): drivesim-core --stepped and

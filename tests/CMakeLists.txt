@@ -6,12 +6,13 @@ add_subdirectory(nonrt/latency)
 
 set(DRIVESIM_SOURCE_DIR ${PROJECT_SOURCE_DIR})
 
-foreach(part rt/vehicle/wheel rt/vehicle/powertrain rt/vehicle/integrators rt/vehicle/lumped16 rt/road
+foreach(part rt/vehicle/wheel rt/vehicle/powertrain rt/vehicle/integrators rt/vehicle/lumped16
+             rt/vehicle/multibody14 rt/road
              rt/motion/kinematics rt/motion/washout rt/motion/actuation rt/motion/system)
   add_subdirectory(${part})
 endforeach()
 # Parts that land in stages: wired when their directory exists.
-foreach(part rt/vehicle/multibody14 drivers nonrt/audio nonrt/visual)
+foreach(part drivers nonrt/audio nonrt/visual)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt AND NOT "${part}" IN_LIST DRIVESIM_SKIP_PARTS)
     add_subdirectory(${part})
   endif()

@@ -23,12 +23,75 @@ vehicle::Selector selector_of(shm::GearSelector g) noexcept {
 
 const road::Road& road_of(const VehicleSimModel& m) noexcept { return *m.road; }
 
+// The full models share their API shape (state vector indices 0–11, tyre outputs, driveline).
+template <class Model, class State>
+vehicle::StepStatus step_full(const Model& fm, State& l, const VehicleSimModel& m,
+                              VehicleSimState& s, const VehicleSimInput& in, double steer_rate,
+                              double dt_s) noexcept {
+  vehicle::Lumped16Inputs u;
+  u.steering_wheel_angle_rad = in.steering_wheel_angle_rad;
+  u.throttle = in.throttle;
+  u.brake = in.brake;
+  u.selector = selector_of(in.gear);
+  const vehicle::StepStatus st = vehicle::step(fm, l, u, road_of(m), dt_s);
+  if (st != vehicle::StepStatus::kOk) return st;
+  const double speed = std::hypot(l.x[vehicle::kLVx], l.x[vehicle::kLVy]);
+  s.distance_m += speed * dt_s;
+  s.road_wheel_angle_rad =
+      0.5 * (l.road_wheel_angle_rad[vehicle::kFl] + l.road_wheel_angle_rad[vehicle::kFr]);
+  // The torque the driver must hold against the tyres' moments through the rack; the cab renders
+  // its opposite.
+  vehicle::SteeringInputs si;
+  si.steering_wheel_angle_rad = in.steering_wheel_angle_rad;
+  si.steering_wheel_rate_radps = std::isfinite(steer_rate) ? steer_rate : 0.0;
+  const auto& fl = l.tyre[vehicle::kFl];
+  const auto& fr = l.tyre[vehicle::kFr];
+  si.left = {fl.mz_nm, fl.fy_n, fl.fx_n};
+  si.right = {fr.mz_nm, fr.fy_n, fr.fx_n};
+  s.steering_torque_nm =
+      -vehicle::steering_wheel_torque(fm.powertrain.steering, si).driver_torque_nm;
+  return st;
+}
+
+template <class State>
+void fill_full(const VehicleSimModel& m, const State& l, shm::VehicleState& out) noexcept {
+  out.x_m = l.x[vehicle::kLX];
+  out.y_m = l.x[vehicle::kLY];
+  out.z_m = l.x[vehicle::kLZ];
+  out.roll_rad = l.x[vehicle::kLRoll];
+  out.pitch_rad = l.x[vehicle::kLPitch];
+  out.yaw_rad = l.x[vehicle::kLYaw];
+  out.vx_mps = l.x[vehicle::kLVx];
+  out.vy_mps = l.x[vehicle::kLVy];
+  out.vz_mps = l.x[vehicle::kLVz];
+  out.roll_rate_radps = l.x[vehicle::kLP];
+  out.pitch_rate_radps = l.x[vehicle::kLQ];
+  out.yaw_rate_radps = l.x[vehicle::kLR];
+  out.ax_mps2 = l.accel_body_mps2.x();
+  out.ay_mps2 = l.accel_body_mps2.y();
+  out.az_mps2 = l.accel_body_mps2.z();
+  const Eigen::Vector3d f = vehicle::specific_force_at(l, m.head_from_cg_m);
+  out.head_fx_mps2 = f.x();
+  out.head_fy_mps2 = f.y();
+  out.head_fz_mps2 = f.z();
+  out.engine_speed_radps = l.engine_speed_radps;
+  out.gear = l.gear;
+  double kappa = 0, alpha = 0;
+  for (const auto& t : l.tyre) {
+    kappa = std::max(kappa, std::abs(t.kappa));
+    alpha = std::max(alpha, std::abs(t.alpha_rad));
+  }
+  out.slip_ratio_max = kappa;
+  out.slip_angle_max_rad = alpha;
+}
+
 }  // namespace
 
 const char* to_string(ChassisModel m) noexcept {
   switch (m) {
     case ChassisModel::kSingleTrack: return "single_track";
     case ChassisModel::kLumped16: return "lumped16";
+    case ChassisModel::kMultibody14: return "multibody14";
   }
   return "?";
 }
@@ -43,12 +106,18 @@ VehicleSimModel load_vehicle_sim(const std::filesystem::path& vehicle_file,
     auto l = std::make_shared<vehicle::Lumped16Model>(vehicle::load_lumped16(vehicle_file));
     m.single_track = vehicle::equivalent_single_track(*l);
     m.lumped16 = std::move(l);
+  } else if (kind == "multibody14") {
+    m.kind = ChassisModel::kMultibody14;
+    auto mb = std::make_shared<vehicle::Multibody14Model>(vehicle::load_multibody14(vehicle_file));
+    m.single_track = vehicle::equivalent_single_track(*mb);
+    m.multibody14 = std::move(mb);
   } else if (kind == "single_track") {
     m.kind = ChassisModel::kSingleTrack;
     m.single_track = config::load_vehicle(vehicle_file, &m.name);
   } else {
     throw config::ConfigError(vehicle_file.string() + ": key 'vehicle.model': '" + kind +
-                              "' is not available in the core yet (single_track, lumped16)");
+                              "' is not a chassis model the core runs (single_track, lumped16, "
+                              "multibody14)");
   }
   return m;
 }
@@ -63,6 +132,9 @@ void init(const VehicleSimModel& m, VehicleSimState& s, double x_m, double y_m, 
   if (m.kind == ChassisModel::kLumped16) {
     s.lumped16 = vehicle::initial_lumped16_state(*m.lumped16, road_of(m), x_m, y_m, yaw_rad,
                                                  speed_mps, selector_of(gear));
+  } else if (m.kind == ChassisModel::kMultibody14) {
+    s.multibody14 = vehicle::initial_multibody14_state(*m.multibody14, road_of(m), x_m, y_m,
+                                                       yaw_rad, speed_mps, selector_of(gear));
   }
 }
 
@@ -89,30 +161,9 @@ vehicle::StepStatus step(const VehicleSimModel& m, VehicleSimState& s, const Veh
     }
     return st;
   }
-  vehicle::Lumped16Inputs u;
-  u.steering_wheel_angle_rad = in.steering_wheel_angle_rad;
-  u.throttle = in.throttle;
-  u.brake = in.brake;
-  u.selector = selector_of(in.gear);
-  vehicle::Lumped16State& l = s.lumped16;
-  const vehicle::StepStatus st = vehicle::step(*m.lumped16, l, u, road_of(m), dt_s);
-  if (st != vehicle::StepStatus::kOk) return st;
-  const double speed = std::hypot(l.x[vehicle::kLVx], l.x[vehicle::kLVy]);
-  s.distance_m += speed * dt_s;
-  s.road_wheel_angle_rad =
-      0.5 * (l.road_wheel_angle_rad[vehicle::kFl] + l.road_wheel_angle_rad[vehicle::kFr]);
-  // The torque the driver must hold against the tyres' moments through the rack; the cab renders
-  // its opposite.
-  vehicle::SteeringInputs si;
-  si.steering_wheel_angle_rad = in.steering_wheel_angle_rad;
-  si.steering_wheel_rate_radps = std::isfinite(steer_rate) ? steer_rate : 0.0;
-  const auto& fl = l.tyre[vehicle::kFl];
-  const auto& fr = l.tyre[vehicle::kFr];
-  si.left = {fl.mz_nm, fl.fy_n, fl.fx_n};
-  si.right = {fr.mz_nm, fr.fy_n, fr.fx_n};
-  s.steering_torque_nm =
-      -vehicle::steering_wheel_torque(m.lumped16->powertrain.steering, si).driver_torque_nm;
-  return st;
+  return m.kind == ChassisModel::kLumped16
+             ? step_full(*m.lumped16, s.lumped16, m, s, in, steer_rate, dt_s)
+             : step_full(*m.multibody14, s.multibody14, m, s, in, steer_rate, dt_s);
 }
 
 void fill_state(const VehicleSimModel& m, const VehicleSimState& s,
@@ -148,35 +199,11 @@ void fill_state(const VehicleSimModel& m, const VehicleSimState& s,
     out.gear = v.vx_mps < 0 ? -1 : 1;
     return;
   }
-  const vehicle::Lumped16State& l = s.lumped16;
-  out.x_m = l.x[vehicle::kLX];
-  out.y_m = l.x[vehicle::kLY];
-  out.z_m = l.x[vehicle::kLZ];
-  out.roll_rad = l.x[vehicle::kLRoll];
-  out.pitch_rad = l.x[vehicle::kLPitch];
-  out.yaw_rad = l.x[vehicle::kLYaw];
-  out.vx_mps = l.x[vehicle::kLVx];
-  out.vy_mps = l.x[vehicle::kLVy];
-  out.vz_mps = l.x[vehicle::kLVz];
-  out.roll_rate_radps = l.x[vehicle::kLP];
-  out.pitch_rate_radps = l.x[vehicle::kLQ];
-  out.yaw_rate_radps = l.x[vehicle::kLR];
-  out.ax_mps2 = l.accel_body_mps2.x();
-  out.ay_mps2 = l.accel_body_mps2.y();
-  out.az_mps2 = l.accel_body_mps2.z();
-  const Eigen::Vector3d f = vehicle::specific_force_at(l, m.head_from_cg_m);
-  out.head_fx_mps2 = f.x();
-  out.head_fy_mps2 = f.y();
-  out.head_fz_mps2 = f.z();
-  out.engine_speed_radps = l.engine_speed_radps;
-  out.gear = l.gear;
-  double kappa = 0, alpha = 0;
-  for (const auto& t : l.tyre) {
-    kappa = std::max(kappa, std::abs(t.kappa));
-    alpha = std::max(alpha, std::abs(t.alpha_rad));
+  if (m.kind == ChassisModel::kLumped16) {
+    fill_full(m, s.lumped16, out);
+  } else {
+    fill_full(m, s.multibody14, out);
   }
-  out.slip_ratio_max = kappa;
-  out.slip_angle_max_rad = alpha;
 }
 
 void make_safe(const VehicleSimModel& m, VehicleSimState& s) noexcept {
@@ -187,7 +214,7 @@ void make_safe(const VehicleSimModel& m, VehicleSimState& s) noexcept {
     vehicle::reset_integrator(v);  // multistep history is stale after the reset
     return;
   }
-  // The lumped model refuses the step and keeps its last valid state; the caller's safe inputs
+  // The full models refuse the step and keep their last valid state; the caller's safe inputs
   // (brake applied, no throttle) bring it to rest from there.
 }
 

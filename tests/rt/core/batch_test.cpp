@@ -24,6 +24,8 @@ namespace {
 constexpr double kG = 9.80665;
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 const fs::path kSrc = DRIVESIM_SOURCE_DIR;
+// The two full chassis models of the shipped sedan.
+const char* const kFullModels[] = {"acura_tsx_lumped16.toml", "acura_tsx_multibody14.toml"};
 
 struct BatchRun {
   std::vector<shm::TelemetrySample> s;
@@ -79,36 +81,39 @@ double speed(const shm::TelemetrySample& s) { return std::hypot(s.state.vx_mps, 
 // the ratio, minus the Ackermann angle's own slope (zero at constant radius), is the understeer
 // gradient.
 TEST(Validation, Iso4138ConstantRadiusUndersteerGradientMatchesTheMeasuredCar) {
-  const BatchRun r = run({"iso4138-steady-state.toml", "acura_tsx_lumped16.toml", false});
-  const double ratio = r.model.vehicle.single_track.steering_ratio;
-  std::vector<double> ay, delta;
-  for (const auto& s : r.s) {
-    const double a = s.state.vx_mps * s.state.yaw_rate_radps;  // steady: v·r
-    if (a > 0.1 * kG && a < 0.4 * kG && s.state.throttle > 0) {
-      ay.push_back(a);
-      delta.push_back(s.state.steering_wheel_angle_rad / ratio);
+  for (const char* vehicle : kFullModels) {
+    const BatchRun r = run({"iso4138-steady-state.toml", vehicle, false});
+    const double ratio = r.model.vehicle.single_track.steering_ratio;
+    std::vector<double> ay, delta;
+    for (const auto& s : r.s) {
+      const double a = s.state.vx_mps * s.state.yaw_rate_radps;  // steady: v·r
+      if (a > 0.1 * kG && a < 0.4 * kG && s.state.throttle > 0) {
+        ay.push_back(a);
+        delta.push_back(s.state.steering_wheel_angle_rad / ratio);
+      }
     }
+    ASSERT_GT(ay.size(), 10000u) << "the run never reached 0.1–0.4 g";
+    const double n = static_cast<double>(ay.size());
+    const double ma = std::accumulate(ay.begin(), ay.end(), 0.0) / n;
+    const double md = std::accumulate(delta.begin(), delta.end(), 0.0) / n;
+    double sxy = 0, sxx = 0;
+    for (std::size_t i = 0; i < ay.size(); ++i) {
+      sxy += (ay[i] - ma) * (delta[i] - md);
+      sxx += (ay[i] - ma) * (ay[i] - ma);
+    }
+    const double k_deg_per_g = sxy / sxx * kG / kDeg;
+    std::printf("ISO 4138 (%s, virtual driver on R = 100 m): understeer gradient %.2f deg/g "
+                "over %.0f samples in 0.1–0.4 g (measured car 3.6)\n",
+                vehicle, k_deg_per_g, n);
+    EXPECT_NEAR(k_deg_per_g, 3.6, 0.15 * 3.6) << vehicle;
   }
-  ASSERT_GT(ay.size(), 10000u) << "the run never reached 0.1–0.4 g";
-  const double n = static_cast<double>(ay.size());
-  const double ma = std::accumulate(ay.begin(), ay.end(), 0.0) / n;
-  const double md = std::accumulate(delta.begin(), delta.end(), 0.0) / n;
-  double sxy = 0, sxx = 0;
-  for (std::size_t i = 0; i < ay.size(); ++i) {
-    sxy += (ay[i] - ma) * (delta[i] - md);
-    sxx += (ay[i] - ma) * (ay[i] - ma);
-  }
-  const double k_deg_per_g = sxy / sxx * kG / kDeg;
-  std::printf("ISO 4138 (lumped16, virtual driver on R = 100 m): understeer gradient %.2f deg/g "
-              "over %.0f samples in 0.1–0.4 g (measured car 3.6)\n",
-              k_deg_per_g, n);
-  EXPECT_NEAR(k_deg_per_g, 3.6, 0.15 * 3.6);
 }
 
 // ISO 7401 step steer: yaw-rate response time (to 90 % of steady state from the 50 % steering
 // point) and overshoot, reported and checked for plausibility.
 TEST(Validation, Iso7401StepSteerYawResponse) {
-  for (const char* vehicle : {"acura_tsx_lumped16.toml", "acura_tsx.toml"}) {
+  for (const char* vehicle :
+       {"acura_tsx_lumped16.toml", "acura_tsx_multibody14.toml", "acura_tsx.toml"}) {
     const BatchRun r = run({"iso7401-step-steer.toml", vehicle, false});
     double sw_final = 0;
     for (const auto& s : r.s) sw_final = std::max(sw_final, s.state.steering_wheel_angle_rad);
@@ -144,89 +149,97 @@ TEST(Validation, Iso7401StepSteerYawResponse) {
 
 // ISO 3888-1 with the virtual driver at 80 km/h: the car's body stays inside every gate.
 TEST(Validation, Iso3888DoubleLaneChangeStaysInsideTheGates) {
-  const BatchRun r = run({"iso3888-1-double-lane-change.toml", "acura_tsx_lumped16.toml", false});
-  const road::Road& road = *r.model.vehicle.road;
-  ASSERT_EQ(road.gates().size(), 3u);
-  const double half_w = 0.5 * 1.82, half_l = 0.5 * 4.66;  // TSX body [m]
-  double worst = 1e9, v_entry = 0;
-  road::RoadHint hint;
-  for (const auto& s : r.s) {
-    const road::Projection p = road.project(s.state.x_m, s.state.y_m, hint);
-    for (const road::Gate& g : road.gates()) {
-      if (p.s_m + half_l < g.s_start_m || p.s_m - half_l > g.s_end_m) continue;
-      if (g.name == 'A' && v_entry == 0) v_entry = speed(s);
-      // The body's lateral extent in road coordinates, for its heading relative to the road.
-      const double dpsi = s.state.yaw_rad - p.heading_rad;
-      const double extent = half_w * std::cos(dpsi) + half_l * std::abs(std::sin(dpsi));
-      worst = std::min({worst, (g.left_m - (p.offset_m + extent)),
-                        ((p.offset_m - extent) - g.right_m)});
+  for (const char* vehicle : kFullModels) {
+    const BatchRun r = run({"iso3888-1-double-lane-change.toml", vehicle, false});
+    const road::Road& road = *r.model.vehicle.road;
+    ASSERT_EQ(road.gates().size(), 3u);
+    // The 2007 TSX body: 1.765 m wide, 4.66 m long (the gates are sized for w = 1.8 m).
+    const double half_w = 0.5 * 1.765, half_l = 0.5 * 4.66;
+    double worst = 1e9, v_entry = 0;
+    road::RoadHint hint;
+    for (const auto& s : r.s) {
+      const road::Projection p = road.project(s.state.x_m, s.state.y_m, hint);
+      for (const road::Gate& g : road.gates()) {
+        if (p.s_m + half_l < g.s_start_m || p.s_m - half_l > g.s_end_m) continue;
+        if (g.name == 'A' && v_entry == 0) v_entry = speed(s);
+        // The body's lateral extent in road coordinates, for its heading relative to the road.
+        const double dpsi = s.state.yaw_rad - p.heading_rad;
+        const double extent = half_w * std::cos(dpsi) + half_l * std::abs(std::sin(dpsi));
+        worst = std::min({worst, (g.left_m - (p.offset_m + extent)),
+                          ((p.offset_m - extent) - g.right_m)});
+      }
     }
+    std::printf("ISO 3888-1 (%s): entry %.1f km/h, smallest clearance to a gate limit %.3f m\n",
+                vehicle, 3.6 * v_entry, worst);
+    EXPECT_GT(v_entry, 75.0 / 3.6) << vehicle;
+    EXPECT_GT(worst, 0.0) << vehicle;
   }
-  std::printf("ISO 3888-1 (lumped16): entry %.1f km/h, smallest clearance to a gate limit %.3f m\n",
-              3.6 * v_entry, worst);
-  EXPECT_GT(v_entry, 75.0 / 3.6);
-  EXPECT_GT(worst, 0.0);
 }
 
 // 0–100 km/h and 100–0 braking: plausible for a 2.4 l automatic sedan, gear shifts visible.
 TEST(Validation, AccelBrakeTimesPlausibleAndGearsShift) {
-  const BatchRun r = run({"accel-brake.toml", "acura_tsx_lumped16.toml", false});
-  double t100 = -1, t_brake = -1, x_brake = 0, x_stop = 0, t_stop = -1, rpm_max = 0;
-  int max_gear = 0, shifts = 0, last_gear = r.s.front().state.gear;
-  for (const auto& s : r.s) {
-    const double t = t_of(s), v = speed(s);
-    if (t100 < 0 && v >= 100 / 3.6) t100 = t;
-    if (t100 > 0 && t_brake < 0 && s.state.brake > 0.5) {
-      t_brake = t;
-      x_brake = s.state.distance_m;
+  for (const char* vehicle : kFullModels) {
+    const BatchRun r = run({"accel-brake.toml", vehicle, false});
+    double t100 = -1, t_brake = -1, x_brake = 0, x_stop = 0, t_stop = -1, rpm_max = 0;
+    int max_gear = 0, shifts = 0, last_gear = r.s.front().state.gear;
+    for (const auto& s : r.s) {
+      const double t = t_of(s), v = speed(s);
+      if (t100 < 0 && v >= 100 / 3.6) t100 = t;
+      if (t100 > 0 && t_brake < 0 && s.state.brake > 0.5) {
+        t_brake = t;
+        x_brake = s.state.distance_m;
+      }
+      if (t_brake > 0 && t_stop < 0 && v < 0.05) {
+        t_stop = t;
+        x_stop = s.state.distance_m;
+      }
+      if (s.state.gear != last_gear) ++shifts;
+      last_gear = s.state.gear;
+      max_gear = std::max(max_gear, s.state.gear);
+      rpm_max = std::max(rpm_max, s.state.engine_speed_radps * 60 / (2 * 3.14159265358979));
     }
-    if (t_brake > 0 && t_stop < 0 && v < 0.05) {
-      t_stop = t;
-      x_stop = s.state.distance_m;
-    }
-    if (s.state.gear != last_gear) ++shifts;
-    last_gear = s.state.gear;
-    max_gear = std::max(max_gear, s.state.gear);
-    rpm_max = std::max(rpm_max, s.state.engine_speed_radps * 60 / (2 * 3.14159265358979));
+    std::printf("accel-brake (%s): 0–100 km/h %.2f s, braking from %.0f km/h: %.1f m in %.2f s, "
+                "top gear %d, %d gear changes, engine up to %.0f rpm\n",
+                vehicle, t100, 3.6 * speed(r.s[static_cast<std::size_t>(t_brake * 1000)]),
+                x_stop - x_brake,
+                t_stop - t_brake, max_gear, shifts, rpm_max);
+    ASSERT_GT(t100, 0) << "never reached 100 km/h";
+    EXPECT_GT(t100, 6.0);
+    EXPECT_LT(t100, 12.0);
+    ASSERT_GT(t_stop, 0) << "never stopped";
+    EXPECT_GT(x_stop - x_brake, 30.0);
+    EXPECT_LT(x_stop - x_brake, 55.0);
+    EXPECT_GE(max_gear, 3);
+    EXPECT_GE(shifts, 2);
+    EXPECT_GT(rpm_max, 4000.0);
   }
-  std::printf("accel-brake (lumped16): 0–100 km/h %.2f s, braking from %.0f km/h: %.1f m in %.2f s, "
-              "top gear %d, %d gear changes, engine up to %.0f rpm\n",
-              t100, 3.6 * speed(r.s[static_cast<std::size_t>(t_brake * 1000)]), x_stop - x_brake,
-              t_stop - t_brake, max_gear, shifts, rpm_max);
-  ASSERT_GT(t100, 0) << "never reached 100 km/h";
-  EXPECT_GT(t100, 6.0);
-  EXPECT_LT(t100, 12.0);
-  ASSERT_GT(t_stop, 0) << "never stopped";
-  EXPECT_GT(x_stop - x_brake, 30.0);
-  EXPECT_LT(x_stop - x_brake, 55.0);
-  EXPECT_GE(max_gear, 3);
-  EXPECT_GE(shifts, 2);
-  EXPECT_GT(rpm_max, 4000.0);
 }
 
 // Hill hold: once stopped on the 10 % grade with the brake applied, under 1 mm of drift in 10 s.
 TEST(Validation, HillHoldDriftsLessThanAMillimetreInTenSeconds) {
-  const BatchRun r = run({"hill-hold.toml", "acura_tsx_lumped16.toml", false});
-  // The first 10 s window in which the car is stopped and braked on the grade.
-  std::size_t start = 0;
-  bool found = false;
-  for (std::size_t i = 0; i + 11000 < r.s.size() && !found; ++i) {
-    const auto& s = r.s[i];
-    if (speed(s) < 0.01 && s.state.brake > 0.2 && std::abs(s.state.pitch_rad) > 0.05 &&
-        t_of(s) > 5) {
-      start = i + 1000;  // settled
-      found = true;
-      for (std::size_t k = start; k <= start + 10000; ++k) found = found && r.s[k].state.brake > 0.2;
-      ASSERT_TRUE(found) << "the brake was released within 11 s of stopping, at t = " << t_of(s);
+  for (const char* vehicle : kFullModels) {
+    const BatchRun r = run({"hill-hold.toml", vehicle, false});
+    // The first 10 s window in which the car is stopped and braked on the grade.
+    std::size_t start = 0;
+    bool found = false;
+    for (std::size_t i = 0; i + 11000 < r.s.size() && !found; ++i) {
+      const auto& s = r.s[i];
+      if (speed(s) < 0.01 && s.state.brake > 0.2 && std::abs(s.state.pitch_rad) > 0.05 &&
+          t_of(s) > 5) {
+        start = i + 1000;  // settled
+        found = true;
+        for (std::size_t k = start; k <= start + 10000; ++k) found = found && r.s[k].state.brake > 0.2;
+        ASSERT_TRUE(found) << "the brake was released within 11 s of stopping, at t = " << t_of(s);
+      }
     }
+    ASSERT_TRUE(found) << "the car never stood braked on the grade";
+    const auto& a = r.s[start];
+    const auto& b = r.s[start + 10000];
+    const double drift = std::hypot(b.state.x_m - a.state.x_m, b.state.y_m - a.state.y_m);
+    std::printf("hill hold (%s): from t = %.1f s, pitch %.2f deg, drift %.4f mm in 10 s\n",
+                vehicle, t_of(a), a.state.pitch_rad / kDeg, 1e3 * drift);
+    EXPECT_LT(drift, 1e-3) << vehicle;
   }
-  ASSERT_TRUE(found) << "the car never stood braked on the grade";
-  const auto& a = r.s[start];
-  const auto& b = r.s[start + 10000];
-  const double drift = std::hypot(b.state.x_m - a.state.x_m, b.state.y_m - a.state.y_m);
-  std::printf("hill hold (lumped16): from t = %.1f s, pitch %.2f deg, drift %.4f mm in 10 s\n",
-              t_of(a), a.state.pitch_rad / kDeg, 1e3 * drift);
-  EXPECT_LT(drift, 1e-3);
 }
 
 // ---- Motion chain (issue 4) ---------------------------------------------------------------------

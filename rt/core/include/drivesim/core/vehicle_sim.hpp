@@ -1,6 +1,7 @@
 #pragma once
 // The vehicle model the core runs, whichever chassis model the vehicle file selects: the linear
-// single-track reference, or the lumped 16-DOF model on the scenario's road. One interface, so
+// single-track reference, or a full model (lumped 16-DOF, multibody 14-DOF) on the scenario's
+// road. One interface, so
 // the pipeline, the offline runner and the tests do not care which.
 //
 // Model/data split: VehicleSimModel is built at configure time by load_vehicle_sim() (not
@@ -16,11 +17,12 @@
 #include "drivesim/road/road.hpp"
 #include "drivesim/shm/messages.hpp"
 #include "drivesim/vehicle/lumped16.hpp"
+#include "drivesim/vehicle/multibody14.hpp"
 #include "drivesim/vehicle/single_track.hpp"
 
 namespace drivesim::core {
 
-enum class ChassisModel : std::uint8_t { kSingleTrack = 0, kLumped16 = 1 };
+enum class ChassisModel : std::uint8_t { kSingleTrack = 0, kLumped16 = 1, kMultibody14 = 2 };
 const char* to_string(ChassisModel m) noexcept;
 
 struct VehicleSimModel {
@@ -28,6 +30,7 @@ struct VehicleSimModel {
   std::string name;
   vehicle::SingleTrackParams single_track;  // kSingleTrack (and the reference for the others)
   std::shared_ptr<const vehicle::Lumped16Model> lumped16;  // kLumped16
+  std::shared_ptr<const vehicle::Multibody14Model> multibody14;  // kMultibody14
   // The ground under the tyres (the scenario's; flat by default).
   std::shared_ptr<const road::Road> road = std::make_shared<const road::Road>();
   Eigen::Vector3d head_from_cg_m{-0.45, 0.37, 0.60};  // the driver's head, vehicle frame [m]
@@ -36,6 +39,7 @@ struct VehicleSimModel {
 struct VehicleSimState {
   vehicle::SingleTrackState single_track;
   vehicle::Lumped16State lumped16;
+  vehicle::Multibody14State multibody14;
   double distance_m = 0;               // path length [m]
   double steering_wheel_angle_rad = 0; // last input, for the steering-wheel rate [rad]
   double steering_torque_nm = 0;       // reaction torque for the cab [N·m]
