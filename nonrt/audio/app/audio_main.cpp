@@ -60,8 +60,8 @@ slowed) and renders that block. The audio clock sets the pace: the blocking ALSA
 for a WAV file alone one CLOCK_MONOTONIC absolute sleep per block (the file's length follows
 the wall clock). It starts with the core's first published state and ends when the core stops,
 after --duration, or on SIGINT/SIGTERM (the WAV file is then closed properly). Engine sound needs
-a vehicle model with an engine in the core (a rig whose vehicle is acura_tsx_lumped16.toml);
-with the single-track model there is no engine speed and no engine sound.
+a vehicle model with an engine in the core (acura_tsx_lumped16.toml, as the shipped rig file
+selects); the single-track model publishes no engine speed, so there is no engine sound.
 
 options:
   -t, --telemetry FILE     offline: the run to render (CSV as above)
@@ -85,8 +85,8 @@ options:
       --block-ms MS        render block, inputs are sampled once per block (default: 5,
                            range 0.1 .. 100); live, the latency from the state to the sound is
                            one block plus the ALSA buffer
-      --environment LEVEL  ambience level 0..1 (default: the run's environment_level column,
-                           else environment.default_level of the config)
+      --environment LEVEL  ambience level 0..1 (default: offline, the run's environment_level
+                           column; else environment.default_level of the config)
   -q, --quiet              no progress, only the summary and errors
   -h, --help               this text
       --version            print the version

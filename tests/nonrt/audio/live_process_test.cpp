@@ -114,4 +114,33 @@ TEST_F(AudioLiveProcess, RendersARunningCoreUntilItStops) {
               static_cast<double>(info.frames) / 48000.0, rms_dbfs);
 }
 
+// --duration ends the rendering early; SIGTERM ends it cleanly, the WAV file closed and valid.
+TEST_F(AudioLiveProcess, EndsAtTheDurationAndOnSigterm) {
+  const fs::path rig = write_lumped16_rig(dir_);
+  const fs::path a = dir_ / "a.wav", b = dir_ / "b.wav";
+  const std::string core = kBin + "/drivesim-core --config " + rig.string() + " --instance " +
+                           instance_ + " --duration 5 > " + (dir_ / "core.log").string() +
+                           " 2>&1 &";
+  const std::string aud = "cd " + kSrc + " && " + kBin + "/drivesim-audio -q --live --instance " +
+                          instance_ + " --wait 20 ";
+  const Result r =
+      sh("sh -c '" + core + " " + aud + "--duration 1 --out " + a.string() + " && (" + aud +
+         "--out " + b.string() + " & p=$!; sleep 1; kill -TERM $p; wait $p); wait'");
+  ASSERT_EQ(r.status, 0) << r.out << slurp(dir_ / "core.log");
+  EXPECT_NE(r.out.find("ended: duration reached"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("ended: signalled"), std::string::npos) << r.out;
+  for (const fs::path& wav : {a, b}) {
+    SF_INFO info{};
+    SNDFILE* f = sf_open(wav.c_str(), SFM_READ, &info);
+    ASSERT_NE(f, nullptr) << wav << r.out;
+    sf_close(f);
+    EXPECT_EQ(info.samplerate, 48000);
+    EXPECT_GT(info.frames, 0) << wav;
+    EXPECT_LT(info.frames, 5 * 48000) << wav;
+    if (wav == a) {
+      EXPECT_EQ(info.frames, 48000);  // --duration 1: exactly 1 s of audio
+    }
+  }
+}
+
 }  // namespace

@@ -87,3 +87,30 @@ TEST(AudioTelemetry, InterpolatesBetweenRowsAndHoldsTheGear) {
 
 }  // namespace
 }  // namespace drivesim::audio
+
+namespace drivesim::audio {
+namespace {
+
+// The core's telemetry: the first row is the end of the first tick (1 ms). Such a run is the
+// simulation from its start and renders from 0; a recording begun mid-run from its first row.
+TEST(AudioTelemetry, ARunFromTheSimulationStartRendersFromZero) {
+  const std::string head = "t_s,speed_mps,engine_rpm,throttle,brake,gear\n";
+  const auto core = parse_telemetry_csv(head +
+                                            "0.001,1,800,0,0,1\n0.002,2,900,0,0,1\n"
+                                            "0.003,3,1000,0,0,1\n",
+                                        "core.csv");
+  EXPECT_DOUBLE_EQ(core.start_s, 0.0);
+  EXPECT_DOUBLE_EQ(core.duration_s(), 0.003);
+  std::size_t cursor = 0;
+  EXPECT_DOUBLE_EQ(inputs_at(core, 0.0, cursor, 0.0).speed_mps, 1.0);  // first row held
+  EXPECT_DOUBLE_EQ(inputs_at(core, 0.0025, cursor, 0.0).speed_mps, 2.5);
+  const auto mid =
+      parse_telemetry_csv(head + "37.001,1,800,0,0,1\n37.002,2,900,0,0,1\n", "mid.csv");
+  EXPECT_DOUBLE_EQ(mid.start_s, 37.001);
+  EXPECT_NEAR(mid.duration_s(), 0.001, 1e-12);
+  cursor = 0;
+  EXPECT_NEAR(inputs_at(mid, 0.0005, cursor, 0.0).speed_mps, 1.5, 1e-9);
+}
+
+}  // namespace
+}  // namespace drivesim::audio
