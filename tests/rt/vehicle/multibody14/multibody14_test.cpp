@@ -635,6 +635,33 @@ TEST(Multibody14, HardManoeuvresOnASlopedRoadStayFiniteAndWithinTheTravel) {
   }
 }
 
+TEST(Multibody14, SingleLongStepsAfterOverrunsAreSafeForEveryIntegrator) {
+  // The core takes one step of up to 10 periods after overruns, then returns to 1 ms. The
+  // multistep methods restart their history on the dt change (RK4 for the long step and the
+  // start-up), so even AB3/AB4 — unstable at a constant 10 ms on the ~12 Hz wheel hop — stay on
+  // the 1 ms answer. A 10 ms step every 0.25 s during a steady turn.
+  Multibody14Model m = tsx();
+  double r_ref = 0.0;
+  for (const Integrator method : {Integrator::kRk4, Integrator::kEuler, Integrator::kHeun,
+                                  Integrator::kAb2, Integrator::kAb3, Integrator::kAb4}) {
+    m.integrator = method;
+    Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 20.0, Selector::N);
+    Multibody14Inputs in;
+    in.steering_wheel_angle_rad = 0.3;
+    for (int i = 0; i < 4000; ++i) {
+      const double dt = (i % 250 == 249) ? 0.010 : kDt;
+      ASSERT_EQ(step(m, s, in, flat(), dt), StepStatus::kOk) << integrator_name(method);
+    }
+    if (method == Integrator::kRk4) r_ref = s.x(kMR);
+    std::printf(
+        "%-5s with a 10 ms step every 0.25 s: yaw rate %.5f rad/s (rk4 %.5f), restarts "
+        "%llu\n",
+        std::string(integrator_name(method)).c_str(), s.x(kMR), r_ref,
+        static_cast<unsigned long long>(s.integrator.dt_restarts));
+    EXPECT_NEAR(s.x(kMR), r_ref, 0.005 * std::abs(r_ref)) << integrator_name(method);
+  }
+}
+
 TEST(Multibody14, StepDoesNotAllocate) {
   Multibody14Model m = tsx();
   for (const Integrator method : kAllIntegrators) {
