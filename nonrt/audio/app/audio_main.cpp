@@ -385,6 +385,7 @@ int main(int argc, char** argv) {
   if (live) {
     struct sigaction sa {};
     sa.sa_handler = on_signal;
+    sa.sa_flags = SA_RESETHAND;  // a second signal ends the program even if a sink hangs
     sigemptyset(&sa.sa_mask);
     sigaction(SIGINT, &sa, nullptr);
     sigaction(SIGTERM, &sa, nullptr);
