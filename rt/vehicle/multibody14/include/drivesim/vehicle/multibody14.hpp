@@ -92,7 +92,7 @@ struct MacPhersonPoints {
   Point3 lower_ball_joint{0.0, 0.745, 0.12};
   Point3 strut_top_mount{-0.04, 0.61, 0.72};
   Point3 strut_lower_mount{-0.015, 0.66, 0.40};  // on the knuckle, on the strut axis
-  Point3 tie_rod_inner{-0.14, 0.33, 0.20};
+  Point3 tie_rod_inner{-0.14, 0.33, 0.194};
   Point3 tie_rod_outer{-0.14, 0.70, 0.19};
   Point3 wheel_centre{0.0, 0.78, 0.30};
   Point3 bar_link{-0.02, 0.64, 0.40};  // anti-roll bar drop link on the strut/knuckle
@@ -102,12 +102,12 @@ struct MacPhersonPoints {
 // two bushes (a swept, inclined axis gives camber, toe and track change).
 struct TrailingArmPoints {
   Point3 pivot_inner{-2.33, 0.25, 0.30};
-  Point3 pivot_outer{-2.27, 0.62, 0.31};
+  Point3 pivot_outer{-2.27, 0.62, 0.303};
   Point3 wheel_centre{-2.67, 0.78, 0.30};
   Point3 spring_lower{-2.55, 0.55, 0.20};  // on the arm
   Point3 spring_upper{-2.55, 0.53, 0.45};  // on the body
-  Point3 damper_lower{-2.72, 0.62, 0.22};  // on the arm
-  Point3 damper_upper{-2.74, 0.60, 0.62};  // on the body
+  Point3 damper_lower{-2.60, 0.62, 0.22};  // on the arm
+  Point3 damper_upper{-2.62, 0.60, 0.62};  // on the body
   Point3 bar_link{-2.50, 0.50, 0.22};      // on the arm
 };
 
@@ -127,17 +127,17 @@ struct Multibody14Axle {
   double unsprung_mass_kg = 45.0;            // per corner [kg]
   double wheel_spin_inertia_kgm2 = 1.0;      // wheel + brake + hub (+ driveline share) [kg·m²]
   double spring_rate_n_per_m = 48000.0;      // at the spring, along its axis [N/m]
-  double damping_n_s_per_m = 3500.0;         // at the damper, along its axis (linear) [N·s/m]
-  double anti_roll_n_per_m = 20000.0;        // bar: force per metre of left-right link travel [N/m]
+  double damping_n_s_per_m = 3400.0;         // at the damper, along its axis (linear) [N·s/m]
+  double anti_roll_n_per_m = 22000.0;        // bar: force per metre of left-right link travel [N/m]
   double bump_clearance_m = 0.06;            // wheel travel before the bump stop [m]
   double bump_stiffness_n_per_m = 200000.0;  // bump stop, at the wheel, beyond clearance [N/m]
   double rebound_clearance_m = 0.08;         // extension before the rebound stop [m]
   double rebound_stiffness_n_per_m = 200000.0;      // [N/m]
-  double static_camber_rad = 0.0;                   // at design, + top outward [rad]
+  double static_camber_rad = -0.00873;              // at design, + top outward [rad]
   double static_toe_in_rad = 0.0;                   // at design [rad]
   double lateral_compliance_steer_rad_per_n = 0.0;  // steer per lateral tyre force, + steers
                                                     // with the force (left for Fy > 0) [rad/N]
-  double camber_thrust_per_rad = 0.0;               // camber stiffness / Fz [1/rad]
+  double camber_thrust_per_rad = 1.0;               // camber stiffness / Fz [1/rad]
 };
 
 struct Multibody14Model {
@@ -155,14 +155,15 @@ struct Multibody14Model {
   double rack_time_constant_s = 0.02;              // rack follow of the driver's command [s]
   double park_lock_torque_nm = 8000.0;  // holding capacity of the park pawl per wheel [N·m]
   double max_speed_mps = 90.0;          // state sanity limit [m/s]
-  double steering_compliance_rad_per_nm = 0.0;  // front steer per N·m of the summed kingpin
-                                                // moments (rack, column, bushes) [rad/(N·m)]
-  double compliance_time_constant_s = 0.03;     // lag of the compliance steer [s]
+  double steering_compliance_rad_per_nm = 7.8e-5;  // front steer per N·m of the summed kingpin
+                                                   // moments (rack, column, bushes) [rad/(N·m)]
+  double compliance_time_constant_s = 0.03;        // lag of the compliance steer [s]
   double camber_thrust_fade_mps = 1.0;  // camber thrust ramps in from 0 over this speed [m/s]
   Integrator integrator = Integrator::kRk4;
   Multibody14Axle front;
-  Multibody14Axle rear{40.0, 0.9,      30000.0, 2200.0, 8000.0, 0.06, 200000.0,
-                       0.08, 200000.0, 0.0,     0.0,    0.0,    0.0};
+  // Defaults: the shipped TSX file's values (the loader requires every key anyway).
+  Multibody14Axle rear{40.0, 0.9,      70000.0,  4000.0,  16000.0, 0.06, 200000.0,
+                       0.08, 200000.0, -0.01745, 0.00175, 0.0,     1.0};
   MacPhersonPoints front_points;
   TrailingArmPoints rear_points;
 
