@@ -50,15 +50,17 @@ struct Held {
 
 // Per-corner geometry at a state point.
 struct CornerKin {
-  double travel_m = 0;         // + bump [m]
-  double travel_rate_mps = 0;  // [m/s]
-  Eigen::Vector3d contact_b;   // contact point, body [m]
-  Eigen::Vector3d path_b;      // d(contact)/ds horizontal part, body [-]
-  double drive_path_dx = 0;    // d(wheel centre x)/ds − d(contact x)/ds [-]
-  Eigen::Vector3d attach_e;    // body point of the design wheel centre, earth [m]
-  Eigen::Vector3d attach_v;    // its velocity, earth [m/s]
-  double normal_load_n = 0;    // >= 0 [N]
-  KinematicTable::Row kin{};   // the table interpolated at the travel
+  double travel_m = 0;           // + bump [m]
+  double travel_rate_mps = 0;    // [m/s]
+  Eigen::Vector3d contact_b;     // contact point, body [m]
+  Eigen::Vector3d path_b;        // d(contact)/ds horizontal part, body [-]
+  double drive_path_dx = 0;      // d(wheel centre x)/ds − d(contact x)/ds [-]
+  Eigen::Vector3d wheel_b;       // wheel centre, body [m]
+  Eigen::Vector3d wheel_path_b;  // d(wheel centre)/ds horizontal part, body [-]
+  Eigen::Vector3d attach_e;      // body point of the design wheel centre, earth [m]
+  Eigen::Vector3d attach_v;      // its velocity, earth [m/s]
+  double normal_load_n = 0;      // >= 0 [N]
+  KinematicTable::Row kin{};     // the table interpolated at the travel
 };
 
 CornerKin corner(const Multibody14Model& m, const Multibody14Vector& x, const Eigen::Matrix3d& R,
@@ -80,6 +82,8 @@ CornerKin corner(const Multibody14Model& m, const Multibody14Vector& x, const Ei
   k.contact_b = m.d.contact_body[i] + Eigen::Vector3d(t[kKinCDx], sg * t[kKinCDy], s);
   k.path_b = Eigen::Vector3d(t[kKinDCxDs], sg * t[kKinDCyDs], 0.0);
   k.drive_path_dx = t[kKinDWxDs] - k.path_b.x();
+  k.wheel_b = m.d.attach_body[i] + Eigen::Vector3d(t[kKinWcDx], sg * t[kKinWcDy], s);
+  k.wheel_path_b = Eigen::Vector3d(t[kKinDWxDs], sg * t[kKinDWyDs], 0.0);
   // Tyre deflection along the road normal, from the wheel-centre height over the road under the
   // contact point.
   const Eigen::Vector3d ce = pos + R * k.contact_b;
@@ -166,6 +170,7 @@ Derivative derivative(const Multibody14Model& m, const Multibody14Vector& x,
   Eigen::Vector3d mom = Eigen::Vector3d::Zero();  // moment about the sprung CG, earth [N·m]
   std::array<Eigen::Vector3d, kCorners> fh;       // horizontal tyre forces, earth [N]
   std::array<Eigen::Vector3d, kCorners> rc;       // contact points from the CG, earth [m]
+  std::array<double, kCorners> q_tyre{};          // the tyre force's work on the travel [N]
   for (int i = 0; i < kCorners; ++i) {
     Eigen::Vector3d tx, ty;
     tyre_axes(R, h.heading_b[i], h.road[i].n, tx, ty);
@@ -183,9 +188,7 @@ Derivative derivative(const Multibody14Model& m, const Multibody14Vector& x,
     const Eigen::Vector3d drive_path_e = R * Eigen::Vector3d(k[i].drive_path_dx, 0.0, 0.0);
     const double jack =
         ft.x() * path_e.x() + ft.y() * path_e.y() + scale * h.drive_fx_n[i] * tx.dot(drive_path_e);
-    const double mu_i = axle(m, i).unsprung_mass_kg;
-    dx(kMWheelZ + i) = x(kMWheelVz + i);
-    dx(kMWheelVz + i) = (ft.z() + jack - fs[i]) / mu_i - kG;
+    q_tyre[i] = ft.z() + jack;
     fh[i] = Eigen::Vector3d(ft.x(), ft.y(), -jack);  // to the body at the contact point
     rc[i] = R * k[i].contact_b;
     f_h.x() += ft.x();
@@ -204,14 +207,23 @@ Derivative derivative(const Multibody14Model& m, const Multibody14Vector& x,
 
   // Translation: horizontally the unsprung masses move with the body (whole mass), vertically
   // the sprung mass alone.
-  const Eigen::Vector3d a_e(f_h.x() / m.mass_kg, f_h.y() / m.mass_kg, f_z_body / ms);
-  const Eigen::Vector3d a_h(a_e.x(), a_e.y(), 0.0);
-  // The links pass to the body, at the contact point, what the unsprung mass does not need for
-  // its own horizontal acceleration, and the jacking reaction.
+  const Eigen::Vector3d a_h(f_h.x() / m.mass_kg, f_h.y() / m.mass_kg, 0.0);
+  // The links pass the tyre force to the body at the contact point, less its work on the
+  // travel (the jacking reaction). Each carrier's own horizontal inertia −m_u·a_h acts at its
+  // wheel centre: the body takes it there, less its work on the travel along the wheel
+  // centre's path (so the whole car's load transfer is m·a·h/L with the unsprung masses at
+  // their own heights).
   for (int i = 0; i < kCorners; ++i) {
-    const Eigen::Vector3d f_link = fh[i] - axle(m, i).unsprung_mass_kg * a_h;
-    mom += rc[i].cross(f_link);
+    const double mu_i = axle(m, i).unsprung_mass_kg;
+    const Eigen::Vector3d inertia = -mu_i * a_h;
+    const double q_inertia = inertia.dot(R * k[i].wheel_path_b);
+    dx(kMWheelZ + i) = x(kMWheelVz + i);
+    dx(kMWheelVz + i) = (q_tyre[i] + q_inertia - fs[i]) / mu_i - kG;
+    f_z_body -= q_inertia;
+    mom += rc[i].cross(fh[i]);
+    mom += (R * k[i].wheel_b).cross(inertia - Eigen::Vector3d(0.0, 0.0, q_inertia));
   }
+  const Eigen::Vector3d a_e(a_h.x(), a_h.y(), f_z_body / ms);
   dx.segment<3>(kMX) = v_e;
   dx.segment<3>(kMVx) = R.transpose() * a_e - w_b.cross(v_b);
 

@@ -55,6 +55,8 @@ void fill_row(const Pose& lo, const Pose& mid, const Pose& hi, const Pose& desig
   const double dczds = (hi.contact.z() - lo.contact.z()) / (2 * kH);
   row[kKinDCxDs] = (hi.contact.x() - lo.contact.x()) / (2 * kH);
   row[kKinDWxDs] = (hi.wheel_centre.x() - lo.wheel_centre.x()) / (2 * kH);
+  row[kKinWcDy] = mid.wheel_centre.y() - design.wheel_centre.y();
+  row[kKinDWyDs] = (hi.wheel_centre.y() - lo.wheel_centre.y()) / (2 * kH);
   row[kKinDCyDs] = (hi.contact.y() - lo.contact.y()) / (2 * kH);
   row[kKinCamber] = -std::asin(mid.axis.z());
   const Vector3d h = mid.axis.cross(Vector3d::UnitZ());  // heading

@@ -428,6 +428,41 @@ TEST(Multibody14, StraightBrakingStopsWithoutReversingAndHoldsStill) {
   for (const WheelState& w : s.wheel) EXPECT_EQ(w.omega_radps, 0.0);
 }
 
+TEST(Multibody14, BrakingLoadTransferMatchesTheCgHeightAndTheBodyDives) {
+  // Steady braking, pitch moment balance of the whole car about its CG: the tyres' braking
+  // force F_x = m·|a_x| − drag acts at the ground, h below the CG (drag acts at the CG), and the
+  // dived body carries its CG forward of the wheel centres (and so of the contact patches under
+  // them) by (h_s − h_w)·θ. So ΔF_z,front = ((m·|a_x| − drag)·h + m_s·g·(h_s − h_w)·θ)/L,
+  // whatever the anti-dive geometry (it changes the dive, not the load transfer). Within 2 %.
+  // The nose dives (positive pitch), the front suspension compresses, the rear extends.
+  const Multibody14Model& m = tsx();
+  Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 20.0, Selector::N);
+  Multibody14Inputs in;
+  in.selector = Selector::N;
+  run(m, s, in, 0.5);
+  in.brake = 0.25;
+  run(m, s, in, 2.0);  // past the pitch transient, still well above rest
+  const double ax = s.accel_body_mps2.x(), u = s.x(kMVx);
+  const double L = m.d.wheelbase_m;
+  const double drag = 0.5 * m.air_density_kg_per_m3 * m.drag_area_m2 * u * u;
+  const double h_w = m.d.sprung_cg_height_m + m.d.attach_body[kFl].z();  // wheel centres [m]
+  const double shift = (m.d.sprung_cg_height_m - h_w) * s.x(kMPitch);
+  const double expected =
+      ((-m.mass_kg * ax - drag) * m.cg_height_m + m.d.sprung_mass_kg * kG * shift) / L;
+  const double front = s.wheel_load_n[kFl] + s.wheel_load_n[kFr];
+  const double gain = front - 2.0 * m.d.static_load_n[kFl];
+  std::printf(
+      "braking at %.2f m/s² (%.1f m/s): front load gain %.0f N (moment balance %.0f N); "
+      "pitch %.2f deg, front travel %+.1f mm, rear %+.1f mm\n",
+      ax, u, gain, expected, s.x(kMPitch) * kDeg, 1e3 * s.suspension_travel_m[kFl],
+      1e3 * s.suspension_travel_m[kRl]);
+  ASSERT_GT(u, 5.0);
+  EXPECT_NEAR(gain, expected, 0.02 * expected);
+  EXPECT_GT(s.x(kMPitch), 0.0);
+  EXPECT_GT(s.suspension_travel_m[kFl], 0.0);
+  EXPECT_LT(s.suspension_travel_m[kRl], 0.0);
+}
+
 TEST(Multibody14, BrakeHoldsTheCarOnATenPercentGradeAndItRollsBackWithout) {
   drivesim::road::RoadSpec spec;
   spec.start.x_m = -100.0;

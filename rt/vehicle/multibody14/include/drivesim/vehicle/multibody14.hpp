@@ -66,7 +66,9 @@ enum KinField : int {
   kKinBarMr = 10,       // d(bar link vertical)/ds [-]
   kKinRollCentre = 11,  // roll-centre height above ground (force-based, this corner) [m]
   kKinDWxDs = 12,       // d(wheel-centre x)/ds [-] (the path an inboard drive force works on)
-  kKinFields = 13,
+  kKinWcDy = 13,        // wheel-centre lateral shift, + outward [m]
+  kKinDWyDs = 14,       // d(wheel-centre y outward)/ds [-]
+  kKinFields = 15,
 };
 
 struct KinematicTable {
