@@ -463,6 +463,31 @@ TEST(Multibody14, BrakingLoadTransferMatchesTheCgHeightAndTheBodyDives) {
   EXPECT_LT(s.suspension_travel_m[kRl], 0.0);
 }
 
+TEST(Multibody14, CorneringLoadTransferMatchesTheRollMomentBalance) {
+  // Steady turn at ~0.45 g, roll moment balance of the whole car about the longitudinal axis at
+  // the ground: Σ_axles (F_z,out − F_z,in)·t/2 = m·a_y·h + m_s·g·(h_s − h_w)·φ (the rolled body
+  // carries its CG sideways over the wheel centres). The split between the axles follows the
+  // roll stiffnesses and roll centres; the sum does not. Within 2 %.
+  const Multibody14Model& m = tsx();
+  Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 20.0, Selector::N);
+  Multibody14Inputs in;
+  in.steering_wheel_angle_rad = 1.0;
+  run(m, s, in, 4.0);
+  const double ay = s.accel_body_mps2.y();
+  const double phi = s.x(kMRoll);
+  const double h_w = m.d.sprung_cg_height_m + m.d.attach_body[kFl].z();
+  const double expected = m.mass_kg * ay * m.cg_height_m +
+                          m.d.sprung_mass_kg * kG * (m.d.sprung_cg_height_m - h_w) * phi;
+  const double front = (s.wheel_load_n[kFr] - s.wheel_load_n[kFl]) * 0.5 * m.d.track_m[0];
+  const double rear = (s.wheel_load_n[kRr] - s.wheel_load_n[kRl]) * 0.5 * m.d.track_m[1];
+  std::printf(
+      "turn at %.2f g, roll %.2f deg: load transfer moment %.0f N·m (front %.0f, rear "
+      "%.0f; front share %.2f), moment balance %.0f N·m\n",
+      ay / kG, phi * kDeg, front + rear, front, rear, front / (front + rear), expected);
+  ASSERT_GT(ay, 0.25 * kG);
+  EXPECT_NEAR(front + rear, expected, 0.02 * expected);
+}
+
 TEST(Multibody14, BrakeHoldsTheCarOnATenPercentGradeAndItRollsBackWithout) {
   drivesim::road::RoadSpec spec;
   spec.start.x_m = -100.0;
