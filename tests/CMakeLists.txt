@@ -62,7 +62,7 @@ set_tests_properties(systemd_units PROPERTIES SKIP_RETURN_CODE 77)
 
 # Whole-pipeline batch runs on the shipped rig: validation of the vehicle models against the
 # reference manoeuvres, the motion chain on every scenario, injected faults.
-add_executable(rt_core_batch_test rt/core/batch_test.cpp)
+add_executable(rt_core_batch_test rt/core/batch_test.cpp rt/core/daq_link_test.cpp)
 target_link_libraries(rt_core_batch_test PRIVATE drivesim_batch GTest::gtest_main)
 target_compile_definitions(rt_core_batch_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 gtest_discover_tests(rt_core_batch_test DISCOVERY_TIMEOUT 30)

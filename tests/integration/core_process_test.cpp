@@ -150,6 +150,46 @@ TEST_F(CoreProcess, UsageErrorsExitTwoWithAHint) {
   EXPECT_NE(r.out.find("--help"), std::string::npos) << r.out;
   EXPECT_EQ(sh(kBin + "/drivesim-core --help").status, 0);
   EXPECT_EQ(sh(kBin + "/drivesim frobnicate").status, 2);
+  // Every program names itself and the project's version.
+  for (const char* prog : {"drivesim-core", "drivesim-driver", "drivesim"}) {
+    const Result v = sh(kBin + "/" + prog + " --version");
+    EXPECT_EQ(v.status, 0) << prog;
+    EXPECT_EQ(v.out.rfind(std::string(prog) + " 0.", 0), 0u) << v.out;
+  }
+  // drivesim offline refuses bad options and files before it writes anything.
+  const Result no_out = sh(kBin + "/drivesim offline --scenario " + kSrc + "/config/scenarios/demo.toml");
+  EXPECT_EQ(no_out.status, 2);
+  EXPECT_NE(no_out.out.find("--out DIR is required"), std::string::npos) << no_out.out;
+  const Result bad_fault = sh(kBin + "/drivesim offline --out " + (dir_ / "x").string() + " --fault boom@3");
+  EXPECT_EQ(bad_fault.status, 2);
+  EXPECT_NE(bad_fault.out.find("'boom' is not a fault kind"), std::string::npos) << bad_fault.out;
+  EXPECT_FALSE(fs::exists(dir_ / "x"));
+}
+
+// drivesim offline: the columns, decimation, the summary line, and a fault that parks.
+TEST_F(CoreProcess, OfflineWritesTheTelemetryContractAndParksOnAFault) {
+  const fs::path out = dir_ / "off";
+  const Result r = sh(kBin + "/drivesim offline --config " + kRig + " --scenario " + kSrc +
+                      "/config/scenarios/j-turn.toml --duration 16 --decimate 10 --fault estop@9 --out " +
+                      out.string());
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("× real time"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("fault e-stop"), std::string::npos) << r.out;
+  const std::string c = slurp(out / "telemetry.csv");
+  EXPECT_EQ(count_lines(c), 1u + 1600u);
+  const std::string header = c.substr(0, c.find('\n'));
+  for (const char* col :
+       {"t_s", "x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "vx_mps", "vy_mps", "vz_mps",
+        "roll_rate_radps", "pitch_rate_radps", "yaw_rate_radps", "ax_mps2", "ay_mps2", "az_mps2",
+        "speed_mps", "steer_wheel_rad", "throttle", "brake", "gear", "engine_rpm", "fault",
+        "plat_x_m", "plat_y_m", "plat_z_m", "plat_roll_rad", "plat_pitch_rad", "plat_yaw_rad",
+        "plat_fx_mps2", "plat_fy_mps2", "plat_fz_mps2", "len_cmd_1_m", "len_cmd_6_m",
+        "len_meas_1_m", "len_meas_6_m", "valve_1", "valve_6", "homing"}) {
+    EXPECT_NE(("," + header + ",").find("," + std::string(col) + ","), std::string::npos) << col;
+  }
+  const std::string js = slurp(out / "run.json");
+  EXPECT_NE(js.find("\"final_motion_state\": \"PARKED\""), std::string::npos) << js;
+  EXPECT_NE(js.find("\"fault_injected\": \"estop@9\""), std::string::npos) << js;
 }
 
 TEST_F(CoreProcess, LiveCoreWithVirtualDriverAndRecorder) {

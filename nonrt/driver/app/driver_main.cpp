@@ -53,13 +53,13 @@ void on_signal(int) { g_stop.store(true); }
 }  // namespace
 
 int main(int argc, char** argv) {
-  enum { kInstance = 256, kWait, kLoop, kVersion };
+  enum { kInstance = 256, kWait, kLoop, kVersionOpt };
   static const option longopts[] = {{"instance", required_argument, nullptr, kInstance},
                                     {"wait", required_argument, nullptr, kWait},
                                     {"loop", no_argument, nullptr, kLoop},
                                     {"quiet", no_argument, nullptr, 'q'},
                                     {"help", no_argument, nullptr, 'h'},
-                                    {"version", no_argument, nullptr, kVersion},
+                                    {"version", no_argument, nullptr, kVersionOpt},
                                     {nullptr, 0, nullptr, 0}};
   std::string instance = "default";
   double wait_s = 10;
@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
       case kLoop: loop = true; break;
       case 'q': quiet = true; break;
       case 'h': std::cout << kUsage; return 0;
-      case kVersion: std::cout << "drivesim-driver " << kVersion << "\n"; return 0;
+      case kVersionOpt: std::cout << "drivesim-driver " << drivesim::kVersion << "\n"; return 0;
       case ':': usage_error(std::string("option ") + argv[optind - 1] + " needs a value");
       default: usage_error(std::string("unknown option ") + argv[optind - 1]);
     }

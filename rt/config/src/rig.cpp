@@ -134,6 +134,8 @@ RigConfig load_rig(const std::filesystem::path& rig_file) {
   }
   if (auto mo = root.optional_table("motion")) {
     c.platform_file = mo->path("platform", {});
+    c.rig_through_daq = mo->choice("rig", {"simulated", "daq"}, "simulated") == "daq";
+    c.feedback_timeout_ns = mo->integer("feedback_timeout_ms", 1, 1000, "ms", 5) * 1000000;
     mo->finish();
   }
   root.finish();

@@ -104,7 +104,7 @@ long parse_long(const char* s, const char* opt, long lo, long hi) {
 
 Options parse_args(int argc, char** argv) {
   enum { kInstance = 256, kRequireRt, kPriority, kCpu, kPeriod, kHistOut, kStepped, kScenario,
-         kCsv, kCheck, kVersion, kFault };
+         kCsv, kCheck, kVersionOpt, kFault };
   static const option longopts[] = {
       {"config", required_argument, nullptr, 'c'},  {"instance", required_argument, nullptr, kInstance},
       {"duration", required_argument, nullptr, 'd'}, {"require-rt", no_argument, nullptr, kRequireRt},
@@ -115,7 +115,7 @@ Options parse_args(int argc, char** argv) {
       {"telemetry-csv", required_argument, nullptr, kCsv}, {"check", no_argument, nullptr, kCheck},
       {"fault", required_argument, nullptr, kFault},
       {"quiet", no_argument, nullptr, 'q'}, {"help", no_argument, nullptr, 'h'},
-      {"version", no_argument, nullptr, kVersion}, {nullptr, 0, nullptr, 0}};
+      {"version", no_argument, nullptr, kVersionOpt}, {nullptr, 0, nullptr, 0}};
   Options o;
   opterr = 0;
   int c;
@@ -154,7 +154,7 @@ Options parse_args(int argc, char** argv) {
         break;
       case 'q': o.quiet = true; break;
       case 'h': std::cout << kUsage; std::exit(0);
-      case kVersion: std::cout << "drivesim-core " << kVersion << "\n"; std::exit(0);
+      case kVersionOpt: std::cout << "drivesim-core " << drivesim::kVersion << "\n"; std::exit(0);
       case ':': usage_error(std::string("option ") + argv[optind - 1] + " needs a value");
       default: usage_error(std::string("unknown option ") + argv[optind - 1]);
     }

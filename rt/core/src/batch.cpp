@@ -22,6 +22,8 @@ CoreModel build_core_model(const config::RigConfig& rig, const driver::Scenario*
     m.vehicle.head_from_cg_m = mc->washout.head_from_cg_m;
     m.motion = std::move(mc);
   }
+  m.rig_link = rig.rig_through_daq ? CoreModel::RigLink::kDaq : CoreModel::RigLink::kInProcess;
+  m.feedback_timeout_ns = rig.feedback_timeout_ns;
   m.period_ns = rig.core_thread.period_ns;
   m.input_timeout_ns = rig.io.input_timeout_ns;
   m.safe_brake = rig.io.safe_brake;

@@ -62,6 +62,8 @@ void init_core_segment(shm::CoreSegment& seg, std::int64_t period_ns) {
   seg.driver_input.init(shm::OverflowPolicy::kOverwriteOldest);
   seg.vehicle_state.init();
   seg.telemetry.init(shm::OverflowPolicy::kOverwriteOldest);
+  seg.actuator_command.init();
+  seg.actuator_feedback.init();
   seg.wake_latency.reset();
   seg.compute_time.reset();
 }
@@ -95,10 +97,28 @@ void CorePipeline::init_vehicle(double x_m, double y_m, double yaw_rad, double s
 void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState& vs,
                                bool work) noexcept {
   const motion::MotionChainModel& m = *model_.motion;
+  const bool link = model_.rig_link == CoreModel::RigLink::kDaq;
   motion::ActuatorArray meas{}, force{};
-  for (int i = 0; i < motion::kActuatorCount; ++i) {
-    meas[i] = data_.rig.out[i].length_m;
-    force[i] = data_.rig.out[i].force_n;
+  bool link_ok = true;
+  if (link) {
+    // The bridge's newest sample; fresh when its sequence moved within the timeout.
+    shm::ActuatorFeedback fb{};
+    if (seg_.actuator_feedback.load(fb, 4) == shm::ReadStatus::kOk && fb.seq != data_.feedback.seq) {
+      data_.feedback = fb;
+      data_.feedback_sim_ns = data_.sim_ns;
+    }
+    link_ok = data_.feedback.seq > 0 &&
+              data_.sim_ns - data_.feedback_sim_ns <= model_.feedback_timeout_ns;
+    if (!link_ok) ++data_.feedback_timeouts;
+    for (int i = 0; i < motion::kActuatorCount; ++i) {
+      meas[i] = data_.feedback.length_m[i];
+      force[i] = data_.feedback.force_n[i];
+    }
+  } else {
+    for (int i = 0; i < motion::kActuatorCount; ++i) {
+      meas[i] = data_.rig.out[i].length_m;
+      force[i] = data_.rig.out[i].force_n;
+    }
   }
   if (work) {
     const FaultInjection& f = model_.fault;
@@ -109,15 +129,40 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
         Eigen::Vector3d(vs.roll_rate_radps, vs.pitch_rate_radps, vs.yaw_rate_radps);
     in.core_heartbeat = ++data_.heartbeat;
     in.estop = data_.estop_latched;
-    in.feedback_ok = !(f.kind == FaultInjection::Kind::kFeedbackLoss && t_s >= f.time_s &&
-                       t_s < f.time_s + f.feedback_loss_s);
+    in.feedback_ok = link_ok && !(f.kind == FaultInjection::Kind::kFeedbackLoss &&
+                                  t_s >= f.time_s && t_s < f.time_s + f.feedback_loss_s);
     in.measured_length_m = meas;
     in.measured_force_n = force;
-    // The start-up park is followed by a RESUME; after a fault the operator decides.
+    // The start-up park is followed by a RESUME; after a fault in motion the operator decides.
+    // Feedback missing before the first run is the DAQ link coming up after the core.
     const motion::SupervisorOutput& so = data_.motion_out.supervisor;
+    const bool start_up = !data_.motion_ran && (so.latched_cause == motion::FaultCause::kNone ||
+                                                so.latched_cause == motion::FaultCause::kFeedbackLost);
     in.resume_request = model_.motion_auto_resume && so.state == motion::MotionState::kParked &&
-                        so.latched_cause == motion::FaultCause::kNone;
+                        (so.latched_cause == motion::FaultCause::kNone || start_up);
     motion::step(m, data_.motion, in, dt_s, data_.motion_out);
+    if (data_.motion_out.supervisor.state == motion::MotionState::kRun) data_.motion_ran = true;
+  }
+  if (link) {
+    // To the servo-DAQ bridge; a stalled core stops updating the slot, and the DAQ's own
+    // watchdog sees its sequence freeze.
+    if (work) {
+      shm::ActuatorCommand cmd{};
+      cmd.seq = data_.heartbeat;
+      cmd.time_ns = data_.sim_ns;
+      const bool closed = data_.motion_out.supervisor.valves_closed;
+      for (int i = 0; i < motion::kActuatorCount; ++i)
+        cmd.valve[i] = closed ? 0.0 : data_.motion_out.valve_command[i];
+      cmd.enable = closed ? 0u : 1u;
+      seg_.actuator_command.store(cmd);
+    }
+    data_.daq_out.valve_command = data_.motion_out.valve_command;
+    data_.daq_out.engaged = (data_.feedback.status & shm::kDaqWatchdogEngaged) != 0;
+    for (int i = 0; i < motion::kActuatorCount; ++i) {
+      data_.rig.out[i].length_m = meas[i];  // what telemetry reports as measured
+      data_.rig.out[i].force_n = force[i];
+    }
+    return;
   }
   // The DAQ's side: its watchdog passes the core's commands through while the heartbeat
   // advances; the simulated rig moves under what the DAQ applies.

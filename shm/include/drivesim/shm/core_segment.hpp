@@ -48,6 +48,8 @@ struct CoreSegment {
   SpscRing<DriverInput, 256> driver_input;      // overwrite-oldest: the newest input matters
   SeqlockSlot<VehicleState> vehicle_state;      // latest state for renderers and the console
   SpscRing<TelemetrySample, 8192> telemetry;    // overwrite-oldest: a late reader loses the oldest
+  SeqlockSlot<ActuatorCommand> actuator_command;    // core → servo-DAQ bridge, every tick
+  SeqlockSlot<ActuatorFeedback> actuator_feedback;  // servo-DAQ bridge → core
   LatencyHistogram wake_latency;                // actual wake-up minus deadline
   LatencyHistogram compute_time;                // work per tick
 };

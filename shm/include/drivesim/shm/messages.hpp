@@ -102,6 +102,34 @@ struct MotionState {
 static_assert(std::is_trivially_copyable_v<MotionState>);
 static_assert(sizeof(MotionState) == 232);
 
+// ActuatorFeedback.status bits.
+inline constexpr std::uint32_t kDaqEnabled = 1u << 0;           // the servo amplifiers are on
+inline constexpr std::uint32_t kDaqWatchdogEngaged = 1u << 1;   // the DAQ parks by itself (core lost)
+inline constexpr std::uint32_t kDaqFault = 1u << 2;             // the DAQ reports a fault frame
+
+// Valve commands, core → servo-DAQ bridge (drivesim-daq), one per core tick (seqlock slot).
+struct ActuatorCommand {
+  std::uint64_t seq;       // core tick, from 1: the DAQ's view of the core's heartbeat
+  std::int64_t time_ns;    // the tick's deadline, CLOCK_MONOTONIC (virtual when stepped) [ns]
+  double valve[6];         // normalised servo-valve commands, struts 1…6 [−1 … 1]
+  std::uint32_t enable;    // 1: drive the valves; 0: valves closed (commands ignored)
+  std::uint32_t reserved;  // zero
+};
+static_assert(std::is_trivially_copyable_v<ActuatorCommand>);
+static_assert(sizeof(ActuatorCommand) == 72);
+
+// Actuator feedback, servo-DAQ bridge → core (seqlock slot, newest wins).
+struct ActuatorFeedback {
+  std::uint64_t seq;       // bridge's sample counter, from 1; the core sees staleness by it
+  std::int64_t time_ns;    // when the bridge received the sample, CLOCK_MONOTONIC [ns]
+  double length_m[6];      // strut lengths measured by the position transducers [m]
+  double force_n[6];       // hydraulic force p_a·A_a − p_b·A_b from the pressure transducers [N]
+  std::uint32_t status;    // kDaq* bits
+  std::uint32_t reserved;  // zero
+};
+static_assert(std::is_trivially_copyable_v<ActuatorFeedback>);
+static_assert(sizeof(ActuatorFeedback) == 120);
+
 // How one tick of the loop went.
 struct TickTiming {
   std::int64_t scheduled_ns;     // the tick's deadline, CLOCK_MONOTONIC (virtual when stepped) [ns]

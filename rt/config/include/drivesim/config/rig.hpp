@@ -49,6 +49,9 @@ struct RigConfig {
   std::string vehicle_model = "single_track";
   vehicle::SingleTrackParams vehicle;  // valid when vehicle_model == "single_track"
   std::filesystem::path platform_file;  // [motion] platform; empty: no motion platform
+  bool rig_through_daq = false;          // [motion] rig = "daq": the actuators are behind the
+                                         // servo-DAQ bridge; "simulated": in-process
+  std::int64_t feedback_timeout_ns = 5000000;  // [motion] feedback_timeout_ms
 };
 
 // The [vehicle] name and model of a vehicle file, without reading the model's tables.

@@ -49,6 +49,12 @@ struct CoreModel {
   // RESUME exists, issue 7).
   bool motion_start_parked = false;
   bool motion_auto_resume = true;
+  // Where the actuators are: the simulated rig in-process (with the DAQ's watchdog), or real
+  // (or simulated) hardware behind the servo-DAQ bridge, through the segment's
+  // actuator_command / actuator_feedback slots.
+  enum class RigLink : std::uint8_t { kInProcess = 0, kDaq = 1 };
+  RigLink rig_link = RigLink::kInProcess;
+  std::int64_t feedback_timeout_ns = 5000000;  // DAQ link: no new feedback this long → lost [ns]
   FaultInjection fault;
 };
 
@@ -73,6 +79,11 @@ struct CoreData {
   motion::DaqFailsafeState daq;      // the DAQ's watchdog (DAQ side)
   motion::DaqFailsafeOutput daq_out;
   std::uint64_t heartbeat = 0;       // the core's own, seen by the DAQ
+  bool motion_ran = false;           // the platform has followed the cue (RUN) at least once
+  // DAQ link (rig_link kDaq): the newest feedback and when it arrived.
+  shm::ActuatorFeedback feedback{};
+  std::int64_t feedback_sim_ns = 0;
+  std::uint64_t feedback_timeouts = 0;  // ticks run without fresh feedback
   bool stalled = false;              // fault injection: the core's work has stopped
   shm::VehicleState last_state{};    // published last tick
 };
