@@ -66,3 +66,10 @@ add_executable(rt_core_batch_test rt/core/batch_test.cpp rt/core/daq_link_test.c
 target_link_libraries(rt_core_batch_test PRIVATE drivesim_batch GTest::gtest_main)
 target_compile_definitions(rt_core_batch_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 gtest_discover_tests(rt_core_batch_test DISCOVERY_TIMEOUT 30)
+
+# Benchmark of one core tick per chassis model, with and without the motion chain
+# (run: build/bin/core_pipeline_bench).
+add_executable(core_pipeline_bench ${PROJECT_SOURCE_DIR}/bench/core_pipeline_bench.cpp)
+target_link_libraries(core_pipeline_bench PRIVATE drivesim_batch benchmark::benchmark)
+target_compile_definitions(core_pipeline_bench PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
+set_target_properties(core_pipeline_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

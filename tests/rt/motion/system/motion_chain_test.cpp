@@ -179,6 +179,8 @@ TEST(MotionChain, HarshInputNeverLeavesTheEnvelopeOrTheStroke) {
   const auto& env = rig.m.washout.envelope;
   const double lo = rig.m.kinematics.limits.stroke_min_m, hi = rig.m.kinematics.limits.stroke_max_m;
   int faults = 0;
+  double fastest_mps = 0;
+  ActuatorArray prev = rig.measured();
   for (int k = 0; k < 30000; ++k) {
     const double t = k * kDt;
     if (t >= next) {
@@ -193,10 +195,16 @@ TEST(MotionChain, HarshInputNeverLeavesTheEnvelopeOrTheStroke) {
     for (int i = 0; i < kActuatorCount; ++i) {
       const double l = rig.plant.out[i].length_m;
       worst_margin = std::min({worst_margin, l - lo, hi - l});
+      fastest_mps = std::max(fastest_mps, std::abs(l - prev[i]) / kDt);
     }
+    prev = rig.measured();
   }
-  std::printf("harsh input: pose at most %.3f of its limit, stroke margin ≥ %.1f mm, %d faults\n",
-              worst_pose_ratio, 1e3 * worst_margin, faults);
+  std::printf("harsh input: pose at most %.3f of its limit, stroke margin ≥ %.1f mm, strut speed "
+              "≤ %.3f m/s, %d faults\n",
+              worst_pose_ratio, 1e3 * worst_margin, fastest_mps, faults);
+  // Strut speed in actuator space: bounded through the Jacobian by the envelope's velocity
+  // limits, below the supervisor's breach speed and the valve's no-load speed.
+  EXPECT_LT(fastest_mps, rig.m.actuation.supervisor.max_speed_mps);
   EXPECT_LE(worst_pose_ratio, 1.0 + 1e-9);
   // The strut limiter keeps clear of the supervisor's margin, so it never has to fault.
   EXPECT_GT(worst_margin, rig.m.actuation.supervisor.limit_margin_m);
