@@ -12,7 +12,7 @@ foreach(part rt/vehicle/wheel rt/vehicle/powertrain rt/vehicle/integrators rt/ve
   add_subdirectory(${part})
 endforeach()
 # Parts that land in stages: wired when their directory exists.
-foreach(part drivers nonrt/audio nonrt/visual)
+foreach(part drivers nonrt/audio nonrt/visual nonrt/cab)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt AND NOT "${part}" IN_LIST DRIVESIM_SKIP_PARTS)
     add_subdirectory(${part})
   endif()
@@ -33,7 +33,7 @@ gtest_discover_tests(rt_loop_test DISCOVERY_TIMEOUT 30)
 
 # The allocation counter replaces malloc for the whole test binary.
 add_executable(rt_core_test rt/core/pipeline_test.cpp support/alloc_counter.cpp)
-target_link_libraries(rt_core_test PRIVATE drivesim_core drivesim_rt drivesim_driver GTest::gtest_main)
+target_link_libraries(rt_core_test PRIVATE drivesim_batch drivesim_core drivesim_rt drivesim_driver GTest::gtest_main)
 target_compile_definitions(rt_core_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 target_include_directories(rt_core_test PRIVATE support)
 gtest_discover_tests(rt_core_test DISCOVERY_TIMEOUT 30)

@@ -1,4 +1,5 @@
 #include "drivesim/core/pipeline.hpp"
+#include "drivesim/core/batch.hpp"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -74,6 +75,47 @@ TEST(AllocCounter, SeesAnAllocation) {
   test::alloc_counting(false);
   EXPECT_GT(test::alloc_count(), before);  // so a zero below means something
   EXPECT_EQ(*p, 3);
+}
+
+// The whole pipeline of the shipped rig — each full chassis model on the scenario's road, the
+// motion chain, the simulated rig — never touches the heap once configured.
+TEST(CorePipeline, FullModelsWithTheMotionChainDoNotAllocate) {
+  const config::RigConfig rig =
+      config::load_rig(std::filesystem::path(DRIVESIM_SOURCE_DIR) / "config/rig.toml");
+  const driver::Scenario sc = driver::load_scenario(std::filesystem::path(DRIVESIM_SOURCE_DIR) /
+                                                    "config/scenarios/hill-hold.toml");
+  for (const char* vehicle : {"acura_tsx_lumped16.toml", "acura_tsx_multibody14.toml"}) {
+    TestCore t(std::string("zf") + vehicle[10]);
+    core::ModelChoices ch;
+    ch.vehicle_file = std::filesystem::path(DRIVESIM_SOURCE_DIR) / "config/vehicles" / vehicle;
+    const core::CoreModel model = core::build_core_model(rig, &sc, ch);
+    ASSERT_TRUE(model.motion);
+    core::CorePipeline pipe(model, t.cs);
+    pipe.init_vehicle(sc.start.x_m, sc.start.y_m, sc.start.yaw_rad, 10.0, shm::GearSelector::kDrive);
+    pipe.begin(0);
+    shm::RingProducer<shm::DriverInput, 256> in(t.cs.driver_input);
+    shm::RingConsumer<shm::TelemetrySample, 8192> out(t.cs.telemetry);
+    std::uint64_t seq = 0;
+    test::alloc_counting(true);
+    const std::uint64_t before = test::alloc_count();
+    for (std::int64_t k = 0; k < 5000; ++k) {
+      shm::DriverInput d{};
+      d.seq = ++seq;
+      d.throttle = 0.3;
+      d.steering_wheel_angle_rad = k > 2500 ? 0.5 : 0.0;
+      d.gear = shm::GearSelector::kDrive;
+      in.push(d);
+      pipe.tick(shm::TickTiming{k * kPeriod, 0, 0, 0});
+      shm::TelemetrySample s;
+      while (out.pop(s)) {
+      }
+    }
+    const std::uint64_t allocs = test::alloc_count() - before;
+    test::alloc_counting(false);
+    EXPECT_EQ(allocs, 0u) << vehicle;
+    EXPECT_GT(pipe.data().last_state.distance_m, 10.0) << vehicle;
+    EXPECT_EQ(pipe.data().model_faults, 0u) << vehicle;
+  }
 }
 
 TEST(CorePipeline, ZeroHeapAllocationsAcrossThousandsOfSteppedTicks) {
