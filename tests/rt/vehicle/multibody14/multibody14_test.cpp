@@ -207,6 +207,66 @@ TEST(Multibody14, StaticEquilibriumLoadsSumToWeightAndSplitByCgPosition) {
   EXPECT_NEAR(f.x(), 0.0, 0.01);
 }
 
+TEST(Multibody14, RideFrequenciesFollowTheSpringsThroughTheirMotionRatios) {
+  // Undamped variant (dampers and tyre damping off), in N with no brake: the wheels roll freely,
+  // so the body's pitch does not couple to the tyres' longitudinal springs (with the front wheels
+  // held by the park pawl the body pitches about another centre: 1.34 Hz front). With the pitch
+  // dynamic index
+  // I_y/(m_s·a_s·b_s) ≈ 1 each end of the body rides on its own axle like a quarter car: the
+  // sprung corner mass on the geometric wheel rate (k·MR² plus the preload's share of the motion
+  // ratio's progression, F_pre·dMR/ds), the unsprung mass on the tyre. One end at a time is
+  // dropped 2 cm (the body turns about the other axle); the frequency of the body point over that
+  // axle (zero crossings over 4 s) against the quarter car's body-mode eigenfrequency, within 3 %.
+  Multibody14Model m = tsx();
+  m.front.damping_n_s_per_m = m.rear.damping_n_s_per_m = 0.0;
+  m.tyre_vertical_damping_n_s_per_m = 0.0;
+  const double L = m.d.wheelbase_m, as = m.d.sprung_cg_behind_front_m;
+  for (int ax = 0; ax < 2; ++ax) {
+    const int corner = ax == 0 ? kFl : kRl;
+    Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 0, Selector::N);
+    const Eigen::Vector3d p0 = s.x.segment<3>(kMX) + body_to_earth(s.x) * m.d.attach_body[corner];
+    // Drop this end by 2 cm, the other end where it is.
+    s.x(kMZ) -= 0.02 * (ax == 0 ? (L - as) / L : as / L);
+    s.x(kMPitch) += (ax == 0 ? 0.02 : -0.02) / L;
+    s.integrator.reset();
+    Multibody14Inputs in;
+    in.selector = Selector::N;
+    double last = 0, first_cross = -1, last_cross = -1;
+    int crossings = 0;
+    for (int i = 0; i < 4000; ++i) {
+      ASSERT_EQ(step(m, s, in, flat(), kDt), StepStatus::kOk);
+      const Eigen::Vector3d p = s.x.segment<3>(kMX) + body_to_earth(s.x) * m.d.attach_body[corner];
+      const double e = p.z() - p0.z();
+      if (i > 0 && ((last < 0) != (e < 0))) {
+        if (first_cross < 0) first_cross = s.time_s;
+        last_cross = s.time_s;
+        ++crossings;
+      }
+      last = e;
+    }
+    const Multibody14Axle& a = ax == 0 ? m.front : m.rear;
+    const KinematicTable& t = m.d.kin[static_cast<std::size_t>(ax)];
+    const double mr = t.at(kKinSpringMr, 0.0);
+    const double dmr = (t.at(kKinSpringMr, 0.005) - t.at(kKinSpringMr, -0.005)) / 0.01;
+    const double kw = a.spring_rate_n_per_m * mr * mr + m.d.spring_preload_n[corner] * dmr;
+    const double kt = m.tire.dim.vertical_stiffness_n_per_m;
+    const double ms = m.d.static_load_n[corner] / kG - a.unsprung_mass_kg;
+    const double mu = a.unsprung_mass_kg;
+    // Quarter car: det([kw − ω²ms, −kw; −kw, kw + kt − ω²mu]) = 0, the lower root.
+    const double A = ms * mu, B = -(kw * mu + (kw + kt) * ms), C = kw * kt;
+    const double w2 = (-B - std::sqrt(B * B - 4 * A * C)) / (2 * A);
+    const double f_expected = std::sqrt(w2) / (2 * M_PI);
+    const double f = 0.5 * (crossings - 1) / (last_cross - first_cross);
+    std::printf(
+        "%s ride: %.3f Hz; quarter car %.3f Hz on the wheel rate %.1f kN/m (spring %.0f "
+        "kN/m, MR %.3f, dMR/ds %.2f 1/m)\n",
+        ax == 0 ? "front" : "rear", f, f_expected, 1e-3 * kw, 1e-3 * a.spring_rate_n_per_m, mr,
+        dmr);
+    ASSERT_GE(crossings, 8);
+    EXPECT_NEAR(f, f_expected, 0.03 * f_expected);
+  }
+}
+
 TEST(Multibody14, SteadyStateYawGainMatchesTheEquivalentSingleTrackModelInTheLinearRange) {
   // r/δ at ~20 m/s and ~0.15 g against u/(L + K·u²) of the single-track model whose axle
   // stiffnesses include the compliance steer, roll steer and roll camber (linear_figures()).
