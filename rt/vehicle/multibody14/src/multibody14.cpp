@@ -370,7 +370,9 @@ Multibody14Linear linear_figures(const Multibody14Model& m) noexcept {
     const KinematicTable& t = m.d.kin[static_cast<std::size_t>(ax)];
     const double tr = m.d.track_m[static_cast<std::size_t>(ax)];
     const double mr_s = t.at(kKinSpringMr, 0.0), mr_b = t.at(kKinBarMr, 0.0);
-    const double k_w = a.spring_rate_n_per_m * mr_s * mr_s;
+    // Wheel rate: k·MR² plus the preload's share of the motion ratio's progression.
+    const double dmr = derivative_at_zero(t, kKinSpringMr);
+    const double k_w = a.spring_rate_n_per_m * mr_s * mr_s + m.d.spring_preload_n[2 * ax] * dmr;
     const double k_b = a.anti_roll_n_per_m * mr_b * mr_b;
     k_susp[ax] = (0.5 * k_w + k_b) * tr * tr;
     const double k_t = 0.5 * cz * tr * tr;
