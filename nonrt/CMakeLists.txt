@@ -11,7 +11,7 @@ target_link_libraries(drivesim_driver PUBLIC drivesim_config drivesim_shm drives
 add_subdirectory(latency)
 add_subdirectory(studies)
 add_subdirectory(motion_cli)
-foreach(part audio visual)
+foreach(part audio visual cab cab_emu)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt AND NOT "nonrt/${part}" IN_LIST DRIVESIM_SKIP_PARTS)
     add_subdirectory(${part})
   endif()
@@ -24,5 +24,6 @@ target_link_libraries(drivesim-driver PRIVATE drivesim_driver drivesim_nonrt_com
 add_executable(drivesim cli/main.cpp cli/record.cpp cli/status.cpp cli/plot.cpp cli/vehicle_info.cpp
                cli/offline.cpp)
 target_link_libraries(drivesim PRIVATE drivesim_latency drivesim_nonrt_common drivesim_config
-                      drivesim_studies drivesim_motion_cli drivesim_lumped16 drivesim_batch
+                      drivesim_studies drivesim_motion_cli drivesim_lumped16 drivesim_multibody14
+                      drivesim_batch
                       drivesim_version)

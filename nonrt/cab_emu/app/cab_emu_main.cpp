@@ -1,0 +1,377 @@
+// drivesim-cab-emu: the driver cab's microcontroller in software, on a pseudo-terminal (or a
+// given port), driven by a scenario's driver. (Non-real-time process; docs/cab.md.)
+
+#include <getopt.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <iostream>
+#include <limits>
+#include <optional>
+#include <string>
+
+#include "drivesim/cab/cab_file.hpp"
+#include "drivesim/cab_emu/emulator.hpp"
+#include "drivesim/config/reader.hpp"
+#include "drivesim/config/rig.hpp"
+#include "drivesim/driver/scenario.hpp"
+#include "drivesim/driver/virtual_driver.hpp"
+#include "drivesim/nonrt/core_attach.hpp"
+#include "drivesim/rt/clock.hpp"
+#include "drivesim/serial/cab_link.hpp"
+#include "drivesim/serial/pty_master.hpp"
+#include "drivesim/version.hpp"
+
+namespace {
+
+using namespace drivesim;
+
+constexpr const char* kUsage = R"(usage: drivesim-cab-emu [options] CAB_FILE SCENARIO
+
+The driver cab's microcontroller in software (docs/cab.md): speaks the cab protocol
+(docs/protocols/cab.md) at the cab's rates (CabInputs at [emulator] cycle_hz, CabStatus at
+status_hz), models the encoders (the calibration of CAB_FILE inverted: one count of resolution,
+seeded noise), the steering motor and the wheel's inertia and friction under the commanded
+torque, and the driver's hands, and takes the driver from SCENARIO's [driver]: the script
+(kind = "script"), or the closed-loop virtual driver (kind = "virtual"), which needs the vehicle
+state: with --instance it reads it from that core's vehicle-state seqlock in shared memory, so it
+must run on the same machine as drivesim-core.
+
+By default it creates a pseudo-terminal and prints the path of its slave end on stdout (one
+line); drivesim-cab opens that path with the termios backend. Killing the emulator is the cable
+pulled: the host sees a hang-up. It ends with the scenario (or loops), after --duration, or on
+SIGINT/SIGTERM.
+
+options:
+      --link PATH       also make PATH a symlink to the pty (replaced if it is a symlink; removed
+                        on exit), a stable name for drivesim-cab --port across restarts
+      --port PATH       use this serial port instead of a pty (a real cable to a host)
+      --backend NAME    termios (default) | libserialport, for --port
+      --baud N          line rate for --port (default: CAB_FILE's [link] baud)
+      --instance NAME   read the vehicle state from this core (needed for kind = "virtual")
+      --wait S          wait up to S seconds for that core (default: 10)
+      --start-at S      start the script S seconds in (default: 0)
+      --duration S      stop after S seconds (default: the scenario's duration_s)
+      --loop            start the scenario again when it ends, until signalled
+      --noise X         scale the encoders' noise of CAB_FILE by X (0: none; default 1)
+      --seed N          the noise's seed instead of [emulator.encoders] seed
+      --hands-off       nobody holds the wheel: only the motor moves it
+  -v, --verbose         a status line every second (wheel, motor, instruments received)
+  -q, --quiet           only errors (the pty path is still printed)
+  -h, --help            this text
+      --version         print the version
+
+exit status: 0 done; 1 the pty or port could not be opened or the core not attached; 2 usage,
+cab-file or scenario error.
+)";
+
+[[noreturn]] void usage_error(const std::string& m) {
+  std::cerr << "drivesim-cab-emu: " << m << "\n(see drivesim-cab-emu --help)\n";
+  std::exit(2);
+}
+
+double parse_number(const char* opt, const char* v, double min) {
+  char* end = nullptr;
+  const double s = std::strtod(v, &end);
+  if (end == v || *end || !std::isfinite(s) || s < min)
+    usage_error(std::string(opt) + ": '" + v + "' is not a number ≥ " +
+                std::to_string(static_cast<int>(min)));
+  return s;
+}
+
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop.store(true); }
+
+std::uint16_t rx_errors(const protocol::CabLinkCounters& c) {
+  return static_cast<std::uint16_t>((c.framing_errors + c.crc_errors + c.version_mismatches +
+                                     c.unknown_types + c.length_errors + c.range_errors) &
+                                    0xFFFFu);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  enum {
+    kLink = 256,
+    kPort,
+    kBackend,
+    kBaud,
+    kInstance,
+    kWait,
+    kStartAt,
+    kDuration,
+    kLoop,
+    kNoise,
+    kSeed,
+    kHandsOff,
+    kVersionOpt
+  };
+  static const option longopts[] = {{"link", required_argument, nullptr, kLink},
+                                    {"port", required_argument, nullptr, kPort},
+                                    {"backend", required_argument, nullptr, kBackend},
+                                    {"baud", required_argument, nullptr, kBaud},
+                                    {"instance", required_argument, nullptr, kInstance},
+                                    {"wait", required_argument, nullptr, kWait},
+                                    {"start-at", required_argument, nullptr, kStartAt},
+                                    {"duration", required_argument, nullptr, kDuration},
+                                    {"loop", no_argument, nullptr, kLoop},
+                                    {"noise", required_argument, nullptr, kNoise},
+                                    {"seed", required_argument, nullptr, kSeed},
+                                    {"hands-off", no_argument, nullptr, kHandsOff},
+                                    {"verbose", no_argument, nullptr, 'v'},
+                                    {"quiet", no_argument, nullptr, 'q'},
+                                    {"help", no_argument, nullptr, 'h'},
+                                    {"version", no_argument, nullptr, kVersionOpt},
+                                    {nullptr, 0, nullptr, 0}};
+  std::optional<std::string> link_path, port_path, instance;
+  serial::Backend backend = serial::Backend::kTermios;
+  std::optional<int> baud;
+  double wait_s = 10, start_at = 0, duration_s = 0, noise_scale = 1;
+  std::optional<std::uint64_t> seed;
+  bool loop = false, hands_on = true, verbose = false, quiet = false;
+  opterr = 0;
+  int c;
+  while ((c = getopt_long(argc, argv, ":vqh", longopts, nullptr)) != -1) {
+    switch (c) {
+      case kLink:
+        link_path = optarg;
+        if (link_path->empty()) usage_error("--link: empty path");
+        break;
+      case kPort:
+        port_path = optarg;
+        if (port_path->empty()) usage_error("--port: empty path");
+        break;
+      case kBackend:
+        if (std::strcmp(optarg, "termios") == 0)
+          backend = serial::Backend::kTermios;
+        else if (std::strcmp(optarg, "libserialport") == 0)
+          backend = serial::Backend::kLibserialport;
+        else
+          usage_error(std::string("--backend: '") + optarg + "' is not termios or libserialport");
+        break;
+      case kBaud: {
+        const double b = parse_number("--baud", optarg, 1);
+        if (b != std::floor(b) || b > 4'000'000)
+          usage_error(std::string("--baud: '") + optarg + "' is not a line rate");
+        baud = static_cast<int>(b);
+        break;
+      }
+      case kInstance:
+        instance = optarg;
+        if (!config::valid_instance_name(*instance))
+          usage_error("--instance: invalid name '" + *instance +
+                      "' (letters, digits, _ and -, at most 32)");
+        break;
+      case kWait:
+        wait_s = parse_number("--wait", optarg, 0);
+        break;
+      case kStartAt:
+        start_at = parse_number("--start-at", optarg, 0);
+        break;
+      case kDuration:
+        duration_s = parse_number("--duration", optarg, 0);
+        break;
+      case kLoop:
+        loop = true;
+        break;
+      case kNoise:
+        noise_scale = parse_number("--noise", optarg, 0);
+        break;
+      case kSeed: {
+        const double s = parse_number("--seed", optarg, 0);
+        if (s != std::floor(s) || s > 9e15)
+          usage_error(std::string("--seed: '") + optarg + "' is not a whole number");
+        seed = static_cast<std::uint64_t>(s);
+        break;
+      }
+      case kHandsOff:
+        hands_on = false;
+        break;
+      case 'v':
+        verbose = true;
+        break;
+      case 'q':
+        quiet = true;
+        break;
+      case 'h':
+        std::cout << kUsage;
+        return 0;
+      case kVersionOpt:
+        std::cout << "drivesim-cab-emu " << drivesim::kVersion << "\n";
+        return 0;
+      case ':':
+        usage_error(std::string("option ") + argv[optind - 1] + " needs a value");
+      default:
+        usage_error(std::string("unknown option ") + argv[optind - 1]);
+    }
+  }
+  if (optind != argc - 2) usage_error("expected CAB_FILE and SCENARIO");
+  if (link_path && port_path)
+    usage_error("--link names the pty this program creates; with --port there is none");
+  if (quiet) verbose = false;
+
+  cab::CabFile cf;
+  cab_emu::EmulatorSettings es;
+  driver::Scenario sc;
+  try {
+    cf = cab::load_cab_file(argv[optind]);
+    es = cab_emu::load_emulator_settings(argv[optind]);
+  } catch (const config::ConfigError& e) {
+    std::cerr << "drivesim-cab-emu: cab file refused: " << e.what() << "\n";
+    return 2;
+  }
+  try {
+    sc = driver::load_scenario(argv[optind + 1]);
+  } catch (const config::ConfigError& e) {
+    std::cerr << "drivesim-cab-emu: scenario refused: " << e.what() << "\n";
+    return 2;
+  }
+  es.noise.steering_counts *= noise_scale;
+  es.noise.pedal_counts *= noise_scale;
+  if (seed) es.noise.seed = *seed;
+  if (sc.closed_loop() && !instance)
+    usage_error("scenario '" + sc.name +
+                "' has a virtual (closed-loop) driver: it needs the vehicle "
+                "state, --instance NAME of the core on this machine");
+  if (duration_s == 0) duration_s = sc.duration_s - start_at;
+  if (duration_s <= 0 && !loop) usage_error("--start-at is past the scenario's end");
+
+  std::optional<shm::Segment> seg;
+  if (instance) {
+    try {
+      seg.emplace(nonrt::attach_core(*instance, wait_s, !quiet));
+    } catch (const shm::SegmentError& e) {
+      std::cerr << "drivesim-cab-emu: " << e.what() << "\n";
+      return 1;
+    }
+  }
+
+  // The port: a new pty (the default), or a given one.
+  std::unique_ptr<serial::Port> port;
+  serial::PortSettings ps = cf.link.port;
+  if (port_path) {
+    ps.path = *port_path;
+    if (baud) ps.baud = *baud;
+    port = serial::make_port(backend);
+  } else {
+    auto pty = std::make_unique<serial::PtyMaster>();
+    std::string err;
+    if (!pty->create(&err)) {
+      std::cerr << "drivesim-cab-emu: cannot create a pseudo-terminal: " << err << "\n";
+      return 1;
+    }
+    ps.path = pty->slave_path();
+    if (link_path) {
+      struct stat st {};
+      if (::lstat(link_path->c_str(), &st) == 0) {
+        if (!S_ISLNK(st.st_mode)) {
+          std::cerr << "drivesim-cab-emu: --link " << *link_path
+                    << " exists and is not a symlink; not replacing it\n";
+          return 1;
+        }
+        ::unlink(link_path->c_str());
+      }
+      if (::symlink(ps.path.c_str(), link_path->c_str()) != 0) {
+        std::cerr << "drivesim-cab-emu: --link " << *link_path << ": symlink to " << ps.path
+                  << " failed: " << std::strerror(errno) << "\n";
+        return 1;
+      }
+    }
+    std::cout << ps.path << std::endl;
+    port = std::move(pty);
+  }
+  rt::RealtimeClock clock;
+  serial::CabLink link(std::move(port), ps);
+  {
+    std::string err;
+    if (!link.open(clock.now(), &err)) {
+      std::cerr << "drivesim-cab-emu: " << err << "\n";
+      return 1;
+    }
+  }
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  if (!quiet)
+    std::cerr << "drivesim-cab-emu: cab on " << ps.path
+              << (link_path ? " (" + *link_path + ")" : "") << ", driver '" << sc.name << "' ("
+              << (sc.closed_loop() ? "virtual" : "script") << "), from t = " << start_at << " s\n";
+
+  cab_emu::CabFirmware fw(es, cf.calibration);
+  driver::ScenarioDriver drv(sc);
+  const auto cycle_ns = static_cast<std::int64_t>(std::llround(1e9 / es.cycle_hz));
+  const auto status_ns = static_cast<std::int64_t>(std::llround(1e9 / es.status_hz));
+  constexpr std::int64_t kWriteTimeout = 200'000;  // short: nobody may be reading the pty
+  std::int64_t start = clock.now();
+  std::int64_t next = start, next_status = start, next_report = start + 1'000'000'000, last = start;
+  std::uint64_t cycles = 0;
+  int rc = 0;
+  const auto on_frame = [&](const protocol::CabFrame& f) { fw.on_frame(f, clock.now()); };
+  while (!g_stop.load()) {
+    const std::int64_t now = clock.now();
+    double t = static_cast<double>(now - start) * 1e-9;
+    if (t >= duration_s) {
+      if (!loop) break;
+      start = now;
+      t = 0;
+    }
+    const serial::LinkEvent ev = link.service(now, 0, on_frame);
+    if (ev == serial::LinkEvent::kDisconnected || ev == serial::LinkEvent::kReconnectFailed) {
+      if (!link.connected() && !port_path) {
+        std::cerr << "drivesim-cab-emu: the pty went away\n";
+        rc = 1;
+        break;
+      }
+    }
+    shm::VehicleState vs{};
+    if (seg) seg->as<shm::CoreSegment>().vehicle_state.load(vs);
+    const shm::DriverInput want = drv.sample(start_at + t, driver::observe(vs));
+    const protocol::CabInputs in =
+        fw.cycle(want, hands_on, now, static_cast<double>(now - last) * 1e-9);
+    last = now;
+    ++cycles;
+    if (link.connected()) {
+      link.send(in, kWriteTimeout);
+      if (now >= next_status) {
+        link.send(fw.status(now, rx_errors(link.rx_counters())), kWriteTimeout);
+        next_status += status_ns;
+        if (next_status < now) next_status = now + status_ns;
+      }
+    }
+    if (verbose && now >= next_report) {
+      next_report += 1'000'000'000;
+      const auto& h = fw.host();
+      std::cerr << "drivesim-cab-emu: t=" << start_at + t << " s, wheel " << fw.wheel().angle_rad
+                << " rad (driver " << want.steering_wheel_angle_rad << "), motor "
+                << fw.wheel().motor_nm << " N·m" << (fw.host_timeout() ? " (host timeout)" : "")
+                << ", torque frames " << h.torque_frames << ", instruments " << h.instrument_frames
+                << " (speed " << h.instruments.speed_mps_x100 / 100.0 << " m/s)\n";
+    }
+    if (seg && cycles % 100 == 0 && sc.closed_loop() && !nonrt::core_running(*seg)) {
+      std::cerr << "drivesim-cab-emu: the core stopped; exiting\n";
+      break;
+    }
+    next += cycle_ns;
+    if (next < clock.now()) next = clock.now();  // late: skip, do not burst
+    clock.sleep_until(next);
+  }
+  const auto& st = link.stats();
+  if (!quiet)
+    std::cerr << "drivesim-cab-emu: done: " << cycles << " cycles, " << st.tx_frames
+              << " frames sent (" << st.tx_failed << " not taken), " << fw.host().torque_frames
+              << " torque and " << fw.host().instrument_frames << " instrument frames received, "
+              << link.rx_counters().framing_errors + link.rx_counters().crc_errors
+              << " bad frame(s)\n";
+  link.port().close();
+  if (link_path) ::unlink(link_path->c_str());
+  return rc;
+}

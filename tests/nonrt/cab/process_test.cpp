@@ -1,0 +1,303 @@
+// drivesim-cab and drivesim-cab-emu as processes, with drivesim-core (live) and drivesim record:
+// the scripted driver's inputs arrive in the core through the emulated encoders, the serial
+// protocol on a pseudo-terminal and the calibration; the cab pulled (emulator killed) gives safe
+// inputs in the core; plugged back (a new emulator on the same link) the inputs resume.
+// No timing assertions beyond generous bounds: phases are found in the recording.
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kBin = DRIVESIM_BIN_DIR;
+const std::string kSrc = DRIVESIM_SOURCE_DIR;
+const std::string kRig = kSrc + "/config/rig.toml";
+const std::string kCab = kSrc + "/config/cab/seed_cab.toml";
+const std::string kDemo = kSrc + "/config/scenarios/demo.toml";
+
+constexpr double kSafeBrake = 0.3;                 // config/rig.toml io.safe_brake
+constexpr double kAccelLsb = 1.0 / (3686 - 450);   // one accelerator count (seed calibration)
+constexpr double kSteerLsb = 7.853982 / 20480;     // one steering count [rad]
+constexpr double kDemoPeak = 45.0 * M_PI / 180.0;  // demo.toml's lane change: ±45°
+// The wheel lags the driver's wanted angle by what the hands give against the reaction torque
+// (≤ 8 N·m) and friction: ≤ (8 + 0.4) N·m / 200 N·m/rad, plus their damping while turning.
+constexpr double kHandsTolerance = 0.08;  // [rad]
+
+struct Result {
+  int status = -1;
+  std::string out;
+};
+
+Result sh(const std::string& cmd) {
+  Result r;
+  FILE* p = popen(("timeout 120 " + cmd + " 2>&1").c_str(), "r");
+  if (!p) return r;
+  std::array<char, 4096> buf{};
+  std::size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+  const int st = pclose(p);
+  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+struct Row {
+  double t, steer, throttle, brake;
+  std::uint64_t fault, seq;
+};
+
+std::vector<Row> read_csv(const fs::path& p) {
+  std::ifstream in(p);
+  std::string line;
+  std::getline(in, line);
+  std::map<std::string, std::size_t> col;
+  {
+    std::stringstream hs(line);
+    std::size_t i = 0;
+    for (std::string c; std::getline(hs, c, ',');) col[c] = i++;
+  }
+  for (const char* n : {"t_s", "steer_wheel_rad", "throttle", "brake", "fault", "input_seq"})
+    EXPECT_TRUE(col.count(n)) << n;
+  std::vector<Row> rows;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ls(line);
+    for (std::string c; std::getline(ls, c, ',');) f.push_back(c);
+    if (f.size() != col.size()) continue;
+    rows.push_back({std::stod(f[col["t_s"]]), std::stod(f[col["steer_wheel_rad"]]),
+                    std::stod(f[col["throttle"]]), std::stod(f[col["brake"]]),
+                    std::stoull(f[col["fault"]]), std::stoull(f[col["input_seq"]])});
+  }
+  return rows;
+}
+
+bool timed_out(const Row& r) { return (r.fault & 1u) != 0; }
+bool safe(const Row& r) { return timed_out(r) && r.throttle == 0.0 && r.brake >= kSafeBrake; }
+
+class CabProcess : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    char tmpl[] = "/tmp/drivesim-cab-XXXXXX";
+    dir_ = mkdtemp(tmpl);
+    instance_ = "cab" + std::to_string(::getpid());
+  }
+  void TearDown() override {
+    fs::remove_all(dir_);
+    fs::remove("/dev/shm/drivesim." + instance_ + ".core");
+  }
+  std::string logs() const {
+    std::string s;
+    for (const char* f : {"core.log", "emu.log", "emu2.log", "cab.log", "rec.log"})
+      if (fs::exists(dir_ / f)) s += std::string("--- ") + f + "\n" + slurp(dir_ / f);
+    return s;
+  }
+  // A bash script: core, emulator (demo script from 9.5 s: throttle 0.35, the lane change's
+  // ±45° within the first 3 s), cab on the emulator's link, recorder; `middle` runs while they go.
+  Result run(double core_s, const std::string& middle) {
+    const std::string d = dir_.string();
+    std::ofstream(dir_ / "run.sh")
+        << "set -u\n"
+        << kBin << "/drivesim-core -q --config " << kRig << " --instance " << instance_
+        << " --duration " << core_s << " > " << d << "/core.log 2>&1 & core=$!\n"
+        << "emu() { " << kBin << "/drivesim-cab-emu --noise 0 --start-at 9.5 --link " << d
+        << "/cab.pty " << kCab << " " << kDemo << " > " << d << "/$1.out 2> " << d
+        << "/$1.log & }\n"
+        << "emu emu; emu1=$!\n"
+        << "w=0; while { [ ! -e /dev/shm/drivesim." << instance_ << ".core ] || [ ! -e " << d
+        << "/cab.pty ]; } && [ $w -lt 200 ]; do sleep 0.05; w=$((w+1)); done\n"
+        << kBin << "/drivesim-cab --instance " << instance_ << " --port " << d
+        << "/cab.pty --backend termios " << kCab << " > " << d << "/cab.log 2>&1 & cab=$!\n"
+        << kBin << "/drivesim record -q --instance " << instance_ << " --csv " << d << "/t.csv > "
+        << d << "/rec.log 2>&1 & rec=$!\n"
+        << middle << "\n"
+        << "wait $core; echo core=$?\nwait $cab; echo cab=$?\nwait $rec; echo rec=$?\n"
+        << "kill $(jobs -p) 2>/dev/null; wait\n";
+    return sh("bash " + d + "/run.sh");
+  }
+  fs::path dir_;
+  std::string instance_;
+};
+
+TEST_F(CabProcess, ScriptedInputsArriveThenTheCoreGoesSafeWhenTheCabIsPulled) {
+  const Result r = run(5, "sleep 2.5; kill -9 $emu1; wait $emu1 2>/dev/null");
+  ASSERT_NE(r.out.find("core=0"), std::string::npos) << r.out << logs();
+  EXPECT_NE(r.out.find("cab=0"), std::string::npos) << r.out << logs();
+  EXPECT_NE(r.out.find("rec=0"), std::string::npos) << r.out << logs();
+  // The emulator printed its pty, and the link pointed to it.
+  EXPECT_EQ(slurp(dir_ / "emu.out").rfind("/dev/pts/", 0), 0u) << slurp(dir_ / "emu.out");
+  const std::string cab_log = slurp(dir_ / "cab.log");
+  EXPECT_NE(cab_log.find("cab link up"), std::string::npos) << cab_log;
+  EXPECT_NE(cab_log.find("cab link lost"), std::string::npos) << cab_log;
+  EXPECT_NE(cab_log.find("the core stopped"), std::string::npos) << cab_log;
+
+  const std::vector<Row> rows = read_csv(dir_ / "t.csv");
+  ASSERT_GT(rows.size(), 3000u) << logs();
+  // The cab's phase: the rows the core ran on fresh input.
+  const auto first =
+      std::find_if(rows.begin(), rows.end(), [](const Row& x) { return !timed_out(x); });
+  const auto last =
+      std::find_if(rows.rbegin(), rows.rend(), [](const Row& x) { return !timed_out(x); });
+  ASSERT_NE(first, rows.end()) << "no input from the cab reached the core\n" << logs();
+  const std::size_t i0 = static_cast<std::size_t>(first - rows.begin());
+  const std::size_t i1 = rows.size() - 1 - static_cast<std::size_t>(last - rows.rbegin());
+  EXPECT_GT(i1 - i0, 1000u) << "about 2.5 s of cab input expected";
+  double steer_max = -1e9, steer_min = 1e9;
+  std::size_t fresh = 0;
+  for (std::size_t i = i0; i <= i1; ++i) {
+    const Row& x = rows[i];
+    if (timed_out(x)) continue;  // a late input now and then on a loaded machine
+    ++fresh;
+    // The script holds the accelerator at 0.35 from 9.5 s on: within the encoder's resolution.
+    EXPECT_LE(std::abs(x.throttle - 0.35), 0.5 * kAccelLsb + 1e-9) << "t = " << x.t;
+    EXPECT_EQ(x.brake, 0.0) << "t = " << x.t;
+    EXPECT_LE(std::abs(x.steer), kDemoPeak + kHandsTolerance) << "t = " << x.t;
+    steer_max = std::max(steer_max, x.steer);
+    steer_min = std::min(steer_min, x.steer);
+    if (::testing::Test::HasFailure()) break;
+  }
+  EXPECT_GT(fresh, (i1 - i0) * 9 / 10);
+  // The lane change: left to 45° (1.3 s in), then right (2.5 s in).
+  EXPECT_GT(steer_max, kDemoPeak - kHandsTolerance);
+  EXPECT_LT(steer_min, -0.3);
+  // Quantised to whole counts of the steering encoder (noise off): angle / LSB is an integer.
+  const double q = rows[i0 + (i1 - i0) / 2].steer / kSteerLsb;
+  EXPECT_NEAR(q, std::round(q), 1e-3);
+  // Cab gone: every row after its last input is on safe inputs, for the rest of the run.
+  EXPECT_GT(rows.size() - 1 - i1, 1000u) << "the emulator was killed 2.5 s before the end";
+  for (std::size_t i = i1 + 1; i < rows.size(); ++i) {
+    ASSERT_TRUE(safe(rows[i])) << "t = " << rows[i].t << " fault " << rows[i].fault << " throttle "
+                               << rows[i].throttle << " brake " << rows[i].brake;
+    ASSERT_EQ(rows[i].seq, rows[i1].seq) << "nothing new went into the ring";
+  }
+}
+
+TEST_F(CabProcess, CablePulledAndPutBackResumesTheInputs) {
+  const Result r = run(8, "sleep 2; kill -9 $emu1; wait $emu1 2>/dev/null; sleep 1.5; emu emu2");
+  ASSERT_NE(r.out.find("core=0"), std::string::npos) << r.out << logs();
+  EXPECT_NE(r.out.find("cab=0"), std::string::npos) << r.out << logs();
+  const std::string cab_log = slurp(dir_ / "cab.log");
+  EXPECT_NE(cab_log.find("2 connect(s), 1 hang-up(s)"), std::string::npos) << cab_log;
+
+  const std::vector<Row> rows = read_csv(dir_ / "t.csv");
+  ASSERT_GT(rows.size(), 5000u) << logs();
+  // Phases: input, safe (the gap), input again.
+  std::vector<std::pair<bool, std::size_t>> runs;  // (fresh input, rows)
+  for (const Row& x : rows) {
+    const bool in = !timed_out(x);
+    if (runs.empty() || runs.back().first != in) runs.push_back({in, 0});
+    ++runs.back().second;
+  }
+  // Long runs only (a single late tick on a loaded machine is not a phase).
+  std::vector<std::pair<bool, std::size_t>> phases;
+  for (const auto& p : runs)
+    if (p.second >= 200) {
+      if (!phases.empty() && phases.back().first == p.first)
+        phases.back().second += p.second;
+      else
+        phases.push_back(p);
+    }
+  std::string shape;
+  for (const auto& p : phases)
+    shape += (p.first ? "input " : "safe ") + std::to_string(p.second) + "; ";
+  // [safe before the cab connected], input, safe, input [, safe after the emulator's end]
+  std::size_t k = phases.size() && !phases[0].first ? 1 : 0;
+  ASSERT_GE(phases.size(), k + 3) << shape << logs();
+  EXPECT_TRUE(phases[k].first && !phases[k + 1].first && phases[k + 2].first) << shape;
+  EXPECT_GT(phases[k + 1].second, 1000u) << shape << "(the cable was out for 1.5 s)";
+  EXPECT_GT(phases[k + 2].second, 500u) << shape;
+  // In the gap the core applied safe inputs; after it the script's throttle is back.
+  std::size_t at = 0;
+  for (std::size_t p = 0; p < k + 1; ++p) at += phases[p].second;
+  std::size_t checked = 0;
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    if (!timed_out(rows[i]) && i > at + phases[k + 1].second) {
+      EXPECT_LE(std::abs(rows[i].throttle - 0.35), 0.5 * kAccelLsb + 1e-9) << "t = " << rows[i].t;
+      if (++checked > 500) break;
+    } else if (timed_out(rows[i])) {
+      ASSERT_TRUE(safe(rows[i])) << "t = " << rows[i].t;
+    }
+  }
+  EXPECT_GT(checked, 100u);
+}
+
+TEST_F(CabProcess, HelpUsageAndConfigurationErrors) {
+  const Result help = sh(kBin + "/drivesim-cab --help");
+  EXPECT_EQ(help.status, 0);
+  for (const char* o : {"--instance", "--wait", "--port", "--backend", "--duration", "--no-torque",
+                        "--verbose", "--quiet", "--help", "--version", "CAB_FILE"})
+    EXPECT_NE(help.out.find(o), std::string::npos) << o;
+  const Result ehelp = sh(kBin + "/drivesim-cab-emu --help");
+  EXPECT_EQ(ehelp.status, 0);
+  for (const char* o : {"--link", "--port", "--backend", "--baud", "--instance", "--wait",
+                        "--start-at", "--duration", "--loop", "--noise", "--seed", "--hands-off",
+                        "--verbose", "--quiet", "--help", "--version", "SCENARIO"})
+    EXPECT_NE(ehelp.out.find(o), std::string::npos) << o;
+
+  Result r = sh(kBin + "/drivesim-cab --frobnicate " + kCab);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.out.find("unknown option --frobnicate"), std::string::npos) << r.out;
+  r = sh(kBin + "/drivesim-cab --backend usb " + kCab);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.out.find("not termios or libserialport"), std::string::npos) << r.out;
+  r = sh(kBin + "/drivesim-cab");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.out.find("CAB_FILE"), std::string::npos) << r.out;
+  // A bad cab file is refused naming the file, line and key, before anything is touched.
+  std::string text = slurp(kCab);
+  text.replace(text.find("max_nm = 8.0"), 12, "max_nm = 80");
+  std::ofstream(dir_ / "bad.toml") << text;
+  r = sh(kBin + "/drivesim-cab " + (dir_ / "bad.toml").string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.out.find("bad.toml:"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("host.torque.max_nm"), std::string::npos) << r.out;
+  // No core: exit 1 naming the instance.
+  r = sh(kBin + "/drivesim-cab -q --wait 0 --instance " + instance_ + " " + kCab);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find("no running drivesim-core for instance '" + instance_ + "'"),
+            std::string::npos)
+      << r.out;
+  // The emulator: a closed-loop scenario needs the core's state.
+  r = sh(kBin + "/drivesim-cab-emu " + kCab + " " + kSrc +
+         "/config/scenarios/city-stop-and-go.toml");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.out.find("needs the vehicle state"), std::string::npos) << r.out;
+  r = sh(kBin + "/drivesim-cab-emu --port /dev/null --link x " + kCab + " " + kDemo);
+  EXPECT_EQ(r.status, 2);
+  r = sh(kBin + "/drivesim-cab-emu --start-at 30 " + kCab + " " + kDemo);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.out.find("past the scenario's end"), std::string::npos) << r.out;
+  // A scripted run on its own (no core needed) ends with the scenario and removes its link.
+  r = sh(kBin + "/drivesim-cab-emu -q --duration 0.3 --link " + (dir_ / "l").string() + " " + kCab +
+         " " + kDemo);
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(r.out.rfind("/dev/pts/", 0), 0u) << r.out;
+  EXPECT_FALSE(fs::is_symlink(dir_ / "l"));
+  // --link never replaces a file that is not a symlink.
+  std::ofstream(dir_ / "file") << "x";
+  r = sh(kBin + "/drivesim-cab-emu -q --duration 0.1 --link " + (dir_ / "file").string() + " " +
+         kCab + " " + kDemo);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find("is not a symlink"), std::string::npos) << r.out;
+}
+
+}  // namespace
