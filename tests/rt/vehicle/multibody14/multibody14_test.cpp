@@ -267,6 +267,42 @@ TEST(Multibody14, RideFrequenciesFollowTheSpringsThroughTheirMotionRatios) {
   }
 }
 
+TEST(Multibody14, BumpAndReboundStopsLimitTheTravel) {
+  // The body at rest is given a vertical velocity: down (bump) and up (rebound). Without the
+  // stops the springs alone let the wheels travel well past the stop clearances; with them
+  // (200 kN/m at the wheel) the travel is cut to near the clearance.
+  Multibody14Model with = tsx();
+  Multibody14Model without = with;
+  without.front.bump_stiffness_n_per_m = without.rear.bump_stiffness_n_per_m = 0.0;
+  without.front.rebound_stiffness_n_per_m = without.rear.rebound_stiffness_n_per_m = 0.0;
+  auto extreme = [&](const Multibody14Model& m, double vz, bool bump) {
+    Multibody14State s = initial_multibody14_state(m, flat(), 0, 0, 0, 0, Selector::N);
+    s.x(kMVz) = vz;
+    Multibody14Inputs in;
+    double e = 0.0;
+    for (int i = 0; i < 600; ++i) {  // the first swing only
+      EXPECT_EQ(step(m, s, in, flat(), kDt), StepStatus::kOk);
+      const double t = s.suspension_travel_m[kFl];
+      e = bump ? std::max(e, t) : std::min(e, t);
+    }
+    return e;
+  };
+  const double bump_with = extreme(with, -1.5, true), bump_without = extreme(without, -1.5, true);
+  const double reb_with = extreme(with, 1.6, false), reb_without = extreme(without, 1.6, false);
+  std::printf(
+      "front-left travel: body down at 1.5 m/s %+.1f mm with stops, %+.1f mm without "
+      "(bump clearance %.0f mm); up at 1.6 m/s %+.1f mm with, %+.1f mm without (rebound "
+      "clearance %.0f mm)\n",
+      1e3 * bump_with, 1e3 * bump_without, 1e3 * with.front.bump_clearance_m, 1e3 * reb_with,
+      1e3 * reb_without, 1e3 * with.front.rebound_clearance_m);
+  ASSERT_GT(bump_without, with.front.bump_clearance_m + 0.01) << "must reach the bump stop";
+  ASSERT_LT(reb_without, -with.front.rebound_clearance_m - 0.01) << "must reach the rebound stop";
+  EXPECT_LT(bump_with, with.front.bump_clearance_m + 0.02);
+  EXPECT_GT(reb_with, -with.front.rebound_clearance_m - 0.02);
+  EXPECT_LT(bump_with, bump_without - 0.005);
+  EXPECT_GT(reb_with, reb_without + 0.005);
+}
+
 TEST(Multibody14, SteadyStateYawGainMatchesTheEquivalentSingleTrackModelInTheLinearRange) {
   // r/δ at ~20 m/s and ~0.15 g against u/(L + K·u²) of the single-track model whose axle
   // stiffnesses include the compliance steer, roll steer and roll camber (linear_figures()).
