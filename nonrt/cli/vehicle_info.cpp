@@ -12,6 +12,7 @@
 #include "drivesim/config/reader.hpp"
 #include "drivesim/config/rig.hpp"
 #include "drivesim/vehicle/lumped16.hpp"
+#include "drivesim/vehicle/multibody14.hpp"
 #include "drivesim/vehicle/single_track.hpp"
 #include "drivesim/vehicle/steering.hpp"
 #include "drivesim/vehicle/tire.hpp"
@@ -26,9 +27,12 @@ Prints a vehicle file's key figures as JSON: mass_kg, a_m and b_m (CG to front a
 wheelbase_m, iz_kgm2, track_front_m, track_rear_m, cornering_stiffness_front_Nprad and
 cornering_stiffness_rear_Nprad (per axle, at static load), steering_ratio, and
 understeer_gradient_radpmps2 predicted by the single-track model built from them (also in
-deg/g). FILE is a lumped16 vehicle (config/vehicles/acura_tsx_lumped16.toml: stiffnesses from
-its tyre at the static corner loads) or a single_track one (config/vehicles/acura_tsx.toml:
-stiffnesses as given; no tracks, so those are null).
+deg/g). FILE is a lumped16 vehicle (config/vehicles/acura_tsx_lumped16.toml: the effective axle
+stiffnesses — its tyre at the static corner loads in series with the compliance and roll steer,
+with the aligning moments' share, see docs/vehicle/lumped16.md) or a single_track one
+(config/vehicles/acura_tsx.toml: stiffnesses as given; no tracks, so those are null), or a
+multibody14 one (config/vehicles/acura_tsx_multibody14.toml: tracks from the hard points, the
+effective stiffnesses with the suspension's compliance and roll steer, docs/vehicle/multibody14.md).
 )";
 
 std::string num(double v) {
@@ -66,7 +70,7 @@ int vehicle_info_main(int argc, char** argv) {
     {
       const config::Document doc = config::Document::load(file);
       config::TableReader root(doc);
-      model = root.table("vehicle").choice("model", {"single_track", "lumped16"});
+      model = root.table("vehicle").choice("model", {"single_track", "lumped16", "multibody14"});
     }
     std::string name;
     vehicle::SingleTrackParams st;
@@ -76,6 +80,12 @@ int vehicle_info_main(int argc, char** argv) {
       st = vehicle::equivalent_single_track(m);
       track_f = m.front.track_m;
       track_r = m.rear.track_m;
+      name = file;
+    } else if (model == "multibody14") {
+      const vehicle::Multibody14Model m = vehicle::load_multibody14(file);
+      st = vehicle::equivalent_single_track(m);
+      track_f = m.d.track_m[0];
+      track_r = m.d.track_m[1];
       name = file;
     } else {
       st = config::load_vehicle(file, &name);

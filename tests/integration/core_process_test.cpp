@@ -127,6 +127,14 @@ TEST_F(CoreProcess, VehicleInfoPrintsTheKeyFiguresAsJson) {
   }
   EXPECT_NE(lm.out.find("\"mass_kg\": 1619,"), std::string::npos) << lm.out;
   EXPECT_NE(lm.out.find("\"track_front_m\": 1.56,"), std::string::npos) << lm.out;
+  // The measured car's understeer gradient from each full model's effective stiffnesses.
+  for (const char* f : {"acura_tsx_lumped16.toml", "acura_tsx_multibody14.toml"}) {
+    const Result v = sh(kBin + "/drivesim vehicle-info --vehicle " + kSrc + "/config/vehicles/" + f);
+    ASSERT_EQ(v.status, 0) << v.out;
+    const auto k = v.out.find("\"understeer_gradient_deg_per_g\": ");
+    ASSERT_NE(k, std::string::npos) << v.out;
+    EXPECT_NEAR(std::stod(v.out.substr(k + 33)), 3.6, 0.15 * 3.6) << f << v.out;
+  }
   const Result bad = sh(kBin + "/drivesim vehicle-info --vehicle " + kRig);
   EXPECT_EQ(bad.status, 2);
   EXPECT_NE(bad.out.find("missing required table [vehicle]"), std::string::npos) << bad.out;
