@@ -240,6 +240,57 @@ TEST_F(CabProcess, CablePulledAndPutBackResumesTheInputs) {
   EXPECT_GT(checked, 100u);
 }
 
+TEST_F(CabProcess, ClosedLoopVirtualDriverReadsTheCoresStateThroughTheEmulator) {
+  // The emulator's virtual driver reads the vehicle state from the core's seqlock (same machine)
+  // and drives it through the encoders and the link: the car pulls away under its throttle.
+  const std::string sc = kSrc + "/config/scenarios/city-stop-and-go.toml", d = dir_.string();
+  std::ofstream(dir_ / "run.sh")
+      << kBin << "/drivesim-core -q --config " << kRig << " --scenario " << sc << " --instance "
+      << instance_ << " --duration 5 > " << d << "/core.log 2>&1 & core=$!\n"
+      << "w=0; while [ ! -e /dev/shm/drivesim." << instance_
+      << ".core ] && [ $w -lt 200 ]; do sleep 0.05; w=$((w+1)); done\n"
+      << kBin << "/drivesim-cab-emu -q --instance " << instance_ << " --link " << d << "/cab.pty "
+      << kCab << " " << sc << " > " << d << "/emu.out 2> " << d << "/emu.log & emu=$!\n"
+      << "w=0; while [ ! -e " << d
+      << "/cab.pty ] && [ $w -lt 200 ]; do sleep 0.05; w=$((w+1)); done\n"
+      << kBin << "/drivesim-cab -q --instance " << instance_ << " --port " << d
+      << "/cab.pty --backend termios " << kCab << " > " << d << "/cab.log 2>&1 & cab=$!\n"
+      << kBin << "/drivesim record -q --instance " << instance_ << " --csv " << d << "/t.csv > "
+      << d << "/rec.log 2>&1 & rec=$!\n"
+      << "wait $core; echo core=$?\nwait $emu; echo emu=$?\nwait $cab; echo cab=$?\nwait $rec; "
+         "echo rec=$?\n";
+  const Result r = sh("bash " + d + "/run.sh");
+  ASSERT_NE(r.out.find("core=0"), std::string::npos) << r.out << logs();
+  EXPECT_NE(r.out.find("emu=0"), std::string::npos) << r.out << logs();
+  EXPECT_NE(r.out.find("cab=0"), std::string::npos) << r.out << logs();
+  std::ifstream in(dir_ / "t.csv");
+  std::string line;
+  std::getline(in, line);
+  std::size_t speed_col = 0, i = 0;
+  for (std::stringstream hs(line); std::getline(hs, line, ',');) {
+    if (line == "speed_mps") speed_col = i;
+    ++i;
+  }
+  ASSERT_GT(speed_col, 0u);
+  const std::vector<Row> rows = read_csv(dir_ / "t.csv");
+  ASSERT_GT(rows.size(), 3000u) << logs();
+  std::size_t fresh = 0, throttle = 0;
+  for (const Row& x : rows) {
+    fresh += !timed_out(x);
+    throttle += !timed_out(x) && x.throttle > 0.02;
+  }
+  EXPECT_GT(fresh, rows.size() / 2) << logs();
+  EXPECT_GT(throttle, rows.size() / 3);
+  // The last row's speed: the driver's target is 12 m/s; after a few seconds well under way.
+  std::ifstream again(dir_ / "t.csv");
+  std::string last, cur;
+  while (std::getline(again, cur)) last = cur;
+  std::stringstream ls(last);
+  std::string cell;
+  for (std::size_t c = 0; c <= speed_col; ++c) std::getline(ls, cell, ',');
+  EXPECT_GT(std::stod(cell), 3.0) << last;
+}
+
 TEST_F(CabProcess, HelpUsageAndConfigurationErrors) {
   const Result help = sh(kBin + "/drivesim-cab --help");
   EXPECT_EQ(help.status, 0);
