@@ -7,7 +7,7 @@ if("drivers" IN_LIST DRIVESIM_SKIP_PARTS OR "drivers/serial" IN_LIST DRIVESIM_SK
   return()
 endif()
 
-add_library(drivesim_cab_emu STATIC src/wheel.cpp src/emulator.cpp)
+add_library(drivesim_cab_emu STATIC src/wheel.cpp src/emulator.cpp src/round_trip.cpp)
 target_include_directories(drivesim_cab_emu PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(drivesim_cab_emu PUBLIC drivesim_protocol drivesim_shm drivesim_config)
 

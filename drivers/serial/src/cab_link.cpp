@@ -66,7 +66,8 @@ IoStatus CabLink::send(const protocol::CabMessage& m, std::int64_t timeout_ns) n
     ++stats_.tx_failed;
     return IoStatus::kDisconnected;
   }
-  const std::size_t n = protocol::encode_cab_frame(m, seq_.next(), tx_);
+  last_tx_seq_ = seq_.next();
+  const std::size_t n = protocol::encode_cab_frame(m, last_tx_seq_, tx_);
   if (n == 0) {
     ++stats_.tx_refused;
     return IoStatus::kError;

@@ -20,10 +20,12 @@ std::int64_t monotonic_ns() noexcept {
   return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
 
-int to_ms(std::int64_t ns) noexcept {
-  if (ns <= 0) return 0;
-  const std::int64_t ms = (ns + 999'999) / 1'000'000;
-  return ms > 1'000'000'000 ? 1'000'000'000 : static_cast<int>(ms);
+// poll() for up to ns nanoseconds: ppoll, so a timeout is not rounded up to whole milliseconds
+// (a 0.2 ms wait must not become 1 ms).
+int poll_ns(pollfd* p, std::int64_t ns) noexcept {
+  if (ns < 0) ns = 0;
+  const timespec ts{static_cast<time_t>(ns / 1'000'000'000), static_cast<long>(ns % 1'000'000'000)};
+  return ::ppoll(p, 1, &ts, nullptr);
 }
 
 std::string errno_text(int e) {
@@ -137,7 +139,7 @@ IoResult TermiosPort::read(std::span<std::uint8_t> buf, std::int64_t timeout_ns)
     const std::int64_t left = deadline - monotonic_ns();
     if (left <= 0) return {IoStatus::kTimeout, 0};
     pollfd p{fd_, POLLIN, 0};
-    const int r = ::poll(&p, 1, to_ms(left));
+    const int r = poll_ns(&p, left);
     if (r < 0 && errno != EINTR) {
       errno_ = errno;
       return {IoStatus::kError, 0};
@@ -170,7 +172,7 @@ IoResult TermiosPort::write(std::span<const std::uint8_t> data, std::int64_t tim
     const std::int64_t left = deadline - monotonic_ns();
     if (left <= 0) return {IoStatus::kTimeout, done};
     pollfd p{fd_, POLLOUT, 0};
-    const int r = ::poll(&p, 1, to_ms(left));
+    const int r = poll_ns(&p, left);
     if (r < 0 && errno != EINTR) {
       errno_ = errno;
       return {IoStatus::kError, done};

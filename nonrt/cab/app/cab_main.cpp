@@ -34,7 +34,8 @@ The host's end of the driver cab's serial link (docs/cab.md, protocol in docs/pr
 Opens the port of CAB_FILE's [link] table, decodes the cab's frames, calibrates the encoder
 counts with its [calibration] tables and pushes them into a running drivesim-core's driver-input
 ring; sends back, at the [host] rates, the steering reaction torque (the core's
-steering_torque_nm, limited in torque and slew by [host.torque]) and the instrument panel.
+steering_torque_nm, limited in torque and slew by [host.torque]) and the instrument panel, and
+the pedal feel of [host.pedal_feel] (if given) on connect and at 1 Hz.
 
 When the cable is pulled it retries the port (100 ms doubling to 2 s) and sends nothing into the
 ring meanwhile: the core times the input out (io.driver_input_timeout_ms) and applies safe inputs
@@ -213,7 +214,7 @@ int main(int argc, char** argv) {
               << (no_torque ? " (motor disabled: --no-torque)" : "") << "\n";
 
   const std::int64_t start = clock.now();
-  std::int64_t next_torque = start, next_instr = start, next_core_check = start,
+  std::int64_t next_torque = start, next_instr = start, next_core_check = start, next_feel = start,
                next_report = start + 1'000'000'000;
   std::int64_t last_limiter = start, last_status = start;
   std::uint64_t seq = 0;
@@ -224,11 +225,14 @@ int main(int argc, char** argv) {
   bool core_alive = true, stopping = false, core_died = false;
   std::uint64_t reported_rx_errors = 0;
   shm::VehicleState vs{};
+  bool new_input = false;
+  std::int64_t last_torque_sent = start - torque_period;
 
   const auto on_frame = [&](const protocol::CabFrame& f) {
     if (const auto* in = std::get_if<protocol::CabInputs>(&f.message)) {
       ring.push(cab::to_driver_input(*in, cf.calibration, ++seq, clock.now()));
       echo_seq = f.seq;
+      new_input = true;
       selector = in->gear;
       buttons = in->buttons;
     } else if (const auto* st = std::get_if<protocol::CabStatus>(&f.message)) {
@@ -273,6 +277,7 @@ int main(int argc, char** argv) {
       if (ev == serial::LinkEvent::kConnected) {
         if (!quiet) std::cerr << "drivesim-cab: cab link up on " << port_name << "\n";
         last_status = clock.now();
+        next_feel = clock.now();  // a cab that comes back gets the pedal feel at once
       } else if (ev == serial::LinkEvent::kReconnectFailed) {
         const std::uint64_t n = link.stats().reconnect_failures;
         if (!quiet && (n <= 3 || n % 10 == 0))
@@ -295,7 +300,12 @@ int main(int argc, char** argv) {
         stopping = true;
       }
     }
-    if (now >= next_torque) {
+    // The torque follows the cab's input stream (right after each CabInputs, at most at twice
+    // torque_rate_hz), and the timer keeps it going at torque_rate_hz when inputs stop.
+    const bool input_due = new_input && now - last_torque_sent >= torque_period / 2;
+    if (input_due || now >= next_torque) {
+      new_input = false;
+      last_torque_sent = now;
       const bool ok = cs.vehicle_state.load(vs) == shm::ReadStatus::kOk;
       const bool fresh = watch.update(ok, vs.tick, now);
       // Not live while the link is down either: after a reconnect the torque starts from zero.
@@ -303,8 +313,7 @@ int main(int argc, char** argv) {
       limiter.step(vs.steering_torque_nm, live, static_cast<double>(now - last_limiter) * 1e-9);
       last_limiter = now;
       if (link.connected()) link.send(cab::torque_command(limiter, echo_seq), kWriteTimeout);
-      next_torque += torque_period;
-      if (next_torque < now) next_torque = now + torque_period;  // late: skip, do not burst
+      next_torque = now + torque_period;
     }
     if (now >= next_instr) {
       protocol::Instruments ins{};
@@ -313,6 +322,10 @@ int main(int argc, char** argv) {
         link.send(ins, kWriteTimeout);
       next_instr += instr_period;
       if (next_instr < now) next_instr = now + instr_period;
+    }
+    if (host.pedal_feel && now >= next_feel) {
+      if (link.connected()) link.send(*host.pedal_feel, kWriteTimeout);
+      next_feel = now + 1'000'000'000;  // 1 Hz (docs/protocols/cab.md)
     }
     if (link.connected() && now - last_status > status_timeout && !status_missing_said) {
       std::cerr << "drivesim-cab: no CabStatus from the cab for " << host.status_timeout_ms

@@ -34,6 +34,24 @@ CabFile read_cab_file(const config::Document& doc) {
              "must not exceed slew_nm_per_s (the safe ramp is the gentle one)");
     l.stale_state_ms = t.number("stale_state_ms", {2.0, 1000.0}, "ms", 20.0);
     t.finish();
+    if (auto pf = host.optional_table("pedal_feel")) {
+      protocol::PedalFeel feel{};
+      const auto pedal = [&](const char* name, protocol::PedalFeelParams& out) {
+        config::TableReader p = pf->table(name);
+        const double preload = p.number("preload_n", {0.0, 6553.5}, "N");
+        const double stiffness = p.number("stiffness_n_per_m", {0.0, 65535.0}, "N/m");
+        const double damping = p.number("damping_ns_per_m", {0.0, 6553.5}, "N·s/m");
+        const double friction = p.number("friction_n", {0.0, 6553.5}, "N");
+        if (!protocol::pedal_feel_from_si(preload, stiffness, damping, friction, out))
+          p.fail("preload_n", "does not fit the PedalFeel frame");
+        p.finish();
+      };
+      pedal("accelerator", feel.accelerator);
+      pedal("brake", feel.brake);
+      pedal("clutch", feel.clutch);
+      pf->finish();
+      h.pedal_feel = feel;
+    }
     host.finish();
   }
   (void)root.optional_table("emulator");  // drivesim-cab-emu's model of the cab

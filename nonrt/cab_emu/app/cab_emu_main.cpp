@@ -18,6 +18,7 @@
 
 #include "drivesim/cab/cab_file.hpp"
 #include "drivesim/cab_emu/emulator.hpp"
+#include "drivesim/cab_emu/round_trip.hpp"
 #include "drivesim/config/reader.hpp"
 #include "drivesim/config/rig.hpp"
 #include "drivesim/driver/scenario.hpp"
@@ -315,7 +316,13 @@ int main(int argc, char** argv) {
   std::int64_t next = start, next_status = start, next_report = start + 1'000'000'000, last = start;
   std::uint64_t cycles = 0;
   int rc = 0;
-  const auto on_frame = [&](const protocol::CabFrame& f) { fw.on_frame(f, clock.now()); };
+  cab_emu::RoundTrip round_trip;
+  const auto on_frame = [&](const protocol::CabFrame& f) {
+    const std::int64_t t_rx = clock.now();
+    fw.on_frame(f, t_rx);
+    if (const auto* tq = std::get_if<protocol::TorqueCommand>(&f.message))
+      round_trip.echoed(tq->echo_seq, t_rx);
+  };
   while (!g_stop.load()) {
     const std::int64_t now = clock.now();
     double t = static_cast<double>(now - start) * 1e-9;
@@ -340,7 +347,8 @@ int main(int argc, char** argv) {
     last = now;
     ++cycles;
     if (link.connected()) {
-      link.send(in, kWriteTimeout);
+      if (link.send(in, kWriteTimeout) == serial::IoStatus::kOk)
+        round_trip.sent(link.last_tx_seq(), clock.now());
       if (now >= next_status) {
         link.send(fw.status(now, rx_errors(link.rx_counters())), kWriteTimeout);
         next_status += status_ns;
@@ -362,6 +370,9 @@ int main(int argc, char** argv) {
     }
     next += cycle_ns;
     if (next < clock.now()) next = clock.now();  // late: skip, do not burst
+    // Until the next cycle: take the host's frames as they arrive (timely echoes, no backlog).
+    for (std::int64_t tw = clock.now(); tw < next && link.connected(); tw = clock.now())
+      link.service(tw, next - tw, on_frame);
     clock.sleep_until(next);
   }
   const auto& st = link.stats();
@@ -371,6 +382,12 @@ int main(int argc, char** argv) {
               << " torque and " << fw.host().instrument_frames << " instrument frames received, "
               << link.rx_counters().framing_errors + link.rx_counters().crc_errors
               << " bad frame(s)\n";
+  if (!quiet && round_trip.count() > 0)
+    std::cerr << "drivesim-cab-emu: link round trip (CabInputs sent → its echo_seq in a "
+                 "TorqueCommand received): p50 "
+              << round_trip.percentile_us(0.5) << " µs, p99 " << round_trip.percentile_us(0.99)
+              << " µs, max " << round_trip.max_us() << " µs over " << round_trip.count()
+              << " echoes\n";
   link.port().close();
   if (link_path) ::unlink(link_path->c_str());
   return rc;

@@ -5,7 +5,7 @@ endif()
 
 add_executable(nonrt_cab_test host_test.cpp wheel_test.cpp emulator_test.cpp
                ${CMAKE_CURRENT_SOURCE_DIR}/../../support/alloc_counter.cpp)
-target_link_libraries(nonrt_cab_test PRIVATE drivesim_cab drivesim_cab_emu GTest::gtest_main)
+target_link_libraries(nonrt_cab_test PRIVATE drivesim_cab drivesim_cab_emu drivesim_serial GTest::gtest_main)
 target_include_directories(nonrt_cab_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../support)
 target_compile_definitions(nonrt_cab_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 gtest_discover_tests(nonrt_cab_test TEST_PREFIX "cab." DISCOVERY_TIMEOUT 30)

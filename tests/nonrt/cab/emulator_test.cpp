@@ -172,3 +172,44 @@ TEST(CabFirmware, SamplesTheDriverThroughTheWheelAndCountsHostFrames) {
 }
 
 }  // namespace
+
+#include "drivesim/cab_emu/round_trip.hpp"
+#include "drivesim/serial/cab_link.hpp"
+#include "drivesim/serial/pty_master.hpp"
+
+namespace {
+
+TEST(RoundTrip, FirstEchoOfASentSeqCounts) {
+  drivesim::cab_emu::RoundTrip rt;
+  EXPECT_EQ(rt.percentile_us(0.5), 0.0);
+  for (int i = 0; i < 100; ++i) rt.sent(static_cast<std::uint16_t>(i), i * 1'000'000LL);
+  for (int i = 0; i < 100; ++i) {
+    rt.echoed(static_cast<std::uint16_t>(i),
+              i * 1'000'000LL + 1'000'000 + (i == 99 ? 5'000'000 : 0));
+    rt.echoed(static_cast<std::uint16_t>(i), i * 1'000'000LL + 9'000'000);  // repeated echo
+  }
+  rt.echoed(500, 0);  // never sent
+  EXPECT_EQ(rt.count(), 100u);
+  EXPECT_DOUBLE_EQ(rt.percentile_us(0.5), 1010.0);  // 1 ms in the 1000 … 1010 µs bin
+  EXPECT_DOUBLE_EQ(rt.percentile_us(0.99), 1010.0);
+  EXPECT_DOUBLE_EQ(rt.percentile_us(1.0), 6010.0);
+  EXPECT_DOUBLE_EQ(rt.max_us(), 6000.0);
+}
+
+TEST(CabLinkSeq, LastTxSeqNamesTheFrameJustSent) {
+  auto pty = std::make_unique<drivesim::serial::PtyMaster>();
+  std::string err;
+  ASSERT_TRUE(pty->create(&err)) << err;
+  drivesim::serial::PortSettings s;
+  s.path = pty->slave_path();
+  drivesim::serial::CabLink link(std::move(pty), s);
+  ASSERT_TRUE(link.open(0, &err)) << err;
+  EXPECT_EQ(link.last_tx_seq(), 0u);
+  drivesim::protocol::CabInputs in{};
+  for (std::uint16_t i = 0; i < 3; ++i) {
+    link.send(in, 1'000'000);
+    EXPECT_EQ(link.last_tx_seq(), i);
+  }
+}
+
+}  // namespace

@@ -307,3 +307,24 @@ TEST(Instruments, FromTheVehicleState) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(CabFile, PedalFeelIsOptionalAndScaled) {
+  const auto& pf = seed().host.pedal_feel;
+  ASSERT_TRUE(pf.has_value());
+  EXPECT_EQ(pf->accelerator.preload_n_x10, 200);
+  EXPECT_EQ(pf->brake.stiffness_n_per_m, 12000);
+  EXPECT_EQ(pf->clutch.friction_n_x10, 100);
+  EXPECT_TRUE(protocol::cab_valid(*pf));
+  const std::string ok =
+      "[host]\n[host.torque]\nmax_nm = 5\nslew_nm_per_s = 100\nramp_down_nm_per_s = 10\n";
+  EXPECT_EQ(cab_error(ok), "");
+  const std::string half =
+      cab_error(ok +
+                "[host.pedal_feel.accelerator]\npreload_n = 1\n"
+                "stiffness_n_per_m = 1\ndamping_ns_per_m = 1\nfriction_n = 1\n");
+  EXPECT_NE(half.find("host.pedal_feel.brake"), std::string::npos) << half;
+}
+
+}  // namespace

@@ -63,6 +63,8 @@ class CabLink {
   IoStatus send(const protocol::CabMessage& m, std::int64_t timeout_ns) noexcept;
 
   bool connected() const noexcept { return port_->is_connected(); }
+  // The sequence number of the last frame send() encoded (written or not); 0 before the first.
+  std::uint16_t last_tx_seq() const noexcept { return last_tx_seq_; }
   const protocol::CabLinkCounters& rx_counters() const noexcept { return decoder_.counters(); }
   protocol::CabDecodeError last_rx_error() const noexcept { return decoder_.last_error(); }
   const CabLinkStats& stats() const noexcept { return stats_; }
@@ -78,6 +80,7 @@ class CabLink {
   ReconnectPolicy policy_;
   protocol::CabStreamDecoder decoder_;
   protocol::CabSequence seq_;
+  std::uint16_t last_tx_seq_ = 0;
   CabLinkStats stats_;
   std::string last_error_;
   std::uint8_t rx_[256] = {};

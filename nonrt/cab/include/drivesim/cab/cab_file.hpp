@@ -5,6 +5,7 @@
 // FILE:LINE:COL and the key.
 
 #include <filesystem>
+#include <optional>
 #include <string_view>
 
 #include "drivesim/protocol/calibration.hpp"
@@ -32,6 +33,8 @@ struct HostSettings {
   double instruments_rate_hz = 50.0;  // Instruments rate [Hz]
   double status_timeout_ms = 500.0;   // no CabStatus this long: the cab is reported faulty [ms]
   TorqueLimits torque;
+  // [host.pedal_feel] (optional): the pedal actuators' force laws, sent on connect and at 1 Hz.
+  std::optional<protocol::PedalFeel> pedal_feel;
 };
 
 struct CabFile {
