@@ -113,15 +113,15 @@ class CabProcess : public ::testing::Test {
   }
   // A bash script: core, emulator (demo script from 9.5 s: throttle 0.35, the lane change's
   // ±45° within the first 3 s), cab on the emulator's link, recorder; `middle` runs while they go.
-  Result run(double core_s, const std::string& middle) {
+  Result run(double core_s, const std::string& middle, const std::string& emu_flags = "") {
     const std::string d = dir_.string();
     std::ofstream(dir_ / "run.sh")
         << "set -u\n"
         << kBin << "/drivesim-core -q --config " << kRig << " --instance " << instance_
         << " --duration " << core_s << " > " << d << "/core.log 2>&1 & core=$!\n"
-        << "emu() { " << kBin << "/drivesim-cab-emu --noise 0 --start-at 9.5 --link " << d
-        << "/cab.pty " << kCab << " " << kDemo << " > " << d << "/$1.out 2> " << d
-        << "/$1.log & }\n"
+        << "emu() { " << kBin << "/drivesim-cab-emu " << emu_flags
+        << " --noise 0 --start-at 9.5 --link " << d << "/cab.pty " << kCab << " " << kDemo << " > "
+        << d << "/$1.out 2> " << d << "/$1.log & }\n"
         << "emu emu; emu1=$!\n"
         << "w=0; while { [ ! -e /dev/shm/drivesim." << instance_ << ".core ] || [ ! -e " << d
         << "/cab.pty ]; } && [ $w -lt 200 ]; do sleep 0.05; w=$((w+1)); done\n"
@@ -238,6 +238,49 @@ TEST_F(CabProcess, CablePulledAndPutBackResumesTheInputs) {
     }
   }
   EXPECT_GT(checked, 100u);
+}
+
+TEST_F(CabProcess, HostKilledTheCabsWatchdogStopsTheMotorAndANewHostTakesOver) {
+  // drivesim-cab killed: the emulated firmware's 50 ms host watchdog ramps the motor to zero;
+  // the core goes to safe inputs; a new drivesim-cab takes over the dead one's ring claim and
+  // the same (still running) cab.
+  const std::string d = dir_.string();
+  const Result r =
+      run(6,
+          "sleep 1.2; kill -9 $cab; wait $cab 2>/dev/null; sleep 1.5; " + kBin +
+              "/drivesim-cab -q --instance " + instance_ + " --port " + d +
+              "/cab.pty --backend termios " + kCab + " > " + d + "/cab2.log 2>&1 & cab=$!",
+          "-v");
+  ASSERT_NE(r.out.find("core=0"), std::string::npos) << r.out << logs();
+  EXPECT_NE(r.out.find("cab=0"), std::string::npos) << r.out << logs() << slurp(dir_ / "cab2.log");
+  const std::vector<Row> rows = read_csv(dir_ / "t.csv");
+  ASSERT_GT(rows.size(), 4000u) << logs();
+  std::vector<std::pair<bool, std::size_t>> phases;  // (fresh input, rows), runs of ≥ 200 rows
+  for (const Row& x : rows) {
+    const bool in = !timed_out(x);
+    if (phases.empty() || phases.back().first != in) phases.push_back({in, 0});
+    ++phases.back().second;
+  }
+  std::erase_if(phases, [](const auto& p) { return p.second < 200; });
+  std::string shape;
+  for (const auto& p : phases)
+    shape += (p.first ? "input " : "safe ") + std::to_string(p.second) + "; ";
+  const std::size_t k = !phases.empty() && !phases[0].first ? 1 : 0;
+  ASSERT_GE(phases.size(), k + 3) << shape << logs();
+  EXPECT_TRUE(phases[k].first && !phases[k + 1].first && phases[k + 2].first) << shape;
+  for (const Row& x : rows)
+    if (timed_out(x)) {
+      ASSERT_TRUE(safe(x)) << "t = " << x.t;
+    }
+  // The emulator's status lines (-v, one a second): the motor at zero on the host timeout.
+  std::istringstream el(slurp(dir_ / "emu.log"));
+  bool watchdog = false;
+  for (std::string line; std::getline(el, line);) {
+    const auto at = line.find(", motor ");
+    if (at == std::string::npos || line.find("(host timeout)") == std::string::npos) continue;
+    watchdog |= std::abs(std::stod(line.substr(at + 8))) < 0.01;
+  }
+  EXPECT_TRUE(watchdog) << slurp(dir_ / "emu.log");
 }
 
 TEST_F(CabProcess, ClosedLoopVirtualDriverReadsTheCoresStateThroughTheEmulator) {
