@@ -226,11 +226,18 @@ int main(int argc, char** argv) {
   std::uint64_t reported_rx_errors = 0;
   shm::VehicleState vs{};
   bool new_input = false;
+  std::uint64_t clamped_inputs = 0;  // inputs with a sensor outside its table, this second
+  std::uint8_t clamped_bits = 0;
   std::int64_t last_torque_sent = start - torque_period;
 
   const auto on_frame = [&](const protocol::CabFrame& f) {
     if (const auto* in = std::get_if<protocol::CabInputs>(&f.message)) {
-      ring.push(cab::to_driver_input(*in, cf.calibration, ++seq, clock.now()));
+      std::uint8_t clamped = 0;
+      ring.push(cab::to_driver_input(*in, cf.calibration, ++seq, clock.now(), &clamped));
+      if (clamped) {
+        ++clamped_inputs;
+        clamped_bits |= clamped;
+      }
       echo_seq = f.seq;
       new_input = true;
       selector = in->gear;
@@ -340,6 +347,17 @@ int main(int argc, char** argv) {
                   << " bad frame(s) refused (last: " << protocol::to_string(link.last_rx_error())
                   << ")\n";
         reported_rx_errors = errs;
+      }
+      if (clamped_inputs > 0 && !quiet) {
+        std::cerr << "drivesim-cab: " << clamped_inputs
+                  << " input(s) with a sensor outside its calibration table (held at the end):";
+        if (clamped_bits & protocol::kClampedSteering) std::cerr << " steering";
+        if (clamped_bits & protocol::kClampedAccelerator) std::cerr << " accelerator";
+        if (clamped_bits & protocol::kClampedBrake) std::cerr << " brake";
+        if (clamped_bits & protocol::kClampedClutch) std::cerr << " clutch";
+        std::cerr << "\n";
+        clamped_inputs = 0;
+        clamped_bits = 0;
       }
       if (verbose)
         std::cerr << "drivesim-cab: t=" << (now - start) / 1'000'000'000 << " s, link "

@@ -6,8 +6,10 @@
 namespace drivesim::cab {
 
 shm::DriverInput to_driver_input(const protocol::CabInputs& in, const protocol::CabCalibration& cal,
-                                 std::uint64_t seq, std::int64_t source_time_ns) noexcept {
+                                 std::uint64_t seq, std::int64_t source_time_ns,
+                                 std::uint8_t* clamped) noexcept {
   const protocol::CalibratedInputs si = protocol::calibrate(in, cal);
+  if (clamped) *clamped = si.clamped;
   shm::DriverInput d{};
   d.seq = seq;
   d.source_time_ns = source_time_ns;

@@ -129,6 +129,16 @@ TEST(DriverInputMapping, SeedCalibrationGivesRadiansAndTravel) {
               7.853982, 1e-9);
 }
 
+TEST(DriverInputMapping, SensorsOutsideTheirTablesAreFlagged) {
+  const auto& cal = seed().calibration;
+  std::uint8_t clamped = 0xFF;
+  cab::to_driver_input(inputs(100, 2000, 1000, 1000), cal, 1, 0, &clamped);
+  EXPECT_EQ(clamped, 0);
+  cab::to_driver_input(inputs(-30000, 5000, 1000, 4096), cal, 1, 0, &clamped);
+  EXPECT_EQ(clamped,
+            protocol::kClampedSteering | protocol::kClampedAccelerator | protocol::kClampedClutch);
+}
+
 TEST(DriverInputMapping, SelectorAndEstop) {
   const auto& cal = seed().calibration;
   const shm::GearSelector want[] = {shm::GearSelector::kPark, shm::GearSelector::kReverse,

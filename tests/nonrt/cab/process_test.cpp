@@ -300,12 +300,17 @@ TEST_F(CabProcess, ClosedLoopVirtualDriverReadsTheCoresStateThroughTheEmulator) 
       << "/cab.pty --backend termios " << kCab << " > " << d << "/cab.log 2>&1 & cab=$!\n"
       << kBin << "/drivesim record -q --instance " << instance_ << " --csv " << d << "/t.csv > "
       << d << "/rec.log 2>&1 & rec=$!\n"
+      << "sleep 1; " << kBin << "/drivesim-cab -q --instance " << instance_ << " --port " << d
+      << "/nowhere " << kCab << "; echo second=$?\n"
       << "wait $core; echo core=$?\nwait $emu; echo emu=$?\nwait $cab; echo cab=$?\nwait $rec; "
          "echo rec=$?\n";
   const Result r = sh("bash " + d + "/run.sh");
   ASSERT_NE(r.out.find("core=0"), std::string::npos) << r.out << logs();
   EXPECT_NE(r.out.find("emu=0"), std::string::npos) << r.out << logs();
   EXPECT_NE(r.out.find("cab=0"), std::string::npos) << r.out << logs();
+  // A second producer is refused while the first is alive.
+  EXPECT_NE(r.out.find("second=1"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("already has a live producer"), std::string::npos) << r.out;
   std::ifstream in(dir_ / "t.csv");
   std::string line;
   std::getline(in, line);

@@ -16,8 +16,11 @@ namespace drivesim::cab {
 // Calibrated counts → the core's input: steering-wheel angle [rad], pedal travel clamped to
 // [0, 1], the selector (as shm::GearSelector), kInputEstop when the e-stop is pressed.
 // `seq` and `source_time_ns` are the caller's (the ring's sequence, the host's receive time).
+// `clamped` (if given) receives the protocol::kClamped* bits of sensors outside their tables (a
+// sensor fault or a calibration that does not cover the sensor's range).
 shm::DriverInput to_driver_input(const protocol::CabInputs& in, const protocol::CabCalibration& cal,
-                                 std::uint64_t seq, std::int64_t source_time_ns) noexcept;
+                                 std::uint64_t seq, std::int64_t source_time_ns,
+                                 std::uint8_t* clamped = nullptr) noexcept;
 
 // The reaction-torque limiter. While the core is live the command follows gain · the core's
 // torque, clamped to ±max_nm and rate-limited to slew_nm_per_s. When the core is not live (stopped,
