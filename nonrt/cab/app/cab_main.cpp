@@ -226,6 +226,7 @@ int main(int argc, char** argv) {
   std::uint64_t reported_rx_errors = 0;
   shm::VehicleState vs{};
   bool new_input = false;
+  std::int64_t stop_at = -1;         // when stopping began
   std::uint64_t clamped_inputs = 0;  // inputs with a sensor outside its table, this second
   std::uint8_t clamped_bits = 0;
   std::int64_t last_torque_sent = start - torque_period;
@@ -265,8 +266,9 @@ int main(int argc, char** argv) {
       stopping = true;
       if (!quiet) std::cerr << "drivesim-cab: --duration reached; ramping the torque to zero\n";
     }
-    if (stopping && (!limiter.enabled() || !link.connected() ||
-                     now - start > static_cast<std::int64_t>(duration_s * 1e9) + 3'000'000'000LL))
+    if (stopping && stop_at < 0) stop_at = now;
+    // Stop once the torque is at zero (or cannot be sent), at most 3 s after the stop began.
+    if (stopping && (!limiter.enabled() || !link.connected() || now - stop_at > 3'000'000'000LL))
       break;
 
     if (link.connected()) {
