@@ -382,6 +382,10 @@ int main(int argc, char** argv) {
               << " torque and " << fw.host().instrument_frames << " instrument frames received, "
               << link.rx_counters().framing_errors + link.rx_counters().crc_errors
               << " bad frame(s)\n";
+  if (!quiet && fw.host().torque_frames > 0)
+    std::cerr << "drivesim-cab-emu: torque commands: largest " << fw.host().max_abs_torque_nm
+              << " N·m, last " << fw.host().torque_nm << " N·m (motor "
+              << (fw.host().enable ? "enabled" : "disabled") << ")\n";
   if (!quiet && round_trip.count() > 0)
     std::cerr << "drivesim-cab-emu: link round trip (CabInputs sent → its echo_seq in a "
                  "TorqueCommand received): p50 "

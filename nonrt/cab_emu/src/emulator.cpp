@@ -95,6 +95,7 @@ void CabFirmware::on_frame(const protocol::CabFrame& f, std::int64_t now_ns) noe
     host_.enable = t->enable != 0;
     host_.torque_nm = host_.enable ? protocol::torque_from_wire(t->torque_nm_x1000) : 0.0;
     host_.echo_seq = t->echo_seq;
+    host_.max_abs_torque_nm = std::max(host_.max_abs_torque_nm, std::abs(host_.torque_nm));
     ++host_.torque_frames;
   } else if (const auto* i = std::get_if<protocol::Instruments>(&f.message)) {
     host_.instruments = *i;

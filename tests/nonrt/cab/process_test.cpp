@@ -283,6 +283,61 @@ TEST_F(CabProcess, HostKilledTheCabsWatchdogStopsTheMotorAndANewHostTakesOver) {
   EXPECT_TRUE(watchdog) << slurp(dir_ / "emu.log");
 }
 
+TEST_F(CabProcess, TheTorqueLimitHoldsAndASignalRampsItToZero) {
+  // A cab file limiting the torque to 0.5 N·m: the core's reaction torque in the lane change is
+  // larger, the emulator never receives more; SIGTERM to drivesim-cab ramps the torque to zero
+  // and leaves the motor disabled.
+  std::string text = slurp(kCab);
+  text.replace(text.find("max_nm = 8.0"), 12, "max_nm = 0.5");
+  const std::string cab = (dir_ / "limited.toml").string(), d = dir_.string();
+  std::ofstream(cab) << text;
+  std::ofstream(dir_ / "run.sh")
+      << kBin << "/drivesim-core -q --config " << kRig << " --instance " << instance_
+      << " --duration 4 > " << d << "/core.log 2>&1 & core=$!\n"
+      << kBin << "/drivesim-cab-emu --start-at 9.5 --link " << d << "/cab.pty " << cab << " "
+      << kDemo << " > " << d << "/emu.out 2> " << d << "/emu.log & emu=$!\n"
+      << "w=0; while { [ ! -e /dev/shm/drivesim." << instance_ << ".core ] || [ ! -e " << d
+      << "/cab.pty ]; } && [ $w -lt 200 ]; do sleep 0.05; w=$((w+1)); done\n"
+      << kBin << "/drivesim-cab --instance " << instance_ << " --port " << d
+      << "/cab.pty --backend termios " << cab << " > " << d << "/cab.log 2>&1 & cab=$!\n"
+      << kBin << "/drivesim record -q --instance " << instance_ << " --csv " << d << "/t.csv > "
+      << d << "/rec.log 2>&1 &\n"
+      << "sleep 3; kill -TERM $cab; wait $cab; echo cab=$?; sleep 0.2; kill -TERM $emu; wait $emu; "
+         "echo emu=$?; wait\n";
+  const Result r = sh("bash " + d + "/run.sh");
+  EXPECT_NE(r.out.find("cab=0"), std::string::npos) << r.out << logs();
+  EXPECT_NE(r.out.find("emu=0"), std::string::npos) << r.out << logs();
+  EXPECT_NE(slurp(dir_ / "cab.log").find("signalled; ramping the torque to zero"),
+            std::string::npos)
+      << logs();
+  // What the core asked for: more than the limit at some point of the lane change.
+  std::ifstream in(dir_ / "t.csv");
+  std::string line;
+  std::getline(in, line);
+  std::size_t col = 0, i = 0;
+  for (std::stringstream hs(line); std::getline(hs, line, ',');) {
+    if (line == "steering_torque_nm") col = i;
+    ++i;
+  }
+  ASSERT_GT(col, 0u);
+  double core_max = 0;
+  while (std::getline(in, line)) {
+    std::stringstream ls(line);
+    std::string cell;
+    for (std::size_t c = 0; c <= col; ++c) std::getline(ls, cell, ',');
+    core_max = std::max(core_max, std::abs(std::stod(cell)));
+  }
+  EXPECT_GT(core_max, 1.0) << "the lane change should ask for more than 0.5 N·m";
+  // What reached the cab: never more than the limit; the last command zero, motor disabled.
+  const std::string emu = slurp(dir_ / "emu.log");
+  const auto at = emu.find("torque commands: largest ");
+  ASSERT_NE(at, std::string::npos) << emu;
+  const double largest = std::stod(emu.substr(at + 25));
+  EXPECT_LE(largest, 0.5 + 1e-3) << emu;
+  EXPECT_GT(largest, 0.4) << emu;
+  EXPECT_NE(emu.find("last 0 N·m (motor disabled)"), std::string::npos) << emu;
+}
+
 TEST_F(CabProcess, ClosedLoopVirtualDriverReadsTheCoresStateThroughTheEmulator) {
   // The emulator's virtual driver reads the vehicle state from the core's seqlock (same machine)
   // and drives it through the encoders and the link: the car pulls away under its throttle.

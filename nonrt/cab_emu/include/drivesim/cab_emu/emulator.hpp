@@ -72,6 +72,7 @@ struct HostView {
   protocol::PedalFeel pedal_feel{};
   bool have_pedal_feel = false;
   std::uint64_t torque_frames = 0, instrument_frames = 0, control_frames = 0;
+  double max_abs_torque_nm = 0;  // the largest |torque| commanded with the motor enabled [N·m]
 };
 
 class CabFirmware {
