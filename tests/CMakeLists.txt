@@ -12,7 +12,7 @@ foreach(part rt/vehicle/wheel rt/vehicle/powertrain rt/vehicle/integrators rt/ve
   add_subdirectory(${part})
 endforeach()
 # Parts that land in stages: wired when their directory exists.
-foreach(part drivers nonrt/audio nonrt/visual nonrt/cab)
+foreach(part drivers nonrt/audio nonrt/visual nonrt/cab nonrt/daq)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt AND NOT "${part}" IN_LIST DRIVESIM_SKIP_PARTS)
     add_subdirectory(${part})
   endif()

@@ -1,0 +1,335 @@
+// drivesim-rig-sim: the servo DAQ and the hydraulic motion platform in software, on the far side
+// of the CAN bus from drivesim-daq (docs/daq.md): the DAQ's watchdog (motion::DaqFailsafe) and
+// six actuator models carrying the payload (motion::RigPlant) at 1 kHz, behind the protocol of
+// docs/protocols/daq.md.
+
+#include <getopt.h>
+#include <sched.h>
+#include <signal.h>
+#include <sys/mman.h>
+#include <time.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "drivesim/can/open_bus.hpp"
+#include "drivesim/config/reader.hpp"
+#include "drivesim/motion/motion_chain.hpp"
+#include "drivesim/rig_sim/sim_daq.hpp"
+#include "drivesim/version.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace drivesim;
+namespace pd = protocol::daq;
+
+constexpr const char* kUsage =
+    R"(usage: drivesim-rig-sim [--config FILE] [options]
+
+The simulated servo DAQ and hydraulic motion platform (docs/daq.md), on the CAN bus of the
+rig-sim file ([bus]; normally the simulated bus to drivesim-daq). Each cycle it
+  * decodes the host's ValveCommand pairs and Control frames (stale counters refused, counted);
+  * runs the DAQ's watchdog: while the host's command counter advances it passes the valve
+    commands through (valves nulled until a Control enable, and while the host clears the
+    enable flag); when it stops advancing for the platform's [supervisor] heartbeat_timeout_s
+    (50 ms) it takes over and parks the platform at neutral by itself (state "watchdog hold",
+    fault bit 2), and stays parked until a Control clear faults;
+  * steps the six actuator models carrying the payload ([actuators], [payload]) and sends the
+    Position frames (every cycle), Pressure frames (chamber a on even, b on odd counters),
+    Status (every 10th cycle and on a fault) and Fault frames (on each new fault).
+A cycle runs when the host's pair completes (so feedback follows a command within
+microseconds), else on its own 1 kHz clock (CLOCK_MONOTONIC, 2 ms while commands come, 1 ms once
+they stopped); the plant steps the elapsed time. It prints a status line every second (unless
+--quiet) and at once on a state change (enabled, watchdog engaged, parked), and a summary at exit
+(SIGINT/SIGTERM or --duration).
+
+rig-sim file (config/daq/*.toml):
+  [rig_sim]  platform = "../platform/seed_6dof.toml"  # relative to the file
+             start = "end_stops"                       # or "neutral"
+  [bus]      backend = "sim", socket = "/abs/path", peer = "/abs/path" (+ injection keys)
+             | backend = "socketcan", interface = "vcan0"
+
+options:
+  -c, --config FILE      the rig-sim file (default: config/daq/rig_sim.toml in the working
+                         directory, else beside the build, else PREFIX/share/drivesim/...)
+      --start WHERE      end-stops (resting on the lower end stops, powered down) or neutral
+                         (default: the file's start)
+  -d, --duration S       stop after S seconds (default: until SIGINT/SIGTERM)
+      --rt-priority N    SCHED_FIFO priority N (1 .. 99) with mlockall; if refused, say so and
+                         continue SCHED_OTHER (default: SCHED_OTHER)
+  -q, --quiet            no per-second status lines (state changes and the summary remain)
+  -h, --help             this text
+      --version          print the version
+
+exit status: 0 ok, 1 runtime failure (bus cannot be opened), 2 bad usage or rig-sim file
+)";
+
+std::atomic<bool> g_stop{false};
+extern "C" void on_signal(int) { g_stop.store(true); }
+
+[[noreturn]] void usage_error(const std::string& m) {
+  std::cerr << "drivesim-rig-sim: " << m << "\n(see drivesim-rig-sim --help)\n";
+  std::exit(2);
+}
+
+double number(const char* opt, const char* s, double lo, double hi) {
+  char* end = nullptr;
+  errno = 0;
+  const double v = std::strtod(s, &end);
+  if (end == s || *end || errno || !std::isfinite(v) || v < lo || v > hi) {
+    char b[64];
+    std::snprintf(b, sizeof b, "%g .. %g", lo, hi);
+    usage_error(std::string(opt) + ": '" + s + "' is not a number in " + b);
+  }
+  return v;
+}
+
+fs::path default_config(const fs::path& rel) {
+  if (fs::exists(rel)) return rel;
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const fs::path beside = exe.parent_path().parent_path().parent_path() / rel;
+    if (fs::exists(beside)) return beside;
+    const fs::path installed = exe.parent_path().parent_path() / "share/drivesim" / rel;
+    if (fs::exists(installed)) return installed;
+  }
+  return rel;
+}
+
+std::int64_t mono_ns() {
+  timespec t{};
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return static_cast<std::int64_t>(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
+}
+
+const char* state_name(pd::DaqState s) {
+  switch (s) {
+    case pd::DaqState::kDisabled:
+      return "disabled";
+    case pd::DaqState::kEnabled:
+      return "enabled";
+    case pd::DaqState::kFault:
+      return "fault";
+    case pd::DaqState::kWatchdogHold:
+      return "watchdog hold";
+  }
+  return "?";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  enum { kStart = 256, kRtPriority, kVersionOpt };
+  static const option longopts[] = {{"config", required_argument, nullptr, 'c'},
+                                    {"start", required_argument, nullptr, kStart},
+                                    {"duration", required_argument, nullptr, 'd'},
+                                    {"rt-priority", required_argument, nullptr, kRtPriority},
+                                    {"quiet", no_argument, nullptr, 'q'},
+                                    {"help", no_argument, nullptr, 'h'},
+                                    {"version", no_argument, nullptr, kVersionOpt},
+                                    {nullptr, 0, nullptr, 0}};
+  std::optional<fs::path> config_file;
+  std::optional<std::string> start_opt;
+  std::optional<double> duration_s;
+  int rt_priority = 0;
+  bool quiet = false;
+  opterr = 0;
+  int c;
+  while ((c = getopt_long(argc, argv, ":c:d:qh", longopts, nullptr)) != -1) {
+    switch (c) {
+      case 'c':
+        config_file = optarg;
+        break;
+      case kStart:
+        start_opt = optarg;
+        if (*start_opt != "end-stops" && *start_opt != "neutral")
+          usage_error("--start: '" + *start_opt + "' is not end-stops or neutral");
+        break;
+      case 'd':
+        duration_s = number("--duration", optarg, 0, 1e7);
+        break;
+      case kRtPriority:
+        rt_priority = static_cast<int>(number("--rt-priority", optarg, 1, 99));
+        break;
+      case 'q':
+        quiet = true;
+        break;
+      case 'h':
+        std::cout << kUsage;
+        return 0;
+      case kVersionOpt:
+        std::cout << "drivesim-rig-sim " << kVersion << "\n";
+        return 0;
+      case ':':
+        usage_error(std::string("option '") + argv[optind - 1] + "' needs a value");
+      default:
+        usage_error(std::string("unknown option '") + argv[optind - 1] + "'");
+    }
+  }
+  if (optind < argc) usage_error(std::string("unexpected argument '") + argv[optind] + "'");
+
+  const fs::path file = config_file ? *config_file : default_config("config/daq/rig_sim.toml");
+  can::BusSettings bus_settings;
+  fs::path platform;
+  bool at_neutral = false;
+  std::unique_ptr<motion::MotionChainModel> model;
+  try {
+    const config::Document doc = config::Document::load(file);
+    config::TableReader root(doc);
+    config::TableReader r = root.table("rig_sim");
+    platform = r.path("platform");
+    at_neutral = r.choice("start", {"end_stops", "neutral"}, "end_stops") == "neutral";
+    r.finish();
+    config::TableReader b = root.table("bus");
+    bus_settings = can::read_bus_settings(b);
+    b.finish();
+    root.finish();
+    model = std::make_unique<motion::MotionChainModel>(motion::load_motion_chain(platform));
+  } catch (const std::exception& e) {
+    std::cerr << "drivesim-rig-sim: " << e.what() << "\n";
+    return 2;
+  }
+  if (start_opt) at_neutral = *start_opt == "neutral";
+  std::string err;
+  std::unique_ptr<can::Bus> bus = can::open_bus(bus_settings, &err);
+  if (!bus) {
+    std::cerr << "drivesim-rig-sim: " << err << "\n";
+    return 1;
+  }
+  static const can::Filter kFilters[] = {{pd::kControlId, 0x7FF}, {pd::kValveCommandId0, 0x7FE}};
+  if (!bus->set_filters(kFilters)) std::cerr << "drivesim-rig-sim: the bus refused the filters\n";
+
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  bool rt = false;
+  if (rt_priority > 0) {
+    sched_param sp{};
+    sp.sched_priority = rt_priority;
+    const int e = sched_setscheduler(0, SCHED_FIFO, &sp) == 0 ? 0 : errno;
+    const int le = mlockall(MCL_CURRENT | MCL_FUTURE) == 0 ? 0 : errno;
+    rt = e == 0;
+    if (e != 0)
+      std::cerr << "drivesim-rig-sim: SCHED_FIFO priority " << rt_priority << " refused ("
+                << std::strerror(e) << "): running SCHED_OTHER, timing not guaranteed\n";
+    if (le != 0) std::cerr << "drivesim-rig-sim: mlockall refused (" << std::strerror(le) << ")\n";
+  }
+
+  const motion::MotionChainModel& m = *model;
+  rig_sim::SimulatedDaq daq(m, at_neutral ? m.neutral_lengths_m : motion::rest_on_end_stops(m));
+  std::printf("drivesim-rig-sim: platform %s, starting %s, bus %s, %s\n", platform.string().c_str(),
+              at_neutral ? "parked at neutral" : "resting on the lower end stops",
+              (bus_settings.backend == can::BusBackend::kSocketCan
+                   ? "socketcan " + bus_settings.interface
+                   : "sim " + bus_settings.socket_path + " -> " + bus_settings.peer_path)
+                  .c_str(),
+              rt ? "SCHED_FIFO" : "SCHED_OTHER");
+  std::fflush(stdout);
+
+  const std::int64_t start = mono_ns();
+  const std::int64_t end =
+      duration_s ? start + static_cast<std::int64_t>(*duration_s * 1e9) : INT64_MAX;
+  std::int64_t last_step = start;
+  std::int64_t last_pair = INT64_MIN / 2;
+  std::uint64_t send_failed = 0, self_paced = 0, rx_closed = 0;
+  std::array<can::Frame, rig_sim::kMaxFramesPerCycle> out{};
+  pd::DaqState shown_state = daq.state();
+  bool shown_parked = false;
+  std::int64_t last_line = start;
+  double max_speed = 0;
+  const auto t_of = [&](std::int64_t ns) { return 1e-9 * static_cast<double>(ns - start); };
+  const auto line = [&](const char* what, std::int64_t now) {
+    double mean = 0;
+    for (int i = 0; i < motion::kActuatorCount; ++i) mean += daq.plant().out[i].length_m;
+    mean /= motion::kActuatorCount;
+    std::printf(
+        "drivesim-rig-sim: %8.3f s %s: %s%s, mean strut %.4f m, %.1f mm from neutral, "
+        "%llu command pairs (%llu stale)\n",
+        t_of(now), what, state_name(daq.state()),
+        daq.engaged() ? (daq.parked() ? " (watchdog engaged, parked)" : " (watchdog engaged)") : "",
+        mean, daq.neutral_error_m() * 1e3,
+        static_cast<unsigned long long>(daq.counters().command_pairs),
+        static_cast<unsigned long long>(daq.counters().stale));
+    std::fflush(stdout);
+  };
+  const auto do_step = [&](std::int64_t now) {
+    const double dt = std::clamp(1e-9 * static_cast<double>(now - last_step), 2e-4, 5e-3);
+    last_step = now;
+    const std::size_t n = daq.step(t_of(now), dt, out);
+    for (std::size_t i = 0; i < n; ++i)
+      if (bus->send(out[i]) != can::IoStatus::kOk) ++send_failed;
+    for (int i = 0; i < motion::kActuatorCount; ++i)
+      max_speed = std::max(max_speed, std::abs(daq.plant().out[i].velocity_mps));
+    if (daq.state() != shown_state) {
+      line(daq.state() == pd::DaqState::kWatchdogHold ? "watchdog engaged" : "state", now);
+      shown_state = daq.state();
+    }
+    if (daq.parked() != shown_parked) {
+      shown_parked = daq.parked();
+      if (shown_parked) line("parked at neutral by the watchdog", now);
+    }
+    if (!quiet && now - last_line >= 1'000'000'000) {
+      line("status", now);
+      last_line = now;
+    }
+  };
+
+  while (!g_stop.load()) {
+    std::int64_t now = mono_ns();
+    if (now >= end) break;
+    const bool commands_coming = now - last_pair < 10'000'000;
+    const std::int64_t due = last_step + (commands_coming ? 2 : 1) * pd::kCyclePeriodNs;
+    if (now >= due) {
+      ++self_paced;
+      do_step(now);
+      continue;
+    }
+    can::Frame f;
+    const can::IoStatus s = bus->receive(f, due - now);
+    if (s == can::IoStatus::kOk) {
+      now = mono_ns();
+      if (daq.accept(f, t_of(now))) {
+        last_pair = now;
+        do_step(now);
+      }
+    } else if (s != can::IoStatus::kTimeout) {
+      ++rx_closed;
+      const timespec ts{0, 1'000'000};
+      nanosleep(&ts, nullptr);
+    }
+  }
+
+  const rig_sim::SimDaqCounters& n = daq.counters();
+  const can::BusStatus bs = bus->status();
+  const std::int64_t now = mono_ns();
+  std::printf(
+      "drivesim-rig-sim: stopped (%s) after %.3f s: %s%s, %.2f mm from neutral, fastest strut "
+      "%.3f m/s\n"
+      "  cycles %llu (%llu on its own clock), command pairs %llu, valve frames %llu, control %llu;"
+      " refused: %llu stale, %llu invalid, %llu unknown id, %llu incomplete pairs\n"
+      "  frames sent %llu (%llu not sent), bus rx %llu, rx invalid %llu, receive errors %llu\n",
+      g_stop.load() ? "signal" : "duration", t_of(now), state_name(daq.state()),
+      daq.engaged() ? (daq.parked() ? " (watchdog engaged, parked)" : " (watchdog engaged)") : "",
+      daq.neutral_error_m() * 1e3, max_speed, static_cast<unsigned long long>(n.cycles),
+      static_cast<unsigned long long>(self_paced), static_cast<unsigned long long>(n.command_pairs),
+      static_cast<unsigned long long>(n.valve_frames), static_cast<unsigned long long>(n.controls),
+      static_cast<unsigned long long>(n.stale), static_cast<unsigned long long>(n.refused),
+      static_cast<unsigned long long>(n.unknown), static_cast<unsigned long long>(n.incomplete),
+      static_cast<unsigned long long>(n.frames_out - send_failed),
+      static_cast<unsigned long long>(send_failed), static_cast<unsigned long long>(bs.rx_frames),
+      static_cast<unsigned long long>(bs.rx_invalid), static_cast<unsigned long long>(rx_closed));
+  return 0;
+}
