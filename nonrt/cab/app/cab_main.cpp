@@ -225,7 +225,7 @@ int main(int argc, char** argv) {
   bool core_alive = true, stopping = false, core_died = false;
   std::uint64_t reported_rx_errors = 0;
   shm::VehicleState vs{};
-  bool new_input = false;
+  bool new_input = false, stale_said = false;
   std::int64_t stop_at = -1;         // when stopping began
   std::uint64_t clamped_inputs = 0;  // inputs with a sensor outside its table, this second
   std::uint8_t clamped_bits = 0;
@@ -316,7 +316,14 @@ int main(int argc, char** argv) {
       new_input = false;
       last_torque_sent = now;
       const bool ok = cs.vehicle_state.load(vs) == shm::ReadStatus::kOk;
+      const bool was_fresh = watch.fresh();
       const bool fresh = watch.update(ok, vs.tick, now);
+      if (was_fresh && !fresh && core_alive && !quiet)
+        std::cerr << "drivesim-cab: the core's state is stale (no new tick for "
+                  << host.torque.stale_state_ms << " ms): torque ramping to zero\n";
+      if (!was_fresh && fresh && stale_said && !quiet)
+        std::cerr << "drivesim-cab: the core's state is fresh again\n";
+      stale_said |= was_fresh && !fresh;
       // Not live while the link is down either: after a reconnect the torque starts from zero.
       const bool live = fresh && core_alive && !stopping && !no_torque && link.connected();
       limiter.step(vs.steering_torque_nm, live, static_cast<double>(now - last_limiter) * 1e-9);

@@ -338,6 +338,34 @@ TEST_F(CabProcess, TheTorqueLimitHoldsAndASignalRampsItToZero) {
   EXPECT_NE(emu.find("last 0 N·m (motor disabled)"), std::string::npos) << emu;
 }
 
+TEST_F(CabProcess, ACoreThatStallsGetsTheTorqueRampedToZeroUntilItIsBack) {
+  // SIGSTOP the core for 2 s: its state stops advancing, drivesim-cab ramps the torque to zero
+  // and disables the motor (the cab still hears from the host: no host timeout), then follows the
+  // core again after SIGCONT.
+  const Result r = run(6, "sleep 1.5; kill -STOP $core; sleep 2; kill -CONT $core", "-v");
+  ASSERT_NE(r.out.find("core=0"), std::string::npos) << r.out << logs();
+  EXPECT_NE(r.out.find("cab=0"), std::string::npos) << r.out << logs();
+  const std::string cab_log = slurp(dir_ / "cab.log");
+  const auto stale = cab_log.find("the core's state is stale");
+  ASSERT_NE(stale, std::string::npos) << cab_log;
+  EXPECT_NE(cab_log.find("the core's state is fresh again", stale), std::string::npos) << cab_log;
+  // The emulator's status lines: one with the motor at zero without a host timeout (the stall),
+  // and one after it with torque again.
+  std::istringstream el(slurp(dir_ / "emu.log"));
+  int phase = 0;  // 0: before the stall, 1: seen it at zero, 2: torque again
+  for (std::string line; std::getline(el, line);) {
+    const auto at = line.find(", motor ");
+    if (at == std::string::npos || line.find("(host timeout)") != std::string::npos) continue;
+    const double nm = std::abs(std::stod(line.substr(at + 8)));
+    // At zero: the command ramped to 0 and the motor's lag decayed (≈ 1e-70 N·m a second on).
+    if (phase == 0 && nm < 1e-6)
+      phase = 1;
+    else if (phase == 1 && nm > 1e-3)
+      phase = 2;
+  }
+  EXPECT_EQ(phase, 2) << slurp(dir_ / "emu.log");
+}
+
 TEST_F(CabProcess, ClosedLoopVirtualDriverReadsTheCoresStateThroughTheEmulator) {
   // The emulator's virtual driver reads the vehicle state from the core's seqlock (same machine)
   // and drives it through the encoders and the link: the car pulls away under its throttle.
