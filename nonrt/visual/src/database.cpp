@@ -1,0 +1,198 @@
+#include "drivesim/visual/database.hpp"
+
+#include <tiny_obj_loader.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <stdexcept>
+
+#include "drivesim/config/reader.hpp"
+
+#ifndef DRIVESIM_SOURCE_DIR
+#define DRIVESIM_SOURCE_DIR "."
+#endif
+
+namespace drivesim::visual {
+
+void Mesh::append(const Mesh& m) {
+  const auto base = static_cast<std::uint32_t>(vertices.size());
+  vertices.insert(vertices.end(), m.vertices.begin(), m.vertices.end());
+  for (std::uint32_t i : m.indices) indices.push_back(base + i);
+}
+
+Mesh load_obj(const std::filesystem::path& file) {
+  tinyobj::ObjReaderConfig cfg;
+  cfg.triangulate = true;
+  cfg.mtl_search_path = file.parent_path().string();
+  tinyobj::ObjReader reader;
+  if (!reader.ParseFromFile(file.string(), cfg)) {
+    throw std::runtime_error(file.string() + ": " +
+                             (reader.Error().empty() ? "cannot read OBJ" : reader.Error()));
+  }
+  const auto& attrib = reader.GetAttrib();
+  const auto& mats = reader.GetMaterials();
+  Mesh mesh;
+  for (const auto& shape : reader.GetShapes()) {
+    const auto& idx = shape.mesh.indices;
+    for (std::size_t f = 0; f + 2 < idx.size(); f += 3) {
+      const std::size_t face = f / 3;
+      const int mat_id = face < shape.mesh.material_ids.size() ? shape.mesh.material_ids[face] : -1;
+      Rgb kd{0.7f, 0.7f, 0.7f};
+      if (mat_id >= 0 && static_cast<std::size_t>(mat_id) < mats.size()) {
+        const auto& m = mats[static_cast<std::size_t>(mat_id)];
+        kd = {m.diffuse[0], m.diffuse[1], m.diffuse[2]};
+      }
+      float p[3][3];
+      for (int k = 0; k < 3; ++k) {
+        const auto vi = static_cast<std::size_t>(idx[f + static_cast<std::size_t>(k)].vertex_index);
+        for (int c = 0; c < 3; ++c) p[k][c] = attrib.vertices[3 * vi + static_cast<std::size_t>(c)];
+      }
+      // Flat face normal for faces without normals in the file.
+      const float e1[3] = {p[1][0] - p[0][0], p[1][1] - p[0][1], p[1][2] - p[0][2]};
+      const float e2[3] = {p[2][0] - p[0][0], p[2][1] - p[0][1], p[2][2] - p[0][2]};
+      float fn[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
+                     e1[0] * e2[1] - e1[1] * e2[0]};
+      const float len = std::sqrt(fn[0] * fn[0] + fn[1] * fn[1] + fn[2] * fn[2]);
+      if (len > 0) {
+        for (float& c : fn) c /= len;
+      }
+      for (int k = 0; k < 3; ++k) {
+        const auto& ix = idx[f + static_cast<std::size_t>(k)];
+        Vertex v{};
+        for (int c = 0; c < 3; ++c) v.pos[c] = p[k][c];
+        if (ix.normal_index >= 0) {
+          const auto ni = static_cast<std::size_t>(ix.normal_index);
+          for (int c = 0; c < 3; ++c)
+            v.normal[c] = attrib.normals[3 * ni + static_cast<std::size_t>(c)];
+        } else {
+          for (int c = 0; c < 3; ++c) v.normal[c] = fn[c];
+        }
+        for (int c = 0; c < 3; ++c) v.colour[c] = kd[static_cast<std::size_t>(c)];
+        v.material = static_cast<float>(Material::kPlain);
+        mesh.indices.push_back(static_cast<std::uint32_t>(mesh.vertices.size()));
+        mesh.vertices.push_back(v);
+      }
+    }
+  }
+  if (mesh.vertices.empty()) throw std::runtime_error(file.string() + ": no triangles");
+  return mesh;
+}
+
+namespace {
+
+Rgb colour(config::TableReader& t, std::string_view key, Rgb fallback) {
+  if (!t.has(key)) return fallback;
+  const auto v = t.numbers(key, {0.0, 1.0}, "linear RGB", 3, 3);
+  return {static_cast<float>(v[0]), static_cast<float>(v[1]), static_cast<float>(v[2])};
+}
+
+Eigen::Vector3d vec3(config::TableReader& t, std::string_view key, const Eigen::Vector3d& fb,
+                     config::Range r) {
+  if (!t.has(key)) return fb;
+  const auto v = t.numbers(key, r, "m", 3, 3);
+  return {v[0], v[1], v[2]};
+}
+
+}  // namespace
+
+VisualDatabase load_database(const std::filesystem::path& manifest) {
+  const config::Document doc = config::Document::load(manifest);
+  config::TableReader root(doc);
+  VisualDatabase db;
+  db.file = manifest;
+  if (auto v = root.optional_table("visual")) {
+    (void)v->string("name", "");
+    v->finish();
+  }
+  if (auto c = root.optional_table("camera")) {
+    CameraConfig& cam = db.camera;
+    cam.fov_h_deg = c->number("fov_h_deg", {1, 170}, "deg", cam.fov_h_deg);
+    cam.fov_v_deg = c->number("fov_v_deg", {1, 170}, "deg", cam.fov_v_deg);
+    cam.width_px = static_cast<int>(c->integer("width_px", 8, 8192, "px", cam.width_px));
+    cam.height_px = static_cast<int>(c->integer("height_px", 8, 8192, "px", cam.height_px));
+    cam.channels = static_cast<int>(c->integer("channels", 1, 8, "", cam.channels));
+    if (c->has("channel_yaw_deg")) {
+      cam.channel_yaw_deg =
+          c->numbers("channel_yaw_deg", {-180, 180}, "deg", static_cast<std::size_t>(cam.channels),
+                     static_cast<std::size_t>(cam.channels));
+    }
+    cam.eye_m = vec3(*c, "eye_m", cam.eye_m, {-10, 10});
+    cam.near_m = c->number("near_m", {0.01, 10}, "m", cam.near_m);
+    cam.far_m = c->number("far_m", {100, 1e6}, "m", cam.far_m);
+    c->finish();
+  }
+  if (auto l = root.optional_table("lighting")) {
+    Lighting& L = db.lighting;
+    L.sun_colour = colour(*l, "sun_colour", L.sun_colour);
+    L.sun_elevation_deg = l->number("sun_elevation_deg", {0, 90}, "deg", L.sun_elevation_deg);
+    L.sun_azimuth_deg = l->number("sun_azimuth_deg", {-360, 360}, "deg", L.sun_azimuth_deg);
+    L.ambient_day = colour(*l, "ambient_day", L.ambient_day);
+    L.ambient_night = colour(*l, "ambient_night", L.ambient_night);
+    L.sky_zenith_day = colour(*l, "sky_zenith_day", L.sky_zenith_day);
+    L.sky_horizon_day = colour(*l, "sky_horizon_day", L.sky_horizon_day);
+    L.sky_zenith_night = colour(*l, "sky_zenith_night", L.sky_zenith_night);
+    L.sky_horizon_night = colour(*l, "sky_horizon_night", L.sky_horizon_night);
+    L.fog_day = colour(*l, "fog_day", L.fog_day);
+    L.fog_night = colour(*l, "fog_night", L.fog_night);
+    l->finish();
+  }
+  if (auto h = root.optional_table("headlights")) {
+    Headlights& H = db.headlights;
+    H.left_m = vec3(*h, "left_lamp_m", H.left_m, {-10, 10});
+    H.half_angle_deg = h->number("half_angle_deg", {1, 80}, "deg", H.half_angle_deg);
+    H.aim_down_deg = h->number("aim_down_deg", {-10, 20}, "deg", H.aim_down_deg);
+    H.intensity = h->number("intensity", {0, 1e4}, "", H.intensity);
+    h->finish();
+  }
+  if (auto g = root.optional_table("ground")) {
+    db.ground_colour = colour(*g, "colour", db.ground_colour);
+    db.ground_texture_m = g->number("texture_m", {0.1, 100}, "m", db.ground_texture_m);
+    db.ground_drop_m = g->number("drop_m", {0, 5}, "m", db.ground_drop_m);
+    db.ground_extent_m = g->number("extent_m", {10, 20000}, "m", db.ground_extent_m);
+    g->finish();
+  }
+  if (auto r = root.optional_table("road")) {
+    db.asphalt_colour = colour(*r, "asphalt_colour", db.asphalt_colour);
+    db.shoulder_colour = colour(*r, "shoulder_colour", db.shoulder_colour);
+    db.paint_colour = colour(*r, "paint_colour", db.paint_colour);
+    db.road_step_m = r->number("step_m", {0.1, 20}, "m", db.road_step_m);
+    db.verge_width_m = r->number("verge_width_m", {0.1, 20}, "m", db.verge_width_m);
+    r->finish();
+  }
+  config::TableReader models = root.table("models");
+  const char* kinds[4] = {"cone", "post", "sign", "tree"};
+  for (std::size_t k = 0; k < 4; ++k) {
+    config::TableReader m = models.table(kinds[k]);
+    ModelEntry& e = db.objects[k];
+    e.file = m.path("mesh");
+    e.height_m = m.number("height_m", {0.01, 100}, "m");
+    e.radius_m = m.number("radius_m", {0.001, 50}, "m");
+    m.finish();
+    try {
+      e.mesh = load_obj(e.file);
+    } catch (const std::runtime_error& err) {
+      m.fail("mesh", err.what());
+    }
+  }
+  models.finish();
+  if (auto h = root.optional_table("hood")) {
+    const auto file = h->path("mesh");
+    h->finish();
+    try {
+      db.hood = load_obj(file);
+    } catch (const std::runtime_error& err) {
+      h->fail("mesh", err.what());
+    }
+  }
+  root.finish();
+  db.camera.validate();
+  return db;
+}
+
+std::filesystem::path default_database_path() {
+  if (const char* e = std::getenv("DRIVESIM_VISUAL"); e && *e) return e;
+  if (std::filesystem::exists("config/visual/visual.toml")) return "config/visual/visual.toml";
+  return std::filesystem::path(DRIVESIM_SOURCE_DIR) / "config/visual/visual.toml";
+}
+
+}  // namespace drivesim::visual

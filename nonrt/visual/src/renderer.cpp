@@ -1,0 +1,441 @@
+#include "drivesim/visual/renderer.hpp"
+
+#include <EGL/egl.h>
+#include <EGL/eglext.h>
+#include <GLES3/gl3.h>
+
+#include <Eigen/LU>
+#include <cmath>
+#include <cstring>
+#include <numbers>
+#include <string>
+#include <vector>
+
+namespace drivesim::visual {
+
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+const char* kVertex = R"(#version 300 es
+layout(location = 0) in vec3 a_pos;
+layout(location = 1) in vec3 a_normal;
+layout(location = 2) in vec3 a_colour;
+layout(location = 3) in float a_material;
+uniform mat4 u_model;
+uniform mat4 u_viewproj;
+out vec3 v_world;
+out vec3 v_normal;
+out vec3 v_colour;
+flat out int v_material;
+void main() {
+  vec4 w = u_model * vec4(a_pos, 1.0);
+  v_world = w.xyz;
+  v_normal = mat3(u_model) * a_normal;
+  v_colour = a_colour;
+  v_material = int(a_material + 0.5);
+  gl_Position = u_viewproj * w;
+}
+)";
+
+// Lighting: ambient + sun (Lambert, two-sided) by day; at night a dim ambient plus two headlamp
+// spots (smooth cone edge, 1/d² fall-off capped at 2, and a flattened cosine, cos^0.3, so the
+// road lit at grazing incidence reads as it does to a driver: a real road scatters forward).
+// Procedural textures for asphalt and grass. Distance fog after Koschmieder: extinction σ = 3/V for
+// a visibility V (5 % contrast threshold), the colour mixed towards the fog colour by exp(−σ·d).
+const char* kFragment = R"(#version 300 es
+precision highp float;
+in vec3 v_world;
+in vec3 v_normal;
+in vec3 v_colour;
+flat in int v_material;
+uniform vec3 u_eye;
+uniform vec3 u_sun_dir;
+uniform vec3 u_sun_colour;
+uniform vec3 u_ambient;
+uniform float u_fog_sigma;
+uniform vec3 u_fog_colour;
+uniform int u_night;
+uniform vec3 u_lamp_pos[2];
+uniform vec3 u_lamp_dir;
+uniform float u_lamp_cos_outer;
+uniform float u_lamp_cos_inner;
+uniform float u_lamp_intensity;
+uniform float u_grass_scale;
+out vec4 o_colour;
+float hash(vec2 p) { return fract(sin(dot(p, vec2(127.1, 311.7))) * 43758.5453); }
+float vnoise(vec2 p) {
+  vec2 i = floor(p), f = fract(p);
+  vec2 u = f * f * (3.0 - 2.0 * f);
+  return mix(mix(hash(i), hash(i + vec2(1, 0)), u.x), mix(hash(i + vec2(0, 1)), hash(i + vec2(1, 1)), u.x), u.y);
+}
+void main() {
+  vec3 n = normalize(v_normal);
+  if (!gl_FrontFacing) n = -n;
+  vec3 base = v_colour;
+  float dist = length(v_world - u_eye);
+  // Texture detail fades with distance (cheap anti-aliasing of the procedural patterns).
+  float detail = clamp(1.0 - dist / 400.0, 0.0, 1.0);
+  if (v_material == 1) {
+    base *= 1.0 + detail * 0.18 * (vnoise(v_world.xy * 6.0) - 0.5);
+  } else if (v_material == 2) {
+    vec2 q = v_world.xy / u_grass_scale;
+    float g = 0.55 * vnoise(q) + 0.3 * vnoise(q * 3.1) + 0.15 * vnoise(q * 9.7);
+    base *= 1.0 + mix(0.0, 0.5 * (g - 0.5), clamp(1.0 - dist / 1500.0, 0.0, 1.0));
+  }
+  vec3 light = u_ambient;
+  if (u_night == 0) {
+    light += u_sun_colour * max(dot(n, u_sun_dir), 0.0);
+  } else {
+    for (int i = 0; i < 2; ++i) {
+      vec3 L = u_lamp_pos[i] - v_world;
+      float d = max(length(L), 0.5);
+      vec3 l = L / d;
+      float spot = smoothstep(u_lamp_cos_outer, u_lamp_cos_inner, dot(-l, u_lamp_dir));
+      light += vec3(1.0, 0.97, 0.9) * min(u_lamp_intensity / (d * d), 2.0) * spot * pow(max(dot(n, l), 0.0), 0.3);
+    }
+    if (v_material == 3) light *= 1.6;  // retro-reflective paint
+  }
+  vec3 c = base * light;
+  float f = exp(-u_fog_sigma * dist);
+  o_colour = vec4(mix(u_fog_colour, c, f), 1.0);
+}
+)";
+
+// The sky: a full-screen triangle at the far plane; the colour from the view ray's elevation.
+const char* kSkyVertex = R"(#version 300 es
+out vec2 v_ndc;
+void main() {
+  vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2)) * 2.0 - 1.0;
+  v_ndc = p;
+  gl_Position = vec4(p, 1.0, 1.0);
+}
+)";
+const char* kSkyFragment = R"(#version 300 es
+precision highp float;
+in vec2 v_ndc;
+uniform mat4 u_inv_viewproj;
+uniform vec3 u_zenith;
+uniform vec3 u_horizon;
+uniform vec3 u_sun_dir;
+uniform vec3 u_sun_colour;
+uniform float u_fog_sigma;
+uniform vec3 u_fog_colour;
+uniform int u_night;
+out vec4 o_colour;
+void main() {
+  vec4 a = u_inv_viewproj * vec4(v_ndc, -1.0, 1.0);
+  vec4 b = u_inv_viewproj * vec4(v_ndc, 1.0, 1.0);
+  vec3 dir = normalize(b.xyz / b.w - a.xyz / a.w);
+  float e = clamp(dir.z, 0.0, 1.0);
+  vec3 c = mix(u_horizon, u_zenith, pow(e, 0.6));
+  if (u_night == 0) c += u_sun_colour * pow(max(dot(dir, u_sun_dir), 0.0), 800.0);
+  // The sky counts as 10 km of air for the fog.
+  float f = exp(-u_fog_sigma * 10000.0);
+  o_colour = vec4(mix(u_fog_colour, c, f), 1.0);
+}
+)";
+
+GLuint compile(GLenum type, const char* src) {
+  const GLuint s = glCreateShader(type);
+  glShaderSource(s, 1, &src, nullptr);
+  glCompileShader(s);
+  GLint ok = 0;
+  glGetShaderiv(s, GL_COMPILE_STATUS, &ok);
+  if (!ok) {
+    char log[2048];
+    glGetShaderInfoLog(s, sizeof log, nullptr, log);
+    throw std::runtime_error(std::string("visual: shader does not compile: ") + log);
+  }
+  return s;
+}
+
+GLuint link(const char* vs, const char* fs) {
+  const GLuint p = glCreateProgram();
+  const GLuint v = compile(GL_VERTEX_SHADER, vs), f = compile(GL_FRAGMENT_SHADER, fs);
+  glAttachShader(p, v);
+  glAttachShader(p, f);
+  glLinkProgram(p);
+  glDeleteShader(v);
+  glDeleteShader(f);
+  GLint ok = 0;
+  glGetProgramiv(p, GL_LINK_STATUS, &ok);
+  if (!ok) {
+    char log[2048];
+    glGetProgramInfoLog(p, sizeof log, nullptr, log);
+    throw std::runtime_error(std::string("visual: program does not link: ") + log);
+  }
+  return p;
+}
+
+struct GpuMesh {
+  GLuint vao = 0, vbo = 0, ibo = 0;
+  GLsizei count = 0;
+  void upload(const Mesh& m) {
+    count = static_cast<GLsizei>(m.indices.size());
+    if (!count) return;
+    glGenVertexArrays(1, &vao);
+    glBindVertexArray(vao);
+    glGenBuffers(1, &vbo);
+    glBindBuffer(GL_ARRAY_BUFFER, vbo);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.vertices.size() * sizeof(Vertex)),
+                 m.vertices.data(), GL_STATIC_DRAW);
+    glGenBuffers(1, &ibo);
+    glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, ibo);
+    glBufferData(GL_ELEMENT_ARRAY_BUFFER,
+                 static_cast<GLsizeiptr>(m.indices.size() * sizeof(std::uint32_t)),
+                 m.indices.data(), GL_STATIC_DRAW);
+    const auto stride = static_cast<GLsizei>(sizeof(Vertex));
+    glEnableVertexAttribArray(0);
+    glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, stride,
+                          reinterpret_cast<const void*>(offsetof(Vertex, pos)));
+    glEnableVertexAttribArray(1);
+    glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, stride,
+                          reinterpret_cast<const void*>(offsetof(Vertex, normal)));
+    glEnableVertexAttribArray(2);
+    glVertexAttribPointer(2, 3, GL_FLOAT, GL_FALSE, stride,
+                          reinterpret_cast<const void*>(offsetof(Vertex, colour)));
+    glEnableVertexAttribArray(3);
+    glVertexAttribPointer(3, 1, GL_FLOAT, GL_FALSE, stride,
+                          reinterpret_cast<const void*>(offsetof(Vertex, material)));
+    glBindVertexArray(0);
+  }
+  void draw() const {
+    if (!count) return;
+    glBindVertexArray(vao);
+    glDrawElements(GL_TRIANGLES, count, GL_UNSIGNED_INT, nullptr);
+  }
+  void release() {
+    if (vao) glDeleteVertexArrays(1, &vao);
+    if (vbo) glDeleteBuffers(1, &vbo);
+    if (ibo) glDeleteBuffers(1, &ibo);
+  }
+};
+
+}  // namespace
+
+struct Renderer::Impl {
+  EGLDisplay display = EGL_NO_DISPLAY;
+  EGLContext context = EGL_NO_CONTEXT;
+  EGLSurface pbuffer = EGL_NO_SURFACE;
+  GLuint program = 0, sky = 0, fbo = 0, colour_rb = 0, depth_rb = 0;
+  GpuMesh world, hood;
+  Lighting lighting;
+  Headlights lamps;
+  float grass_scale = 3;
+  std::vector<std::uint8_t> rgba;
+  int width = 0, height = 0;
+
+  void make_current() const {
+    if (eglGetCurrentContext() != context) eglMakeCurrent(display, pbuffer, pbuffer, context);
+  }
+  GLint loc(GLuint p, const char* name) const { return glGetUniformLocation(p, name); }
+};
+
+Renderer::Renderer(const SceneModel& scene, const VisualDatabase& db, const CameraConfig& camera,
+                   const Environment& env)
+    : impl_(std::make_unique<Impl>()), camera_(camera), env_(env) {
+  camera_.validate();
+  Impl& m = *impl_;
+  // Headless: Mesa's surfaceless platform; otherwise the default display and a pbuffer.
+  auto get_platform = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(
+      eglGetProcAddress("eglGetPlatformDisplayEXT"));
+  const char* client_ext = eglQueryString(EGL_NO_DISPLAY, EGL_EXTENSIONS);
+  bool surfaceless = false;
+  if (get_platform && client_ext && std::strstr(client_ext, "EGL_MESA_platform_surfaceless")) {
+    m.display = get_platform(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, nullptr);
+    surfaceless = m.display != EGL_NO_DISPLAY && eglInitialize(m.display, nullptr, nullptr);
+  }
+  if (!surfaceless) {
+    m.display = eglGetDisplay(EGL_DEFAULT_DISPLAY);
+    if (m.display == EGL_NO_DISPLAY || !eglInitialize(m.display, nullptr, nullptr)) {
+      throw EglUnavailable(
+          "visual: no EGL display (neither Mesa's surfaceless platform nor the "
+          "default display could be initialised)");
+    }
+  }
+  if (!eglBindAPI(EGL_OPENGL_ES_API)) throw EglUnavailable("visual: EGL cannot bind OpenGL ES");
+  const EGLint cfg_attr[] = {EGL_SURFACE_TYPE,
+                             EGL_PBUFFER_BIT,
+                             EGL_RENDERABLE_TYPE,
+                             EGL_OPENGL_ES3_BIT,
+                             EGL_RED_SIZE,
+                             8,
+                             EGL_GREEN_SIZE,
+                             8,
+                             EGL_BLUE_SIZE,
+                             8,
+                             EGL_NONE};
+  EGLConfig cfg = nullptr;
+  EGLint n = 0;
+  eglChooseConfig(m.display, cfg_attr, &cfg, 1, &n);
+  const EGLint ctx_attr[] = {EGL_CONTEXT_MAJOR_VERSION, 3, EGL_CONTEXT_MINOR_VERSION, 0, EGL_NONE};
+  m.context =
+      eglCreateContext(m.display, n > 0 ? cfg : EGL_NO_CONFIG_KHR, EGL_NO_CONTEXT, ctx_attr);
+  if (m.context == EGL_NO_CONTEXT) {
+    throw EglUnavailable("visual: cannot create an OpenGL ES 3.0 context (EGL error 0x" +
+                         std::to_string(eglGetError()) + ")");
+  }
+  if (!surfaceless && n > 0) {
+    const EGLint pb[] = {EGL_WIDTH, 1, EGL_HEIGHT, 1, EGL_NONE};
+    m.pbuffer = eglCreatePbufferSurface(m.display, cfg, pb);
+  }
+  if (!eglMakeCurrent(m.display, m.pbuffer, m.pbuffer, m.context)) {
+    throw EglUnavailable("visual: eglMakeCurrent failed");
+  }
+
+  m.program = link(kVertex, kFragment);
+  m.sky = link(kSkyVertex, kSkyFragment);
+  m.world.upload(scene.world);
+  m.hood.upload(scene.hood);
+  m.lighting = db.lighting;
+  m.lamps = db.headlights;
+  m.grass_scale = static_cast<float>(db.ground_texture_m);
+
+  m.width = camera_.image_width_px();
+  m.height = camera_.height_px;
+  glGenFramebuffers(1, &m.fbo);
+  glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
+  glGenRenderbuffers(1, &m.colour_rb);
+  glBindRenderbuffer(GL_RENDERBUFFER, m.colour_rb);
+  glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, m.width, m.height);
+  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, m.colour_rb);
+  glGenRenderbuffers(1, &m.depth_rb);
+  glBindRenderbuffer(GL_RENDERBUFFER, m.depth_rb);
+  glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, m.width, m.height);
+  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, m.depth_rb);
+  if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
+    throw std::runtime_error("visual: the off-screen framebuffer is incomplete");
+  }
+  m.rgba.resize(static_cast<std::size_t>(m.width) * static_cast<std::size_t>(m.height) * 4);
+  image_.width = m.width;
+  image_.height = m.height;
+  image_.rgb.resize(static_cast<std::size_t>(m.width) * static_cast<std::size_t>(m.height) * 3);
+  if (glGetError() != GL_NO_ERROR) throw std::runtime_error("visual: GL error at set-up");
+}
+
+Renderer::~Renderer() {
+  Impl& m = *impl_;
+  if (m.context != EGL_NO_CONTEXT) {
+    m.make_current();
+    m.world.release();
+    m.hood.release();
+    if (m.program) glDeleteProgram(m.program);
+    if (m.sky) glDeleteProgram(m.sky);
+    if (m.fbo) glDeleteFramebuffers(1, &m.fbo);
+    if (m.colour_rb) glDeleteRenderbuffers(1, &m.colour_rb);
+    if (m.depth_rb) glDeleteRenderbuffers(1, &m.depth_rb);
+    eglMakeCurrent(m.display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+    eglDestroyContext(m.display, m.context);
+    if (m.pbuffer != EGL_NO_SURFACE) eglDestroySurface(m.display, m.pbuffer);
+  }
+  // No eglTerminate: the display is shared by every renderer of the process.
+}
+
+std::string Renderer::gl_renderer() const {
+  impl_->make_current();
+  const auto* r = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
+  const auto* v = reinterpret_cast<const char*>(glGetString(GL_VERSION));
+  return std::string(r ? r : "?") + ", " + (v ? v : "?");
+}
+
+const Image& Renderer::render(const Pose& vehicle, double /*t_s*/) {
+  Impl& m = *impl_;
+  m.make_current();
+  const Lighting& L = m.lighting;
+  const bool night = env_.night;
+  const float sigma =
+      env_.fog_visibility_m > 0 ? static_cast<float>(3.0 / env_.fog_visibility_m) : 0.0f;
+  const Rgb& fog = night ? L.fog_night : L.fog_day;
+  const Rgb& amb = night ? L.ambient_night : L.ambient_day;
+  const double el = L.sun_elevation_deg * kDeg, az = L.sun_azimuth_deg * kDeg;
+  const Eigen::Vector3f sun(static_cast<float>(std::cos(el) * std::cos(az)),
+                            static_cast<float>(std::cos(el) * std::sin(az)),
+                            static_cast<float>(std::sin(el)));
+  const Eigen::Matrix3d rv = vehicle_rotation(vehicle);
+  const Eigen::Vector3d cg(vehicle.x_m, vehicle.y_m, vehicle.z_m);
+  Eigen::Vector3d right_lamp = m.lamps.left_m;
+  right_lamp.y() = -right_lamp.y();
+  const Eigen::Vector3f lamp_pos[2] = {(cg + rv * m.lamps.left_m).cast<float>(),
+                                       (cg + rv * right_lamp).cast<float>()};
+  const double aim = m.lamps.aim_down_deg * kDeg;
+  const Eigen::Vector3f lamp_dir =
+      (rv * Eigen::Vector3d(std::cos(aim), 0, -std::sin(aim))).cast<float>();
+  const auto cos_outer = static_cast<float>(std::cos(m.lamps.half_angle_deg * kDeg));
+  const auto cos_inner = static_cast<float>(std::cos(0.6 * m.lamps.half_angle_deg * kDeg));
+
+  glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
+  glDisable(GL_CULL_FACE);
+  glDepthMask(GL_TRUE);
+  glClearColor(0, 0, 0, 1);
+  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  const Eigen::Matrix4f proj = projection_matrix(camera_);
+  for (int ch = 0; ch < camera_.channels; ++ch) {
+    glViewport(ch * camera_.width_px, 0, camera_.width_px, camera_.height_px);
+    const Eigen::Matrix4f view = view_matrix(camera_, vehicle, ch);
+    const Eigen::Matrix4f vp = proj * view;
+    const Eigen::Vector3f eye = eye_position(camera_, vehicle).cast<float>();
+
+    // Sky first, no depth.
+    glDisable(GL_DEPTH_TEST);
+    glUseProgram(m.sky);
+    const Eigen::Matrix4f inv = vp.inverse();
+    glUniformMatrix4fv(m.loc(m.sky, "u_inv_viewproj"), 1, GL_FALSE, inv.data());
+    const Rgb& zen = night ? L.sky_zenith_night : L.sky_zenith_day;
+    const Rgb& hor = night ? L.sky_horizon_night : L.sky_horizon_day;
+    glUniform3fv(m.loc(m.sky, "u_zenith"), 1, zen.data());
+    glUniform3fv(m.loc(m.sky, "u_horizon"), 1, hor.data());
+    glUniform3fv(m.loc(m.sky, "u_sun_dir"), 1, sun.data());
+    glUniform3fv(m.loc(m.sky, "u_sun_colour"), 1, L.sun_colour.data());
+    glUniform1f(m.loc(m.sky, "u_fog_sigma"), sigma);
+    glUniform3fv(m.loc(m.sky, "u_fog_colour"), 1, fog.data());
+    glUniform1i(m.loc(m.sky, "u_night"), night ? 1 : 0);
+    glBindVertexArray(m.world.vao);
+    glDrawArrays(GL_TRIANGLES, 0, 3);
+
+    glEnable(GL_DEPTH_TEST);
+    glDepthFunc(GL_LEQUAL);
+    glUseProgram(m.program);
+    glUniformMatrix4fv(m.loc(m.program, "u_viewproj"), 1, GL_FALSE, vp.data());
+    glUniform3fv(m.loc(m.program, "u_eye"), 1, eye.data());
+    glUniform3fv(m.loc(m.program, "u_sun_dir"), 1, sun.data());
+    glUniform3fv(m.loc(m.program, "u_sun_colour"), 1, L.sun_colour.data());
+    glUniform3fv(m.loc(m.program, "u_ambient"), 1, amb.data());
+    glUniform1f(m.loc(m.program, "u_fog_sigma"), sigma);
+    glUniform3fv(m.loc(m.program, "u_fog_colour"), 1, fog.data());
+    glUniform1i(m.loc(m.program, "u_night"), night ? 1 : 0);
+    glUniform3fv(m.loc(m.program, "u_lamp_pos"), 2, lamp_pos[0].data());
+    glUniform3fv(m.loc(m.program, "u_lamp_dir"), 1, lamp_dir.data());
+    glUniform1f(m.loc(m.program, "u_lamp_cos_outer"), cos_outer);
+    glUniform1f(m.loc(m.program, "u_lamp_cos_inner"), cos_inner);
+    glUniform1f(m.loc(m.program, "u_lamp_intensity"), static_cast<float>(m.lamps.intensity));
+    glUniform1f(m.loc(m.program, "u_grass_scale"), m.grass_scale);
+    const Eigen::Matrix4f identity = Eigen::Matrix4f::Identity();
+    glUniformMatrix4fv(m.loc(m.program, "u_model"), 1, GL_FALSE, identity.data());
+    m.world.draw();
+    // The hood rides with the car; cleared depth so the road never pokes through it.
+    glClear(GL_DEPTH_BUFFER_BIT);
+    Eigen::Matrix4d model = Eigen::Matrix4d::Identity();
+    model.topLeftCorner<3, 3>() = rv;
+    model.topRightCorner<3, 1>() = cg;
+    const Eigen::Matrix4f modelf = model.cast<float>();
+    glUniformMatrix4fv(m.loc(m.program, "u_model"), 1, GL_FALSE, modelf.data());
+    m.hood.draw();
+  }
+  glBindVertexArray(0);
+  glReadPixels(0, 0, m.width, m.height, GL_RGBA, GL_UNSIGNED_BYTE, m.rgba.data());
+  // GL's rows start at the bottom; the image's at the top.
+  const auto w = static_cast<std::size_t>(m.width);
+  for (std::size_t y = 0; y < static_cast<std::size_t>(m.height); ++y) {
+    const std::uint8_t* src = &m.rgba[(static_cast<std::size_t>(m.height) - 1 - y) * w * 4];
+    std::uint8_t* dst = &image_.rgb[y * w * 3];
+    for (std::size_t x = 0; x < w; ++x) {
+      dst[3 * x] = src[4 * x];
+      dst[3 * x + 1] = src[4 * x + 1];
+      dst[3 * x + 2] = src[4 * x + 2];
+    }
+  }
+  return image_;
+}
+
+}  // namespace drivesim::visual

@@ -1,0 +1,30 @@
+# Tests of nonrt/visual (mirrors the source), and its benchmark.
+pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
+
+add_executable(nonrt_visual_test
+  pose_test.cpp
+  camera_test.cpp
+  histogram_test.cpp
+  database_test.cpp
+  scene_test.cpp
+  telemetry_test.cpp
+  renderer_test.cpp
+  visual_test_support.cpp)
+target_link_libraries(nonrt_visual_test PRIVATE drivesim_visual GTest::gtest_main)
+target_compile_definitions(nonrt_visual_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
+gtest_discover_tests(nonrt_visual_test TEST_PREFIX "visual." DISCOVERY_TIMEOUT 60)
+
+# The program as a process (offline on a small CSV, usage errors).
+add_executable(nonrt_visual_app_test app_test.cpp)
+target_link_libraries(nonrt_visual_app_test PRIVATE drivesim_visual GTest::gtest_main)
+target_compile_definitions(nonrt_visual_app_test PRIVATE
+  DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
+  DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(nonrt_visual_app_test drivesim-visual)
+gtest_discover_tests(nonrt_visual_app_test TEST_PREFIX "visual." DISCOVERY_TIMEOUT 30)
+
+# Benchmark (run: build/bin/visual_bench; figures in docs/visual.md).
+add_executable(visual_bench visual_bench.cpp visual_test_support.cpp)
+target_link_libraries(visual_bench PRIVATE drivesim_visual benchmark::benchmark GTest::gtest)
+target_compile_definitions(visual_bench PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
+set_target_properties(visual_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
