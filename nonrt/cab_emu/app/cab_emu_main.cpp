@@ -14,6 +14,7 @@
 #include <iostream>
 #include <limits>
 #include <optional>
+#include <random>
 #include <string>
 
 #include "drivesim/cab/cab_file.hpp"
@@ -63,6 +64,9 @@ options:
       --noise X         scale the encoders' noise of CAB_FILE by X (0: none; default 1)
       --seed N          the noise's seed instead of [emulator.encoders] seed
       --hands-off       nobody holds the wheel: only the motor moves it
+      --garbage-every N line noise for tests: after every Nth cycle write 1 … 48 random bytes
+                        (zeros included) and a corrupted copy of the last frame (seeded by
+                        --seed); the host must resynchronise without losing a good frame
   -v, --verbose         a status line every second (wheel, motor, instruments received)
   -q, --quiet           only errors (the pty path is still printed)
   -h, --help            this text
@@ -111,6 +115,7 @@ int main(int argc, char** argv) {
     kNoise,
     kSeed,
     kHandsOff,
+    kGarbage,
     kVersionOpt
   };
   static const option longopts[] = {{"link", required_argument, nullptr, kLink},
@@ -125,6 +130,7 @@ int main(int argc, char** argv) {
                                     {"noise", required_argument, nullptr, kNoise},
                                     {"seed", required_argument, nullptr, kSeed},
                                     {"hands-off", no_argument, nullptr, kHandsOff},
+                                    {"garbage-every", required_argument, nullptr, kGarbage},
                                     {"verbose", no_argument, nullptr, 'v'},
                                     {"quiet", no_argument, nullptr, 'q'},
                                     {"help", no_argument, nullptr, 'h'},
@@ -135,6 +141,7 @@ int main(int argc, char** argv) {
   std::optional<int> baud;
   double wait_s = 10, start_at = 0, duration_s = 0, noise_scale = 1;
   std::optional<std::uint64_t> seed;
+  std::uint64_t garbage_every = 0;
   bool loop = false, hands_on = true, verbose = false, quiet = false;
   opterr = 0;
   int c;
@@ -189,6 +196,13 @@ int main(int argc, char** argv) {
         if (s != std::floor(s) || s > 9e15)
           usage_error(std::string("--seed: '") + optarg + "' is not a whole number");
         seed = static_cast<std::uint64_t>(s);
+        break;
+      }
+      case kGarbage: {
+        const double n = parse_number("--garbage-every", optarg, 1);
+        if (n != std::floor(n) || n > 1e9)
+          usage_error(std::string("--garbage-every: '") + optarg + "' is not a whole number ≥ 1");
+        garbage_every = static_cast<std::uint64_t>(n);
         break;
       }
       case kHandsOff:
@@ -317,6 +331,8 @@ int main(int argc, char** argv) {
   std::uint64_t cycles = 0;
   int rc = 0;
   cab_emu::RoundTrip round_trip;
+  std::mt19937_64 noise_rng(es.noise.seed + 1);
+  std::uint64_t garbage_bursts = 0;
   const auto on_frame = [&](const protocol::CabFrame& f) {
     const std::int64_t t_rx = clock.now();
     fw.on_frame(f, t_rx);
@@ -349,6 +365,22 @@ int main(int argc, char** argv) {
     if (link.connected()) {
       if (link.send(in, kWriteTimeout) == serial::IoStatus::kOk)
         round_trip.sent(link.last_tx_seq(), clock.now());
+      if (garbage_every > 0 && cycles % garbage_every == 0) {
+        // Noise on the line between frames, then a frame with one byte flipped: the host's
+        // decoder drops both (framing / CRC) and the next good frame follows without a gap.
+        std::uint8_t junk[48 + protocol::kCabMaxFrameBytes];
+        const auto n = static_cast<std::size_t>(1 + noise_rng() % 48);
+        for (std::size_t i = 0; i < n; ++i)
+          junk[i] = static_cast<std::uint8_t>(noise_rng() % 4 == 0 ? 0 : noise_rng());
+        std::uint8_t frame[protocol::kCabMaxFrameBytes];
+        const std::size_t f = protocol::encode_cab_frame(in, link.last_tx_seq(), frame);
+        if (f > 4) {
+          frame[2 + noise_rng() % (f - 4)] ^= static_cast<std::uint8_t>(1u << (noise_rng() % 8));
+          std::memcpy(junk + n, frame, f);
+        }
+        link.port().write({junk, n + f}, kWriteTimeout);
+        ++garbage_bursts;
+      }
       if (now >= next_status) {
         link.send(fw.status(now, rx_errors(link.rx_counters())), kWriteTimeout);
         next_status += status_ns;
@@ -382,6 +414,8 @@ int main(int argc, char** argv) {
               << " torque and " << fw.host().instrument_frames << " instrument frames received, "
               << link.rx_counters().framing_errors + link.rx_counters().crc_errors
               << " bad frame(s)\n";
+  if (!quiet && garbage_bursts > 0)
+    std::cerr << "drivesim-cab-emu: " << garbage_bursts << " garbage burst(s) injected\n";
   if (!quiet && fw.host().torque_frames > 0)
     std::cerr << "drivesim-cab-emu: torque commands: largest " << fw.host().max_abs_torque_nm
               << " N·m, last " << fw.host().torque_nm << " N·m (motor "

@@ -366,6 +366,28 @@ TEST_F(CabProcess, ACoreThatStallsGetsTheTorqueRampedToZeroUntilItIsBack) {
   EXPECT_EQ(phase, 2) << slurp(dir_ / "emu.log");
 }
 
+TEST_F(CabProcess, GarbageOnTheLineIsRefusedWithoutLosingAnInput) {
+  // The emulator writes random bytes and a corrupted frame after every 7th cycle: drivesim-cab
+  // counts and logs them, loses no good frame, and the core never sees anything but the script.
+  const Result r = run(4, "sleep 2.5; kill -TERM $emu1; wait $emu1", "--garbage-every 7");
+  ASSERT_NE(r.out.find("core=0"), std::string::npos) << r.out << logs();
+  EXPECT_NE(r.out.find("cab=0"), std::string::npos) << r.out << logs();
+  const std::string emu = slurp(dir_ / "emu.log"), cab = slurp(dir_ / "cab.log");
+  EXPECT_NE(emu.find("garbage burst(s) injected"), std::string::npos) << emu;
+  EXPECT_NE(cab.find("bad frame(s) refused (last: "), std::string::npos) << cab;
+  EXPECT_NE(cab.find(" 0 frame(s) lost in sequence gaps"), std::string::npos) << cab;
+  const std::vector<Row> rows = read_csv(dir_ / "t.csv");
+  std::size_t fresh = 0;
+  for (const Row& x : rows) {
+    if (timed_out(x)) continue;
+    ++fresh;
+    ASSERT_LE(std::abs(x.throttle - 0.35), 0.5 * kAccelLsb + 1e-9) << "t = " << x.t;
+    ASSERT_LE(std::abs(x.steer), kDemoPeak + kHandsTolerance) << "t = " << x.t;
+    ASSERT_EQ(x.brake, 0.0) << "t = " << x.t;
+  }
+  EXPECT_GT(fresh, 1500u) << logs();
+}
+
 TEST_F(CabProcess, ClosedLoopVirtualDriverReadsTheCoresStateThroughTheEmulator) {
   // The emulator's virtual driver reads the vehicle state from the core's seqlock (same machine)
   // and drives it through the encoders and the link: the car pulls away under its throttle.
@@ -430,9 +452,10 @@ TEST_F(CabProcess, HelpUsageAndConfigurationErrors) {
     EXPECT_NE(help.out.find(o), std::string::npos) << o;
   const Result ehelp = sh(kBin + "/drivesim-cab-emu --help");
   EXPECT_EQ(ehelp.status, 0);
-  for (const char* o : {"--link", "--port", "--backend", "--baud", "--instance", "--wait",
-                        "--start-at", "--duration", "--loop", "--noise", "--seed", "--hands-off",
-                        "--verbose", "--quiet", "--help", "--version", "SCENARIO"})
+  for (const char* o :
+       {"--link", "--port", "--backend", "--baud", "--instance", "--wait", "--start-at",
+        "--duration", "--loop", "--noise", "--seed", "--hands-off", "--garbage-every", "--verbose",
+        "--quiet", "--help", "--version", "SCENARIO"})
     EXPECT_NE(ehelp.out.find(o), std::string::npos) << o;
 
   Result r = sh(kBin + "/drivesim-cab --frobnicate " + kCab);
