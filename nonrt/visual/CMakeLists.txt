@@ -18,14 +18,16 @@ add_library(drivesim_visual STATIC
   src/image.cpp
   src/telemetry.cpp
   src/renderer.cpp
+  src/live.cpp
 )
 target_include_directories(drivesim_visual PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(drivesim_visual PUBLIC drivesim_visual_core drivesim_driver drivesim_config
+                      drivesim_nonrt_common
                       PRIVATE PkgConfig::EGL PkgConfig::GLESV2 PkgConfig::PNG tinyobjloader::tinyobjloader)
 target_compile_definitions(drivesim_visual PRIVATE DRIVESIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 add_executable(drivesim-visual app/visual_main.cpp)
-target_link_libraries(drivesim-visual PRIVATE drivesim_visual drivesim_nonrt_common drivesim_version)
+target_link_libraries(drivesim-visual PRIVATE drivesim_visual drivesim_version)
 
 include(GNUInstallDirs)
 install(TARGETS drivesim-visual RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -25,6 +25,7 @@
 #include "drivesim/version.hpp"
 #include "drivesim/visual/database.hpp"
 #include "drivesim/visual/histogram.hpp"
+#include "drivesim/visual/live.hpp"
 #include "drivesim/visual/renderer.hpp"
 #include "drivesim/visual/scene.hpp"
 #include "drivesim/visual/telemetry.hpp"
@@ -88,15 +89,6 @@ double now_s() {
   timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
-
-void sleep_until_s(double t) {
-  timespec ts{};
-  ts.tv_sec = static_cast<time_t>(std::floor(t));
-  ts.tv_nsec = static_cast<long>((t - std::floor(t)) * 1e9);
-  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
-    if (g_stop.load()) return;
-  }
 }
 
 bool have_ffmpeg() { return std::system("command -v ffmpeg >/dev/null 2>&1") == 0; }
@@ -433,79 +425,56 @@ int main(int argc, char** argv) {
   }
 
   // Live mode.
-  std::optional<shm::Segment> seg_holder;
+  std::optional<shm::Segment> seg;
   try {
-    seg_holder.emplace(nonrt::attach_core(instance, wait_s, !quiet));
+    seg.emplace(nonrt::attach_core(instance, wait_s, !quiet));
   } catch (const std::exception& e) {
     std::fprintf(stderr, "drivesim-visual: %s\n", e.what());
     return 1;
   }
-  const shm::Segment& seg = *seg_holder;
-  const auto& cs = seg.as<shm::CoreSegment>();
-  const double period = 1.0 / fps;
-  visual::DelayEstimator delay(display_latency_ms >= 0 ? 1e-3 * display_latency_ms : period);
-  const double start = now_s();
-  std::size_t frames = 0, stale = 0, busy = 0;
-  std::uint64_t last_tick = UINT64_MAX;
-  double next = start;
-  double predicted_ms_sum = 0;
-  while (!g_stop.load()) {
-    if (duration_s > 0 && now_s() - start >= duration_s) break;
-    if (!nonrt::core_running(seg)) break;
-    sleep_until_s(next);
-    next += period;
-    if (now_s() > next) next = now_s() + period;  // late: do not try to catch up
-    shm::VehicleState vs{};
-    const shm::ReadStatus rs = cs.vehicle_state.load(vs);
-    if (rs == shm::ReadStatus::kNeverWritten) continue;
-    if (rs == shm::ReadStatus::kBusy) {
-      ++busy;
-      continue;
-    }
-    if (vs.tick == last_tick) ++stale;
-    last_tick = vs.tick;
-    // The state's time stamp on CLOCK_MONOTONIC: the loop's first deadline plus simulated time.
-    const double stamp =
-        1e-9 * static_cast<double>(cs.status.start_time_ns.load(std::memory_order_relaxed) +
-                                   vs.sim_time_ns);
-    const double t_now = now_s();
-    const double age = std::max(0.0, t_now - stamp);
-    const double lead = delay.delay_s(age);
-    const visual::Pose pose =
-        predict_on ? visual::predict(visual::pose_of(vs), visual::motion_of(vs), lead)
-                   : visual::pose_of(vs);
-    const double a = now_s();
-    const visual::Image& img = renderer->render(pose, 1e-9 * static_cast<double>(vs.sim_time_ns));
-    const double b = now_s();
-    delay.add_render_time(b - a);
-    render_hist.add(1e3 * (b - a));
-    age_hist.add(1e3 *
-                 (age + (b - a) + (display_latency_ms >= 0 ? 1e-3 * display_latency_ms : period)));
-    predicted_ms_sum += 1e3 * lead;
-    if (out_dir) {
+  visual::LiveOptions lo;
+  lo.fps = fps;
+  lo.duration_s = duration_s;
+  lo.predict = predict_on;
+  lo.display_latency_s = display_latency_ms >= 0 ? 1e-3 * display_latency_ms : -1;
+  lo.stop = &g_stop;
+  std::size_t saved = 0;
+  bool save_failed = false;
+  const auto every = static_cast<std::uint64_t>(std::max(1.0, fps * 2));
+  std::uint64_t n = 0;
+  lo.on_frame = [&](const visual::LiveFrame& f, const visual::Image& img) {
+    if (out_dir && !save_failed) {
       try {
-        visual::write_png(frame_name(frames), img);
+        visual::write_png(frame_name(saved++), img);
       } catch (const std::exception& e) {
         std::fprintf(stderr, "drivesim-visual: %s\n", e.what());
-        return 1;
+        save_failed = true;
+        g_stop.store(true);
       }
     }
-    ++frames;
-    if (!quiet && frames % static_cast<std::size_t>(std::max(1.0, fps * 2)) == 0) {
+    if (!quiet && ++n % every == 0) {
       std::fprintf(stderr,
-                   "  frame %zu  tick %llu  x %.1f y %.1f m  state age %.1f ms  render %.1f ms\n",
-                   frames, static_cast<unsigned long long>(vs.tick), vs.x_m, vs.y_m, 1e3 * age,
-                   1e3 * (b - a));
+                   "  frame %llu  tick %llu  x %.1f y %.1f m  state age %.1f ms  lead %.1f ms  "
+                   "render %.1f ms\n",
+                   static_cast<unsigned long long>(n),
+                   static_cast<unsigned long long>(f.state.tick), f.drawn.x_m, f.drawn.y_m,
+                   1e3 * f.state_age_s, 1e3 * f.lead_s, 1e3 * f.render_s);
     }
-  }
+  };
+  const visual::LiveSummary sum = visual::render_live(*renderer, *seg, lo);
+  render_hist = sum.render_ms;
+  age_hist = sum.age_at_display_ms;
   std::printf(
-      "drivesim-visual live: %zu frames in %.2f s (%.1f frames/s, display rate %g), %zu repeated "
-      "states, %zu busy reads; prediction %s (mean lead %.1f ms)\n%s%s",
-      frames, now_s() - start, static_cast<double>(frames) / std::max(1e-9, now_s() - start), fps,
-      stale, busy, predict_on ? "on" : "off",
-      frames ? predicted_ms_sum / static_cast<double>(frames) : 0.0,
-      render_hist.report("render time", false).c_str(),
+      "drivesim-visual live: %llu frames in %.2f s (%.1f frames/s, display rate %g; %llu late), "
+      "%llu repeated states, %llu busy reads; prediction %s (mean lead %.1f ms); ended: %s\n%s%s",
+      static_cast<unsigned long long>(sum.frames), sum.wall_s,
+      static_cast<double>(sum.frames) / std::max(1e-9, sum.wall_s), fps,
+      static_cast<unsigned long long>(sum.late_frames),
+      static_cast<unsigned long long>(sum.repeated_states),
+      static_cast<unsigned long long>(sum.busy_reads), predict_on ? "on" : "off", sum.mean_lead_ms,
+      visual::live_end_name(sum.end), render_hist.report("render time", false).c_str(),
       age_hist.report("state age at display", false).c_str());
   write_hist();
-  return 0;
+  if (save_failed) return 1;
+  return sum.end == visual::LiveEnd::kNoState ? 1 : 0;
 }

@@ -9,6 +9,7 @@ add_executable(nonrt_visual_test
   scene_test.cpp
   telemetry_test.cpp
   renderer_test.cpp
+  live_test.cpp
   visual_test_support.cpp)
 target_link_libraries(nonrt_visual_test PRIVATE drivesim_visual GTest::gtest_main)
 target_compile_definitions(nonrt_visual_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
