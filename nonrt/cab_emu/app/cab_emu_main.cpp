@@ -394,7 +394,8 @@ int main(int argc, char** argv) {
                 << " rad (driver " << want.steering_wheel_angle_rad << "), motor "
                 << fw.wheel().motor_nm << " N·m" << (fw.host_timeout() ? " (host timeout)" : "")
                 << ", torque frames " << h.torque_frames << ", instruments " << h.instrument_frames
-                << " (speed " << h.instruments.speed_mps_x100 / 100.0 << " m/s)\n";
+                << " (speed " << h.instruments.speed_mps_x100 / 100.0 << " m/s, lamps 0x"
+                << std::hex << h.instruments.lamps << std::dec << ")\n";
     }
     if (seg && cycles % 100 == 0 && sc.closed_loop() && !nonrt::core_running(*seg)) {
       std::cerr << "drivesim-cab-emu: the core stopped; exiting\n";

@@ -119,9 +119,9 @@ class CabProcess : public ::testing::Test {
         << "set -u\n"
         << kBin << "/drivesim-core -q --config " << kRig << " --instance " << instance_
         << " --duration " << core_s << " > " << d << "/core.log 2>&1 & core=$!\n"
-        << "emu() { " << kBin << "/drivesim-cab-emu " << emu_flags
-        << " --noise 0 --start-at 9.5 --link " << d << "/cab.pty " << kCab << " " << kDemo << " > "
-        << d << "/$1.out 2> " << d << "/$1.log & }\n"
+        << "emu() { " << kBin << "/drivesim-cab-emu " << emu_flags << " --noise 0 --start-at "
+        << start_at_ << " --link " << d << "/cab.pty " << kCab << " " << scenario_ << " > " << d
+        << "/$1.out 2> " << d << "/$1.log & }\n"
         << "emu emu; emu1=$!\n"
         << "w=0; while { [ ! -e /dev/shm/drivesim." << instance_ << ".core ] || [ ! -e " << d
         << "/cab.pty ]; } && [ $w -lt 200 ]; do sleep 0.05; w=$((w+1)); done\n"
@@ -136,6 +136,7 @@ class CabProcess : public ::testing::Test {
   }
   fs::path dir_;
   std::string instance_;
+  std::string scenario_ = kDemo, start_at_ = "9.5";  // the emulator's driver in run()
 };
 
 TEST_F(CabProcess, ScriptedInputsArriveThenTheCoreGoesSafeWhenTheCabIsPulled) {
@@ -386,6 +387,44 @@ TEST_F(CabProcess, GarbageOnTheLineIsRefusedWithoutLosingAnInput) {
     ASSERT_EQ(x.brake, 0.0) << "t = " << x.t;
   }
   EXPECT_GT(fresh, 1500u) << logs();
+}
+
+TEST_F(CabProcess, TheCabsEstopLatchesInTheCoreAndLightsThePanel) {
+  // A script pressing the e-stop button after 1.5 s: the core latches it (fault bit 2) and applies
+  // safe inputs while the cab is still sending; the panel's rig e-stop lamp comes on.
+  scenario_ = (dir_ / "estop.toml").string();
+  start_at_ = "0";
+  std::ofstream(scenario_) << "[scenario]\nname = \"cab e-stop\"\nduration_s = 10.0\n"
+                              "[driver]\nkind = \"script\"\nrate_hz = 500\n"
+                              "[[driver.point]]\nt_s = 0.0\nthrottle = 0.3\n"
+                              "[[driver.point]]\nt_s = 1.5\nthrottle = 0.3\nestop = true\n";
+  const Result r = run(4, "sleep 3; kill -TERM $emu1; wait $emu1", "-v");
+  ASSERT_NE(r.out.find("core=0"), std::string::npos) << r.out << logs();
+  const std::vector<Row> rows = read_csv(dir_ / "t.csv");
+  const auto first =
+      std::find_if(rows.begin(), rows.end(), [](const Row& x) { return x.fault & 4u; });
+  ASSERT_NE(first, rows.end()) << "no e-stop latched\n" << logs();
+  std::size_t before = 0;
+  for (auto it = rows.begin(); it != first; ++it)
+    if (!timed_out(*it)) {
+      ++before;
+      EXPECT_LE(std::abs(it->throttle - 0.3), 0.5 * kAccelLsb + 1e-9) << "t = " << it->t;
+    }
+  EXPECT_GT(before, 300u) << "the script's throttle before the button";
+  for (auto it = first; it != rows.end(); ++it) {
+    ASSERT_TRUE(it->fault & 4u) << "latched: t = " << it->t;
+    ASSERT_EQ(it->throttle, 0.0) << "t = " << it->t;
+    ASSERT_GE(it->brake, kSafeBrake) << "t = " << it->t;
+  }
+  // The emulator's status lines: the panel's lamps with the rig e-stop lamp (bit 9, 0x200).
+  std::istringstream el(slurp(dir_ / "emu.log"));
+  bool lamp = false;
+  for (std::string line; std::getline(el, line);) {
+    const auto at = line.find("lamps 0x");
+    if (at != std::string::npos)
+      lamp |= (std::stoul(line.substr(at + 8), nullptr, 16) & 0x200u) != 0;
+  }
+  EXPECT_TRUE(lamp) << slurp(dir_ / "emu.log");
 }
 
 TEST_F(CabProcess, ClosedLoopVirtualDriverReadsTheCoresStateThroughTheEmulator) {
