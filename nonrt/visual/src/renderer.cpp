@@ -38,11 +38,12 @@ void main() {
 }
 )";
 
-// Lighting: ambient + sun (Lambert, two-sided) by day; at night a dim ambient plus two headlamp
-// spots (smooth cone edge, 1/d² fall-off capped at 2, and a flattened cosine, cos^0.3, so the
-// road lit at grazing incidence reads as it does to a driver: a real road scatters forward).
-// Procedural textures for asphalt and grass. Distance fog after Koschmieder: extinction σ = 3/V for
-// a visibility V (5 % contrast threshold), the colour mixed towards the fog colour by exp(−σ·d).
+// Lighting: ambient + sun (Lambert, two-sided) by day; at night a dim ambient plus two
+// dipped-beam headlamp spots: a smooth cone edge, a cut-off at the lamps' horizon (15 % above
+// it), 1/d² fall-off capped at 1.5, and a wrapped cosine 0.4 + 0.6·cos so that a road lit at
+// grazing incidence reads as it does to a driver (a real road scatters forward). Procedural
+// textures for asphalt and grass. Distance fog after Koschmieder: extinction σ = 3/V for a
+// visibility V (5 % contrast threshold), the colour mixed towards the fog colour by exp(−σ·d).
 const char* kFragment = R"(#version 300 es
 precision highp float;
 in vec3 v_world;
@@ -58,6 +59,7 @@ uniform vec3 u_fog_colour;
 uniform int u_night;
 uniform vec3 u_lamp_pos[2];
 uniform vec3 u_lamp_dir;
+uniform vec3 u_lamp_up;
 uniform float u_lamp_cos_outer;
 uniform float u_lamp_cos_inner;
 uniform float u_lamp_intensity;
@@ -92,7 +94,10 @@ void main() {
       float d = max(length(L), 0.5);
       vec3 l = L / d;
       float spot = smoothstep(u_lamp_cos_outer, u_lamp_cos_inner, dot(-l, u_lamp_dir));
-      light += vec3(1.0, 0.97, 0.9) * min(u_lamp_intensity / (d * d), 2.0) * spot * pow(max(dot(n, l), 0.0), 0.3);
+      // Dipped beam: a cut-off at the lamp's horizon, 15 % of the light above it.
+      spot *= 1.0 - 0.85 * smoothstep(-0.005, 0.02, dot(-l, u_lamp_up));
+      light += vec3(1.0, 0.97, 0.9) * min(u_lamp_intensity / (d * d), 1.5) * spot *
+               (0.4 + 0.6 * max(dot(n, l), 0.0));
     }
     if (v_material == 3) light *= 1.6;  // retro-reflective paint
   }
@@ -361,6 +366,7 @@ const Image& Renderer::render(const Pose& vehicle, double /*t_s*/) {
   const double aim = m.lamps.aim_down_deg * kDeg;
   const Eigen::Vector3f lamp_dir =
       (rv * Eigen::Vector3d(std::cos(aim), 0, -std::sin(aim))).cast<float>();
+  const Eigen::Vector3f lamp_up = (rv * Eigen::Vector3d::UnitZ()).cast<float>();
   const auto cos_outer = static_cast<float>(std::cos(m.lamps.half_angle_deg * kDeg));
   const auto cos_inner = static_cast<float>(std::cos(0.6 * m.lamps.half_angle_deg * kDeg));
 
@@ -406,6 +412,7 @@ const Image& Renderer::render(const Pose& vehicle, double /*t_s*/) {
     glUniform1i(m.loc(m.program, "u_night"), night ? 1 : 0);
     glUniform3fv(m.loc(m.program, "u_lamp_pos"), 2, lamp_pos[0].data());
     glUniform3fv(m.loc(m.program, "u_lamp_dir"), 1, lamp_dir.data());
+    glUniform3fv(m.loc(m.program, "u_lamp_up"), 1, lamp_up.data());
     glUniform1f(m.loc(m.program, "u_lamp_cos_outer"), cos_outer);
     glUniform1f(m.loc(m.program, "u_lamp_cos_inner"), cos_inner);
     glUniform1f(m.loc(m.program, "u_lamp_intensity"), static_cast<float>(m.lamps.intensity));

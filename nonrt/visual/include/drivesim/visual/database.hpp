@@ -54,7 +54,7 @@ struct Headlights {
   Eigen::Vector3d left_m{2.0, 0.65, 0.1};  // lamp position from the CG, vehicle frame [m]
   double half_angle_deg = 22;              // cone half-angle (full intensity inside 60 % of it)
   double aim_down_deg = 1.5;               // beam axis below the vehicle's x axis [deg]
-  double intensity = 2500;  // light at 1 m on the beam axis (×1/d², capped at 2) [-]
+  double intensity = 2500;  // light at 1 m on the beam axis (×1/d², capped at 1.5) [-]
 };
 
 struct VisualDatabase {
