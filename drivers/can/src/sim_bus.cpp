@@ -242,9 +242,12 @@ IoStatus SimBus::receive(Frame& out, std::int64_t timeout_ns) noexcept {
       const std::int64_t due = queue_[head_].timestamp_ns + options_.delay_ns;
       if (due - now < wait) wait = due - now;
     }
+    // ppoll with the remaining time to the nanosecond: poll()'s whole milliseconds would round a
+    // 0.3 ms wait up to 1 ms and break the "never longer than the timeout" rule.
     pollfd p{fd_, POLLIN, 0};
-    const int ms = static_cast<int>((wait + 999'999) / 1'000'000);
-    if (::poll(&p, peer_closed_ ? 0 : 1, ms) < 0 && errno != EINTR) {
+    const timespec ts{static_cast<time_t>(wait / 1'000'000'000),
+                      static_cast<long>(wait % 1'000'000'000)};
+    if (::ppoll(&p, peer_closed_ ? 0 : 1, &ts, nullptr) < 0 && errno != EINTR) {
       errno_ = errno;
       return IoStatus::kError;
     }

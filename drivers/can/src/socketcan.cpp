@@ -173,9 +173,10 @@ IoStatus SocketCanBus::receive(Frame& out, std::int64_t timeout_ns) noexcept {
         return errno_ == ENETDOWN || errno_ == ENODEV ? IoStatus::kClosed : IoStatus::kError;
       const std::int64_t left = deadline - monotonic_ns();
       if (left <= 0) return IoStatus::kTimeout;
-      pollfd p{fd_, POLLIN, 0};
-      const int ms = static_cast<int>((left + 999'999) / 1'000'000);
-      const int r = ::poll(&p, 1, ms);
+      pollfd p{fd_, POLLIN, 0};  // ppoll: the timeout to the nanosecond (poll() rounds to ms)
+      const timespec ts{static_cast<time_t>(left / 1'000'000'000),
+                        static_cast<long>(left % 1'000'000'000)};
+      const int r = ::ppoll(&p, 1, &ts, nullptr);
       if (r < 0 && errno != EINTR) {
         errno_ = errno;
         return IoStatus::kError;

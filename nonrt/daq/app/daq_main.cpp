@@ -284,7 +284,7 @@ int main(int argc, char** argv) {
   std::int64_t max_late = 0;
   std::uint64_t last_cmd_seq = 0;
   std::int64_t last_enable_ns = INT64_MIN / 2;
-  bool cleared = false, core_gone = false, aligned = false;
+  bool cleared = false, core_gone = false, aligned = false, was_late = false;
   std::optional<pd::DaqState> shown_state;
   std::uint16_t shown_faults = 0;
   bool shown_link = false;
@@ -330,9 +330,12 @@ int main(int argc, char** argv) {
     const std::int64_t late = now - next;
     max_late = std::max(max_late, late);
     if (late > kPeriod) ++late_cycles;
-    if (late > pd::kFeedbackTimeoutNs)
+    // A stall worth a line (the core's feedback timeout is of this order): once per run of
+    // late cycles, at its start.
+    if (late > pd::kFeedbackTimeoutNs && !was_late)
       std::printf("drivesim-daq: %.3f s: cycle woke %.3f ms late\n",
                   1e-9 * static_cast<double>(now - start), 1e-6 * static_cast<double>(late));
+    was_late = late > kPeriod;
     // What arrived since the last cycle.
     while (receive_into(0) == can::IoStatus::kOk) {
     }
@@ -368,7 +371,8 @@ int main(int argc, char** argv) {
       }
     }
     // The DAQ's answer to this cycle.
-    const std::int64_t answer_by = now + kAnswerWait;
+    // (from the cycle's deadline: a late cycle does not wait, it catches up)
+    const std::int64_t answer_by = next + kAnswerWait;
     while (!fba.sample_ready()) {
       const std::int64_t left = answer_by - mono_ns();
       if (left <= 0) break;

@@ -68,6 +68,9 @@ options:
   -d, --duration S       stop after S seconds (default: until SIGINT/SIGTERM)
       --rt-priority N    SCHED_FIFO priority N (1 .. 99) with mlockall; if refused, say so and
                          continue SCHED_OTHER (default: SCHED_OTHER)
+      --trace FILE       write every cycle as CSV: t_s, state (0 disabled, 1 enabled, 3 watchdog
+                         hold), engaged, parked, len_1_m … len_6_m, vel_1_mps … vel_6_mps,
+                         valve_1 … valve_6 (the homing trace of a watchdog drill)
   -q, --quiet            no per-second status lines (state changes and the summary remain)
   -h, --help             this text
       --version          print the version
@@ -131,11 +134,12 @@ const char* state_name(pd::DaqState s) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  enum { kStart = 256, kRtPriority, kVersionOpt };
+  enum { kStart = 256, kRtPriority, kTrace, kVersionOpt };
   static const option longopts[] = {{"config", required_argument, nullptr, 'c'},
                                     {"start", required_argument, nullptr, kStart},
                                     {"duration", required_argument, nullptr, 'd'},
                                     {"rt-priority", required_argument, nullptr, kRtPriority},
+                                    {"trace", required_argument, nullptr, kTrace},
                                     {"quiet", no_argument, nullptr, 'q'},
                                     {"help", no_argument, nullptr, 'h'},
                                     {"version", no_argument, nullptr, kVersionOpt},
@@ -143,6 +147,7 @@ int main(int argc, char** argv) {
   std::optional<fs::path> config_file;
   std::optional<std::string> start_opt;
   std::optional<double> duration_s;
+  std::optional<std::string> trace_path;
   int rt_priority = 0;
   bool quiet = false;
   opterr = 0;
@@ -162,6 +167,9 @@ int main(int argc, char** argv) {
         break;
       case kRtPriority:
         rt_priority = static_cast<int>(number("--rt-priority", optarg, 1, 99));
+        break;
+      case kTrace:
+        trace_path = optarg;
         break;
       case 'q':
         quiet = true;
@@ -207,6 +215,23 @@ int main(int argc, char** argv) {
   if (!bus) {
     std::cerr << "drivesim-rig-sim: " << err << "\n";
     return 1;
+  }
+  std::FILE* trace = nullptr;
+  if (trace_path) {
+    trace = std::fopen(trace_path->c_str(), "w");
+    if (!trace) {
+      std::cerr << "drivesim-rig-sim: --trace " << *trace_path << ": " << std::strerror(errno)
+                << "\n";
+      return 1;
+    }
+    std::fputs("t_s,state,engaged,parked", trace);
+    for (const char* k : {"len_%d_m", "vel_%d_mps", "valve_%d"})
+      for (int i = 1; i <= 6; ++i) {
+        char b[24];
+        std::snprintf(b, sizeof b, k, i);
+        std::fprintf(trace, ",%s", b);
+      }
+    std::fputc('\n', trace);
   }
   static const can::Filter kFilters[] = {{pd::kControlId, 0x7FF}, {pd::kValveCommandId0, 0x7FE}};
   if (!bus->set_filters(kFilters)) std::cerr << "drivesim-rig-sim: the bus refused the filters\n";
@@ -273,6 +298,17 @@ int main(int argc, char** argv) {
       if (bus->send(out[i]) != can::IoStatus::kOk) ++send_failed;
     for (int i = 0; i < motion::kActuatorCount; ++i)
       max_speed = std::max(max_speed, std::abs(daq.plant().out[i].velocity_mps));
+    if (trace) {
+      std::fprintf(trace, "%.6f,%d,%d,%d", t_of(now), static_cast<int>(daq.state()),
+                   daq.engaged() ? 1 : 0, daq.parked() ? 1 : 0);
+      for (int i = 0; i < motion::kActuatorCount; ++i)
+        std::fprintf(trace, ",%.6f", daq.plant().out[i].length_m);
+      for (int i = 0; i < motion::kActuatorCount; ++i)
+        std::fprintf(trace, ",%.5f", daq.plant().out[i].velocity_mps);
+      for (int i = 0; i < motion::kActuatorCount; ++i)
+        std::fprintf(trace, ",%.5f", daq.valve_command()[i]);
+      std::fputc('\n', trace);
+    }
     if (daq.state() != shown_state) {
       line(daq.state() == pd::DaqState::kWatchdogHold ? "watchdog engaged" : "state", now);
       shown_state = daq.state();
@@ -312,6 +348,7 @@ int main(int argc, char** argv) {
     }
   }
 
+  if (trace) std::fclose(trace);
   const rig_sim::SimDaqCounters& n = daq.counters();
   const can::BusStatus bs = bus->status();
   const std::int64_t now = mono_ns();

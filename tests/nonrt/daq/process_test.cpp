@@ -117,18 +117,19 @@ class DaqProcess : public ::testing::Test {
   std::string p(const char* name) const { return (dir_ / name).string(); }
   // The shell lines starting each process in the background ($RS, $CORE, $DAQ hold their pids),
   // the core running for core_s, the rig-sim for rig_sim_s.
-  std::string start_all(double core_s, double rig_sim_s) const {
+  std::string start_all(double core_s, double rig_sim_s, bool trace = false) const {
     const std::string wait_seg = "w=0; while [ ! -e /dev/shm/drivesim." + instance_ +
                                  ".core ] && [ $w -lt 200 ]; do sleep 0.05; w=$((w+1)); done; ";
     return kBin + "/drivesim-rig-sim -q -c " + p("rig_sim.toml") + " -d " +
-           std::to_string(rig_sim_s) + " --rt-priority 70 > " + p("rig_sim.log") +
-           " 2>&1 & RS=$!; " + kBin + "/drivesim-core --config " + p("rig.toml") + " --instance " +
-           instance_ + " --duration " + std::to_string(core_s) + " > " + p("core.log") +
-           " 2>&1 & CORE=$!; " + wait_seg + kBin + "/drivesim-daq -c " + p("daq.toml") +
-           " --instance " + instance_ + " --rt-priority 75 > " + p("daq.log") + " 2>&1 & DAQ=$!; " +
-           kBin + "/drivesim-driver -q --instance " + instance_ + " " + kDemo + " > " +
-           p("driver.log") + " 2>&1 & " + kBin + "/drivesim record -q --instance " + instance_ +
-           " --csv " + p("rec.csv") + " > " + p("record.log") + " 2>&1 & ";
+           std::to_string(rig_sim_s) + (trace ? " --trace " + p("trace.csv") : std::string()) +
+           " --rt-priority 70 > " + p("rig_sim.log") + " 2>&1 & RS=$!; " + kBin +
+           "/drivesim-core --config " + p("rig.toml") + " --instance " + instance_ +
+           " --duration " + std::to_string(core_s) + " > " + p("core.log") + " 2>&1 & CORE=$!; " +
+           wait_seg + kBin + "/drivesim-daq -c " + p("daq.toml") + " --instance " + instance_ +
+           " --rt-priority 75 > " + p("daq.log") + " 2>&1 & DAQ=$!; " + kBin +
+           "/drivesim-driver -q --instance " + instance_ + " " + kDemo + " > " + p("driver.log") +
+           " 2>&1 & " + kBin + "/drivesim record -q --instance " + instance_ + " --csv " +
+           p("rec.csv") + " > " + p("record.log") + " 2>&1 & ";
   }
   std::string logs() const {
     return "\n--- core\n" + slurp(dir_ / "core.log") + "--- daq\n" + slurp(dir_ / "daq.log") +
@@ -236,7 +237,7 @@ TEST_F(DaqProcess, CoreKilledTheRigSimWatchdogParksAtNeutral) {
 
 TEST_F(DaqProcess, CoreStoppedTheBridgeSendsNothingAndTheRigSimWatchdogParks) {
   const Result r =
-      sh(start_all(20, 18) + "sleep 9; kill -STOP $CORE; sleep 6; kill -CONT $CORE; wait");
+      sh(start_all(20, 18, true) + "sleep 9; kill -STOP $CORE; sleep 6; kill -CONT $CORE; wait");
   ASSERT_EQ(r.status, 0) << r.out << logs();
   const std::string rs = slurp(dir_ / "rig_sim.log"), daq = slurp(dir_ / "daq.log");
   EXPECT_NE(rs.find("parked at neutral by the watchdog"), std::string::npos) << logs();
@@ -250,6 +251,47 @@ TEST_F(DaqProcess, CoreStoppedTheBridgeSendsNothingAndTheRigSimWatchdogParks) {
   const Rec rec = read_csv(p("rec.csv"));
   ASSERT_FALSE(rec.rows.empty()) << logs();
   EXPECT_EQ(static_cast<int>(rec.rows.back()[rec.col("daq_engaged")]), 1) << logs();
+
+  // The homing trace: from the take-over the struts stay inside their stroke, no faster than
+  // the homing profile allows (0.15 m/s, or the speed they had when the watchdog took over,
+  // braked), and end at neutral (1.78122 m for the seed platform).
+  const Rec tr = read_csv(p("trace.csv"));
+  ASSERT_GT(tr.rows.size(), 1000u) << logs();
+  const std::size_t eng = tr.col("engaged"), parked = tr.col("parked"), t = tr.col("t_s");
+  std::size_t k0 = 0;
+  while (k0 < tr.rows.size() && tr.rows[k0][eng] == 0) ++k0;
+  ASSERT_LT(k0, tr.rows.size()) << logs();
+  ASSERT_GT(k0, 0u);
+  double v0 = 0, vmax = 0, lmin = 10, lmax = 0, step = 0, t_park = -1;
+  for (int i = 1; i <= 6; ++i) {
+    const std::string n = std::to_string(i);
+    v0 = std::max(v0, std::abs(tr.rows[k0 - 1][tr.col("vel_" + n + "_mps")]));
+    step = std::max(
+        step, std::abs(tr.rows[k0][tr.col("valve_" + n)] - tr.rows[k0 - 1][tr.col("valve_" + n)]));
+  }
+  for (std::size_t k = k0; k < tr.rows.size(); ++k) {
+    for (int i = 1; i <= 6; ++i) {
+      const std::string n = std::to_string(i);
+      vmax = std::max(vmax, std::abs(tr.rows[k][tr.col("vel_" + n + "_mps")]));
+      lmin = std::min(lmin, tr.rows[k][tr.col("len_" + n + "_m")]);
+      lmax = std::max(lmax, tr.rows[k][tr.col("len_" + n + "_m")]);
+    }
+    if (t_park < 0 && tr.rows[k][parked] != 0) t_park = tr.rows[k][t];
+  }
+  EXPECT_GE(lmin, 1.40) << logs();
+  EXPECT_LE(lmax, 2.20) << logs();
+  EXPECT_LE(vmax, std::max(v0, 0.15) + 0.03) << logs();
+  ASSERT_GT(t_park, 0) << logs();
+  double err = 0;
+  for (int i = 1; i <= 6; ++i)
+    err = std::max(err,
+                   std::abs(tr.rows.back()[tr.col("len_" + std::to_string(i) + "_m")] - 1.78122));
+  EXPECT_LT(err, 1e-3) << logs();
+  std::printf(
+      "[ figures ] SIGSTOP drill: watchdog took over at %.3f s (strut speed %.3f m/s, "
+      "largest valve step %.4f), parked %.3f s later, fastest strut %.3f m/s, struts "
+      "%.4f … %.4f m, final error %.3f mm\n",
+      tr.rows[k0][t], v0, step, t_park - tr.rows[k0][t], vmax, lmin, lmax, err * 1e3);
 }
 
 TEST(DaqPrograms, HelpVersionAndBadUsage) {
