@@ -49,8 +49,8 @@ rig-sim file ([bus]; normally the simulated bus to drivesim-daq). Each cycle it
     Position frames (every cycle), Pressure frames (chamber a on even, b on odd counters),
     Status (every 10th cycle and on a fault) and Fault frames (on each new fault).
 A cycle runs when the host's pair completes (so feedback follows a command within
-microseconds), else on its own 1 kHz clock (CLOCK_MONOTONIC, 2 ms while commands come, 1 ms once
-they stopped); the plant steps the elapsed time. It prints a status line every second (unless
+microseconds), else on its own 1 kHz clock (an absolute CLOCK_MONOTONIC grid; the first own step
+2 ms after the last pair); the plant steps the elapsed time. It prints a status line every second (unless
 --quiet) and at once on a state change (enabled, watchdog engaged, parked), and a summary at exit
 (SIGINT/SIGTERM or --duration).
 
@@ -268,7 +268,6 @@ int main(int argc, char** argv) {
   const std::int64_t end =
       duration_s ? start + static_cast<std::int64_t>(*duration_s * 1e9) : INT64_MAX;
   std::int64_t last_step = start;
-  std::int64_t last_pair = INT64_MIN / 2;
   std::uint64_t send_failed = 0, self_paced = 0, rx_closed = 0;
   std::array<can::Frame, rig_sim::kMaxFramesPerCycle> out{};
   pd::DaqState shown_state = daq.state();
@@ -323,14 +322,17 @@ int main(int argc, char** argv) {
     }
   };
 
+  // The own clock: an absolute 1 ms grid while commands are absent; a step on a command pair
+  // puts the next own step 2 ms after it (the host's next pair normally comes first).
+  std::int64_t due = start + pd::kCyclePeriodNs;
   while (!g_stop.load()) {
     std::int64_t now = mono_ns();
     if (now >= end) break;
-    const bool commands_coming = now - last_pair < 10'000'000;
-    const std::int64_t due = last_step + (commands_coming ? 2 : 1) * pd::kCyclePeriodNs;
     if (now >= due) {
       ++self_paced;
       do_step(now);
+      due += pd::kCyclePeriodNs;
+      if (now - due > 10 * pd::kCyclePeriodNs) due = now + pd::kCyclePeriodNs;  // far behind
       continue;
     }
     can::Frame f;
@@ -338,8 +340,8 @@ int main(int argc, char** argv) {
     if (s == can::IoStatus::kOk) {
       now = mono_ns();
       if (daq.accept(f, t_of(now))) {
-        last_pair = now;
         do_step(now);
+        due = now + 2 * pd::kCyclePeriodNs;
       }
     } else if (s != can::IoStatus::kTimeout) {
       ++rx_closed;
