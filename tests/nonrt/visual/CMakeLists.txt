@@ -15,13 +15,13 @@ target_link_libraries(nonrt_visual_test PRIVATE drivesim_visual GTest::gtest_mai
 target_compile_definitions(nonrt_visual_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 gtest_discover_tests(nonrt_visual_test TEST_PREFIX "visual." DISCOVERY_TIMEOUT 60)
 
-# The program as a process (offline on a small CSV, usage errors).
+# The program as a process (offline on a small CSV and on drivesim offline's output, usage errors).
 add_executable(nonrt_visual_app_test app_test.cpp)
 target_link_libraries(nonrt_visual_app_test PRIVATE drivesim_visual GTest::gtest_main)
 target_compile_definitions(nonrt_visual_app_test PRIVATE
   DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
   DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-add_dependencies(nonrt_visual_app_test drivesim-visual)
+add_dependencies(nonrt_visual_app_test drivesim-visual drivesim)
 gtest_discover_tests(nonrt_visual_app_test TEST_PREFIX "visual." DISCOVERY_TIMEOUT 30)
 
 # Benchmark (run: build/bin/visual_bench; figures in docs/visual.md).
@@ -29,3 +29,14 @@ add_executable(visual_bench visual_bench.cpp visual_test_support.cpp)
 target_link_libraries(visual_bench PRIVATE drivesim_visual benchmark::benchmark GTest::gtest)
 target_compile_definitions(visual_bench PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 set_target_properties(visual_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# Live mode against a real drivesim-core and drivesim-driver (shared memory, wall-clock time:
+# run alone, like the integration tests).
+add_executable(nonrt_visual_live_test live_process_test.cpp)
+target_link_libraries(nonrt_visual_live_test PRIVATE GTest::gtest_main)
+target_compile_definitions(nonrt_visual_live_test PRIVATE
+  DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
+  DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(nonrt_visual_live_test drivesim-visual drivesim-core drivesim-driver)
+gtest_discover_tests(nonrt_visual_live_test TEST_PREFIX "visual." DISCOVERY_TIMEOUT 30
+                     PROPERTIES RUN_SERIAL TRUE)

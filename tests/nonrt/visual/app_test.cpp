@@ -94,6 +94,28 @@ TEST(App, OfflineRunWritesFramesAndASummary) {
   EXPECT_FALSE(fs::exists(dir / "frames/frame_00011.png"));
 }
 
+// The contract with drivesim offline: its DIR/telemetry.csv renders as it is.
+TEST(App, RendersDrivesimOfflineOutput) {
+  const fs::path dir = fs::temp_directory_path() / "drivesim_visual_app_offline";
+  fs::remove_all(dir);
+  const std::string scen =
+      std::string(DRIVESIM_SOURCE_DIR) + "/config/scenarios/iso3888-1-double-lane-change.toml";
+  const std::string off = std::string(DRIVESIM_BIN_DIR) + "/drivesim offline --scenario " + scen +
+                          " --duration 2 --no-motion --out " + (dir / "run").string() + " 2>&1";
+  FILE* p = popen(off.c_str(), "r");
+  std::array<char, 4096> buf{};
+  std::string log;
+  while (fgets(buf.data(), buf.size(), p)) log += buf.data();
+  ASSERT_EQ(pclose(p), 0) << log;
+  const ProcResult r =
+      run("--scenario " + scen + " --telemetry " + (dir / "run/telemetry.csv").string() +
+          " --out " + (dir / "frames").string() + " --fps 5 --size 64x48 --no-video");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("11 frames (0.00 … 2.00 s at 5 fps)"), std::string::npos) << r.out;
+  EXPECT_TRUE(fs::exists(dir / "frames/frame_00010.png"));
+  fs::remove_all(dir);
+}
+
 TEST(App, MissingTelemetryColumnIsNamed) {
   const fs::path dir = fs::temp_directory_path() / "drivesim_visual_app_test2";
   fs::create_directories(dir);
