@@ -484,4 +484,38 @@ TEST(DaqOverSimBus, AHostPositionLoopThroughTheFramesMovesThePlatform) {
   EXPECT_EQ(f.daq.counters().command_pairs, 6000u);
 }
 
+TEST(DaqOverSimBus, LostFramesAreCountedAsGapsAndTheLinkCarriesOn) {
+  can::SimBusOptions lossy;
+  lossy.drop_every_n = 7;  // every 7th frame the DAQ sends is lost
+  auto [host, dev] = can::SimBus::pair({}, lossy);
+  ASSERT_TRUE(host && dev);
+  Far f;
+  daq::CommandEncoder enc;
+  daq::FeedbackAssembler a(areas());
+  host->send(enc.control(pd::DaqCommand::kEnable));
+  shm::ActuatorFeedback fb{};
+  for (int k = 0; k < 2000; ++k) {
+    std::array<can::Frame, 2> cmd;
+    enc.encode(command(static_cast<std::uint64_t>(k + 1), 0.0, 0), true, cmd);
+    host->send(cmd[0]);
+    host->send(cmd[1]);
+    can::Frame fr;
+    while (dev->receive(fr, 0) == can::IoStatus::kOk) f.daq.accept(fr, f.t);
+    f.cycle();
+    for (std::size_t i = 0; i < f.n; ++i) dev->send(f.out[i]);
+    while (host->receive(fr, 0) == can::IoStatus::kOk) a.accept(fr, k);
+    a.take(fb, k);
+  }
+  a.update_counter_totals();
+  const daq::FeedbackCounters& n = a.counters();
+  EXPECT_GT(n.gaps, 100u);      // position frames lost show as counter gaps …
+  EXPECT_EQ(n.gaps, n.lost);    // … one counter at a time (never two in a row here)
+  EXPECT_GT(n.samples, 1000u);  // … and the cycles whose pair survived still publish
+  EXPECT_LT(n.samples, 2000u);
+  EXPECT_EQ(n.stale, 0u);
+  EXPECT_EQ(n.refused, 0u);
+  EXPECT_EQ(f.daq.state(), pd::DaqState::kEnabled);  // commands were never lost: no watchdog
+  EXPECT_FALSE(f.daq.engaged());
+}
+
 }  // namespace

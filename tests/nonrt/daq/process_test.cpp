@@ -12,6 +12,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -111,7 +112,8 @@ class DaqProcess : public ::testing::Test {
                                          << dev_sock << "\"\npeer = \"" << host_sock << "\"\n";
   }
   void TearDown() override {
-    if (!HasFailure()) fs::remove_all(dir_);
+    // Kept on failure, or when DRIVESIM_KEEP_TEST_DIR is set (to look at the traces).
+    if (!HasFailure() && !std::getenv("DRIVESIM_KEEP_TEST_DIR")) fs::remove_all(dir_);
     fs::remove("/dev/shm/drivesim." + instance_ + ".core");
   }
   std::string p(const char* name) const { return (dir_ / name).string(); }
@@ -237,7 +239,7 @@ TEST_F(DaqProcess, CoreKilledTheRigSimWatchdogParksAtNeutral) {
 
 TEST_F(DaqProcess, CoreStoppedTheBridgeSendsNothingAndTheRigSimWatchdogParks) {
   const Result r =
-      sh(start_all(20, 18, true) + "sleep 9; kill -STOP $CORE; sleep 6; kill -CONT $CORE; wait");
+      sh(start_all(20, 18, true) + "sleep 11; kill -STOP $CORE; sleep 5; kill -CONT $CORE; wait");
   ASSERT_EQ(r.status, 0) << r.out << logs();
   const std::string rs = slurp(dir_ / "rig_sim.log"), daq = slurp(dir_ / "daq.log");
   EXPECT_NE(rs.find("parked at neutral by the watchdog"), std::string::npos) << logs();
@@ -246,15 +248,17 @@ TEST_F(DaqProcess, CoreStoppedTheBridgeSendsNothingAndTheRigSimWatchdogParks) {
   ASSERT_TRUE(
       std::regex_search(daq, m, std::regex(R"(\(([0-9]+) cycles without a new core tick\))")))
       << logs();
-  EXPECT_GT(std::stoull(m[1]), 3000u) << logs();  // the 6 s the core was stopped
+  EXPECT_GT(std::stoull(m[1]), 3000u) << logs();  // the 5 s the core was stopped
   // The core, continued, sees the DAQ's watchdog engaged in the feedback.
   const Rec rec = read_csv(p("rec.csv"));
   ASSERT_FALSE(rec.rows.empty()) << logs();
   EXPECT_EQ(static_cast<int>(rec.rows.back()[rec.col("daq_engaged")]), 1) << logs();
 
-  // The homing trace: from the take-over the struts stay inside their stroke, no faster than
-  // the homing profile allows (0.15 m/s, or the speed they had when the watchdog took over,
-  // braked), and end at neutral (1.78122 m for the seed platform).
+  // The homing trace: from the take-over the struts stay inside the stroke less the supervisor's
+  // 20 mm limit margin, move no faster than the in-process chain does after an injected core
+  // stall (docs/motion/chain.md: ≤ 0.27 m/s; the valves hold the core's last command for the
+  // 50 ms before the take-over, then the park brakes and moves at the homing profile's 0.15 m/s),
+  // and end at neutral (1.78122 m for the seed platform).
   const Rec tr = read_csv(p("trace.csv"));
   ASSERT_GT(tr.rows.size(), 1000u) << logs();
   const std::size_t eng = tr.col("engaged"), parked = tr.col("parked"), t = tr.col("t_s");
@@ -278,9 +282,9 @@ TEST_F(DaqProcess, CoreStoppedTheBridgeSendsNothingAndTheRigSimWatchdogParks) {
     }
     if (t_park < 0 && tr.rows[k][parked] != 0) t_park = tr.rows[k][t];
   }
-  EXPECT_GE(lmin, 1.40) << logs();
-  EXPECT_LE(lmax, 2.20) << logs();
-  EXPECT_LE(vmax, std::max(v0, 0.15) + 0.03) << logs();
+  EXPECT_GE(lmin, 1.42) << logs();
+  EXPECT_LE(lmax, 2.18) << logs();
+  EXPECT_LE(vmax, 0.3) << logs();
   ASSERT_GT(t_park, 0) << logs();
   double err = 0;
   for (int i = 1; i <= 6; ++i)
