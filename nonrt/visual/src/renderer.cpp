@@ -234,7 +234,13 @@ struct Renderer::Impl {
   void make_current() const {
     if (eglGetCurrentContext() != context) eglMakeCurrent(display, pbuffer, pbuffer, context);
   }
-  GLint loc(GLuint p, const char* name) const { return glGetUniformLocation(p, name); }
+  // Uniform locations, resolved once at configure time (no string look-ups per frame).
+  struct Uniforms {
+    GLint w_ambient, w_eye, w_fog_colour, w_fog_sigma, w_grass_scale, w_lamp_cos_inner,
+        w_lamp_cos_outer, w_lamp_dir, w_lamp_intensity, w_lamp_pos, w_lamp_up, w_model, w_night,
+        w_sun_colour, w_sun_dir, w_viewproj, s_fog_colour, s_fog_sigma, s_horizon, s_inv_viewproj,
+        s_night, s_sun_colour, s_sun_dir, s_zenith;
+  } u{};
 };
 
 Renderer::Renderer(const SceneModel& scene, const VisualDatabase& db, const CameraConfig& camera,
@@ -291,6 +297,33 @@ Renderer::Renderer(const SceneModel& scene, const VisualDatabase& db, const Came
 
   m.program = link(kVertex, kFragment);
   m.sky = link(kSkyVertex, kSkyFragment);
+  {
+    Impl::Uniforms& u = m.u;
+    u.w_ambient = glGetUniformLocation(m.program, "u_ambient");
+    u.w_eye = glGetUniformLocation(m.program, "u_eye");
+    u.w_fog_colour = glGetUniformLocation(m.program, "u_fog_colour");
+    u.w_fog_sigma = glGetUniformLocation(m.program, "u_fog_sigma");
+    u.w_grass_scale = glGetUniformLocation(m.program, "u_grass_scale");
+    u.w_lamp_cos_inner = glGetUniformLocation(m.program, "u_lamp_cos_inner");
+    u.w_lamp_cos_outer = glGetUniformLocation(m.program, "u_lamp_cos_outer");
+    u.w_lamp_dir = glGetUniformLocation(m.program, "u_lamp_dir");
+    u.w_lamp_intensity = glGetUniformLocation(m.program, "u_lamp_intensity");
+    u.w_lamp_pos = glGetUniformLocation(m.program, "u_lamp_pos");
+    u.w_lamp_up = glGetUniformLocation(m.program, "u_lamp_up");
+    u.w_model = glGetUniformLocation(m.program, "u_model");
+    u.w_night = glGetUniformLocation(m.program, "u_night");
+    u.w_sun_colour = glGetUniformLocation(m.program, "u_sun_colour");
+    u.w_sun_dir = glGetUniformLocation(m.program, "u_sun_dir");
+    u.w_viewproj = glGetUniformLocation(m.program, "u_viewproj");
+    u.s_fog_colour = glGetUniformLocation(m.sky, "u_fog_colour");
+    u.s_fog_sigma = glGetUniformLocation(m.sky, "u_fog_sigma");
+    u.s_horizon = glGetUniformLocation(m.sky, "u_horizon");
+    u.s_inv_viewproj = glGetUniformLocation(m.sky, "u_inv_viewproj");
+    u.s_night = glGetUniformLocation(m.sky, "u_night");
+    u.s_sun_colour = glGetUniformLocation(m.sky, "u_sun_colour");
+    u.s_sun_dir = glGetUniformLocation(m.sky, "u_sun_dir");
+    u.s_zenith = glGetUniformLocation(m.sky, "u_zenith");
+  }
   m.world.upload(scene.world);
   m.hood.upload(scene.hood);
   m.lighting = db.lighting;
@@ -386,39 +419,39 @@ const Image& Renderer::render(const Pose& vehicle, double /*t_s*/) {
     glDisable(GL_DEPTH_TEST);
     glUseProgram(m.sky);
     const Eigen::Matrix4f inv = vp.inverse();
-    glUniformMatrix4fv(m.loc(m.sky, "u_inv_viewproj"), 1, GL_FALSE, inv.data());
+    glUniformMatrix4fv(m.u.s_inv_viewproj, 1, GL_FALSE, inv.data());
     const Rgb& zen = night ? L.sky_zenith_night : L.sky_zenith_day;
     const Rgb& hor = night ? L.sky_horizon_night : L.sky_horizon_day;
-    glUniform3fv(m.loc(m.sky, "u_zenith"), 1, zen.data());
-    glUniform3fv(m.loc(m.sky, "u_horizon"), 1, hor.data());
-    glUniform3fv(m.loc(m.sky, "u_sun_dir"), 1, sun.data());
-    glUniform3fv(m.loc(m.sky, "u_sun_colour"), 1, L.sun_colour.data());
-    glUniform1f(m.loc(m.sky, "u_fog_sigma"), sigma);
-    glUniform3fv(m.loc(m.sky, "u_fog_colour"), 1, fog.data());
-    glUniform1i(m.loc(m.sky, "u_night"), night ? 1 : 0);
+    glUniform3fv(m.u.s_zenith, 1, zen.data());
+    glUniform3fv(m.u.s_horizon, 1, hor.data());
+    glUniform3fv(m.u.s_sun_dir, 1, sun.data());
+    glUniform3fv(m.u.s_sun_colour, 1, L.sun_colour.data());
+    glUniform1f(m.u.s_fog_sigma, sigma);
+    glUniform3fv(m.u.s_fog_colour, 1, fog.data());
+    glUniform1i(m.u.s_night, night ? 1 : 0);
     glBindVertexArray(m.world.vao);
     glDrawArrays(GL_TRIANGLES, 0, 3);
 
     glEnable(GL_DEPTH_TEST);
     glDepthFunc(GL_LEQUAL);
     glUseProgram(m.program);
-    glUniformMatrix4fv(m.loc(m.program, "u_viewproj"), 1, GL_FALSE, vp.data());
-    glUniform3fv(m.loc(m.program, "u_eye"), 1, eye.data());
-    glUniform3fv(m.loc(m.program, "u_sun_dir"), 1, sun.data());
-    glUniform3fv(m.loc(m.program, "u_sun_colour"), 1, L.sun_colour.data());
-    glUniform3fv(m.loc(m.program, "u_ambient"), 1, amb.data());
-    glUniform1f(m.loc(m.program, "u_fog_sigma"), sigma);
-    glUniform3fv(m.loc(m.program, "u_fog_colour"), 1, fog.data());
-    glUniform1i(m.loc(m.program, "u_night"), night ? 1 : 0);
-    glUniform3fv(m.loc(m.program, "u_lamp_pos"), 2, lamp_pos[0].data());
-    glUniform3fv(m.loc(m.program, "u_lamp_dir"), 1, lamp_dir.data());
-    glUniform3fv(m.loc(m.program, "u_lamp_up"), 1, lamp_up.data());
-    glUniform1f(m.loc(m.program, "u_lamp_cos_outer"), cos_outer);
-    glUniform1f(m.loc(m.program, "u_lamp_cos_inner"), cos_inner);
-    glUniform1f(m.loc(m.program, "u_lamp_intensity"), static_cast<float>(m.lamps.intensity));
-    glUniform1f(m.loc(m.program, "u_grass_scale"), m.grass_scale);
+    glUniformMatrix4fv(m.u.w_viewproj, 1, GL_FALSE, vp.data());
+    glUniform3fv(m.u.w_eye, 1, eye.data());
+    glUniform3fv(m.u.w_sun_dir, 1, sun.data());
+    glUniform3fv(m.u.w_sun_colour, 1, L.sun_colour.data());
+    glUniform3fv(m.u.w_ambient, 1, amb.data());
+    glUniform1f(m.u.w_fog_sigma, sigma);
+    glUniform3fv(m.u.w_fog_colour, 1, fog.data());
+    glUniform1i(m.u.w_night, night ? 1 : 0);
+    glUniform3fv(m.u.w_lamp_pos, 2, lamp_pos[0].data());
+    glUniform3fv(m.u.w_lamp_dir, 1, lamp_dir.data());
+    glUniform3fv(m.u.w_lamp_up, 1, lamp_up.data());
+    glUniform1f(m.u.w_lamp_cos_outer, cos_outer);
+    glUniform1f(m.u.w_lamp_cos_inner, cos_inner);
+    glUniform1f(m.u.w_lamp_intensity, static_cast<float>(m.lamps.intensity));
+    glUniform1f(m.u.w_grass_scale, m.grass_scale);
     const Eigen::Matrix4f identity = Eigen::Matrix4f::Identity();
-    glUniformMatrix4fv(m.loc(m.program, "u_model"), 1, GL_FALSE, identity.data());
+    glUniformMatrix4fv(m.u.w_model, 1, GL_FALSE, identity.data());
     m.world.draw();
     // The hood rides with the car; cleared depth so the road never pokes through it.
     glClear(GL_DEPTH_BUFFER_BIT);
@@ -426,7 +459,7 @@ const Image& Renderer::render(const Pose& vehicle, double /*t_s*/) {
     model.topLeftCorner<3, 3>() = rv;
     model.topRightCorner<3, 1>() = cg;
     const Eigen::Matrix4f modelf = model.cast<float>();
-    glUniformMatrix4fv(m.loc(m.program, "u_model"), 1, GL_FALSE, modelf.data());
+    glUniformMatrix4fv(m.u.w_model, 1, GL_FALSE, modelf.data());
     m.hood.draw();
   }
   glBindVertexArray(0);

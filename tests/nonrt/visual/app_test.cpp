@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -113,6 +114,27 @@ TEST(App, RendersDrivesimOfflineOutput) {
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_NE(r.out.find("11 frames (0.00 … 2.00 s at 5 fps)"), std::string::npos) << r.out;
   EXPECT_TRUE(fs::exists(dir / "frames/frame_00010.png"));
+  fs::remove_all(dir);
+}
+
+// With ffmpeg on the PATH the frames also become an MP4 (skipped without ffmpeg).
+TEST(App, WritesAnMp4WhenFfmpegIsInstalled) {
+  if (std::system("command -v ffmpeg >/dev/null 2>&1") != 0) GTEST_SKIP() << "ffmpeg not installed";
+  const fs::path dir = fs::temp_directory_path() / "drivesim_visual_app_mp4";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  {
+    std::ofstream csv(dir / "telemetry.csv");
+    csv << "t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad\n";
+    for (int i = 0; i <= 100; ++i) csv << i * 0.01 << "," << 0.2 * i << ",0,0.58,0,0,0\n";
+  }
+  const ProcResult r =
+      run("--scenario " + kScenario + " --telemetry " + (dir / "telemetry.csv").string() +
+          " --out " + (dir / "out").string() + " --fps 10 --size 64x48");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("video "), std::string::npos) << r.out;
+  ASSERT_TRUE(fs::exists(dir / "out/run.mp4")) << r.out;
+  EXPECT_GT(fs::file_size(dir / "out/run.mp4"), 500u);
   fs::remove_all(dir);
 }
 
