@@ -1,6 +1,7 @@
 // drivesim-cab-emu: the driver cab's microcontroller in software, on a pseudo-terminal (or a
 // given port), driven by a scenario's driver. (Non-real-time process; docs/cab.md.)
 
+#include <fcntl.h>
 #include <getopt.h>
 #include <signal.h>
 #include <sys/stat.h>
@@ -52,7 +53,8 @@ SIGINT/SIGTERM.
 
 options:
       --link PATH       also make PATH a symlink to the pty (replaced if it is a symlink; removed
-                        on exit), a stable name for drivesim-cab --port across restarts
+                        on exit), a stable name for drivesim-cab --port across restarts; it
+                        points at /proc/PID/fd/N, so it dies with the emulator, even killed -9
       --port PATH       use this serial port instead of a pty (a real cable to a host)
       --backend NAME    termios (default) | libserialport, for --port
       --baud N          line rate for --port (default: CAB_FILE's [link] baud)
@@ -269,6 +271,7 @@ int main(int argc, char** argv) {
 
   // The port: a new pty (the default), or a given one.
   std::unique_ptr<serial::Port> port;
+  int link_fd = -1;  // our descriptor of the pty slave that --link points at
   serial::PortSettings ps = cf.link.port;
   if (port_path) {
     ps.path = *port_path;
@@ -292,8 +295,15 @@ int main(int argc, char** argv) {
         }
         ::unlink(link_path->c_str());
       }
-      if (::symlink(ps.path.c_str(), link_path->c_str()) != 0) {
-        std::cerr << "drivesim-cab-emu: --link " << *link_path << ": symlink to " << ps.path
+      // The link points at this process's own descriptor of the pty (/proc/PID/fd/N, which opens
+      // the same /dev/pts/N), not at /dev/pts/N: it dies with the emulator, even killed -9, and
+      // never leads a reconnecting host to a pty the kernel has since given to someone else.
+      link_fd = ::open(ps.path.c_str(), O_RDWR | O_NOCTTY | O_CLOEXEC);
+      const std::string target =
+          link_fd >= 0 ? "/proc/" + std::to_string(::getpid()) + "/fd/" + std::to_string(link_fd)
+                       : ps.path;
+      if (::symlink(target.c_str(), link_path->c_str()) != 0) {
+        std::cerr << "drivesim-cab-emu: --link " << *link_path << ": symlink to " << target
                   << " failed: " << std::strerror(errno) << "\n";
         return 1;
       }
@@ -429,5 +439,6 @@ int main(int argc, char** argv) {
               << " echoes\n";
   link.port().close();
   if (link_path) ::unlink(link_path->c_str());
+  if (link_fd >= 0) ::close(link_fd);
   return rc;
 }

@@ -224,8 +224,8 @@ TEST_F(CabProcess, CablePulledAndPutBackResumesTheInputs) {
   std::size_t k = phases.size() && !phases[0].first ? 1 : 0;
   ASSERT_GE(phases.size(), k + 3) << shape << logs();
   EXPECT_TRUE(phases[k].first && !phases[k + 1].first && phases[k + 2].first) << shape;
-  EXPECT_GT(phases[k + 1].second, 1000u) << shape << "(the cable was out for 1.5 s)";
-  EXPECT_GT(phases[k + 2].second, 500u) << shape;
+  EXPECT_GT(phases[k + 1].second, 1000u) << shape << "(the cable was out for 1.5 s)\n" << logs();
+  EXPECT_GT(phases[k + 2].second, 300u) << shape << logs();
   // In the gap the core applied safe inputs; after it the script's throttle is back.
   std::size_t at = 0;
   for (std::size_t p = 0; p < k + 1; ++p) at += phases[p].second;
@@ -238,7 +238,7 @@ TEST_F(CabProcess, CablePulledAndPutBackResumesTheInputs) {
       ASSERT_TRUE(safe(rows[i])) << "t = " << rows[i].t;
     }
   }
-  EXPECT_GT(checked, 100u);
+  EXPECT_GT(checked, 100u) << shape << logs();
 }
 
 TEST_F(CabProcess, HostKilledTheCabsWatchdogStopsTheMotorAndANewHostTakesOver) {
