@@ -298,6 +298,37 @@ TEST_F(DaqProcess, CoreStoppedTheBridgeSendsNothingAndTheRigSimWatchdogParks) {
       tr.rows[k0][t], v0, step, t_park - tr.rows[k0][t], vmax, lmin, lmax, err * 1e3);
 }
 
+TEST_F(DaqProcess, AfterTheWatchdogParkedANewBridgeWithClearFaultsHandsTheRigBack) {
+  const std::string wait_seg = "w=0; while [ ! -e /dev/shm/drivesim." + instance_ +
+                               ".core ] && [ $w -lt 200 ]; do sleep 0.05; w=$((w+1)); done; ";
+  const std::string core = kBin + "/drivesim-core -q --config " + p("rig.toml") + " --instance " +
+                           instance_ + " --duration 8 ";
+  const std::string bridge =
+      kBin + "/drivesim-daq -q -c " + p("daq.toml") + " --instance " + instance_ + " ";
+  // First session: the core homes the rig and stops; the DAQ's watchdog parks it. Second session:
+  // a new core and a bridge told to clear the DAQ's faults.
+  const Result r = sh(
+      kBin + "/drivesim-rig-sim -q -c " + p("rig_sim.toml") + " -d 20 > " + p("rig_sim.log") +
+      " 2>&1 & " + core + "> " + p("core.log") + " 2>&1 & " + wait_seg + bridge + "> " +
+      p("daq.log") + " 2>&1; wait $!; sleep 1; rm -f /dev/shm/drivesim." + instance_ + ".core; " +
+      core + "> " + p("core2.log") + " 2>&1 & " + wait_seg + bridge + "--clear-faults > " +
+      p("daq2.log") + " 2>&1 & " + kBin + "/drivesim record -q --instance " + instance_ +
+      " --csv " + p("rec.csv") + " > " + p("record.log") + " 2>&1; wait");
+  ASSERT_EQ(r.status, 0) << r.out << logs() << slurp(dir_ / "daq2.log");
+  const std::string rs = slurp(dir_ / "rig_sim.log"), daq2 = slurp(dir_ / "daq2.log");
+  const auto engaged = rs.find("watchdog engaged");
+  ASSERT_NE(engaged, std::string::npos) << logs();
+  EXPECT_NE(rs.find("state: disabled", engaged), std::string::npos) << logs();
+  EXPECT_NE(rs.find("state: enabled", engaged), std::string::npos) << logs();
+  const auto hold = daq2.find("DAQ watchdog hold, faults 0x0004");
+  ASSERT_NE(hold, std::string::npos) << daq2;
+  EXPECT_NE(daq2.find("DAQ enabled, faults 0x0000", hold), std::string::npos) << daq2;
+  // The second core homes and parks the rig through it (the first park was the watchdog's).
+  const Rec rec = read_csv(p("rec.csv"));
+  const std::vector<int> s = states(rec);
+  EXPECT_TRUE(contains_in_order(s, {0, 1, 2})) << str(s) << logs() << daq2;
+}
+
 TEST(DaqPrograms, HelpVersionAndBadUsage) {
   for (const char* prog : {"drivesim-daq", "drivesim-rig-sim"}) {
     const Result h = sh(kBin + "/" + prog + " --help");
