@@ -24,10 +24,11 @@ target_include_directories(drivesim_visual PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/in
 target_link_libraries(drivesim_visual PUBLIC drivesim_visual_core drivesim_driver drivesim_config
                       drivesim_nonrt_common
                       PRIVATE PkgConfig::EGL PkgConfig::GLESV2 PkgConfig::PNG tinyobjloader::tinyobjloader)
-target_compile_definitions(drivesim_visual PRIVATE DRIVESIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+include(GNUInstallDirs)
+target_compile_definitions(drivesim_visual PRIVATE DRIVESIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                           DRIVESIM_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/drivesim")
 
 add_executable(drivesim-visual app/visual_main.cpp)
 target_link_libraries(drivesim-visual PRIVATE drivesim_visual drivesim_version)
 
-include(GNUInstallDirs)
 install(TARGETS drivesim-visual RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -11,6 +11,9 @@
 #ifndef DRIVESIM_SOURCE_DIR
 #define DRIVESIM_SOURCE_DIR "."
 #endif
+#ifndef DRIVESIM_DATA_DIR
+#define DRIVESIM_DATA_DIR "/usr/local/share/drivesim"
+#endif
 
 namespace drivesim::visual {
 
@@ -192,6 +195,9 @@ VisualDatabase load_database(const std::filesystem::path& manifest) {
 std::filesystem::path default_database_path() {
   if (const char* e = std::getenv("DRIVESIM_VISUAL"); e && *e) return e;
   if (std::filesystem::exists("config/visual/visual.toml")) return "config/visual/visual.toml";
+  const std::filesystem::path installed =
+      std::filesystem::path(DRIVESIM_DATA_DIR) / "config/visual/visual.toml";
+  if (std::filesystem::exists(installed)) return installed;
   return std::filesystem::path(DRIVESIM_SOURCE_DIR) / "config/visual/visual.toml";
 }
 

@@ -78,7 +78,7 @@ struct VisualDatabase {
 // Throws config::ConfigError (file:line:col: key '…': rule) or std::runtime_error for a mesh.
 VisualDatabase load_database(const std::filesystem::path& manifest);
 // The shipped manifest: $DRIVESIM_VISUAL, else config/visual/visual.toml in the working directory,
-// else the one of the source tree.
+// else the installed one (<datadir>/drivesim/config/visual/visual.toml), else the source tree's.
 std::filesystem::path default_database_path();
 
 // An OBJ file (tinyobjloader; triangulated; colours from the materials' Kd, normals from the
