@@ -108,6 +108,43 @@ TEST(Renderer, RoadCentreColumnMatchesTheLateralOffset) {
   }
 }
 
+// On a steady 10 % grade, a car pitched with the road (nose up by atan 0.1) sees the road as on
+// the flat: the centre line lands in the same columns as the pinhole model says for a level road.
+TEST(Renderer, GradedRoadFromAPitchedCarLooksLevel) {
+  std::string road = kCentreLineRoad;
+  road.replace(road.find("[road]\n"), 7, "[road]\ngrade_pct = 10.0\n");
+  const driver::Scenario s = test::scenario(road);
+  const VisualDatabase db = test::shipped_database();
+  const SceneModel sc = build_scene(s, db, bare());
+  const CameraConfig cam = test::test_camera();
+  DRIVESIM_RENDERER_OR_SKIP(r, sc, db, cam, Environment{});
+  const double fx = cam.focal_x_px(), fy = cam.focal_y_px();
+  const double theta = std::atan(0.1);
+  for (double d : {-1.0, 1.75}) {
+    road::RoadHint hint;
+    Pose p;
+    p.x_m = 0;  // station 100 (the road starts at x = -100)
+    p.y_m = d;
+    p.z_m = s.road.height(100.0, d, hint);
+    p.pitch_rad = -theta;  // nose up the hill
+    const Image& img = r->render(p, 0);
+    for (int row : {150, 170}) {
+      // Along the slope, the distance of the row's ground point for an eye 1.2 m off the surface.
+      const double dist = fy * 1.2 / (row + 0.5 - 0.5 * cam.height_px);
+      const double expected = 0.5 * cam.width_px + fx * d / dist;
+      double sum = 0, n = 0;
+      for (int x = 0; x < img.width; ++x) {
+        if (img.luma(x, row) > 150) {
+          sum += x + 0.5;
+          n += 1;
+        }
+      }
+      ASSERT_GT(n, 0) << "no paint in row " << row << " at offset " << d;
+      EXPECT_NEAR(sum / n, expected, 1.0) << "offset " << d << " m, row " << row;
+    }
+  }
+}
+
 // Sum of |luma difference| between a scene with one tree and the same scene without it.
 double object_contrast(const char* road, double fog_m) {
   const VisualDatabase db = test::shipped_database();
