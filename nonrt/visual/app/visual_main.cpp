@@ -58,6 +58,7 @@ Live (a running drivesim-core's vehicle state, at the display rate):
   --fov HxV             one channel's field of view in degrees (default 42x32, the seed paper's)
   --channels N          channels side by side, each HxV, turned by H degrees from each other
   --eye X,Y,Z           the driver's eye from the CG, vehicle frame (x fwd, y left, z up) [m]
+  --msaa N              multisample anti-aliasing with N samples (0: off, the default)
   --fog M               distance fog with a meteorological visibility of M metres
   --no-fog              no fog, whatever the scenario says
   --night               night (dark sky, headlight cones); --day: day
@@ -104,7 +105,7 @@ int main(int argc, char** argv) {
   std::optional<bool> night;
   std::optional<std::pair<int, int>> size;
   std::optional<std::pair<double, double>> fov;
-  std::optional<int> channels;
+  std::optional<int> channels, msaa;
   std::optional<Eigen::Vector3d> eye;
   std::string instance = "default";
 
@@ -132,6 +133,7 @@ int main(int argc, char** argv) {
     kNoPredict,
     kDisplayLatency,
     kHistogram,
+    kMsaa,
     kVersionOpt
   };
   const option opts[] = {{"scenario", required_argument, nullptr, kScenario},
@@ -157,6 +159,7 @@ int main(int argc, char** argv) {
                          {"no-predict", no_argument, nullptr, kNoPredict},
                          {"display-latency-ms", required_argument, nullptr, kDisplayLatency},
                          {"histogram", required_argument, nullptr, kHistogram},
+                         {"msaa", required_argument, nullptr, kMsaa},
                          {"quiet", no_argument, nullptr, 'q'},
                          {"version", no_argument, nullptr, kVersionOpt},
                          {"help", no_argument, nullptr, 'h'},
@@ -254,6 +257,10 @@ int main(int argc, char** argv) {
       case kHistogram:
         histogram_file = optarg;
         break;
+      case kMsaa:
+        msaa = std::atoi(optarg);
+        if (*msaa < 0 || *msaa > 16) return bad("--msaa must be 0 … 16");
+        break;
       case 'q':
         quiet = true;
         break;
@@ -297,6 +304,7 @@ int main(int argc, char** argv) {
     cam.channel_yaw_deg.clear();
   }
   if (eye) cam.eye_m = *eye;
+  if (msaa) cam.msaa_samples = *msaa;
   visual::Environment env = visual::environment_of(scen);
   if (fog) env.fog_visibility_m = *fog;
   if (no_fog) env.fog_visibility_m = 0;

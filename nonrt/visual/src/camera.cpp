@@ -39,6 +39,7 @@ void CameraConfig::validate() const {
     bad("channel_yaw_deg needs one angle per channel");
   }
   if (!eye_m.allFinite()) bad("eye point must be finite");
+  if (msaa_samples < 0 || msaa_samples > 16) bad("msaa_samples must be 0 … 16");
   if (!(near_m > 0 && far_m > near_m)) bad("need 0 < near < far");
 }
 

@@ -120,6 +120,8 @@ VisualDatabase load_database(const std::filesystem::path& manifest) {
                      static_cast<std::size_t>(cam.channels));
     }
     cam.eye_m = vec3(*c, "eye_m", cam.eye_m, {-10, 10});
+    cam.msaa_samples =
+        static_cast<int>(c->integer("msaa_samples", 0, 16, "samples", cam.msaa_samples));
     cam.near_m = c->number("near_m", {0.01, 10}, "m", cam.near_m);
     cam.far_m = c->number("far_m", {100, 1e6}, "m", cam.far_m);
     c->finish();

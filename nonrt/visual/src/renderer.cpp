@@ -5,6 +5,7 @@
 #include <GLES3/gl3.h>
 
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <numbers>
@@ -224,6 +225,8 @@ struct Renderer::Impl {
   EGLContext context = EGL_NO_CONTEXT;
   EGLSurface pbuffer = EGL_NO_SURFACE;
   GLuint program = 0, sky = 0, fbo = 0, colour_rb = 0, depth_rb = 0;
+  GLuint msaa_fbo = 0, msaa_colour = 0, msaa_depth = 0;  // multisampled target, resolved into fbo
+  GLsizei samples = 0;
   GpuMesh world, hood;
   Lighting lighting;
   Headlights lamps;
@@ -345,6 +348,27 @@ Renderer::Renderer(const SceneModel& scene, const VisualDatabase& db, const Came
   if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
     throw std::runtime_error("visual: the off-screen framebuffer is incomplete");
   }
+  if (camera_.msaa_samples > 1) {
+    GLint max_samples = 0;
+    glGetIntegerv(GL_MAX_SAMPLES, &max_samples);
+    m.samples = std::min<GLsizei>(camera_.msaa_samples, max_samples);
+  }
+  if (m.samples > 1) {
+    glGenFramebuffers(1, &m.msaa_fbo);
+    glBindFramebuffer(GL_FRAMEBUFFER, m.msaa_fbo);
+    glGenRenderbuffers(1, &m.msaa_colour);
+    glBindRenderbuffer(GL_RENDERBUFFER, m.msaa_colour);
+    glRenderbufferStorageMultisample(GL_RENDERBUFFER, m.samples, GL_RGBA8, m.width, m.height);
+    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, m.msaa_colour);
+    glGenRenderbuffers(1, &m.msaa_depth);
+    glBindRenderbuffer(GL_RENDERBUFFER, m.msaa_depth);
+    glRenderbufferStorageMultisample(GL_RENDERBUFFER, m.samples, GL_DEPTH_COMPONENT24, m.width,
+                                     m.height);
+    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, m.msaa_depth);
+    if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
+      throw std::runtime_error("visual: the multisampled framebuffer is incomplete");
+    }
+  }
   m.rgba.resize(static_cast<std::size_t>(m.width) * static_cast<std::size_t>(m.height) * 4);
   image_.width = m.width;
   image_.height = m.height;
@@ -363,6 +387,9 @@ Renderer::~Renderer() {
     if (m.fbo) glDeleteFramebuffers(1, &m.fbo);
     if (m.colour_rb) glDeleteRenderbuffers(1, &m.colour_rb);
     if (m.depth_rb) glDeleteRenderbuffers(1, &m.depth_rb);
+    if (m.msaa_fbo) glDeleteFramebuffers(1, &m.msaa_fbo);
+    if (m.msaa_colour) glDeleteRenderbuffers(1, &m.msaa_colour);
+    if (m.msaa_depth) glDeleteRenderbuffers(1, &m.msaa_depth);
     eglMakeCurrent(m.display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
     eglDestroyContext(m.display, m.context);
     if (m.pbuffer != EGL_NO_SURFACE) eglDestroySurface(m.display, m.pbuffer);
@@ -403,7 +430,7 @@ const Image& Renderer::render(const Pose& vehicle, double /*t_s*/) {
   const auto cos_outer = static_cast<float>(std::cos(m.lamps.half_angle_deg * kDeg));
   const auto cos_inner = static_cast<float>(std::cos(0.6 * m.lamps.half_angle_deg * kDeg));
 
-  glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
+  glBindFramebuffer(GL_FRAMEBUFFER, m.samples > 1 ? m.msaa_fbo : m.fbo);
   glDisable(GL_CULL_FACE);
   glDepthMask(GL_TRUE);
   glClearColor(0, 0, 0, 1);
@@ -463,6 +490,13 @@ const Image& Renderer::render(const Pose& vehicle, double /*t_s*/) {
     m.hood.draw();
   }
   glBindVertexArray(0);
+  if (m.samples > 1) {  // resolve the samples into the single-sampled target
+    glBindFramebuffer(GL_READ_FRAMEBUFFER, m.msaa_fbo);
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, m.fbo);
+    glBlitFramebuffer(0, 0, m.width, m.height, 0, 0, m.width, m.height, GL_COLOR_BUFFER_BIT,
+                      GL_NEAREST);
+    glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
+  }
   glReadPixels(0, 0, m.width, m.height, GL_RGBA, GL_UNSIGNED_BYTE, m.rgba.data());
   // GL's rows start at the bottom; the image's at the top.
   const auto w = static_cast<std::size_t>(m.width);

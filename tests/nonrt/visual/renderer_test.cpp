@@ -259,6 +259,36 @@ TEST(Renderer, MultipleChannelsTileSideBySide) {
   EXPECT_EQ(paint_left, 0);
 }
 
+// Multisampling smooths edges without moving anything: the frame stays close to the plain one,
+// and the paint's edges gain intermediate shades.
+TEST(Renderer, MultisamplingSmoothsEdgesOnly) {
+  const VisualDatabase db = test::shipped_database();
+  const SceneModel sc = build_scene(test::scenario(kCentreLineRoad), db, bare());
+  CameraConfig cam = test::test_camera();
+  DRIVESIM_RENDERER_OR_SKIP(plain, sc, db, cam, Environment{});
+  const Pose p{0, 1.0, 0, 0, 0, 0};
+  const Image a = plain->render(p, 0);
+  plain.reset();
+  cam.msaa_samples = 4;
+  DRIVESIM_RENDERER_OR_SKIP(ms, sc, db, cam, Environment{});
+  const Image& b = ms->render(p, 0);
+  const ImageDiff d = compare(a, b, 24);
+  EXPECT_LT(d.mean_abs, 2.0);
+  EXPECT_GT(d.max_abs, 0);
+  // Shades between asphalt (< 90) and paint (> 150) along rows crossing the centre line.
+  auto mid_tones = [](const Image& img) {
+    int n = 0;
+    for (int y = 140; y < 230; ++y) {
+      for (int x = 0; x < img.width; ++x) {
+        const double l = img.luma(x, y);
+        n += l > 100 && l < 140;
+      }
+    }
+    return n;
+  };
+  EXPECT_GT(mid_tones(b), mid_tones(a) + 20);
+}
+
 // Golden frames: DRIVESIM_UPDATE_GOLDEN=1 rewrites them (check them by eye before committing).
 struct GoldenCase {
   const char* name;

@@ -15,13 +15,14 @@ namespace {
 using namespace drivesim;
 
 void render_loop(benchmark::State& state, const char* scenario, int w, int h, bool night,
-                 double fog) {
+                 double fog, int msaa = 0) {
   const visual::VisualDatabase db = visual::test::shipped_database();
   const driver::Scenario s = visual::test::shipped_scenario(scenario);
   const visual::SceneModel sc = visual::build_scene(s, db);
   visual::CameraConfig cam = db.camera;
   cam.width_px = w;
   cam.height_px = h;
+  cam.msaa_samples = msaa;
   visual::Environment env;
   env.night = night;
   env.fog_visibility_m = fog;
@@ -53,10 +54,14 @@ void BM_DemoDay_1280x720(benchmark::State& s) { render_loop(s, "demo.toml", 1280
 void BM_Iso3888Day_640x480(benchmark::State& s) {
   render_loop(s, "iso3888-1-double-lane-change.toml", 640, 480, false, 0);
 }
+void BM_Iso3888Day_1280x720_Msaa4(benchmark::State& s) {
+  render_loop(s, "iso3888-1-double-lane-change.toml", 1280, 720, false, 0, 4);
+}
 BENCHMARK(BM_Iso3888Day_1280x720)->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
 BENCHMARK(BM_Iso3888NightFog_1280x720)->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
 BENCHMARK(BM_DemoDay_1280x720)->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
 BENCHMARK(BM_Iso3888Day_640x480)->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
+BENCHMARK(BM_Iso3888Day_1280x720_Msaa4)->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
 
 }  // namespace
 

@@ -20,6 +20,7 @@ struct CameraConfig {
   int channels = 1;         // 1 … 8
   std::vector<double> channel_yaw_deg;       // per channel, positive left; empty: adjacent tiles
   Eigen::Vector3d eye_m{-0.55, 0.37, 0.65};  // driver's eye from the CG, vehicle frame [m]
+  int msaa_samples = 0;  // multisample anti-aliasing: 0 or 1 off, else 2 … 16 (clamped to the GL's)
   double near_m = 0.1;
   double far_m = 30000.0;
 
