@@ -20,6 +20,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "drivesim/can/open_bus.hpp"
 #include "drivesim/config/reader.hpp"
@@ -135,6 +136,42 @@ const char* state_name(pd::DaqState s) {
   }
   return "?";
 }
+
+// Latencies in 1 µs bins up to 20 ms (the last bin collects the rest); allocated once.
+class LatencyBins {
+ public:
+  LatencyBins() : bins_(kBins, 0) {}
+  void add(std::int64_t ns) noexcept {
+    const std::int64_t us = std::clamp<std::int64_t>(ns / 1000, 0, kBins - 1);
+    ++bins_[static_cast<std::size_t>(us)];
+    ++n_;
+    max_ = std::max(max_, ns);
+  }
+  // "p50 … µs, p99 … µs, max … µs (n)" or "none".
+  std::string summary() const {
+    if (n_ == 0) return "none";
+    char b[128];
+    std::snprintf(b, sizeof b, "p50 %lld µs, p99 %lld µs, max %.0f µs (%llu)", quantile(0.5),
+                  quantile(0.99), 1e-3 * static_cast<double>(max_),
+                  static_cast<unsigned long long>(n_));
+    return b;
+  }
+
+ private:
+  long long quantile(double q) const {
+    const auto want = static_cast<std::uint64_t>(std::ceil(q * static_cast<double>(n_)));
+    std::uint64_t acc = 0;
+    for (std::size_t i = 0; i < bins_.size(); ++i) {
+      acc += bins_[i];
+      if (acc >= want) return static_cast<long long>(i);
+    }
+    return kBins - 1;
+  }
+  static constexpr std::int64_t kBins = 20'000;
+  std::vector<std::uint32_t> bins_;
+  std::uint64_t n_ = 0;
+  std::int64_t max_ = 0;
+};
 
 }  // namespace
 
@@ -280,8 +317,9 @@ int main(int argc, char** argv) {
       duration_s ? start + static_cast<std::int64_t>(*duration_s * 1e9) : INT64_MAX;
   std::int64_t next = start;
   std::uint64_t cycles = 0, overruns = 0, core_idle = 0, commands_sent = 0, send_failed = 0;
-  std::uint64_t fb_seq = 0, rx_closed = 0, no_answer = 0, late_cycles = 0;
-  std::int64_t max_late = 0;
+  std::uint64_t fb_seq = 0, rx_closed = 0, no_answer = 0, late_cycles = 0, late_samples = 0;
+  std::int64_t max_late = 0, sent_ns = 0;
+  LatencyBins tick_to_bus, round_trip;
   std::uint64_t last_cmd_seq = 0;
   std::int64_t last_enable_ns = INT64_MIN / 2;
   bool cleared = false, core_gone = false, aligned = false, was_late = false;
@@ -289,6 +327,14 @@ int main(int argc, char** argv) {
   std::uint16_t shown_faults = 0;
   bool shown_link = false;
   std::int64_t last_report = start;
+  // Publishes a complete sample if one is ready; its time, 0 if none.
+  const auto publish = [&]() -> std::int64_t {
+    shm::ActuatorFeedback fb{};
+    if (!fba.take(fb, mono_ns())) return 0;
+    fb.seq = ++fb_seq;
+    core.actuator_feedback.store(fb);
+    return fb.time_ns;
+  };
   const auto send = [&](const can::Frame& f) {
     if (bus->send(f) != can::IoStatus::kOk) ++send_failed;
   };
@@ -336,9 +382,11 @@ int main(int argc, char** argv) {
       std::printf("drivesim-daq: %.3f s: cycle woke %.3f ms late\n",
                   1e-9 * static_cast<double>(now - start), 1e-6 * static_cast<double>(late));
     was_late = late > kPeriod;
-    // What arrived since the last cycle.
+    // What arrived since the last cycle; a sample completed by it is a late answer to the last
+    // cycle's pair: published now, so that the wait below is for this cycle's answer.
     while (receive_into(0) == can::IoStatus::kOk) {
     }
+    if (publish()) ++late_samples;
     // The core: stopped or gone ends the bridge (a syscall: every 100 cycles).
     if (cycles % 100 == 0 && !nonrt::core_running(*seg)) {
       core_gone = true;
@@ -352,7 +400,13 @@ int main(int argc, char** argv) {
       send(frames[0]);
       send(frames[1]);
       ++commands_sent;
+      sent_ns = mono_ns();
+      // From the core's deadline of that tick (its sim time is deadline − first deadline +
+      // period) to the frames handed to the bus.
+      const std::int64_t core_start_ns = core.status.start_time_ns.load(std::memory_order_relaxed);
+      if (core_start_ns > 0) tick_to_bus.add(sent_ns - (core_start_ns + cmd.time_ns - kPeriod));
     } else {
+      sent_ns = 0;
       ++core_idle;  // no new tick from the core: nothing sent, the DAQ's heartbeat pauses
     }
     // Enabling, and clearing faults when told to.
@@ -379,10 +433,9 @@ int main(int argc, char** argv) {
       const can::IoStatus s = receive_into(left);
       if (s != can::IoStatus::kOk && s != can::IoStatus::kTimeout) break;
     }
-    shm::ActuatorFeedback fb{};
-    if (fba.take(fb, mono_ns())) {
-      fb.seq = ++fb_seq;
-      core.actuator_feedback.store(fb);
+    if (const std::int64_t t = publish(); t > 0) {
+      // The DAQ's answer to this cycle's pair: command frames sent → feedback in the slot.
+      if (sent_ns > 0) round_trip.add(t - sent_ns);
     } else {
       ++no_answer;
     }
@@ -424,10 +477,13 @@ int main(int argc, char** argv) {
       "%.3f ms; %llu overruns)\n"
       "  to the DAQ:   %llu command pairs (%llu cycles without a new core tick), %llu refused "
       "commands, %llu control frames, %llu frames not sent\n"
-      "  from the DAQ: %llu samples published (%llu cycles without one), frames: %llu position, "
+      "  from the DAQ: %llu samples published (%llu cycles without an answer in time, %llu late "
+      "answers published at the next cycle), frames: %llu position, "
       "%llu pressure, %llu status, %llu fault; refused: %llu stale, %llu invalid, %llu unknown "
       "id; %llu position gaps (%llu lost), %llu incomplete\n"
-      "  bus: tx %llu, rx %llu, tx dropped %llu, rx dropped %llu, rx invalid %llu, state %s\n",
+      "  bus: tx %llu, rx %llu, tx dropped %llu, rx dropped %llu, rx invalid %llu, state %s\n"
+      "  latency: core tick deadline -> valve frames on the bus %s; valve frames -> feedback "
+      "published %s\n",
       g_stop.load() ? "signal"
       : core_gone   ? "the core stopped"
                     : "duration",
@@ -437,15 +493,17 @@ int main(int argc, char** argv) {
       static_cast<unsigned long long>(enc.counters().refused),
       static_cast<unsigned long long>(enc.counters().controls),
       static_cast<unsigned long long>(send_failed), static_cast<unsigned long long>(n.samples),
-      static_cast<unsigned long long>(no_answer), static_cast<unsigned long long>(n.position),
-      static_cast<unsigned long long>(n.pressure), static_cast<unsigned long long>(n.status),
-      static_cast<unsigned long long>(n.fault), static_cast<unsigned long long>(n.stale),
-      static_cast<unsigned long long>(n.refused), static_cast<unsigned long long>(n.unknown),
-      static_cast<unsigned long long>(n.gaps), static_cast<unsigned long long>(n.lost),
-      static_cast<unsigned long long>(n.incomplete), static_cast<unsigned long long>(bs.tx_frames),
-      static_cast<unsigned long long>(bs.rx_frames), static_cast<unsigned long long>(bs.tx_dropped),
+      static_cast<unsigned long long>(no_answer), static_cast<unsigned long long>(late_samples),
+      static_cast<unsigned long long>(n.position), static_cast<unsigned long long>(n.pressure),
+      static_cast<unsigned long long>(n.status), static_cast<unsigned long long>(n.fault),
+      static_cast<unsigned long long>(n.stale), static_cast<unsigned long long>(n.refused),
+      static_cast<unsigned long long>(n.unknown), static_cast<unsigned long long>(n.gaps),
+      static_cast<unsigned long long>(n.lost), static_cast<unsigned long long>(n.incomplete),
+      static_cast<unsigned long long>(bs.tx_frames), static_cast<unsigned long long>(bs.rx_frames),
+      static_cast<unsigned long long>(bs.tx_dropped),
       static_cast<unsigned long long>(bs.rx_dropped),
-      static_cast<unsigned long long>(bs.rx_invalid), can::to_string(bs.state));
+      static_cast<unsigned long long>(bs.rx_invalid), can::to_string(bs.state),
+      tick_to_bus.summary().c_str(), round_trip.summary().c_str());
   (void)rx_closed;
   return 0;
 }
