@@ -134,10 +134,12 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
     in.measured_length_m = meas;
     in.measured_force_n = force;
     // The start-up park is followed by a RESUME; after a fault in motion the operator decides.
-    // Feedback missing before the first run is the DAQ link coming up after the core.
+    // Before the first run two latches are the power-up itself, not faults: feedback missing
+    // (the DAQ link coming up after the core) and a limit breach (the rig rests on its end stops).
     const motion::SupervisorOutput& so = data_.motion_out.supervisor;
     const bool start_up = !data_.motion_ran && (so.latched_cause == motion::FaultCause::kNone ||
-                                                so.latched_cause == motion::FaultCause::kFeedbackLost);
+                                                so.latched_cause == motion::FaultCause::kFeedbackLost ||
+                                                so.latched_cause == motion::FaultCause::kLimitBreach);
     in.resume_request = model_.motion_auto_resume && so.state == motion::MotionState::kParked &&
                         (so.latched_cause == motion::FaultCause::kNone || start_up);
     motion::step(m, data_.motion, in, dt_s, data_.motion_out);

@@ -140,7 +140,15 @@ void init(const VehicleSimModel& m, VehicleSimState& s, double x_m, double y_m, 
 
 vehicle::StepStatus step(const VehicleSimModel& m, VehicleSimState& s, const VehicleSimInput& in,
                          double dt_s) noexcept {
-  const double steer_rate = (in.steering_wheel_angle_rad - s.steering_wheel_angle_rad) / dt_s;
+  // The steering-wheel rate drives the column's friction and damping in the reaction torque. A
+  // raw per-tick difference of encoder-quantised angles would flip that friction at 1 kHz, so it
+  // is low-passed (20 ms: well above the cab's encoder step, well below a driver's input).
+  const double raw_rate = (in.steering_wheel_angle_rad - s.steering_wheel_angle_rad) / dt_s;
+  if (std::isfinite(raw_rate)) {
+    const double alpha = dt_s / (0.02 + dt_s);
+    s.steering_rate_radps += alpha * (raw_rate - s.steering_rate_radps);
+  }
+  const double steer_rate = s.steering_rate_radps;
   s.steering_wheel_angle_rad = in.steering_wheel_angle_rad;
   if (m.kind == ChassisModel::kSingleTrack) {
     vehicle::SingleTrackControls u;

@@ -118,6 +118,34 @@ TEST(CorePipeline, FullModelsWithTheMotionChainDoNotAllocate) {
   }
 }
 
+// A live core powers up with the rig resting on its end stops: it homes, parks and resumes to
+// follow the cue on its own (the end stops' limit breach is the power-up, not a fault).
+TEST(CorePipeline, PowerUpOnTheEndStopsHomesParksAndRuns) {
+  const config::RigConfig rig =
+      config::load_rig(std::filesystem::path(DRIVESIM_SOURCE_DIR) / "config/rig.toml");
+  TestCore t("pu");
+  core::CoreModel model = core::build_core_model(rig, nullptr);
+  model.motion_start_parked = false;
+  core::CorePipeline pipe(model, t.cs);
+  pipe.begin(0);
+  shm::RingConsumer<shm::TelemetrySample, 8192> out(t.cs.telemetry);
+  bool homed = false, parked = false;
+  for (std::int64_t k = 0; k < 15000; ++k) {
+    pipe.tick(shm::TickTiming{k * kPeriod, 0, 0, 0});
+    shm::TelemetrySample s;
+    while (out.pop(s)) {
+    }
+    const motion::MotionState st = pipe.data().motion_out.supervisor.state;
+    homed = homed || st == motion::MotionState::kHoming;
+    parked = parked || st == motion::MotionState::kParked;
+    if (st == motion::MotionState::kRun) break;
+  }
+  EXPECT_TRUE(homed);
+  EXPECT_TRUE(parked);
+  EXPECT_EQ(pipe.data().motion_out.supervisor.state, motion::MotionState::kRun);
+  EXPECT_EQ(pipe.data().motion_out.supervisor.latched_cause, motion::FaultCause::kNone);
+}
+
 TEST(CorePipeline, ZeroHeapAllocationsAcrossThousandsOfSteppedTicks) {
   TestCore t("za");
   const driver::Scenario sc = demo_scenario();

@@ -42,6 +42,7 @@ struct VehicleSimState {
   vehicle::Multibody14State multibody14;
   double distance_m = 0;               // path length [m]
   double steering_wheel_angle_rad = 0; // last input, for the steering-wheel rate [rad]
+  double steering_rate_radps = 0;      // low-passed steering-wheel rate (friction, damping) [rad/s]
   double steering_torque_nm = 0;       // reaction torque for the cab [N·m]
   double road_wheel_angle_rad = 0;     // mean front road-wheel angle [rad]
 };
