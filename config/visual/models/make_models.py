@@ -74,7 +74,8 @@ p.box("amber", -0.052, 0.052, -0.03, 0.03, 0.82, 0.90)
 p.write("post", {"white": (0.9, 0.9, 0.9), "black": (0.08, 0.08, 0.08), "amber": (1.0, 0.6, 0.1)},
         "delineator post, height 1.0 m, radius 0.05 m")
 
-# Speed-limit sign: a post of radius 0.05 m to 2.2 m with a 0.6 m round plate (red rim, white face).
+# Round sign: a post of radius 0.05 m to 2.2 m with a 0.6 m plate (red rim, white face); the
+# label is lettered on the face by drivesim-visual (the manifest's legend box).
 s = Obj()
 s.frustum("grey", 0.04, 0.0, 0.04, 1.6, 8)
 n = 24
@@ -87,7 +88,6 @@ for i in range(n):
 s.face("white", [inner + i for i in range(n)])
 back = s.add([(-0.045, 0.30 * math.cos(2 * math.pi * i / n), 1.9 + 0.30 * math.sin(2 * math.pi * i / n)) for i in range(n)])
 s.face("grey", [back + i for i in reversed(range(n))])
-s.box("black", -0.055, -0.052, -0.10, 0.10, 1.86, 1.94)
 s.write("sign", {"grey": (0.55, 0.55, 0.57), "red": (0.8, 0.05, 0.05), "white": (0.95, 0.95, 0.95),
                  "black": (0.05, 0.05, 0.05)},
         "round sign on a post, height 2.2 m, post radius 0.05 m")

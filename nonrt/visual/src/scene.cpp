@@ -201,6 +201,7 @@ SceneModel build_scene(const driver::Scenario& scen, const VisualDatabase& db,
       const double sxy = obj.radius_m / me.radius_m, sz = obj.height_m / me.height_m;
       const double c = std::cos(obj.heading_rad), s = std::sin(obj.heading_rad);
       Mesh m = me.mesh;
+      m.append(legend_mesh(me, obj.label));
       for (Vertex& v : m.vertices) {
         const double x = v.pos[0] * sxy, y = v.pos[1] * sxy, zz = v.pos[2] * sz;
         v.pos[0] = static_cast<float>(obj.x_m + c * x - s * y);

@@ -117,3 +117,55 @@ TEST(Scene, EnvironmentComesFromTheScenario) {
 
 }  // namespace
 }  // namespace drivesim::visual
+
+namespace drivesim::visual {
+namespace {
+
+TEST(Legend, LettersTheLabelInDotMatrixGlyphs) {
+  const VisualDatabase db = test::shipped_database();
+  const ModelEntry& sign = db.objects[static_cast<std::size_t>(road::ObjectKind::kSign)];
+  ASSERT_GT(sign.legend_width_m, 0);
+  // '8' has 17 lit dots and '0' 19 in the 5×7 font: one quad (4 vertices, 2 triangles) each.
+  const Mesh m = legend_mesh(sign, "80");
+  EXPECT_EQ(m.vertices.size(), 4u * (17 + 19));
+  EXPECT_EQ(m.indices.size(), 6u * (17 + 19));
+  // Inside the legend box, on the plate's face.
+  for (const Vertex& v : m.vertices) {
+    EXPECT_NEAR(v.pos[0], sign.legend_centre_m.x(), 1e-6);
+    EXPECT_LE(std::abs(v.pos[1] - sign.legend_centre_m.y()), 0.5 * sign.legend_width_m + 1e-6);
+    EXPECT_LE(std::abs(v.pos[2] - sign.legend_centre_m.z()), 0.5 * sign.legend_height_m + 1e-6);
+  }
+  // Read from −x the first character is on the reader's left (+y).
+  const Mesh one = legend_mesh(sign, "1 ");
+  float ymin = 1e9f;
+  for (const Vertex& v : one.vertices) ymin = std::min(ymin, v.pos[1]);
+  EXPECT_GT(ymin, sign.legend_centre_m.y() - 0.01);
+  EXPECT_EQ(legend_mesh(sign, "stop").vertices.size(), legend_mesh(sign, "STOP").vertices.size());
+  EXPECT_TRUE(legend_mesh(sign, "").vertices.empty());
+  EXPECT_TRUE(legend_mesh(sign, "~~").vertices.empty());           // unknown characters are blank
+  EXPECT_TRUE(legend_mesh(db.objects[0], "80").vertices.empty());  // cones have no legend box
+}
+
+TEST(Legend, SignsInTheSceneCarryTheirLabels) {
+  const VisualDatabase db = test::shipped_database();
+  const char* road = R"(
+[road]
+[[road.segment]]
+kind = "straight"
+length_m = 100.0
+[[road.object]]
+kind = "sign"
+s_m = 20.0
+offset_m = -4.0
+label = "%s"
+)";
+  auto with = [&](const char* label) {
+    char text[512];
+    std::snprintf(text, sizeof text, road, label);
+    return build_scene(test::scenario(text), db).world.vertices.size();
+  };
+  EXPECT_EQ(with("80") - with(""), 4u * (17 + 19));
+}
+
+}  // namespace
+}  // namespace drivesim::visual

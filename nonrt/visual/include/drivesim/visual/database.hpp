@@ -38,6 +38,11 @@ struct ModelEntry {
   double height_m = 1;  // the height and footprint radius of the mesh as modelled: an object
   double radius_m = 1;  // is scaled by its height/height_m vertically, radius/radius_m across
   Mesh mesh;
+  // Where an object's label is lettered (5×7 dot-matrix glyphs), in the mesh's frame: the box's
+  // centre, facing −x (towards traffic along +x), and its size. legend_width_m = 0: no legend.
+  Eigen::Vector3d legend_centre_m{0, 0, 0};
+  double legend_width_m = 0, legend_height_m = 0;
+  Rgb legend_colour{0.05f, 0.05f, 0.05f};
 };
 
 struct Lighting {
@@ -80,6 +85,10 @@ VisualDatabase load_database(const std::filesystem::path& manifest);
 // The shipped manifest: $DRIVESIM_VISUAL, else config/visual/visual.toml in the working directory,
 // else the installed one (<datadir>/drivesim/config/visual/visual.toml), else the source tree's.
 std::filesystem::path default_database_path();
+
+// The label lettered in 5×7 dot-matrix glyphs (digits, A–Z, '%', '-', '.', space; lower case
+// shown as upper case, other characters blank) into the model's legend box. Empty without a box.
+Mesh legend_mesh(const ModelEntry& model, const std::string& label);
 
 // An OBJ file (tinyobjloader; triangulated; colours from the materials' Kd, normals from the
 // file or flat per face). Throws std::runtime_error naming the file.
