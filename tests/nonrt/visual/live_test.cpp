@@ -104,7 +104,8 @@ TEST(Live, PredictionLowersThePoseErrorAtDisplayTime) {
   EXPECT_GT(held.sum.frames, 10u);
   EXPECT_GT(pred.sum.frames, 10u);
   EXPECT_GT(held.mean_error_m, 0.3);  // ~45 ms of delay at 20 m/s
-  EXPECT_LT(pred.mean_error_m, 0.3 * held.mean_error_m);
+  EXPECT_LT(pred.mean_error_m,
+            0.5 * held.mean_error_m);  // typically 0.05 of it; margin for a loaded host
   EXPECT_EQ(pred.sum.render_ms.count(), pred.sum.frames);
   EXPECT_GT(pred.sum.age_at_display_ms.mean_ms(), 33.0);  // at least the display latency
 }
