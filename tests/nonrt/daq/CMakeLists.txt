@@ -14,12 +14,14 @@ gtest_discover_tests(nonrt_daq_test TEST_PREFIX "daq." DISCOVERY_TIMEOUT 30)
 
 # The programs as processes with drivesim-core (live), drivesim-driver and drivesim record
 # (wall-clock time, shared memory, sockets: run alone, like the integration tests).
+add_executable(nonrt_daq_inject inject.cpp)  # malformed traffic for the bridge's socket
+target_link_libraries(nonrt_daq_inject PRIVATE drivesim_can drivesim_protocol)
 add_executable(nonrt_daq_process_test process_test.cpp)
 target_link_libraries(nonrt_daq_process_test PRIVATE GTest::gtest_main)
 target_compile_definitions(nonrt_daq_process_test PRIVATE
   DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
   DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(nonrt_daq_process_test drivesim-daq drivesim-rig-sim drivesim-core
-                 drivesim-driver drivesim)
+                 drivesim-driver drivesim nonrt_daq_inject)
 gtest_discover_tests(nonrt_daq_process_test TEST_PREFIX "daq." DISCOVERY_TIMEOUT 30
                      PROPERTIES RUN_SERIAL TRUE)

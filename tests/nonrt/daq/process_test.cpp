@@ -212,7 +212,10 @@ TEST_F(DaqProcess, HomesFromTheEndStopsParksResumesAndFollowsThroughTheCanLink) 
 }
 
 TEST_F(DaqProcess, RigSimKilledTheCoreHoldsWithFeedbackLost) {
-  const Result r = sh(start_all(12, 30) + "sleep 9; kill $RS; wait");
+  // Malformed traffic at the bridge first (counted, never published), then the rig-sim killed.
+  const Result r =
+      sh(start_all(12, 30) + "sleep 5; " + kBin + "/nonrt_daq_inject " + p("daq.can") + " " +
+         p("inject.can") + " > " + p("inject.log") + " 2>&1; sleep 4; kill $RS; wait");
   ASSERT_EQ(r.status, 0) << r.out << logs();
   const Rec rec = read_csv(p("rec.csv"));
   ASSERT_GT(rec.rows.size(), 5000u) << logs();
@@ -223,7 +226,15 @@ TEST_F(DaqProcess, RigSimKilledTheCoreHoldsWithFeedbackLost) {
   const auto fault = static_cast<std::uint32_t>(last[rec.col("fault")]);
   EXPECT_EQ((fault >> 8) & 0xFF, 2u) << logs();  // latched: feedback lost
   EXPECT_NE(slurp(dir_ / "core.log").find("fault feedback lost"), std::string::npos) << logs();
-  EXPECT_NE(slurp(dir_ / "daq.log").find("DAQ feedback lost"), std::string::npos) << logs();
+  const std::string daq = slurp(dir_ / "daq.log");
+  EXPECT_NE(daq.find("DAQ feedback lost"), std::string::npos) << logs();
+  // The injected traffic: 3 datagrams that are not frames (the bus refuses them), 3 frames the
+  // protocol refuses (wrong DLC, undeclared state, actuator out of range).
+  EXPECT_NE(slurp(dir_ / "inject.log").find("3 garbage datagrams, 3 refusable frames"),
+            std::string::npos)
+      << slurp(dir_ / "inject.log");
+  EXPECT_NE(daq.find("0 stale, 3 invalid, 0 unknown id"), std::string::npos) << logs();
+  EXPECT_NE(daq.find("rx invalid 3,"), std::string::npos) << logs();
 }
 
 TEST_F(DaqProcess, CoreKilledTheRigSimWatchdogParksAtNeutral) {
