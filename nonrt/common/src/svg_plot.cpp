@@ -147,7 +147,10 @@ std::string render_figure(const std::string& title, const std::vector<PlotPanel>
     o += "<text transform=\"translate(" + num(16) + "," + num((y0 + y1) / 2) +
          ") rotate(-90)\" text-anchor=\"middle\">" + esc(p.y_label) + "</text>\n";
     // Series, clipped to the panel.
-    const std::string clip = "c" + num(top).substr(0, num(top).find('.'));
+    // (Appended, not "c" + …: GCC 12 warns falsely, -Wrestrict, on literal + temporary string.)
+    const std::string top_text = num(top);
+    std::string clip = "c";
+    clip.append(top_text, 0, top_text.find('.'));
     o += "<clipPath id=\"" + clip + "\"><rect x=\"" + num(x0) + "\" y=\"" + num(y0) + "\" width=\"" +
          num(x1 - x0) + "\" height=\"" + num(y1 - y0) + "\"/></clipPath>\n";
     for (std::size_t j = 0; j < p.series.size(); ++j) {
@@ -159,7 +162,10 @@ std::string render_figure(const std::string& title, const std::vector<PlotPanel>
           pen = false;
           continue;
         }
-        d += (pen ? "L" : "M") + num(X(s.x[i])) + "," + num(Y(s.y[i]));
+        d += pen ? 'L' : 'M';
+        d += num(X(s.x[i]));
+        d += ',';
+        d += num(Y(s.y[i]));
         pen = true;
       }
       if (d.empty()) continue;
