@@ -325,8 +325,11 @@ DaqFailsafeOutput step(const MotionChainModel& m, DaqFailsafeState& s, double ti
   }
   if (!s.engaged) {
     for (int i = 0; i < kActuatorCount; ++i) {
+      // Tracking the core: setpoint on the measurement and its rate as the feed-forward — what
+      // the homing plan starts from — so the preloaded integrator makes the take-over bumpless.
       PidInput pi;
       pi.setpoint_m = measured_length_m[i];
+      pi.setpoint_rate_mps = std::isfinite(s.rate_mps[i]) ? s.rate_mps[i] : 0.0;
       pi.measured_m = measured_length_m[i];
       pi.measured_force_n = measured_force_n[i];
       pi.track_output = std::isfinite(core_valve_command[i]) ? core_valve_command[i] : 0.0;

@@ -267,7 +267,7 @@ TEST(MotionChain, CoreStallTheDaqTakesOverAndParks) {
   EXPECT_GT(engaged_at, 0.0);
   EXPECT_TRUE(rig.daq_out.parked);
   EXPECT_LT(rig.max_park_error(), 1e-3);
-  EXPECT_LT(worst_jump, 0.25);  // no bang of the valves at the take-over
+  EXPECT_LT(worst_jump, 0.05);  // no bang of the valves at the take-over (bumpless)
 }
 
 TEST(MotionChain, NoHeapAllocationInTheSteps) {
