@@ -35,6 +35,7 @@ struct RoadPlane {
 struct Held {
   std::array<RoadPlane, kCorners> road{};
   std::array<double, kCorners> steer_rad{};
+  std::array<double, kCorners> steer_cos{}, steer_sin{};  // of steer_rad, once per step
   std::array<double, kCorners> fx_n{};
   std::array<double, kCorners> fy_n{};
   std::array<double, kCorners> mz_nm{};
@@ -105,10 +106,20 @@ std::array<double, kCorners> suspension_forces(const Lumped16Model& m, const Lum
   return f;
 }
 
+// R = Rz(yaw)·Ry(pitch)·Rx(roll) from the angles' sines and cosines.
+Eigen::Matrix3d zyx_rotation(double sp, double cp, double st, double ct, double sy,
+                             double cy) noexcept {
+  Eigen::Matrix3d R;
+  R << cy * ct, cy * st * sp - sy * cp, cy * st * cp + sy * sp,  //
+      sy * ct, sy * st * sp + cy * cp, sy * st * cp - cy * sp,   //
+      -st, ct * sp, ct * cp;
+  return R;
+}
+
 // Unit wheel heading in the road plane and the in-plane lateral direction (earth).
-void tyre_axes(const Eigen::Matrix3d& R, double steer, const Eigen::Vector3d& n,
-               Eigen::Vector3d& tx, Eigen::Vector3d& ty) noexcept {
-  const Eigen::Vector3d h = R * Eigen::Vector3d(std::cos(steer), std::sin(steer), 0.0);
+void tyre_axes(const Eigen::Matrix3d& R, double steer_cos, double steer_sin,
+               const Eigen::Vector3d& n, Eigen::Vector3d& tx, Eigen::Vector3d& ty) noexcept {
+  const Eigen::Vector3d h = R * Eigen::Vector3d(steer_cos, steer_sin, 0.0);
   Eigen::Vector3d t = h - h.dot(n) * n;
   const double len = t.norm();
   tx = len > 1e-9 ? Eigen::Vector3d(t / len) : Eigen::Vector3d(1, 0, 0);
@@ -123,7 +134,10 @@ struct Derivative {
 Derivative derivative(const Lumped16Model& m, const Lumped16Vector& x, const Held& h) noexcept {
   Derivative out;
   Lumped16Vector& dx = out.dx;
-  const Eigen::Matrix3d R = body_to_earth(x);
+  // The attitude's sines and cosines once per evaluation: the rotation and the Euler rates.
+  const double sp = std::sin(x(kLRoll)), cp = std::cos(x(kLRoll));
+  const double st = std::sin(x(kLPitch)), ct = std::cos(x(kLPitch));
+  const Eigen::Matrix3d R = zyx_rotation(sp, cp, st, ct, std::sin(x(kLYaw)), std::cos(x(kLYaw)));
   const Eigen::Vector3d v_b = x.segment<3>(kLVx);
   const Eigen::Vector3d w_b = x.segment<3>(kLP);
   const Eigen::Vector3d v_e = R * v_b;
@@ -140,7 +154,7 @@ Derivative derivative(const Lumped16Model& m, const Lumped16Vector& x, const Hel
   std::array<Eigen::Vector3d, kCorners> fh;       // horizontal tyre forces, earth [N]
   for (int i = 0; i < kCorners; ++i) {
     Eigen::Vector3d tx, ty;
-    tyre_axes(R, h.steer_rad[i], h.road[i].n, tx, ty);
+    tyre_axes(R, h.steer_cos[i], h.steer_sin[i], h.road[i].n, tx, ty);
     const double fz = k[i].normal_load_n;
     out.fz[i] = fz;
     // Only a loaded tyre transmits horizontal force.
@@ -185,8 +199,7 @@ Derivative derivative(const Lumped16Model& m, const Lumped16Vector& x, const Hel
   dx.segment<3>(kLP) = (mb - w_b.cross(Iw)).cwiseQuotient(I);
 
   // Euler-angle rates (Z-Y-X).
-  const double phi = x(kLRoll), th = x(kLPitch);
-  const double sp = std::sin(phi), cp = std::cos(phi), ct = std::cos(th), tt = std::tan(th);
+  const double tt = st / ct;
   const double p = w_b.x(), q = w_b.y(), r = w_b.z();
   dx(kLRoll) = p + (q * sp + r * cp) * tt;
   dx(kLPitch) = q * cp - r * sp;
@@ -232,10 +245,8 @@ RoadPlane plane_at(const road::Road& road, double x, double y, road::RoadHint& h
 }  // namespace
 
 Eigen::Matrix3d body_to_earth(const Lumped16Vector& x) noexcept {
-  return (Eigen::AngleAxisd(x(kLYaw), Eigen::Vector3d::UnitZ()) *
-          Eigen::AngleAxisd(x(kLPitch), Eigen::Vector3d::UnitY()) *
-          Eigen::AngleAxisd(x(kLRoll), Eigen::Vector3d::UnitX()))
-      .toRotationMatrix();
+  return zyx_rotation(std::sin(x(kLRoll)), std::cos(x(kLRoll)), std::sin(x(kLPitch)),
+                      std::cos(x(kLPitch)), std::sin(x(kLYaw)), std::cos(x(kLYaw)));
 }
 
 void derive_lumped16(Lumped16Model& m) {
@@ -416,6 +427,10 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
   Held h;
   h.steer_rad = {kin.left_angle_rad + delta_c[0], kin.right_angle_rad + delta_c[0], delta_c[1],
                  delta_c[1]};
+  for (int i = 0; i < kCorners; ++i) {  // held over the step: once, not in every RK4 stage
+    h.steer_cos[i] = std::cos(h.steer_rad[i]);
+    h.steer_sin[i] = std::sin(h.steer_rad[i]);
+  }
 
   // 2. Road planes and the corner kinematics at the tick start.
   const Eigen::Vector3d v_b = n.x.segment<3>(kLVx);
@@ -444,7 +459,7 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
     Eigen::Vector3d pc = m.d.attach_body[i];
     pc.z() = -m.d.sprung_cg_height_m;  // contact point, body frame
     const Eigen::Vector3d vc = v_b + w_b.cross(pc);
-    const double c = std::cos(h.steer_rad[i]), sn = std::sin(h.steer_rad[i]);
+    const double c = h.steer_cos[i], sn = h.steer_sin[i];
     WheelInput wi;
     wi.fz_n = fz[i];
     wi.vx_mps = c * vc.x() + sn * vc.y();
