@@ -67,6 +67,10 @@ Live (a running drivesim-core's vehicle state, at the display rate):
   --no-video            offline: PNG frames only, even when ffmpeg is installed
   --no-hood             leave the car's hood out
   --database FILE       the visual database manifest (default config/visual/visual.toml)
+  --display MODE        where the frames go: headless (the default: an off-screen framebuffer,
+                        no display needed) or x11 (also presented in a window of the frame's
+                        size on the X server named by $DISPLAY, EGL_PLATFORM_X11, swap
+                        interval 1; with --out the frames saved are the window's contents)
   --live                live mode (shared memory of the core named by --instance)
   --instance NAME       the core's instance (default "default")
   --wait S              live: wait up to S seconds for the core (default 5)
@@ -77,7 +81,8 @@ Live (a running drivesim-core's vehicle state, at the display rate):
   --version             print the version
   -h, --help            this help
 
-Exit status: 0 ok, 1 runtime failure (no EGL, unreadable telemetry), 2 bad usage or configuration.
+Exit status: 0 ok, 1 runtime failure (no EGL, no X server at $DISPLAY, unreadable telemetry),
+2 bad usage or configuration.
 )",
       f);
 }
@@ -108,6 +113,7 @@ int main(int argc, char** argv) {
   std::optional<int> channels, msaa;
   std::optional<Eigen::Vector3d> eye;
   std::string instance = "default";
+  visual::OutputOptions output;
 
   enum {
     kScenario = 256,
@@ -134,6 +140,7 @@ int main(int argc, char** argv) {
     kDisplayLatency,
     kHistogram,
     kMsaa,
+    kDisplay,
     kVersionOpt
   };
   const option opts[] = {{"scenario", required_argument, nullptr, kScenario},
@@ -160,6 +167,7 @@ int main(int argc, char** argv) {
                          {"display-latency-ms", required_argument, nullptr, kDisplayLatency},
                          {"histogram", required_argument, nullptr, kHistogram},
                          {"msaa", required_argument, nullptr, kMsaa},
+                         {"display", required_argument, nullptr, kDisplay},
                          {"quiet", no_argument, nullptr, 'q'},
                          {"version", no_argument, nullptr, kVersionOpt},
                          {"help", no_argument, nullptr, 'h'},
@@ -261,6 +269,15 @@ int main(int argc, char** argv) {
         msaa = std::atoi(optarg);
         if (*msaa < 0 || *msaa > 16) return bad("--msaa must be 0 … 16");
         break;
+      case kDisplay:
+        if (std::string(optarg) == "headless") {
+          output.output = visual::Output::kHeadless;
+        } else if (std::string(optarg) == "x11") {
+          output.output = visual::Output::kX11;
+        } else {
+          return bad(std::string("--display wants headless or x11, not '") + optarg + "'");
+        }
+        break;
       case 'q':
         quiet = true;
         break;
@@ -316,7 +333,8 @@ int main(int argc, char** argv) {
   const visual::SceneModel scene = visual::build_scene(scen, db, so);
   std::optional<visual::Renderer> renderer;
   try {
-    renderer.emplace(scene, db, cam, env);
+    output.title = "drivesim-visual: " + scenario_file->filename().string();
+    renderer.emplace(scene, db, cam, env, output);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "drivesim-visual: %s\n", e.what());
     return 1;
@@ -324,11 +342,11 @@ int main(int argc, char** argv) {
   if (!quiet) {
     std::fprintf(
         stderr,
-        "drivesim-visual: %s; scene %zu triangles (%zu objects, %zu markings), %d×%d "
+        "drivesim-visual: %s; %s; scene %zu triangles (%zu objects, %zu markings), %d×%d "
         "px × %d channel(s), %.0f°×%.0f°, %s%s, set-up %.2f s\n",
-        renderer->gl_renderer().c_str(), scene.world.indices.size() / 3, scene.objects,
-        scene.markings, cam.width_px, cam.height_px, cam.channels, cam.fov_h_deg, cam.fov_v_deg,
-        env.night ? "night" : "day",
+        renderer->gl_renderer().c_str(), renderer->output_name().c_str(),
+        scene.world.indices.size() / 3, scene.objects, scene.markings, cam.width_px, cam.height_px,
+        cam.channels, cam.fov_h_deg, cam.fov_v_deg, env.night ? "night" : "day",
         env.fog_visibility_m > 0
             ? (", fog " + std::to_string(static_cast<int>(env.fog_visibility_m)) + " m").c_str()
             : "",
@@ -381,7 +399,12 @@ int main(int argc, char** argv) {
     double render_total = 0, png_total = 0;
     const double wall0 = now_s();
     std::size_t k = 0;
+    bool closed = false;
     for (; k < frames && !g_stop.load(); ++k) {
+      if (renderer->window_closed()) {
+        closed = true;
+        break;
+      }
       const double t = t0 + static_cast<double>(k) / fps;
       const visual::Pose pose = track.at(t, cursor);
       const double a = now_s();
@@ -420,16 +443,21 @@ int main(int argc, char** argv) {
       video = std::system(cmd.c_str()) == 0;
       video_note = video ? "video " + mp4.string() : "ffmpeg failed: PNG frames only";
     }
+    std::string shown;
+    if (renderer->on_screen()) {
+      shown = "; presented " + std::to_string(renderer->presented()) + " frames in the " +
+              renderer->output_name() + (closed ? " (window closed)" : "");
+    }
     std::printf(
-        "drivesim-visual: %zu frames (%.2f … %.2f s at %g fps) to %s; %s\n"
+        "drivesim-visual: %zu frames (%.2f … %.2f s at %g fps) to %s; %s%s\n"
         "  render %.1f frames/s (%.2f ms/frame), PNG %.2f ms/frame, wall %.2f s\n%s",
         k, t0, t0 + static_cast<double>(k ? k - 1 : 0) / fps, fps, out_dir->c_str(),
-        video_note.c_str(), static_cast<double>(k) / std::max(1e-9, render_total),
+        video_note.c_str(), shown.c_str(), static_cast<double>(k) / std::max(1e-9, render_total),
         1e3 * render_total / static_cast<double>(std::max<std::size_t>(k, 1)),
         1e3 * png_total / static_cast<double>(std::max<std::size_t>(k, 1)), wall,
         render_hist.report("render time", false).c_str());
     write_hist();
-    return g_stop.load() ? 1 : 0;
+    return g_stop.load() || closed ? 1 : 0;
   }
 
   // Live mode.
@@ -450,7 +478,12 @@ int main(int argc, char** argv) {
   bool save_failed = false;
   const auto every = static_cast<std::uint64_t>(std::max(1.0, fps * 2));
   std::uint64_t n = 0;
+  bool closed = false;
   lo.on_frame = [&](const visual::LiveFrame& f, const visual::Image& img) {
+    if (renderer->window_closed()) {
+      closed = true;
+      g_stop.store(true);
+    }
     if (out_dir && !save_failed) {
       try {
         visual::write_png(frame_name(saved++), img);
@@ -474,13 +507,19 @@ int main(int argc, char** argv) {
   age_hist = sum.age_at_display_ms;
   std::printf(
       "drivesim-visual live: %llu frames in %.2f s (%.1f frames/s, display rate %g; %llu late), "
-      "%llu repeated states, %llu busy reads; prediction %s (mean lead %.1f ms); ended: %s\n%s%s",
+      "%llu repeated states, %llu busy reads; prediction %s (mean lead %.1f ms); ended: %s%s%s\n"
+      "%s%s",
       static_cast<unsigned long long>(sum.frames), sum.wall_s,
       static_cast<double>(sum.frames) / std::max(1e-9, sum.wall_s), fps,
       static_cast<unsigned long long>(sum.late_frames),
       static_cast<unsigned long long>(sum.repeated_states),
       static_cast<unsigned long long>(sum.busy_reads), predict_on ? "on" : "off", sum.mean_lead_ms,
-      visual::live_end_name(sum.end), render_hist.report("render time", false).c_str(),
+      visual::live_end_name(sum.end), closed ? " (the window was closed)" : "",
+      renderer->on_screen() ? ("; presented " + std::to_string(renderer->presented()) +
+                               " frames in the " + renderer->output_name())
+                                  .c_str()
+                            : "",
+      render_hist.report("render time", false).c_str(),
       age_hist.report("state age at display", false).c_str());
   write_hist();
   if (save_failed) return 1;

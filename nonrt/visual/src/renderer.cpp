@@ -7,10 +7,13 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <numbers>
 #include <string>
 #include <vector>
+
+#include "x11_window.hpp"
 
 namespace drivesim::visual {
 
@@ -223,7 +226,12 @@ struct GpuMesh {
 struct Renderer::Impl {
   EGLDisplay display = EGL_NO_DISPLAY;
   EGLContext context = EGL_NO_CONTEXT;
-  EGLSurface pbuffer = EGL_NO_SURFACE;
+  EGLSurface pbuffer = EGL_NO_SURFACE;        // pbuffer or, on screen, the window surface
+  std::unique_ptr<detail::X11Window> window;  // on screen only
+  std::uint64_t presented = 0;
+  bool terminate = false;  // a display of our own (X11): eglTerminate it on destruction
+  bool swap_interval_set = false;
+  std::string name = "headless FBO";
   GLuint program = 0, sky = 0, fbo = 0, colour_rb = 0, depth_rb = 0;
   GLuint msaa_fbo = 0, msaa_colour = 0, msaa_depth = 0;  // multisampled target, resolved into fbo
   GLsizei samples = 0;
@@ -234,6 +242,12 @@ struct Renderer::Impl {
   std::vector<std::uint8_t> rgba;
   int width = 0, height = 0;
 
+  Impl() = default;
+  ~Impl();
+  Impl(const Impl&) = delete;
+  Impl& operator=(const Impl&) = delete;
+  void open_headless();
+  void open_x11(const OutputOptions& output);
   void make_current() const {
     if (eglGetCurrentContext() != context) eglMakeCurrent(display, pbuffer, pbuffer, context);
   }
@@ -246,12 +260,22 @@ struct Renderer::Impl {
   } u{};
 };
 
-Renderer::Renderer(const SceneModel& scene, const VisualDatabase& db, const CameraConfig& camera,
-                   const Environment& env)
-    : impl_(std::make_unique<Impl>()), camera_(camera), env_(env) {
-  camera_.validate();
-  Impl& m = *impl_;
-  // Headless: Mesa's surfaceless platform; otherwise the default display and a pbuffer.
+namespace {
+
+const EGLint kContextAttr[] = {EGL_CONTEXT_MAJOR_VERSION, 3, EGL_CONTEXT_MINOR_VERSION, 0,
+                               EGL_NONE};
+
+std::string egl_error() {
+  char hex[16];
+  std::snprintf(hex, sizeof hex, "0x%04x", static_cast<unsigned>(eglGetError()));
+  return hex;
+}
+
+}  // namespace
+
+// Headless: Mesa's surfaceless platform; otherwise the default display and a pbuffer.
+void Renderer::Impl::open_headless() {
+  Impl& m = *this;
   auto get_platform = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(
       eglGetProcAddress("eglGetPlatformDisplayEXT"));
   const char* client_ext = eglQueryString(EGL_NO_DISPLAY, EGL_EXTENSIONS);
@@ -283,12 +307,11 @@ Renderer::Renderer(const SceneModel& scene, const VisualDatabase& db, const Came
   EGLConfig cfg = nullptr;
   EGLint n = 0;
   eglChooseConfig(m.display, cfg_attr, &cfg, 1, &n);
-  const EGLint ctx_attr[] = {EGL_CONTEXT_MAJOR_VERSION, 3, EGL_CONTEXT_MINOR_VERSION, 0, EGL_NONE};
   m.context =
-      eglCreateContext(m.display, n > 0 ? cfg : EGL_NO_CONFIG_KHR, EGL_NO_CONTEXT, ctx_attr);
+      eglCreateContext(m.display, n > 0 ? cfg : EGL_NO_CONFIG_KHR, EGL_NO_CONTEXT, kContextAttr);
   if (m.context == EGL_NO_CONTEXT) {
-    throw EglUnavailable("visual: cannot create an OpenGL ES 3.0 context (EGL error 0x" +
-                         std::to_string(eglGetError()) + ")");
+    throw EglUnavailable("visual: cannot create an OpenGL ES 3.0 context (EGL error " +
+                         egl_error() + ")");
   }
   if (!surfaceless && n > 0) {
     const EGLint pb[] = {EGL_WIDTH, 1, EGL_HEIGHT, 1, EGL_NONE};
@@ -296,6 +319,83 @@ Renderer::Renderer(const SceneModel& scene, const VisualDatabase& db, const Came
   }
   if (!eglMakeCurrent(m.display, m.pbuffer, m.pbuffer, m.context)) {
     throw EglUnavailable("visual: eglMakeCurrent failed");
+  }
+}
+
+// On screen: EGL_PLATFORM_X11 on the X server of $DISPLAY, a window of the frame's size, a
+// window surface on it, swap interval as asked.
+void Renderer::Impl::open_x11(const OutputOptions& output) {
+  Impl& m = *this;
+  const char* client_ext = eglQueryString(EGL_NO_DISPLAY, EGL_EXTENSIONS);
+  if (!client_ext || (!std::strstr(client_ext, "EGL_KHR_platform_x11") &&
+                      !std::strstr(client_ext, "EGL_EXT_platform_x11"))) {
+    throw DisplayUnavailable(
+        "visual: --display x11: this EGL has no X11 platform "
+        "(EGL_KHR_platform_x11)");
+  }
+  m.window = std::make_unique<detail::X11Window>();  // throws, naming $DISPLAY
+  const std::string where = m.window->display_name();
+  m.display = eglGetPlatformDisplay(EGL_PLATFORM_X11_KHR, m.window->native_display(), nullptr);
+  if (m.display == EGL_NO_DISPLAY || !eglInitialize(m.display, nullptr, nullptr)) {
+    throw DisplayUnavailable("visual: --display x11: no EGL display on the X server '" + where +
+                             "' ($DISPLAY; EGL error " + egl_error() + ")");
+  }
+  m.terminate = true;
+  if (!eglBindAPI(EGL_OPENGL_ES_API)) throw EglUnavailable("visual: EGL cannot bind OpenGL ES");
+  const EGLint cfg_attr[] = {EGL_SURFACE_TYPE,
+                             EGL_WINDOW_BIT,
+                             EGL_RENDERABLE_TYPE,
+                             EGL_OPENGL_ES3_BIT,
+                             EGL_RED_SIZE,
+                             8,
+                             EGL_GREEN_SIZE,
+                             8,
+                             EGL_BLUE_SIZE,
+                             8,
+                             EGL_NONE};
+  EGLConfig cfg = nullptr;
+  EGLint n = 0;
+  if (!eglChooseConfig(m.display, cfg_attr, &cfg, 1, &n) || n < 1) {
+    throw DisplayUnavailable(
+        "visual: --display x11: no EGL window config with 8-bit RGB and "
+        "OpenGL ES 3 on '" +
+        where + "'");
+  }
+  EGLint visual_id = 0;
+  eglGetConfigAttrib(m.display, cfg, EGL_NATIVE_VISUAL_ID, &visual_id);
+  m.window->create(static_cast<unsigned long>(visual_id), m.width, m.height, output.title);
+  m.context = eglCreateContext(m.display, cfg, EGL_NO_CONTEXT, kContextAttr);
+  if (m.context == EGL_NO_CONTEXT) {
+    throw EglUnavailable("visual: cannot create an OpenGL ES 3.0 context on '" + where +
+                         "' (EGL error " + egl_error() + ")");
+  }
+  m.pbuffer = eglCreatePlatformWindowSurface(m.display, cfg, m.window->native_window(), nullptr);
+  if (m.pbuffer == EGL_NO_SURFACE) {
+    throw EglUnavailable("visual: --display x11: cannot create the window surface (EGL error " +
+                         egl_error() + ")");
+  }
+  if (!eglMakeCurrent(m.display, m.pbuffer, m.pbuffer, m.context)) {
+    throw EglUnavailable("visual: eglMakeCurrent on the window failed (EGL error " + egl_error() +
+                         ")");
+  }
+  m.swap_interval_set = eglSwapInterval(m.display, output.swap_interval) == EGL_TRUE;
+  m.name = "X11 window " + std::to_string(m.width) + "x" + std::to_string(m.height) + " on " +
+           where +
+           (m.swap_interval_set ? ", swap interval " + std::to_string(output.swap_interval)
+                                : ", swap interval not settable");
+}
+
+Renderer::Renderer(const SceneModel& scene, const VisualDatabase& db, const CameraConfig& camera,
+                   const Environment& env, const OutputOptions& output)
+    : impl_(std::make_unique<Impl>()), camera_(camera), env_(env) {
+  camera_.validate();
+  Impl& m = *impl_;
+  m.width = camera_.image_width_px();
+  m.height = camera_.height_px;
+  if (output.output == Output::kX11) {
+    m.open_x11(output);
+  } else {
+    m.open_headless();
   }
 
   m.program = link(kVertex, kFragment);
@@ -333,8 +433,6 @@ Renderer::Renderer(const SceneModel& scene, const VisualDatabase& db, const Came
   m.lamps = db.headlights;
   m.grass_scale = static_cast<float>(db.ground_texture_m);
 
-  m.width = camera_.image_width_px();
-  m.height = camera_.height_px;
   glGenFramebuffers(1, &m.fbo);
   glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
   glGenRenderbuffers(1, &m.colour_rb);
@@ -390,12 +488,29 @@ Renderer::~Renderer() {
     if (m.msaa_fbo) glDeleteFramebuffers(1, &m.msaa_fbo);
     if (m.msaa_colour) glDeleteRenderbuffers(1, &m.msaa_colour);
     if (m.msaa_depth) glDeleteRenderbuffers(1, &m.msaa_depth);
-    eglMakeCurrent(m.display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
-    eglDestroyContext(m.display, m.context);
-    if (m.pbuffer != EGL_NO_SURFACE) eglDestroySurface(m.display, m.pbuffer);
   }
-  // No eglTerminate: the display is shared by every renderer of the process.
+  // The EGL objects go in ~Impl, which also runs when the constructor throws half-way.
 }
+
+Renderer::Impl::~Impl() {
+  if (context != EGL_NO_CONTEXT) {
+    eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+    eglDestroyContext(display, context);
+  }
+  if (pbuffer != EGL_NO_SURFACE) eglDestroySurface(display, pbuffer);
+  // No eglTerminate of the headless display: it is shared by every renderer of the process.
+  // The X11 one is this renderer's own and goes before its X connection.
+  if (terminate) {
+    eglTerminate(display);
+    eglReleaseThread();
+  }
+  window.reset();
+}
+
+bool Renderer::on_screen() const noexcept { return impl_->window != nullptr; }
+std::string Renderer::output_name() const { return impl_->name; }
+std::uint64_t Renderer::presented() const noexcept { return impl_->presented; }
+bool Renderer::window_closed() noexcept { return impl_->window && impl_->window->poll_closed(); }
 
 std::string Renderer::gl_renderer() const {
   impl_->make_current();
@@ -497,7 +612,18 @@ const Image& Renderer::render(const Pose& vehicle, double /*t_s*/) {
                       GL_NEAREST);
     glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
   }
+  if (m.window) {  // on screen: the FBO to the window's back buffer, read back from there
+    glBindFramebuffer(GL_READ_FRAMEBUFFER, m.fbo);
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
+    glBlitFramebuffer(0, 0, m.width, m.height, 0, 0, m.width, m.height, GL_COLOR_BUFFER_BIT,
+                      GL_NEAREST);
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  }
   glReadPixels(0, 0, m.width, m.height, GL_RGBA, GL_UNSIGNED_BYTE, m.rgba.data());
+  if (m.window) {
+    if (eglSwapBuffers(m.display, m.pbuffer)) ++m.presented;
+    m.window->poll_closed();  // keep the event queue drained
+  }
   // GL's rows start at the bottom; the image's at the top.
   const auto w = static_cast<std::size_t>(m.width);
   for (std::size_t y = 0; y < static_cast<std::size_t>(m.height); ++y) {

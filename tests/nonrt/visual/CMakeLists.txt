@@ -40,3 +40,13 @@ target_compile_definitions(nonrt_visual_live_test PRIVATE
 add_dependencies(nonrt_visual_live_test drivesim-visual drivesim-core drivesim-driver)
 gtest_discover_tests(nonrt_visual_live_test TEST_PREFIX "visual." DISCOVERY_TIMEOUT 30
                      PROPERTIES RUN_SERIAL TRUE)
+
+# The on-screen output (--display x11) under an Xvfb of each test's own (skipped without Xvfb).
+pkg_check_modules(X11 REQUIRED IMPORTED_TARGET x11)
+add_executable(nonrt_visual_x11_test x11_test.cpp visual_test_support.cpp)
+target_link_libraries(nonrt_visual_x11_test PRIVATE drivesim_visual PkgConfig::X11 GTest::gtest_main)
+target_compile_definitions(nonrt_visual_x11_test PRIVATE
+  DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
+  DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(nonrt_visual_x11_test drivesim-visual drivesim)
+gtest_discover_tests(nonrt_visual_x11_test TEST_PREFIX "visual." DISCOVERY_TIMEOUT 30)

@@ -50,7 +50,7 @@ TEST(App, HelpDocumentsEveryOption) {
                         "--instance",   "--wait",
                         "--no-predict", "--display-latency-ms",
                         "--histogram",  "--quiet",
-                        "--version"}) {
+                        "--display",    "--version"}) {
     EXPECT_NE(r.out.find(o), std::string::npos) << o;
   }
 }
@@ -60,6 +60,8 @@ TEST(App, UsageErrorsExit2) {
   EXPECT_EQ(run("--scenario " + kScenario).status, 2);  // neither offline nor live
   EXPECT_EQ(run("--scenario " + kScenario + " --telemetry x.csv --out /tmp/x --size 10").status, 2);
   EXPECT_EQ(run("--scenario " + kScenario + " --telemetry x.csv --out /tmp/x --fog 0").status, 2);
+  EXPECT_EQ(run("--scenario " + kScenario + " --telemetry x.csv --out /tmp/x --display gbm").status,
+            2);
   const ProcResult bad = run("--scenario /nonexistent.toml --telemetry x.csv --out /tmp/x");
   EXPECT_EQ(bad.status, 2);
   EXPECT_NE(bad.out.find("nonexistent.toml"), std::string::npos) << bad.out;
