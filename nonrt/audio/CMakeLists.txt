@@ -26,7 +26,8 @@ target_include_directories(drivesim_audio_live PUBLIC ${CMAKE_CURRENT_SOURCE_DIR
 target_link_libraries(drivesim_audio_live PUBLIC drivesim_audio drivesim_nonrt_common)
 
 add_executable(drivesim-audio app/audio_main.cpp)
-target_link_libraries(drivesim-audio PRIVATE drivesim_audio_live drivesim_config drivesim_version)
+target_link_libraries(drivesim-audio PRIVATE drivesim_audio_live drivesim_config drivesim_driver
+                      drivesim_version)
 
 include(GNUInstallDirs)
 install(TARGETS drivesim-audio RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -26,6 +26,7 @@
 #include "drivesim/audio/sink.hpp"
 #include "drivesim/audio/telemetry.hpp"
 #include "drivesim/config/rig.hpp"
+#include "drivesim/driver/scenario.hpp"
 #include "drivesim/nonrt/core_attach.hpp"
 #include "drivesim/version.hpp"
 
@@ -85,8 +86,11 @@ options:
       --block-ms MS        render block, inputs are sampled once per block (default: 5,
                            range 0.1 .. 100); live, the latency from the state to the sound is
                            one block plus the ALSA buffer
-      --environment LEVEL  ambience level 0..1 (default: offline, the run's environment_level
-                           column; else environment.default_level of the config)
+      --environment LEVEL  ambience level 0..1 (default: the scenario's, else offline the
+                           run's environment_level column, else environment.default_level of
+                           the config)
+      --scenario FILE      the scenario that ran: its [environment] ambience_level sets the
+                           environment sound (config/scenarios/*.toml)
   -q, --quiet              no progress, only the summary and errors
   -h, --help               this text
       --version            print the version
@@ -167,6 +171,7 @@ int main(int argc, char** argv) {
     kSeed,
     kBlockMs,
     kEnvironment,
+    kScenario,
     kLive,
     kInstance,
     kWait,
@@ -187,6 +192,7 @@ int main(int argc, char** argv) {
                                     {"seed", required_argument, nullptr, kSeed},
                                     {"block-ms", required_argument, nullptr, kBlockMs},
                                     {"environment", required_argument, nullptr, kEnvironment},
+                                    {"scenario", required_argument, nullptr, kScenario},
                                     {"quiet", no_argument, nullptr, 'q'},
                                     {"help", no_argument, nullptr, 'h'},
                                     {"version", no_argument, nullptr, kVersionOpt},
@@ -199,6 +205,7 @@ int main(int argc, char** argv) {
   audio::AlsaOptions alsa;
   std::optional<std::uint64_t> seed;
   std::optional<double> environment;
+  std::string scenario_file;
   double block_ms = 5.0;
   bool quiet = false;
   opterr = 0;
@@ -269,6 +276,7 @@ int main(int argc, char** argv) {
       case kEnvironment:
         environment = number("--environment", optarg, 0, 1);
         break;
+      case kScenario: scenario_file = optarg; break;
       case 'q':
         quiet = true;
         break;
@@ -304,6 +312,11 @@ int main(int argc, char** argv) {
   try {
     model = audio::load_audio_model(cfg_path);
     if (telemetry) run = audio::read_telemetry_csv(*telemetry);
+    // The scenario's environment sound, unless --environment says otherwise.
+    if (!scenario_file.empty()) {
+      const driver::Scenario sc = driver::load_scenario(scenario_file);
+      if (!environment && sc.environment.ambience_level) environment = *sc.environment.ambience_level;
+    }
   } catch (const std::exception& e) {
     std::cerr << "drivesim-audio: " << e.what() << "\n";
     return 2;

@@ -259,6 +259,9 @@ Scenario read(const config::Document& doc) {
         env->choice("time_of_day", {"day", "night"}, std::string("day")) == "night"
             ? Environment::TimeOfDay::kNight
             : Environment::TimeOfDay::kDay;
+    if (env->has("ambience_level")) {
+      s.environment.ambience_level = env->number("ambience_level", {0, 1}, "level");
+    }
     env->finish();
   }
 

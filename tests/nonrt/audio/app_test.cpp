@@ -114,6 +114,41 @@ TEST(AudioApp, DrivesimOfflineRunRendersToAWavFile) {
   fs::remove(wav);
 }
 
+// The scenario's [environment] ambience_level sets the environment sound; --environment wins.
+TEST(AudioApp, TheScenarioSetsTheEnvironmentSound) {
+  const fs::path dir = temp("ambience");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const Result b = run("drivesim offline -q --scenario config/scenarios/city-stop-and-go.toml "
+                       "--duration 2 --no-motion --out " + dir.string());
+  ASSERT_EQ(b.status, 0) << b.output;
+  const std::string csv = (dir / "telemetry.csv").string();
+  // The environment line of the summary: "environment  -46.4 dBFS".
+  auto env_dbfs = [](const std::string& out) {
+    const auto at = out.find("environment ");
+    return at == std::string::npos ? 1e9 : std::stod(out.substr(out.find_first_not_of(' ', at + 12)));
+  };
+  const Result quiet = run("drivesim-audio --environment 0.05 --telemetry " + csv + " --out " +
+                           (dir / "a.wav").string());
+  const Result city = run("drivesim-audio --scenario config/scenarios/city-stop-and-go.toml "
+                          "--telemetry " + csv + " --out " + (dir / "b.wav").string());
+  const Result over = run("drivesim-audio --scenario config/scenarios/city-stop-and-go.toml "
+                          "--environment 0.05 --telemetry " + csv + " --out " +
+                          (dir / "c.wav").string());
+  ASSERT_EQ(quiet.status, 0) << quiet.output;
+  ASSERT_EQ(city.status, 0) << city.output;
+  ASSERT_EQ(over.status, 0) << over.output;
+  // 0.6 (the city at night) against 0.05: about 20·log10(12) ≈ 21.6 dB louder.
+  EXPECT_NEAR(env_dbfs(city.output) - env_dbfs(quiet.output), 21.6, 1.5)
+      << city.output << quiet.output;
+  EXPECT_NEAR(env_dbfs(over.output), env_dbfs(quiet.output), 0.05) << over.output;
+  const Result bad = run("drivesim-audio --scenario /nonexistent.toml --telemetry " + csv +
+                         " --out " + (dir / "d.wav").string());
+  EXPECT_EQ(bad.status, 2) << bad.output;
+  EXPECT_NE(bad.output.find("/nonexistent.toml"), std::string::npos) << bad.output;
+  fs::remove_all(dir);
+}
+
 TEST(AudioApp, ModeUsageErrorsAndNoCore) {
   const fs::path wav = temp("nocore.wav");
   Result r = run("drivesim-audio --live --telemetry x.csv --out " + wav.string());

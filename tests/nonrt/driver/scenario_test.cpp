@@ -102,6 +102,8 @@ TEST(Scenario, ShippedFilesSayWhatTheyAre) {
   ASSERT_FALSE(hill.virtual_driver.stops.empty());
   EXPECT_DOUBLE_EQ(hill.virtual_driver.stops[0].wait_s, 12.0);
   EXPECT_TRUE(hill.environment.fog_visibility_m.has_value());
+  ASSERT_TRUE(hill.environment.ambience_level.has_value());
+  EXPECT_DOUBLE_EQ(*hill.environment.ambience_level, 0.2);
 
   const auto step = driver::load_scenario(kScenarios / "iso7401-step-steer.toml");
   EXPECT_FALSE(step.has_road());  // a vehicle-dynamics area: the flat ground plane

@@ -62,6 +62,9 @@ struct Environment {
   enum class TimeOfDay : std::uint8_t { kDay = 0, kNight = 1 };
   std::optional<double> fog_visibility_m;  // none: clear
   TimeOfDay time_of_day = TimeOfDay::kDay;
+  // Environment sound (wind in trees, distant traffic, rain on the roof…) for the audio system,
+  // as a level [0 … 1] of its ambience channel; none: the audio configuration's default.
+  std::optional<double> ambience_level;
 };
 
 struct Scenario {
