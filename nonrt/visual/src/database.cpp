@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
+#include <sstream>
 #include <stdexcept>
 
 #include "drivesim/config/reader.hpp"
@@ -82,7 +84,81 @@ Mesh load_obj(const std::filesystem::path& file) {
   return mesh;
 }
 
+double Terrain::height_at(double x, double y) const noexcept {
+  if (h.empty()) return 0;
+  const double u = std::clamp((x - x_min) / (x_max - x_min), 0.0, 1.0) * (nx - 1);
+  const double v = std::clamp((y - y_min) / (y_max - y_min), 0.0, 1.0) * (ny - 1);
+  const int i = std::min(static_cast<int>(u), nx - 2), j = std::min(static_cast<int>(v), ny - 2);
+  const double fu = u - i, fv = v - j;
+  auto at = [&](int a, int b) {
+    return h[static_cast<std::size_t>(b) * static_cast<std::size_t>(nx) +
+             static_cast<std::size_t>(a)];
+  };
+  const double lo = at(i, j) + (at(i + 1, j) - at(i, j)) * fu;
+  const double hi = at(i, j + 1) + (at(i + 1, j + 1) - at(i, j + 1)) * fu;
+  return height_m * (lo + (hi - lo) * fv);
+}
+
+Terrain read_terrain_csv(const std::filesystem::path& file) {
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error(file.string() + ": cannot open the terrain file");
+  Terrain t;
+  t.file = file;
+  std::string line;
+  int lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (const auto hash = line.find('#'); hash != std::string::npos) line.resize(hash);
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    std::stringstream ss(line);
+    std::string cell;
+    int n = 0;
+    while (std::getline(ss, cell, ',')) {
+      char* end = nullptr;
+      const double v = std::strtod(cell.c_str(), &end);
+      if (end == cell.c_str() || !std::isfinite(v) ||
+          std::string_view(end).find_first_not_of(" \t\r") != std::string_view::npos) {
+        throw std::runtime_error(file.string() + ":" + std::to_string(lineno) +
+                                 ": not a number: '" + cell + "'");
+      }
+      t.h.push_back(v);
+      ++n;
+    }
+    if (t.ny > 0 && n != t.nx) {
+      throw std::runtime_error(file.string() + ":" + std::to_string(lineno) + ": " +
+                               std::to_string(n) + " values, the first row has " +
+                               std::to_string(t.nx));
+    }
+    t.nx = n;
+    ++t.ny;
+  }
+  if (t.nx < 2 || t.ny < 2) {
+    throw std::runtime_error(file.string() + ": a terrain grid needs at least 2 × 2 values");
+  }
+  return t;
+}
+
 namespace {
+
+double srgb_to_linear(double c) {
+  return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
+}
+
+void read_texture(config::TableReader& t, TextureEntry& e) {
+  e.file = t.path("file");
+  e.scale_m = t.number("scale_m", {0.05, 1000}, "m", e.scale_m);
+  t.finish();
+  try {
+    e.image = read_png(e.file);
+  } catch (const std::runtime_error& err) {
+    t.fail("file", err.what());
+  }
+  double sum[3] = {0, 0, 0};
+  for (std::size_t i = 0; i < e.image.rgb.size(); ++i)
+    sum[i % 3] += srgb_to_linear(e.image.rgb[i] / 255.0);
+  const double n = static_cast<double>(e.image.rgb.size() / 3);
+  for (std::size_t c = 0; c < 3; ++c) e.mean[c] = static_cast<float>(std::max(sum[c] / n, 1e-3));
+}
 
 Rgb colour(config::TableReader& t, std::string_view key, Rgb fallback) {
   if (!t.has(key)) return fallback;
@@ -254,6 +330,32 @@ VisualDatabase load_database(const std::filesystem::path& manifest) {
     db.road_step_m = r->number("step_m", {0.1, 20}, "m", db.road_step_m);
     db.verge_width_m = r->number("verge_width_m", {0.1, 20}, "m", db.verge_width_m);
     r->finish();
+  }
+  if (auto t = root.optional_table("textures")) {
+    if (auto g = t->optional_table("grass")) read_texture(*g, db.grass_texture);
+    if (auto a = t->optional_table("asphalt")) read_texture(*a, db.asphalt_texture);
+    t->finish();
+  }
+  if (auto t = root.optional_table("terrain")) {
+    const auto file = t->path("heightmap");
+    const auto ext = t->numbers("extent_m", {-1e6, 1e6}, "m", 4, 4);
+    const double height = t->number("height_m", {0, 1000}, "m");
+    const double blend = t->number("blend_m", {0, 10000}, "m", db.terrain.blend_m);
+    if (!(ext[2] > ext[0] && ext[3] > ext[1])) {
+      t->fail("extent_m", "[x_min, y_min, x_max, y_max] needs x_max > x_min and y_max > y_min");
+    }
+    t->finish();
+    try {
+      db.terrain = read_terrain_csv(file);
+    } catch (const std::runtime_error& err) {
+      t->fail("heightmap", err.what());
+    }
+    db.terrain.x_min = ext[0];
+    db.terrain.y_min = ext[1];
+    db.terrain.x_max = ext[2];
+    db.terrain.y_max = ext[3];
+    db.terrain.height_m = height;
+    db.terrain.blend_m = blend;
   }
   config::TableReader models = root.table("models");
   const char* kinds[4] = {"cone", "post", "sign", "tree"};

@@ -68,6 +68,13 @@ uniform float u_lamp_cos_outer;
 uniform float u_lamp_cos_inner;
 uniform float u_lamp_intensity;
 uniform float u_grass_scale;
+uniform float u_asphalt_scale;
+uniform sampler2D u_grass_tex;    // texture unit 0 (sRGB, mipmapped, repeated)
+uniform sampler2D u_asphalt_tex;  // texture unit 1
+uniform int u_grass_tex_on;
+uniform int u_asphalt_tex_on;
+uniform vec3 u_grass_inv_mean;    // 1 / the texture's mean linear colour
+uniform vec3 u_asphalt_inv_mean;
 out vec4 o_colour;
 float hash(vec2 p) { return fract(sin(dot(p, vec2(127.1, 311.7))) * 43758.5453); }
 float vnoise(vec2 p) {
@@ -82,7 +89,15 @@ void main() {
   float dist = length(v_world - u_eye);
   // Texture detail fades with distance (cheap anti-aliasing of the procedural patterns).
   float detail = clamp(1.0 - dist / 400.0, 0.0, 1.0);
-  if (v_material == 1) {
+  // Image textures, tiled in world metres, divided by their mean (the manifest keeps the colour);
+  // sampled outside the branches so that the mipmap level's derivatives are well defined.
+  vec3 grass_tex = texture(u_grass_tex, v_world.xy / u_grass_scale).rgb * u_grass_inv_mean;
+  vec3 asphalt_tex = texture(u_asphalt_tex, v_world.xy / u_asphalt_scale).rgb * u_asphalt_inv_mean;
+  if (v_material == 1 && u_asphalt_tex_on == 1) {
+    base *= asphalt_tex;
+  } else if (v_material == 2 && u_grass_tex_on == 1) {
+    base *= grass_tex;
+  } else if (v_material == 1) {
     base *= 1.0 + detail * 0.18 * (vnoise(v_world.xy * 6.0) - 0.5);
   } else if (v_material == 2) {
     vec2 q = v_world.xy / u_grass_scale;
@@ -238,7 +253,10 @@ struct Renderer::Impl {
   GpuMesh world, hood;
   Lighting lighting;
   Headlights lamps;
-  float grass_scale = 3;
+  float grass_scale = 3, asphalt_scale = 3;
+  GLuint textures[2] = {0, 0};  // grass, asphalt (a 1×1 white one when the database has none)
+  bool texture_on[2] = {false, false};
+  Rgb inv_mean[2] = {Rgb{1, 1, 1}, Rgb{1, 1, 1}};
   std::vector<std::uint8_t> rgba;
   int width = 0, height = 0;
 
@@ -253,6 +271,8 @@ struct Renderer::Impl {
   }
   // Uniform locations, resolved once at configure time (no string look-ups per frame).
   struct Uniforms {
+    GLint w_asphalt_inv_mean, w_asphalt_scale, w_asphalt_tex, w_asphalt_tex_on, w_grass_inv_mean,
+        w_grass_tex, w_grass_tex_on;
     GLint w_ambient, w_eye, w_fog_colour, w_fog_sigma, w_grass_scale, w_lamp_cos_inner,
         w_lamp_cos_outer, w_lamp_dir, w_lamp_intensity, w_lamp_pos, w_lamp_up, w_model, w_night,
         w_sun_colour, w_sun_dir, w_viewproj, s_fog_colour, s_fog_sigma, s_horizon, s_inv_viewproj,
@@ -407,6 +427,13 @@ Renderer::Renderer(const SceneModel& scene, const VisualDatabase& db, const Came
     u.w_fog_colour = glGetUniformLocation(m.program, "u_fog_colour");
     u.w_fog_sigma = glGetUniformLocation(m.program, "u_fog_sigma");
     u.w_grass_scale = glGetUniformLocation(m.program, "u_grass_scale");
+    u.w_asphalt_scale = glGetUniformLocation(m.program, "u_asphalt_scale");
+    u.w_grass_tex = glGetUniformLocation(m.program, "u_grass_tex");
+    u.w_asphalt_tex = glGetUniformLocation(m.program, "u_asphalt_tex");
+    u.w_grass_tex_on = glGetUniformLocation(m.program, "u_grass_tex_on");
+    u.w_asphalt_tex_on = glGetUniformLocation(m.program, "u_asphalt_tex_on");
+    u.w_grass_inv_mean = glGetUniformLocation(m.program, "u_grass_inv_mean");
+    u.w_asphalt_inv_mean = glGetUniformLocation(m.program, "u_asphalt_inv_mean");
     u.w_lamp_cos_inner = glGetUniformLocation(m.program, "u_lamp_cos_inner");
     u.w_lamp_cos_outer = glGetUniformLocation(m.program, "u_lamp_cos_outer");
     u.w_lamp_dir = glGetUniformLocation(m.program, "u_lamp_dir");
@@ -432,6 +459,35 @@ Renderer::Renderer(const SceneModel& scene, const VisualDatabase& db, const Came
   m.lighting = db.lighting;
   m.lamps = db.headlights;
   m.grass_scale = static_cast<float>(db.ground_texture_m);
+  // Image textures: sRGB8_ALPHA8 (filterable and renderable, so glGenerateMipmap works in ES 3.0),
+  // repeated, trilinear. Without one, a 1×1 white texture keeps the samplers complete.
+  const TextureEntry* entries[2] = {&db.grass_texture, &db.asphalt_texture};
+  glGenTextures(2, m.textures);
+  for (std::size_t k = 0; k < 2; ++k) {
+    const TextureEntry& e = *entries[k];
+    glBindTexture(GL_TEXTURE_2D, m.textures[k]);
+    std::vector<std::uint8_t> px{255, 255, 255, 255};
+    int tw = 1, th = 1;
+    if (e.present()) {
+      tw = e.image.width;
+      th = e.image.height;
+      px.assign(static_cast<std::size_t>(tw) * static_cast<std::size_t>(th) * 4, 255);
+      for (std::size_t i = 0; i < px.size() / 4; ++i) {
+        for (std::size_t c = 0; c < 3; ++c) px[4 * i + c] = e.image.rgb[3 * i + c];
+      }
+      m.texture_on[k] = true;
+      for (std::size_t c = 0; c < 3; ++c) m.inv_mean[k][c] = 1.0f / e.mean[c];
+    }
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_SRGB8_ALPHA8, tw, th, 0, GL_RGBA, GL_UNSIGNED_BYTE,
+                 px.data());
+    glGenerateMipmap(GL_TEXTURE_2D);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_REPEAT);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_REPEAT);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  }
+  if (db.grass_texture.present()) m.grass_scale = static_cast<float>(db.grass_texture.scale_m);
+  m.asphalt_scale = static_cast<float>(db.asphalt_texture.scale_m);
 
   glGenFramebuffers(1, &m.fbo);
   glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
@@ -480,6 +536,7 @@ Renderer::~Renderer() {
     m.make_current();
     m.world.release();
     m.hood.release();
+    if (m.textures[0]) glDeleteTextures(2, m.textures);
     if (m.program) glDeleteProgram(m.program);
     if (m.sky) glDeleteProgram(m.sky);
     if (m.fbo) glDeleteFramebuffers(1, &m.fbo);
@@ -592,6 +649,17 @@ const Image& Renderer::render(const Pose& vehicle, double /*t_s*/) {
     glUniform1f(m.u.w_lamp_cos_inner, cos_inner);
     glUniform1f(m.u.w_lamp_intensity, static_cast<float>(m.lamps.intensity));
     glUniform1f(m.u.w_grass_scale, m.grass_scale);
+    glUniform1f(m.u.w_asphalt_scale, m.asphalt_scale);
+    glUniform1i(m.u.w_grass_tex, 0);
+    glUniform1i(m.u.w_asphalt_tex, 1);
+    glUniform1i(m.u.w_grass_tex_on, m.texture_on[0] ? 1 : 0);
+    glUniform1i(m.u.w_asphalt_tex_on, m.texture_on[1] ? 1 : 0);
+    glUniform3fv(m.u.w_grass_inv_mean, 1, m.inv_mean[0].data());
+    glUniform3fv(m.u.w_asphalt_inv_mean, 1, m.inv_mean[1].data());
+    glActiveTexture(GL_TEXTURE0);
+    glBindTexture(GL_TEXTURE_2D, m.textures[0]);
+    glActiveTexture(GL_TEXTURE1);
+    glBindTexture(GL_TEXTURE_2D, m.textures[1]);
     const Eigen::Matrix4f identity = Eigen::Matrix4f::Identity();
     glUniformMatrix4fv(m.u.w_model, 1, GL_FALSE, identity.data());
     m.world.draw();

@@ -163,6 +163,15 @@ SceneModel build_scene(const driver::Scenario& scen, const VisualDatabase& db,
               road.half_width_at(pr.s_m, hint) + road.shoulder_m() + db.verge_width_m;
           z[j * nx + i] = road.height(pr.s_m, std::clamp(pr.offset_m, -edge, edge), hint) - drop -
                           (std::abs(pr.offset_m) < edge ? 0.05 : 0.0);
+          // The terrain, beyond one cell from the corridor's edge (so that no ground triangle
+          // reaching under the verge is lifted), blended in smoothly over blend_m.
+          if (db.terrain.present()) {
+            const double beyond = std::max({s_lo - pr.s_m, pr.s_m - s_hi, 0.0});
+            const double d = std::hypot(std::max(std::abs(pr.offset_m) - edge, 0.0), beyond) - cell;
+            const double b = std::max(db.terrain.blend_m, 1e-6);
+            const double u = std::clamp(d / b, 0.0, 1.0);
+            z[j * nx + i] += u * u * (3 - 2 * u) * db.terrain.height_at(xs[i], ys[j]);
+          }
         }
       }
       for (std::size_t j = 0; j < ny; ++j) {

@@ -9,7 +9,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <numbers>
 
 #include "visual_test_support.hpp"
@@ -17,6 +20,7 @@
 namespace drivesim::visual {
 namespace {
 
+namespace fs = std::filesystem;
 constexpr double kDeg = std::numbers::pi / 180;
 
 SceneOptions bare() {
@@ -287,6 +291,105 @@ TEST(Renderer, MultisamplingSmoothsEdgesOnly) {
     return n;
   };
   EXPECT_GT(mid_tones(b), mid_tones(a) + 20);
+}
+
+// Mean square difference of horizontal neighbours (the high-frequency detail) over a patch.
+double neighbour_detail(const Image& img, int x0, int x1, int y0, int y1) {
+  double sum = 0, n = 0;
+  for (int y = y0; y < y1; ++y) {
+    for (int x = x0; x + 1 < x1; ++x) {
+      const double d = img.luma(x + 1, y) - img.luma(x, y);
+      sum += d * d;
+      n += 1;
+    }
+  }
+  return sum / n;
+}
+
+// Luma variance over a patch.
+double luma_variance(const Image& img, int x0, int x1, int y0, int y1) {
+  const double m = test::mean_luma(img, x0, x1, y0, y1);
+  double sum = 0, n = 0;
+  for (int y = y0; y < y1; ++y) {
+    for (int x = x0; x < x1; ++x) {
+      sum += (img.luma(x, y) - m) * (img.luma(x, y) - m);
+      n += 1;
+    }
+  }
+  return sum / n;
+}
+
+// The grass texture (config/visual/textures/grass.png) puts detail on the ground: looking away
+// from the road at the ground 2–8 m off, the pixels vary far more than with a flat colour (the
+// same database with a uniform 2×2 grass texture), while the mean stays the manifest's colour.
+TEST(Renderer, GroundTextureAddsDetail) {
+  VisualDatabase db = test::shipped_database();
+  db.terrain = Terrain{};  // level ground, so that only the texture differs
+  ASSERT_TRUE(db.grass_texture.present());
+  VisualDatabase flat = db;
+  flat.grass_texture.image.width = flat.grass_texture.image.height = 2;
+  flat.grass_texture.image.rgb.assign(12, 128);
+  flat.grass_texture.mean = {0.2158605f, 0.2158605f, 0.2158605f};  // sRGB 128, linear
+  const driver::Scenario scen = test::scenario(kCentreLineRoad);
+  const CameraConfig cam = test::test_camera();
+  Pose p;
+  p.y_m = 40;  // 40 m left of the road, looking further left, 20° down
+  p.yaw_rad = 90 * kDeg;
+  p.pitch_rad = 20 * kDeg;
+  const int x0 = 40, x1 = 280, y0 = 140, y1 = 230;
+  double detail[2], variance[2], mean[2];
+  for (int k = 0; k < 2; ++k) {
+    const VisualDatabase& d = k ? flat : db;
+    const SceneModel sc = build_scene(scen, d, bare());
+    DRIVESIM_RENDERER_OR_SKIP(r, sc, d, cam, Environment{});
+    const Image& img = r->render(p, 0);
+    detail[k] = neighbour_detail(img, x0, x1, y0, y1);
+    variance[k] = luma_variance(img, x0, x1, y0, y1);
+    mean[k] = test::mean_luma(img, x0, x1, y0, y1);
+  }
+  std::printf(
+      "ground patch: neighbour detail %.2f vs flat %.2f, variance %.1f vs %.1f, mean %.1f vs "
+      "%.1f\n",
+      detail[0], detail[1], variance[0], variance[1], mean[0], mean[1]);
+  EXPECT_GT(detail[0], 4.0);
+  EXPECT_GT(detail[0], 10 * detail[1] + 1.0);
+  EXPECT_GT(variance[0], 10 * variance[1] + 5.0);
+  EXPECT_NEAR(mean[0], mean[1], 0.15 * mean[1]);  // the texture is divided by its mean
+}
+
+// Terrain from a file: a 40 m pyramid hill (a 3 × 3 grid, centre 1) 560 m away on the left
+// raises the horizon where the camera looks at it, by about f_y·40/560 px, and not beside it.
+TEST(Renderer, TerrainHillRaisesTheHorizon) {
+  const fs::path dir = fs::temp_directory_path() / "drivesim_visual_terrain_test";
+  fs::create_directories(dir);
+  const fs::path csv = dir / "hill.csv";
+  std::ofstream(csv) << "# a pyramid\n0, 0, 0\n0, 1, 0\n0, 0, 0\n";
+  VisualDatabase hill = test::shipped_database();
+  hill.terrain = read_terrain_csv(csv);
+  hill.terrain.x_min = hill.terrain.y_min = 200;
+  hill.terrain.x_max = hill.terrain.y_max = 600;  // the peak at (400, 400)
+  hill.terrain.height_m = 40;
+  VisualDatabase level = hill;
+  level.terrain = Terrain{};
+  const driver::Scenario scen = test::scenario(kCentreLineRoad);
+  const CameraConfig cam = test::test_camera();
+  Pose p;
+  p.yaw_rad = 45 * kDeg;  // towards the peak
+  int rows[2][3];
+  const int cols[3] = {3, cam.width_px / 2, cam.width_px - 4};
+  for (int k = 0; k < 2; ++k) {
+    const VisualDatabase& d = k ? level : hill;
+    const SceneModel sc = build_scene(scen, d, bare());
+    DRIVESIM_RENDERER_OR_SKIP(r, sc, d, cam, Environment{});
+    const Image& img = r->render(p, 0);
+    for (int c = 0; c < 3; ++c) rows[k][c] = horizon_row(img, cols[c]);
+  }
+  const double expected = cam.focal_y_px() * (40.0 - 1.2) / (400.0 * std::sqrt(2.0));
+  std::printf("horizon row with the hill %d %d %d, level %d %d %d (expected raise %.1f px)\n",
+              rows[0][0], rows[0][1], rows[0][2], rows[1][0], rows[1][1], rows[1][2], expected);
+  EXPECT_NEAR(rows[1][1] - rows[0][1], expected, 3.0);  // at the peak
+  EXPECT_LE(std::abs(rows[1][0] - rows[0][0]), 2);      // beside the hill: the level horizon
+  EXPECT_LE(std::abs(rows[1][2] - rows[0][2]), 2);
 }
 
 // Golden frames: DRIVESIM_UPDATE_GOLDEN=1 rewrites them (check them by eye before committing).

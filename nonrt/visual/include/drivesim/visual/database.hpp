@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "drivesim/visual/camera.hpp"
+#include "drivesim/visual/image.hpp"
 
 namespace drivesim::visual {
 
@@ -62,6 +63,31 @@ struct Headlights {
   double intensity = 2500;  // light at 1 m on the beam axis (×1/d², capped at 1.5) [-]
 };
 
+// An image texture ([textures.grass], [textures.asphalt]): an 8-bit sRGB PNG tiled every
+// `scale_m` metres of the world's x and y. The shader divides it by its mean colour (`mean`,
+// linear RGB), so the material's colour stays the manifest's and the texture adds the detail.
+struct TextureEntry {
+  std::filesystem::path file;  // empty: none (the procedural pattern is drawn instead)
+  double scale_m = 3;          // one tile across [m]
+  Image image;
+  Rgb mean{0.5f, 0.5f, 0.5f};  // linear RGB
+  bool present() const noexcept { return !image.rgb.empty(); }
+};
+
+// A terrain heightmap ([terrain]): a CSV grid of heights (row 0 at y_min, column 0 at x_min),
+// spread over the extent and scaled by height_m; clamped to its edge values outside the extent.
+// It is added to the ground beyond the road's corridor, blended in over blend_m.
+struct Terrain {
+  std::filesystem::path file;  // empty: no terrain (the ground follows the road's profile)
+  double x_min = 0, y_min = 0, x_max = 0, y_max = 0;  // extent [m]
+  double height_m = 1;                                // grid value 1 → this many metres
+  double blend_m = 50;  // from the corridor's edge (plus one ground cell) to the full terrain [m]
+  int nx = 0, ny = 0;
+  std::vector<double> h;  // ny rows of nx values
+  bool present() const noexcept { return !h.empty(); }
+  double height_at(double x, double y) const noexcept;  // bilinear, [m]
+};
+
 struct VisualDatabase {
   std::filesystem::path file;
   CameraConfig camera;
@@ -72,12 +98,14 @@ struct VisualDatabase {
   Rgb asphalt_colour{0.25f, 0.25f, 0.26f};
   Rgb shoulder_colour{0.33f, 0.32f, 0.30f};
   Rgb paint_colour{0.92f, 0.92f, 0.88f};
-  double road_step_m = 2.0;           // reference-line sampling of the road mesh [m]
-  double verge_width_m = 2.0;         // embankment from the paved edge down to the ground [m]
-  double ground_drop_m = 0.3;         // the ground's height below the road's edge [m]
-  double ground_extent_m = 2000;      // the ground grid beyond the road's bounding box [m]
-  std::array<ModelEntry, 4> objects;  // by road::ObjectKind: cone, post, sign, tree
-  Mesh hood;                          // vehicle frame, metres from the CG; empty: no hood
+  double road_step_m = 2.0;       // reference-line sampling of the road mesh [m]
+  double verge_width_m = 2.0;     // embankment from the paved edge down to the ground [m]
+  double ground_drop_m = 0.3;     // the ground's height below the road's edge [m]
+  double ground_extent_m = 2000;  // the ground grid beyond the road's bounding box [m]
+  TextureEntry grass_texture, asphalt_texture;  // [textures.grass], [textures.asphalt]
+  Terrain terrain;                              // [terrain]
+  std::array<ModelEntry, 4> objects;            // by road::ObjectKind: cone, post, sign, tree
+  Mesh hood;                                    // vehicle frame, metres from the CG; empty: no hood
 };
 
 // Throws config::ConfigError (file:line:col: key '…': rule) or std::runtime_error for a mesh.
@@ -89,6 +117,10 @@ std::filesystem::path default_database_path();
 // The label lettered in 5×7 dot-matrix glyphs (digits, A–Z, '%', '-', '.', space; lower case
 // shown as upper case, other characters blank) into the model's legend box. Empty without a box.
 Mesh legend_mesh(const ModelEntry& model, const std::string& label);
+
+// A CSV heightmap: numbers separated by commas, one grid row a line, '#' comments; every row the
+// same length, at least 2 × 2. Throws std::runtime_error naming the file (and line).
+Terrain read_terrain_csv(const std::filesystem::path& file);
 
 // An OBJ file (tinyobjloader; triangulated; colours from the materials' Kd, normals from the
 // file or flat per face). Throws std::runtime_error naming the file.
