@@ -91,7 +91,12 @@ void main() {
   float detail = clamp(1.0 - dist / 400.0, 0.0, 1.0);
   // Image textures, tiled in world metres, divided by their mean (the manifest keeps the colour);
   // sampled outside the branches so that the mipmap level's derivatives are well defined.
-  vec3 grass_tex = texture(u_grass_tex, v_world.xy / u_grass_scale).rgb * u_grass_inv_mean;
+  // The grass is sampled a second time, 5.3 times larger and turned by 37°, at half strength:
+  // that breaks up the tile's repetition in the middle distance.
+  vec2 gq = v_world.xy / u_grass_scale;
+  vec3 grass_tex = texture(u_grass_tex, gq).rgb * u_grass_inv_mean *
+                   mix(vec3(1.0), texture(u_grass_tex, mat2(0.7986, 0.6018, -0.6018, 0.7986) *
+                                                           gq / 5.3).rgb * u_grass_inv_mean, 0.5);
   vec3 asphalt_tex = texture(u_asphalt_tex, v_world.xy / u_asphalt_scale).rgb * u_asphalt_inv_mean;
   if (v_material == 1 && u_asphalt_tex_on == 1) {
     base *= asphalt_tex;
