@@ -47,6 +47,7 @@ gtest_discover_tests(nonrt_driver_test DISCOVERY_TIMEOUT 30)
 
 # Whole processes: drivesim-core, drivesim-driver and drivesim record together.
 add_executable(integration_core_test integration/core_process_test.cpp)
+target_include_directories(integration_core_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_link_libraries(integration_core_test PRIVATE drivesim_latency GTest::gtest_main)
 target_compile_definitions(integration_core_test PRIVATE
   DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"

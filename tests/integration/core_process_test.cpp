@@ -16,39 +16,19 @@
 #include <string>
 
 #include "drivesim/latency/report.hpp"
+#include "process.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
 
+using drivesim::test::Result;
+using drivesim::test::sh;
+using drivesim::test::slurp;
+
 const std::string kBin = DRIVESIM_BIN_DIR;
 const std::string kSrc = DRIVESIM_SOURCE_DIR;
 const std::string kRig = kSrc + "/config/rig.toml";
-
-struct Result {
-  int status = -1;
-  std::string out;
-};
-
-// Runs a shell command (bounded by timeout(1)), capturing stdout and stderr.
-Result sh(const std::string& cmd) {
-  Result r;
-  FILE* p = popen(("timeout 120 " + cmd + " 2>&1").c_str(), "r");
-  if (!p) return r;
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
 
 std::size_t count_lines(const std::string& s) {
   std::size_t n = 0;
@@ -193,7 +173,9 @@ TEST_F(CoreProcess, OfflineWritesTheTelemetryContractAndParksOnAFault) {
         "plat_x_m", "plat_y_m", "plat_z_m", "plat_roll_rad", "plat_pitch_rad", "plat_yaw_rad",
         "plat_fx_mps2", "plat_fy_mps2", "plat_fz_mps2", "len_cmd_1_m", "len_cmd_6_m",
         "len_meas_1_m", "len_meas_6_m", "valve_1", "valve_6", "homing"}) {
-    EXPECT_NE(("," + header + ",").find("," + std::string(col) + ","), std::string::npos) << col;
+    // (Appended: GCC 12 warns falsely, -Wrestrict, on literal + temporary string.)
+    const std::string padded = std::string(",").append(header).append(",");
+    EXPECT_NE(padded.find(std::string(",").append(col).append(",")), std::string::npos) << col;
   }
   const std::string js = slurp(out / "run.json");
   EXPECT_NE(js.find("\"final_motion_state\": \"PARKED\""), std::string::npos) << js;

@@ -28,6 +28,7 @@ gtest_discover_tests(nonrt_audio_app_test TEST_PREFIX "audio." DISCOVERY_TIMEOUT
 # Live mode against a real drivesim-core and drivesim-driver (shared memory, wall-clock time:
 # run alone, like the integration tests).
 add_executable(nonrt_audio_live_test live_process_test.cpp)
+target_include_directories(nonrt_audio_live_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_link_libraries(nonrt_audio_live_test PRIVATE PkgConfig::SNDFILE GTest::gtest_main)
 target_compile_definitions(nonrt_audio_live_test PRIVATE
   DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"

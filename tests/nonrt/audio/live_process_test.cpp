@@ -15,38 +15,18 @@
 #include <sstream>
 #include <string>
 #include <vector>
+#include "process.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
 
+using drivesim::test::Result;
+using drivesim::test::sh;
+using drivesim::test::slurp;
+
 const std::string kBin = DRIVESIM_BIN_DIR;
 const std::string kSrc = DRIVESIM_SOURCE_DIR;
-
-struct Result {
-  int status = -1;
-  std::string out;
-};
-
-// Runs a shell command (bounded by timeout(1)), capturing stdout and stderr.
-Result sh(const std::string& cmd) {
-  Result r;
-  FILE* p = popen(("timeout 120 " + cmd + " 2>&1").c_str(), "r");
-  if (!p) return r;
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
 
 class AudioLiveProcess : public ::testing::Test {
  protected:

@@ -13,6 +13,7 @@ gtest_discover_tests(nonrt_cab_test TEST_PREFIX "cab." DISCOVERY_TIMEOUT 30)
 # The programs as processes with drivesim-core and drivesim record (wall-clock time, shared
 # memory, pseudo-terminals: run alone, like the integration tests).
 add_executable(nonrt_cab_process_test process_test.cpp)
+target_include_directories(nonrt_cab_process_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_link_libraries(nonrt_cab_process_test PRIVATE GTest::gtest_main)
 target_compile_definitions(nonrt_cab_process_test PRIVATE
   DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"

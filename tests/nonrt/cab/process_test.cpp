@@ -18,10 +18,15 @@
 #include <sstream>
 #include <string>
 #include <vector>
+#include "process.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
+
+using drivesim::test::Result;
+using drivesim::test::sh;
+using drivesim::test::slurp;
 
 const std::string kBin = DRIVESIM_BIN_DIR;
 const std::string kSrc = DRIVESIM_SOURCE_DIR;
@@ -36,30 +41,6 @@ constexpr double kDemoPeak = 45.0 * M_PI / 180.0;  // demo.toml's lane change: �
 // The wheel lags the driver's wanted angle by what the hands give against the reaction torque
 // (≤ 8 N·m) and friction: ≤ (8 + 0.4) N·m / 200 N·m/rad, plus their damping while turning.
 constexpr double kHandsTolerance = 0.08;  // [rad]
-
-struct Result {
-  int status = -1;
-  std::string out;
-};
-
-Result sh(const std::string& cmd) {
-  Result r;
-  FILE* p = popen(("timeout 120 " + cmd + " 2>&1").c_str(), "r");
-  if (!p) return r;
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
 
 struct Row {
   double t, steer, throttle, brake;

@@ -33,6 +33,7 @@ set_target_properties(visual_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_B
 # Live mode against a real drivesim-core and drivesim-driver (shared memory, wall-clock time:
 # run alone, like the integration tests).
 add_executable(nonrt_visual_live_test live_process_test.cpp)
+target_include_directories(nonrt_visual_live_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_link_libraries(nonrt_visual_live_test PRIVATE GTest::gtest_main)
 target_compile_definitions(nonrt_visual_live_test PRIVATE
   DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
