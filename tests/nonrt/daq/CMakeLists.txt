@@ -17,6 +17,7 @@ gtest_discover_tests(nonrt_daq_test TEST_PREFIX "daq." DISCOVERY_TIMEOUT 30)
 add_executable(nonrt_daq_inject inject.cpp)  # malformed traffic for the bridge's socket
 target_link_libraries(nonrt_daq_inject PRIVATE drivesim_can drivesim_protocol)
 add_executable(nonrt_daq_process_test process_test.cpp)
+target_include_directories(nonrt_daq_process_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_link_libraries(nonrt_daq_process_test PRIVATE GTest::gtest_main)
 target_compile_definitions(nonrt_daq_process_test PRIVATE
   DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"

@@ -20,6 +20,7 @@
 #include <sstream>
 #include <string>
 #include <vector>
+#include "process.hpp"
 
 namespace fs = std::filesystem;
 
@@ -29,29 +30,11 @@ const std::string kBin = DRIVESIM_BIN_DIR;
 const std::string kSrc = DRIVESIM_SOURCE_DIR;
 const std::string kDemo = kSrc + "/config/scenarios/demo.toml";
 
-struct Result {
-  int status = -1;
-  std::string out;
-};
+using drivesim::test::Result;
+using drivesim::test::slurp;
 
-Result sh(const std::string& cmd) {
-  Result r;
-  FILE* p = popen(("timeout 120 sh -c '" + cmd + "' 2>&1").c_str(), "r");
-  if (!p) return r;
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
+// The whole command line in one `sh -c` (its pipelines and `&` then live under one timeout).
+Result sh(const std::string& cmd) { return drivesim::test::sh("sh -c '" + cmd + "'"); }
 
 struct Rec {
   std::vector<std::string> names;
