@@ -119,21 +119,6 @@ double number(const char* opt, const char* s, double lo, double hi) {
   return v;
 }
 
-fs::path default_config() {
-  const fs::path rel = "config/audio/sedan.toml";
-  if (fs::exists(rel)) return rel;
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
-    const fs::path beside = exe.parent_path().parent_path().parent_path() / rel;
-    if (fs::exists(beside)) return beside;
-    // Installed: PREFIX/bin/drivesim-audio and PREFIX/share/drivesim/config/.
-    const fs::path installed = exe.parent_path().parent_path() / "share/drivesim" / rel;
-    if (fs::exists(installed)) return installed;
-  }
-  return rel;
-}
-
 std::string db(double v) {
   char b[32];
   if (v <= -199.0) return "-inf dBFS";
@@ -306,7 +291,7 @@ int main(int argc, char** argv) {
   if (!out && !alsa_device) usage_error("nothing to do: give --out FILE.wav and/or --alsa DEVICE");
 
   // ---- configure (may allocate, may fail with exit 2) ------------------------------------
-  const fs::path cfg_path = config_file ? *config_file : default_config();
+  const fs::path cfg_path = config_file ? *config_file : config::find_shipped_file("config/audio/sedan.toml");
   audio::AudioModel model;
   audio::Telemetry run;
   try {

@@ -28,6 +28,7 @@
 #include "drivesim/daq/bridge.hpp"
 #include "drivesim/motion/motion_chain.hpp"
 #include "drivesim/nonrt/core_attach.hpp"
+#include "drivesim/rt/clock.hpp"
 #include "drivesim/version.hpp"
 
 namespace {
@@ -101,24 +102,6 @@ double number(const char* opt, const char* s, double lo, double hi) {
   return v;
 }
 
-fs::path default_config(const fs::path& rel) {
-  if (fs::exists(rel)) return rel;
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
-    const fs::path beside = exe.parent_path().parent_path().parent_path() / rel;
-    if (fs::exists(beside)) return beside;
-    const fs::path installed = exe.parent_path().parent_path() / "share/drivesim" / rel;
-    if (fs::exists(installed)) return installed;
-  }
-  return rel;
-}
-
-std::int64_t mono_ns() {
-  timespec t{};
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return static_cast<std::int64_t>(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
-}
 timespec to_ts(std::int64_t ns) {
   return timespec{static_cast<time_t>(ns / 1'000'000'000), static_cast<long>(ns % 1'000'000'000)};
 }
@@ -240,7 +223,7 @@ int main(int argc, char** argv) {
   if (optind < argc) usage_error(std::string("unexpected argument '") + argv[optind] + "'");
 
   // ---- configure -------------------------------------------------------------------------------
-  const fs::path file = config_file ? *config_file : default_config("config/daq/sim.toml");
+  const fs::path file = config_file ? *config_file : config::find_shipped_file("config/daq/sim.toml");
   can::BusSettings bus_settings;
   daq::CylinderAreas areas;
   fs::path platform;
@@ -312,7 +295,7 @@ int main(int argc, char** argv) {
   daq::FeedbackAssembler fba(areas);
   constexpr std::int64_t kPeriod = pd::kCyclePeriodNs;
   constexpr std::int64_t kAnswerWait = 700'000;  // how long a cycle waits for the DAQ's answer
-  const std::int64_t start = mono_ns();
+  const std::int64_t start = rt::monotonic_ns();
   const std::int64_t end =
       duration_s ? start + static_cast<std::int64_t>(*duration_s * 1e9) : INT64_MAX;
   std::int64_t next = start;
@@ -330,7 +313,7 @@ int main(int argc, char** argv) {
   // Publishes a complete sample if one is ready; its time, 0 if none.
   const auto publish = [&]() -> std::int64_t {
     shm::ActuatorFeedback fb{};
-    if (!fba.take(fb, mono_ns())) return 0;
+    if (!fba.take(fb, rt::monotonic_ns())) return 0;
     fb.seq = ++fb_seq;
     core.actuator_feedback.store(fb);
     return fb.time_ns;
@@ -342,7 +325,7 @@ int main(int argc, char** argv) {
     can::Frame f;
     const can::IoStatus s = bus->receive(f, timeout_ns);
     if (s == can::IoStatus::kOk) {
-      fba.accept(f, mono_ns());
+      fba.accept(f, rt::monotonic_ns());
     } else if (s == can::IoStatus::kClosed) {
       ++rx_closed;
     }
@@ -351,7 +334,7 @@ int main(int argc, char** argv) {
 
   while (!g_stop.load()) {
     next += kPeriod;
-    std::int64_t now = mono_ns();
+    std::int64_t now = rt::monotonic_ns();
     if (now - next > 10 * kPeriod) {  // far behind (suspended, overloaded): restart the grid
       overruns += static_cast<std::uint64_t>((now - next) / kPeriod);
       next = now;
@@ -370,7 +353,7 @@ int main(int argc, char** argv) {
            !g_stop.load()) {
     }
     if (g_stop.load()) break;
-    now = mono_ns();
+    now = rt::monotonic_ns();
     if (now >= end) break;
     ++cycles;
     const std::int64_t late = now - next;
@@ -400,7 +383,7 @@ int main(int argc, char** argv) {
       send(frames[0]);
       send(frames[1]);
       ++commands_sent;
-      sent_ns = mono_ns();
+      sent_ns = rt::monotonic_ns();
       // From the core's deadline of that tick (its sim time is deadline − first deadline +
       // period) to the frames handed to the bus.
       const std::int64_t core_start_ns = core.status.start_time_ns.load(std::memory_order_relaxed);
@@ -428,7 +411,7 @@ int main(int argc, char** argv) {
     // (from the cycle's deadline: a late cycle does not wait, it catches up)
     const std::int64_t answer_by = next + kAnswerWait;
     while (!fba.sample_ready()) {
-      const std::int64_t left = answer_by - mono_ns();
+      const std::int64_t left = answer_by - rt::monotonic_ns();
       if (left <= 0) break;
       const can::IoStatus s = receive_into(left);
       if (s != can::IoStatus::kOk && s != can::IoStatus::kTimeout) break;
@@ -471,7 +454,7 @@ int main(int argc, char** argv) {
   fba.update_counter_totals();
   const daq::FeedbackCounters& n = fba.counters();
   const can::BusStatus bs = bus->status();
-  const double run_s = 1e-9 * static_cast<double>(mono_ns() - start);
+  const double run_s = 1e-9 * static_cast<double>(rt::monotonic_ns() - start);
   std::printf(
       "drivesim-daq: stopped (%s) after %.3f s, %llu cycles (%llu woke over 1 ms late, latest "
       "%.3f ms; %llu overruns)\n"

@@ -24,8 +24,10 @@
 
 #include "drivesim/can/open_bus.hpp"
 #include "drivesim/config/reader.hpp"
+#include "drivesim/config/rig.hpp"
 #include "drivesim/motion/motion_chain.hpp"
 #include "drivesim/rig_sim/sim_daq.hpp"
+#include "drivesim/rt/clock.hpp"
 #include "drivesim/version.hpp"
 
 namespace {
@@ -96,25 +98,6 @@ double number(const char* opt, const char* s, double lo, double hi) {
     usage_error(std::string(opt) + ": '" + s + "' is not a number in " + b);
   }
   return v;
-}
-
-fs::path default_config(const fs::path& rel) {
-  if (fs::exists(rel)) return rel;
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
-    const fs::path beside = exe.parent_path().parent_path().parent_path() / rel;
-    if (fs::exists(beside)) return beside;
-    const fs::path installed = exe.parent_path().parent_path() / "share/drivesim" / rel;
-    if (fs::exists(installed)) return installed;
-  }
-  return rel;
-}
-
-std::int64_t mono_ns() {
-  timespec t{};
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return static_cast<std::int64_t>(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
 }
 
 const char* state_name(pd::DaqState s) {
@@ -188,7 +171,7 @@ int main(int argc, char** argv) {
   }
   if (optind < argc) usage_error(std::string("unexpected argument '") + argv[optind] + "'");
 
-  const fs::path file = config_file ? *config_file : default_config("config/daq/rig_sim.toml");
+  const fs::path file = config_file ? *config_file : config::find_shipped_file("config/daq/rig_sim.toml");
   can::BusSettings bus_settings;
   fs::path platform;
   bool at_neutral = false;
@@ -264,7 +247,7 @@ int main(int argc, char** argv) {
               rt ? "SCHED_FIFO" : "SCHED_OTHER");
   std::fflush(stdout);
 
-  const std::int64_t start = mono_ns();
+  const std::int64_t start = rt::monotonic_ns();
   const std::int64_t end =
       duration_s ? start + static_cast<std::int64_t>(*duration_s * 1e9) : INT64_MAX;
   std::int64_t last_step = start;
@@ -326,7 +309,7 @@ int main(int argc, char** argv) {
   // puts the next own step 2 ms after it (the host's next pair normally comes first).
   std::int64_t due = start + pd::kCyclePeriodNs;
   while (!g_stop.load()) {
-    std::int64_t now = mono_ns();
+    std::int64_t now = rt::monotonic_ns();
     if (now >= end) break;
     if (now >= due) {
       ++self_paced;
@@ -338,7 +321,7 @@ int main(int argc, char** argv) {
     can::Frame f;
     const can::IoStatus s = bus->receive(f, due - now);
     if (s == can::IoStatus::kOk) {
-      now = mono_ns();
+      now = rt::monotonic_ns();
       if (daq.accept(f, t_of(now))) {
         do_step(now);
         due = now + 2 * pd::kCyclePeriodNs;
@@ -353,7 +336,7 @@ int main(int argc, char** argv) {
   if (trace) std::fclose(trace);
   const rig_sim::SimDaqCounters& n = daq.counters();
   const can::BusStatus bs = bus->status();
-  const std::int64_t now = mono_ns();
+  const std::int64_t now = rt::monotonic_ns();
   std::printf(
       "drivesim-rig-sim: stopped (%s) after %.3f s: %s%s, %.2f mm from neutral, fastest strut "
       "%.3f m/s\n"

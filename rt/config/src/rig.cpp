@@ -152,17 +152,23 @@ RigConfig load_rig(const std::filesystem::path& rig_file) {
   return c;
 }
 
-std::filesystem::path default_rig_path() {
+std::filesystem::path find_shipped_file(const std::filesystem::path& rel) {
   namespace fs = std::filesystem;
-  if (const char* env = std::getenv("DRIVESIM_CONFIG"); env && *env) return env;
-  if (fs::exists("config/rig.toml")) return "config/rig.toml";
+  if (fs::exists(rel)) return rel;
   std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);  // build/bin/PROGRAM
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   if (!ec) {
-    const fs::path beside = exe.parent_path().parent_path().parent_path() / "config/rig.toml";
+    const fs::path beside = exe.parent_path().parent_path().parent_path() / rel;
     if (fs::exists(beside)) return beside;
+    const fs::path installed = exe.parent_path().parent_path() / "share/drivesim" / rel;
+    if (fs::exists(installed)) return installed;
   }
-  return "config/rig.toml";
+  return rel;
+}
+
+std::filesystem::path default_rig_path() {
+  if (const char* env = std::getenv("DRIVESIM_CONFIG"); env && *env) return env;
+  return find_shipped_file("config/rig.toml");
 }
 
 }  // namespace drivesim::config

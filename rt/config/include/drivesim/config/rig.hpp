@@ -66,8 +66,14 @@ ThreadSpec load_thread(const std::filesystem::path& file, const std::string& thr
 
 bool valid_instance_name(const std::string& name);
 
-// The rig file to use when none is given: $DRIVESIM_CONFIG, else config/rig.toml in the working
-// directory, else the one of the source tree the running program was built in.
+// A shipped file by its path relative to the project (e.g. "config/daq/sim.toml"): in the
+// working directory, else in the source tree the running program was built in
+// (build/bin/PROGRAM), else installed (PREFIX/bin/PROGRAM → PREFIX/share/drivesim/). None found:
+// `rel` itself, so the error names the path asked for.
+std::filesystem::path find_shipped_file(const std::filesystem::path& rel);
+
+// The rig file to use when none is given: $DRIVESIM_CONFIG, else config/rig.toml found as
+// find_shipped_file() finds it.
 std::filesystem::path default_rig_path();
 
 }  // namespace drivesim::config
