@@ -160,10 +160,7 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
     }
     data_.daq_out.valve_command = data_.motion_out.valve_command;
     data_.daq_out.engaged = (data_.feedback.status & shm::kDaqWatchdogEngaged) != 0;
-    for (int i = 0; i < motion::kActuatorCount; ++i) {
-      data_.rig.out[i].length_m = meas[i];  // what telemetry reports as measured
-      data_.rig.out[i].force_n = force[i];
-    }
+    data_.measured_length_m = meas;
     return;
   }
   // The DAQ's side: its watchdog passes the core's commands through while the heartbeat
@@ -171,6 +168,9 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
   data_.daq_out = motion::step(m, data_.daq, t_s, data_.heartbeat,
                                data_.motion_out.valve_command, meas, force, dt_s);
   motion::step(m, data_.rig, data_.daq_out.valve_command, dt_s);
+  for (int i = 0; i < motion::kActuatorCount; ++i) {
+    data_.measured_length_m[i] = data_.rig.out[i].length_m;
+  }
 }
 
 void CorePipeline::tick(const shm::TickTiming& timing) noexcept {
@@ -265,7 +265,7 @@ void CorePipeline::tick(const shm::TickTiming& timing) noexcept {
     for (int a = 0; a < 3; ++a) ms.specific_force_mps2[a] = mo.washout.platform_specific_force_mps2[a];
     for (int i = 0; i < motion::kActuatorCount; ++i) {
       ms.length_cmd_m[i] = mo.setpoint_m[i];
-      ms.length_meas_m[i] = data_.rig.out[i].length_m;
+      ms.length_meas_m[i] = data_.measured_length_m[i];
       ms.valve_cmd[i] = data_.daq_out.valve_command[i];
     }
     ms.supervisor_state = static_cast<std::uint8_t>(mo.supervisor.state);

@@ -78,6 +78,7 @@ struct CoreData {
   motion::RigPlantState rig;         // the simulated rig (DAQ side)
   motion::DaqFailsafeState daq;      // the DAQ's watchdog (DAQ side)
   motion::DaqFailsafeOutput daq_out;
+  motion::ActuatorArray measured_length_m{};  // as the chain saw them: the rig's, or the DAQ's
   std::uint64_t heartbeat = 0;       // the core's own, seen by the DAQ
   bool motion_ran = false;           // the platform has followed the cue (RUN) at least once
   // DAQ link (rig_link kDaq): the newest feedback and when it arrived.
