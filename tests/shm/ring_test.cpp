@@ -13,6 +13,7 @@
 #include <memory>
 #include <random>
 #include <string>
+#include <vector>
 
 #include "drivesim/shm/core_segment.hpp"
 #include "drivesim/shm/messages.hpp"
@@ -629,5 +630,189 @@ INSTANTIATE_TEST_SUITE_P(Policies, KilledProducer,
                            return tp.param == OverflowPolicy::kDropNewest ? "DropNewest"
                                                                           : "OverwriteOldest";
                          });
+
+// ---------------------------------------------------------------- tap (non-consuming reader)
+
+TEST(RingTap, ReadsEverythingWithoutConsumingOrWritingSharedState) {
+  auto r = make_ring<16>(OverflowPolicy::kOverwriteOldest);
+  shm::RingProducer<Small, 16> p(*r);
+  for (std::uint64_t i = 0; i < 10; ++i) ASSERT_TRUE(p.push(small(i)));
+  // The whole ring object before and after the tap reads: not one byte may change.
+  std::vector<unsigned char> before(sizeof(*r)), after(sizeof(*r));
+  std::memcpy(before.data(), static_cast<const void*>(r.get()), sizeof(*r));
+  shm::RingTap<Small, 16> tap(*r);
+  Small m{};
+  for (std::uint64_t i = 0; i < 10; ++i) {
+    ASSERT_TRUE(tap.read(m));
+    EXPECT_EQ(m.seq, i);
+    EXPECT_EQ(m.check, small(i).check);
+  }
+  EXPECT_FALSE(tap.read(m));
+  std::memcpy(after.data(), static_cast<const void*>(r.get()), sizeof(*r));
+  EXPECT_EQ(before, after);
+  EXPECT_EQ(tap.lost(), 0u);
+  EXPECT_EQ(tap.read_count(), 10u);
+  // The consumer still gets every message: the tap took none.
+  shm::RingConsumer<Small, 16> c(*r);
+  for (std::uint64_t i = 0; i < 10; ++i) {
+    ASSERT_TRUE(c.pop(m));
+    EXPECT_EQ(m.seq, i);
+  }
+  EXPECT_FALSE(c.pop(m));
+  EXPECT_EQ(r->stats().popped, 10u);
+}
+
+TEST(RingTap, ALappedTapCountsExactlyWhatItLost) {
+  auto r = make_ring<16>(OverflowPolicy::kOverwriteOldest);
+  shm::RingProducer<Small, 16> p(*r);
+  shm::RingTap<Small, 16> tap(*r);  // starts at message 0
+  Small m{};
+  for (std::uint64_t i = 0; i < 5; ++i) ASSERT_TRUE(p.push(small(i)));
+  for (std::uint64_t i = 0; i < 5; ++i) ASSERT_TRUE(tap.read(m));
+  for (std::uint64_t i = 5; i < 105; ++i) ASSERT_TRUE(p.push(small(i)));  // laps the tap
+  ASSERT_TRUE(tap.read(m));
+  EXPECT_EQ(m.seq, 105u - 16u);  // the oldest message still intact
+  EXPECT_EQ(tap.lost(), 105u - 16u - 5u);
+  std::uint64_t next = m.seq + 1;
+  while (tap.read(m)) EXPECT_EQ(m.seq, next++);
+  EXPECT_EQ(next, 105u);
+  EXPECT_EQ(tap.read_count() + tap.lost(), 105u);
+  // The consumer's counters know nothing of the tap's loss.
+  EXPECT_EQ(r->stats().overwritten, 0u);
+  EXPECT_EQ(r->stats().popped, 0u);
+}
+
+TEST(RingTap, StartsAtTheOldestHeldOrTheNewest) {
+  auto r = make_ring<16>(OverflowPolicy::kOverwriteOldest);
+  shm::RingProducer<Small, 16> p(*r);
+  for (std::uint64_t i = 0; i < 40; ++i) ASSERT_TRUE(p.push(small(i)));
+  shm::RingTap<Small, 16> oldest(*r), newest(*r, shm::RingTap<Small, 16>::Start::kNewest);
+  EXPECT_EQ(oldest.start_index(), 24u);
+  EXPECT_EQ(newest.start_index(), 40u);
+  Small m{};
+  ASSERT_TRUE(oldest.read(m));
+  EXPECT_EQ(m.seq, 24u);
+  EXPECT_FALSE(newest.read(m));
+  ASSERT_TRUE(p.push(small(40)));
+  ASSERT_TRUE(newest.read(m));
+  EXPECT_EQ(m.seq, 40u);
+  EXPECT_EQ(oldest.lost(), 0u);
+  EXPECT_EQ(newest.lost(), 0u);
+}
+
+TEST(RingTap, RefusesADropNewestRing) {
+  auto r = make_ring<16>(OverflowPolicy::kDropNewest);
+  try {
+    shm::RingTap<Small, 16> tap(*r);
+    FAIL() << "a tap on a drop-newest ring was accepted";
+  } catch (const shm::SegmentError& e) {
+    EXPECT_NE(std::string(e.what()).find("overwrite-oldest"), std::string::npos) << e.what();
+  }
+}
+
+// Three processes: a producer, the parent consuming every message (the DDS bridge's role), and a
+// tap in its own process that is made to fall behind (the recorder's role). The tap must see
+// every message it did not count as lost, in order and untorn, and must leave the consumer's
+// accounting exact.
+struct TapResult {
+  std::uint64_t received, gaps, invalid, backwards, next, lost, read_count;
+};
+
+template <std::size_t Cap>
+void run_tap_beside_consumer(unsigned tap_delay) {
+  using Layout = RingLayout<Cap>;
+  constexpr std::uint64_t kMessages = 1'000'000;
+  const std::string n = unique_name("tap");
+  auto seg = shm::Segment::create(n, kMagic, kVersion, sizeof(Layout));
+  auto& ring = seg.as<Layout>().ring;
+  ring.init(OverflowPolicy::kOverwriteOldest);
+  seg.mark_ready();
+  auto* res = static_cast<TapResult*>(::mmap(nullptr, sizeof(TapResult), PROT_READ | PROT_WRITE,
+                                             MAP_SHARED | MAP_ANONYMOUS, -1, 0));
+  ASSERT_NE(res, MAP_FAILED);
+  *res = TapResult{};
+  int ready[2];
+  ASSERT_EQ(::pipe(ready), 0);
+
+  Child tap_child([&] {
+    ::close(ready[0]);
+    auto s = shm::Segment::open(n, kMagic, kVersion, sizeof(Layout));
+    shm::RingTap<StressMsg, Cap> tap(s.as<Layout>().ring);
+    char c = 1;
+    if (::write(ready[1], &c, 1) != 1) return 3;
+    Tally t;
+    StressMsg m{};
+    std::minstd_rand lcg(777);
+    // Wait until the producer has lapped us at least twice, then read slowly until it is done.
+    while (s.as<Layout>().ring.stats().pushed < 3 * Cap) shm::detail::cpu_relax();
+    for (;;) {
+      if (tap.read(m)) {
+        t.take(m);
+        spin(static_cast<unsigned>(lcg() % (tap_delay + 1)));
+        continue;
+      }
+      if (s.as<Layout>().ring.stats().pushed >= kMessages) {
+        while (tap.read(m)) t.take(m);
+        break;
+      }
+      shm::detail::cpu_relax();
+    }
+    *res = {t.received, t.gaps, t.invalid, t.backwards, t.next, tap.lost(), tap.read_count()};
+    return 0;
+  });
+  ::close(ready[1]);
+  char c = 0;
+  ASSERT_EQ(::read(ready[0], &c, 1), 1) << "tap died before it started";
+  ::close(ready[0]);
+
+  shm::RingConsumer<StressMsg, Cap> consumer(ring);
+  Child producer([&] {
+    auto s = shm::Segment::open(n, kMagic, kVersion, sizeof(Layout));
+    auto& r = s.as<Layout>().ring;
+    if (!r.try_claim_producer(static_cast<std::int32_t>(::getpid()))) return 2;
+    shm::RingProducer<StressMsg, Cap> p(r);
+    for (std::uint64_t seq = 0; seq < kMessages; ++seq) p.push(make_msg(seq));
+    return 0;
+  });
+  Tally tally;
+  StressMsg m{};
+  for (;;) {
+    if (consumer.pop(m)) {
+      tally.take(m);
+    } else if (producer.exited()) {
+      while (consumer.pop(m)) tally.take(m);
+      break;
+    }
+  }
+  ASSERT_EQ(producer.result(), 0);
+  ASSERT_EQ(tap_child.result(), 0);
+  const auto st = ring.stats();
+  // The consumer's accounting is exact, with the tap reading beside it.
+  EXPECT_EQ(st.pushed, kMessages);
+  EXPECT_EQ(st.popped, tally.received);
+  EXPECT_EQ(st.popped + st.overwritten, kMessages);
+  EXPECT_EQ(tally.gaps, consumer.lost());
+  EXPECT_EQ(tally.invalid, 0u);
+  // The tap: lapped, every loss counted exactly, nothing torn, nothing out of order.
+  EXPECT_GT(res->lost, 0u) << "the tap was never lapped: the test did not test lapping";
+  EXPECT_EQ(res->gaps, res->lost);
+  EXPECT_EQ(res->received, res->read_count);
+  EXPECT_EQ(res->received + res->lost, kMessages);  // it started at message 0
+  EXPECT_EQ(res->next, kMessages);
+  EXPECT_EQ(res->invalid, 0u);
+  EXPECT_EQ(res->backwards, 0u);
+  std::printf("tap (cap %zu, delay %u): read %llu, lost %llu; consumer popped %llu, lost %llu\n",
+              Cap, tap_delay, static_cast<unsigned long long>(res->received),
+              static_cast<unsigned long long>(res->lost),
+              static_cast<unsigned long long>(st.popped),
+              static_cast<unsigned long long>(st.overwritten));
+  ::munmap(res, sizeof(TapResult));
+  shm::Segment::unlink(n);
+}
+
+TEST(RingTapCrossProcess, LappedTapBesideAConsumerCountsExactly) {
+  run_tap_beside_consumer<16>(256);
+  run_tap_beside_consumer<1024>(2048);
+}
 
 }  // namespace

@@ -14,6 +14,12 @@
 // keep cached copies of the other side's index so the hot path rarely touches a shared line.
 // push() and pop() are wait-free, take no lock, allocate nothing and make no system call.
 //
+// RingTap is a second, non-consuming reader for a kOverwriteOldest ring: it keeps its own
+// process-local cursor and never writes shared memory, so it neither takes the consumer claim
+// nor moves the consumer's tail or counters. Any number of taps may read beside the one consumer
+// (the recorder taps the telemetry ring the DDS bridge consumes). A lapped tap detects it by the
+// same per-slot sequence and counts exactly what it lost (lost()); it cannot slow the producer.
+//
 // Counters, exact whenever the ring is quiescent:
 //   pushed          push() calls, accepted or not
 //   dropped_newest  refused by a full kDropNewest ring
@@ -47,6 +53,8 @@ template <class T, std::size_t Capacity>
 class RingProducer;
 template <class T, std::size_t Capacity>
 class RingConsumer;
+template <class T, std::size_t Capacity>
+class RingTap;
 
 template <class T, std::size_t Capacity>
 struct SpscRing {  // lives in shared memory
@@ -111,6 +119,7 @@ struct SpscRing {  // lives in shared memory
  private:
   friend class RingProducer<T, Capacity>;
   friend class RingConsumer<T, Capacity>;
+  friend class RingTap<T, Capacity>;
 
   static constexpr std::uint64_t kMask = Capacity - 1;
 
@@ -350,6 +359,95 @@ class RingConsumer {  // process-local; one per ring at a time
   std::uint64_t cached_head_ = 0;
   std::uint64_t popped_ = 0;
   std::uint64_t overwritten_ = 0;
+  std::uint64_t lost_ = 0;
+};
+
+template <class T, std::size_t Capacity>
+class RingTap {  // process-local; any number per ring; reads only
+ public:
+  using Ring = SpscRing<T, Capacity>;
+
+  enum class Start {
+    kOldest,  // the oldest message the ring may still hold (head - Capacity, or 0)
+    kNewest,  // only messages published after construction
+  };
+
+  // Bounded like RingConsumer::pop: each retry skips at least one lost message.
+  static constexpr int kMaxReadAttempts = 16;
+
+  // Throws SegmentError if the ring is not initialised, was built for another T or Capacity, or
+  // is not kOverwriteOldest (a kDropNewest producer reuses a slot as soon as the consumer frees
+  // it and marks nothing in it, so a tap could not tell a torn read).
+  explicit RingTap(const Ring& ring, Start start = Start::kOldest) : ring_(&ring) {
+    ring.validate();
+    if (ring.policy() != OverflowPolicy::kOverwriteOldest) {
+      throw SegmentError(SegmentError::Code::kBadMagic,
+                         "a ring tap needs an overwrite-oldest ring (per-slot sequence numbers)");
+    }
+    cached_head_ = ring.producer_.head.load(std::memory_order_acquire);
+    if (start == Start::kNewest) {
+      next_ = cached_head_;
+    } else {
+      next_ = cached_head_ > Capacity ? cached_head_ - Capacity : 0;
+    }
+    first_ = next_;
+  }
+
+  // Wait-free, never writes shared memory; false when caught up. `out` is written only when it
+  // returns true. Messages overwritten before this tap read them are added to lost().
+  bool read(T& out) noexcept {
+    const Ring& r = *ring_;
+    std::uint64_t t = next_;
+    bool got = false;
+    for (int attempt = 0; attempt < kMaxReadAttempts; ++attempt) {
+      if (t >= cached_head_) {
+        cached_head_ = r.producer_.head.load(std::memory_order_acquire);
+        if (t >= cached_head_) break;  // caught up
+      }
+      const auto& slot = r.slots_[t & Ring::kMask];
+      const std::uint64_t complete = 2 * t + 2;
+      const std::uint64_t s1 = slot.seq.load(std::memory_order_acquire);
+      if (s1 == complete) {
+        alignas(T) unsigned char buf[sizeof(T)];  // validated before it reaches `out`
+        slot.data.load_bytes(buf);
+        std::atomic_thread_fence(std::memory_order_acquire);  // payload loads before re-check
+        if (slot.seq.load(std::memory_order_relaxed) == complete) {
+          std::memcpy(&out, buf, sizeof(T));
+          ++t;
+          got = true;
+          break;
+        }
+      } else if (s1 < complete) {
+        break;  // only if the ring was re-initialised under us
+      }
+      // Overwritten (or being overwritten): lost, and so is everything older than head - Capacity.
+      cached_head_ = r.producer_.head.load(std::memory_order_acquire);
+      const std::uint64_t oldest = cached_head_ > Capacity ? cached_head_ - Capacity : 0;
+      const std::uint64_t next = std::max(t + 1, oldest);
+      lost_ += next - t;
+      t = next;
+    }
+    next_ = t;
+    if (got) ++read_;
+    return got;
+  }
+
+  std::uint64_t lost() const noexcept { return lost_; }  // overwritten before this tap read them
+  std::uint64_t read_count() const noexcept { return read_; }
+  std::uint64_t start_index() const noexcept { return first_; }  // messages before the tap began
+  std::uint64_t next_index() const noexcept { return next_; }    // 0-based index read next
+  // Approximate: published and not yet read (a lapped backlog counts as Capacity).
+  std::size_t available() const noexcept {
+    const std::uint64_t h = ring_->producer_.head.load(std::memory_order_acquire);
+    return static_cast<std::size_t>(std::min<std::uint64_t>(h - std::min(h, next_), Capacity));
+  }
+
+ private:
+  const Ring* ring_;  // process-local handle
+  std::uint64_t next_ = 0;
+  std::uint64_t first_ = 0;
+  std::uint64_t cached_head_ = 0;
+  std::uint64_t read_ = 0;
   std::uint64_t lost_ = 0;
 };
 
