@@ -8,15 +8,22 @@
 
 #include <atomic>
 #include <cerrno>
+#include <chrono>
+#include <condition_variable>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <exception>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
+#include <utility>
+#include <vector>
 
 #include "commands.hpp"
 #include "drivesim/config/reader.hpp"
@@ -30,6 +37,98 @@ namespace drivesim::cli {
 namespace {
 
 namespace fs = std::filesystem;
+
+// Formatting CSV costs about a third of a tick's work, so it runs on a second thread: the batch
+// loop fills blocks of samples, the writer formats them, and a bounded pool of blocks holds the
+// loop back if the writer falls behind (memory stays bounded; the file is the same, row for row).
+class AsyncCsvWriter {
+ public:
+  explicit AsyncCsvWriter(nonrt::TelemetryCsv& csv) : csv_(csv) {
+    for (auto& b : pool_) b.reserve(kBlock);
+    for (std::size_t i = 0; i < kBlocks; ++i) free_.push_back(&pool_[i]);
+    fill_ = take_free();
+    thread_ = std::thread([this] { run(); });
+  }
+  ~AsyncCsvWriter() { finish(); }
+  AsyncCsvWriter(const AsyncCsvWriter&) = delete;
+  AsyncCsvWriter& operator=(const AsyncCsvWriter&) = delete;
+
+  void write(const shm::TelemetrySample& s, std::uint64_t gap) {
+    fill_->emplace_back(s, gap);
+    if (fill_->size() == kBlock) {
+      hand_over(fill_);
+      fill_ = take_free();
+    }
+  }
+  // Writes what is left and joins the thread; rethrows the writer's error, if any.
+  void finish() {
+    if (!thread_.joinable()) return;
+    if (fill_ && !fill_->empty()) hand_over(fill_);
+    fill_ = nullptr;
+    {
+      std::lock_guard lk(mu_);
+      done_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+    if (error_) std::rethrow_exception(error_);
+  }
+
+ private:
+  static constexpr std::size_t kBlock = 2048, kBlocks = 8;
+  using Block = std::vector<std::pair<shm::TelemetrySample, std::uint64_t>>;
+
+  Block* take_free() {
+    std::unique_lock lk(mu_);
+    cv_.wait(lk, [&] { return !free_.empty() || error_; });
+    if (error_) std::rethrow_exception(error_);
+    Block* b = free_.back();
+    free_.pop_back();
+    return b;
+  }
+  void hand_over(Block* b) {
+    {
+      std::lock_guard lk(mu_);
+      full_.push_back(b);
+    }
+    cv_.notify_all();
+  }
+  void run() {
+    for (;;) {
+      Block* b = nullptr;
+      {
+        std::unique_lock lk(mu_);
+        cv_.wait(lk, [&] { return !full_.empty() || done_; });
+        if (full_.empty()) return;  // done and drained
+        b = full_.front();
+        full_.erase(full_.begin());
+      }
+      try {
+        if (!error_)
+          for (const auto& [sample, gap] : *b) csv_.write(sample, gap);
+      } catch (...) {
+        std::lock_guard lk(mu_);
+        error_ = std::current_exception();
+      }
+      b->clear();
+      {
+        std::lock_guard lk(mu_);
+        free_.push_back(b);
+      }
+      cv_.notify_all();
+    }
+  }
+
+  nonrt::TelemetryCsv& csv_;
+  Block pool_[kBlocks];
+  std::vector<Block*> free_, full_;
+  Block* fill_ = nullptr;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  bool done_ = false;
+  std::exception_ptr error_;
+  std::thread thread_;
+};
 
 constexpr const char* kUsage = R"(usage: drivesim offline [options] --out DIR
 
@@ -204,15 +303,17 @@ int offline_main(int argc, char** argv) {
     core::init_core_segment(*seg, model.period_ns);
     core::CorePipeline pipe(model, *seg);
     nonrt::TelemetryCsv csv(csv_path);
+    AsyncCsvWriter writer(csv);
     std::uint64_t n = 0, pending_gap = 0;
     double last_t = -1;
     const bool show_progress = !o.quiet && ::isatty(STDERR_FILENO);
-    const core::BatchResult r = core::run_batch(
+    const auto wall0 = std::chrono::steady_clock::now();
+    core::BatchResult r = core::run_batch(
         pipe, *seg, scenario, duration, g_stop,
         [&](const shm::TelemetrySample& s, std::uint64_t gap) {
           pending_gap += gap;
           if (n++ % static_cast<std::uint64_t>(o.decimate) == 0) {
-            csv.write(s, pending_gap);
+            writer.write(s, pending_gap);
             pending_gap = 0;
           }
         },
@@ -223,7 +324,10 @@ int offline_main(int argc, char** argv) {
           }
         });
     if (show_progress && last_t >= 0) std::fputc('\n', stderr);
+    writer.finish();
     csv.flush();
+    // The real-time factor covers the whole job, the last rows written included.
+    r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
 
     const core::CoreData& d = pipe.data();
     const motion::SupervisorOutput& so = d.motion_out.supervisor;
