@@ -1,8 +1,7 @@
 #include "drivesim/config/rig.hpp"
 
-#include <cstdlib>
-
 #include <cmath>
+#include <cstdlib>
 
 #include "drivesim/config/reader.hpp"
 
@@ -46,6 +45,94 @@ ThreadSpec load_thread(const std::filesystem::path& file, const std::string& thr
                       "must describe every real-time thread)");
   }
   return out;
+}
+
+std::optional<SpecViolation> check_control_loading(const ControlLoadingSpec& c) {
+  const auto bad = [](std::string key, std::string rule,
+                      std::optional<std::size_t> i = std::nullopt) {
+    return std::optional<SpecViolation>(SpecViolation{std::move(key), i, std::move(rule)});
+  };
+  const std::size_t n = c.speed_mps.size();
+  if (n < 1 || n > ControlLoadingSpec::kMaxBreakpoints) {
+    return bad("speed_mps", "needs 1 … " + std::to_string(ControlLoadingSpec::kMaxBreakpoints) +
+                                " speed breakpoints, has " + std::to_string(n));
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    const double v = c.speed_mps[i];
+    if (!std::isfinite(v) || v < 0.0) return bad("speed_mps", "must be finite and ≥ 0 m/s", i);
+    if (i > 0 && !(v > c.speed_mps[i - 1])) {
+      return bad("speed_mps",
+                 "breakpoints must be strictly increasing (" + std::to_string(v) + " m/s after " +
+                     std::to_string(c.speed_mps[i - 1]) + " m/s)",
+                 i);
+    }
+  }
+  const struct {
+    const char* key;
+    const std::vector<double>* v;
+    const char* unit;
+  } tables[] = {{"friction_nm", &c.friction_nm, "N·m"},
+                {"damping_nms_per_rad", &c.damping_nms_per_rad, "N·m·s/rad"},
+                {"centring_nm_per_rad", &c.centring_nm_per_rad, "N·m/rad"}};
+  for (const auto& t : tables) {
+    if (t.v->size() != n) {
+      return bad(t.key, "has " + std::to_string(t.v->size()) + " values but speed_mps has " +
+                            std::to_string(n) + " breakpoints (one value per breakpoint)");
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      const double v = (*t.v)[i];
+      // Negative friction, damping or centring would feed energy into the wheel.
+      if (!std::isfinite(v) || v < 0.0) {
+        return bad(t.key,
+                   std::string("must be finite and ≥ 0 ") + t.unit +
+                       " (a negative value pushes the wheel instead of resisting it)",
+                   i);
+      }
+    }
+  }
+  const auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  if (!positive(c.friction_smoothing_radps))
+    return bad("friction_smoothing_radps", "must be > 0 rad/s");
+  if (!std::isfinite(c.tyre_torque_gain) || c.tyre_torque_gain < 0.0)
+    return bad("tyre_torque_gain", "must be finite and ≥ 0 (a negative gain pushes off centre)");
+  if (!positive(c.max_torque_nm)) return bad("max_torque_nm", "must be > 0 N·m");
+  if (!positive(c.slew_nm_per_s)) return bad("slew_nm_per_s", "must be > 0 N·m/s");
+  if (!positive(c.fault_ramp_nm_per_s)) return bad("fault_ramp_nm_per_s", "must be > 0 N·m/s");
+  if (c.fault_ramp_nm_per_s > c.slew_nm_per_s) {
+    return bad("fault_ramp_nm_per_s", "must not exceed slew_nm_per_s (" +
+                                          std::to_string(c.slew_nm_per_s) +
+                                          " N·m/s): the ramp to zero is the gentle one");
+  }
+  return std::nullopt;
+}
+
+ControlLoadingSpec read_control_loading(TableReader& t) {
+  ControlLoadingSpec c;
+  constexpr std::size_t kMax = ControlLoadingSpec::kMaxBreakpoints;
+  if (t.has("speed_mps")) {
+    // New breakpoints need their own tables: the defaults belong to the default breakpoints.
+    c.speed_mps = t.numbers("speed_mps", {0.0, 150.0}, "m/s", 1, kMax);
+    c.friction_nm = t.numbers("friction_nm", {0.0, 20.0}, "N·m", 1, kMax);
+    c.damping_nms_per_rad = t.numbers("damping_nms_per_rad", {0.0, 10.0}, "N·m·s/rad", 1, kMax);
+    c.centring_nm_per_rad = t.numbers("centring_nm_per_rad", {0.0, 100.0}, "N·m/rad", 1, kMax);
+  } else {
+    for (const char* k : {"friction_nm", "damping_nms_per_rad", "centring_nm_per_rad"}) {
+      if (t.has(k)) t.fail(k, "needs speed_mps (its speed breakpoints) in the same table");
+    }
+  }
+  c.friction_smoothing_radps =
+      t.number("friction_smoothing_radps", {0.0, 10.0}, "rad/s", c.friction_smoothing_radps);
+  c.tyre_torque_gain = t.number("tyre_torque_gain", {0.0, 10.0}, "-", c.tyre_torque_gain);
+  c.max_torque_nm = t.number("max_torque_nm", {0.0, 50.0}, "N·m", c.max_torque_nm);
+  c.slew_nm_per_s = t.number("slew_nm_per_s", {0.0, 100000.0}, "N·m/s", c.slew_nm_per_s);
+  c.fault_ramp_nm_per_s =
+      t.number("fault_ramp_nm_per_s", {0.0, 100000.0}, "N·m/s", c.fault_ramp_nm_per_s);
+  if (const auto v = check_control_loading(c)) {
+    if (v->index) t.fail_element(v->key, *v->index, v->rule);
+    t.fail(v->key, v->rule);
+  }
+  t.finish();
+  return c;
 }
 
 std::string vehicle_model_of(const std::filesystem::path& file, std::string* name) {
@@ -138,6 +225,8 @@ RigConfig load_rig(const std::filesystem::path& rig_file) {
     c.feedback_timeout_ns = mo->integer("feedback_timeout_ms", 1, 1000, "ms", 5) * 1000000;
     mo->finish();
   }
+  if (auto cl = root.optional_table("control_loading"))
+    c.control_loading = read_control_loading(*cl);
   root.finish();
 
   c.core_thread = load_thread(c.threads_file, "core");

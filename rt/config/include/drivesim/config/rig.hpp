@@ -2,9 +2,12 @@
 // The rig file and the files it references (thread table, vehicle), loaded and validated as a
 // whole before anything starts (not rt-safe).
 
+#include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include "drivesim/vehicle/single_track.hpp"
 
@@ -32,6 +35,38 @@ struct IoSpec {
   double safe_brake = 0.3;                   // brake pedal applied while inputs are lost [0 … 1]
 };
 
+// [control_loading]: the steering feel the core adds to the tyres' torque through the rack, and
+// the safety limits of the torque command it sends to the cab (rt/core control_loading.hpp).
+// Tables over vehicle speed share the breakpoints speed_mps (linear between them, held beyond
+// the ends). The defaults are a mid-size sedan with power steering on the seed cab.
+struct ControlLoadingSpec {
+  static constexpr std::size_t kMaxBreakpoints = 16;
+  std::vector<double> speed_mps{0.0, 5.0, 10.0, 20.0, 30.0, 40.0};  // breakpoints [m/s]
+  // Smoothed Coulomb friction amplitude [N·m]: highest when parking (scrub, seals), then less.
+  std::vector<double> friction_nm{0.6, 0.5, 0.4, 0.35, 0.3, 0.3};
+  // Viscous damping [N·m·s/rad]: a little more at speed, against wheel shimmy on the rig.
+  std::vector<double> damping_nms_per_rad{0.10, 0.08, 0.08, 0.10, 0.12, 0.15};
+  // Centring stiffness [N·m/rad], on top of the tyres' own (which is nil at standstill).
+  std::vector<double> centring_nm_per_rad{1.0, 1.2, 1.5, 2.0, 2.5, 3.0};
+  double friction_smoothing_radps = 0.1;  // friction = F·tanh(ω / this) [rad/s]
+  double tyre_torque_gain = 1.0;          // scale on the tyres' torque through the rack [-]
+  double max_torque_nm = 10.0;            // |command| never exceeds this [N·m]
+  double slew_nm_per_s = 300.0;           // |d command/dt| never exceeds this [N·m/s]
+  double fault_ramp_nm_per_s = 20.0;      // ramp to zero on non-finite input [N·m/s], ≤ slew
+};
+
+// The first rule a spec breaks: the key ("speed_mps", …), the element (for arrays) and the rule.
+struct SpecViolation {
+  std::string key;
+  std::optional<std::size_t> index;
+  std::string rule;
+};
+// Checks every rule of a ControlLoadingSpec (breakpoints strictly increasing and within
+// kMaxBreakpoints, one table value per breakpoint, values finite and ≥ 0, limits > 0, the fault
+// ramp not steeper than the slew). Used by the rig loader (which adds file and line) and by the
+// core for specs built in code.
+std::optional<SpecViolation> check_control_loading(const ControlLoadingSpec& spec);
+
 struct RigConfig {
   std::filesystem::path file;
   std::string name;
@@ -52,6 +87,7 @@ struct RigConfig {
   bool rig_through_daq = false;          // [motion] rig = "daq": the actuators are behind the
                                          // servo-DAQ bridge; "simulated": in-process
   std::int64_t feedback_timeout_ns = 5000000;  // [motion] feedback_timeout_ms
+  ControlLoadingSpec control_loading;          // [control_loading] (optional: the defaults)
 };
 
 // The [vehicle] name and model of a vehicle file, without reading the model's tables.
@@ -59,6 +95,11 @@ std::string vehicle_model_of(const std::filesystem::path& file, std::string* nam
 
 // Loads the rig file and everything it references. Throws ConfigError naming file, line, key.
 RigConfig load_rig(const std::filesystem::path& rig_file);
+
+// [control_loading] of a rig file; every key optional (the spec's defaults). Throws ConfigError
+// naming file, line, key and the rule.
+class TableReader;
+ControlLoadingSpec read_control_loading(TableReader& t);
 
 // Individual parts, for tools that only need one of them.
 vehicle::SingleTrackParams load_vehicle(const std::filesystem::path& file, std::string* name);
