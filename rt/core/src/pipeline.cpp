@@ -156,6 +156,17 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
       for (int i = 0; i < motion::kActuatorCount; ++i)
         cmd.valve[i] = closed ? 0.0 : data_.motion_out.valve_command[i];
       cmd.enable = closed ? 0u : 1u;
+      // For the bridge: the stamp of the input this tick used (end-to-end latency), what the
+      // PIDs track and the supervisor's state (its hand-back of a parked platform, and a fault
+      // in motion, which makes the bridge take over).
+      cmd.input_time_ns = data_.have_input ? data_.input.source_time_ns : 0;
+      const motion::SupervisorOutput& so = data_.motion_out.supervisor;
+      for (int i = 0; i < motion::kActuatorCount; ++i)
+        cmd.setpoint_m[i] = data_.motion_out.setpoint_m[i];
+      cmd.motion_state = static_cast<std::uint8_t>(so.state);
+      cmd.flags = data_.motion_ran && so.latched_cause != motion::FaultCause::kNone
+                      ? shm::kCommandCoreFault
+                      : 0u;
       seg_.actuator_command.store(cmd);
     }
     data_.daq_out.valve_command = data_.motion_out.valve_command;

@@ -13,7 +13,7 @@
 
 namespace drivesim::shm {
 
-inline constexpr std::uint32_t kLayoutVersion = 2;
+inline constexpr std::uint32_t kLayoutVersion = 3;  // 3: ActuatorCommand input stamp, setpoints, state
 
 // Gear selector as the cab reports it.
 enum class GearSelector : std::int32_t { kPark = 0, kReverse = 1, kNeutral = 2, kDrive = 3 };
@@ -24,7 +24,10 @@ inline constexpr std::uint32_t kInputEstop = 1u << 0;  // e-stop button pressed 
 // What the driver does, cab (or virtual driver) → core.
 struct DriverInput {
   std::uint64_t seq;                // producer's sequence number, from 1; a gap means lost input
-  std::int64_t source_time_ns;      // producer's CLOCK_MONOTONIC when sampled [ns]
+  std::int64_t source_time_ns;      // producer's CLOCK_MONOTONIC when the input came to be: a
+                                    // cab frame's arrival at drivesim-cab (decoded right after
+                                    // the read that completed it), the virtual driver's sample;
+                                    // carried into ActuatorCommand for the end-to-end latency [ns]
   double steering_wheel_angle_rad;  // steering-wheel angle, positive turns the car left [rad]
   double throttle;                  // accelerator pedal travel [0 … 1]
   double brake;                     // brake pedal travel [0 … 1]
@@ -107,16 +110,30 @@ inline constexpr std::uint32_t kDaqEnabled = 1u << 0;           // the servo amp
 inline constexpr std::uint32_t kDaqWatchdogEngaged = 1u << 1;   // the DAQ parks by itself (core lost)
 inline constexpr std::uint32_t kDaqFault = 1u << 2;             // the DAQ reports a fault frame
 
+// ActuatorCommand.flags bits.
+inline constexpr std::uint32_t kCommandCoreFault = 1u << 0;  // the core's supervisor latched a
+                                                             // fault after the platform ran
+
 // Valve commands, core → servo-DAQ bridge (drivesim-daq), one per core tick (seqlock slot).
 struct ActuatorCommand {
   std::uint64_t seq;       // core tick, from 1: the DAQ's view of the core's heartbeat
   std::int64_t time_ns;    // the tick's deadline, CLOCK_MONOTONIC (virtual when stepped) [ns]
   double valve[6];         // normalised servo-valve commands, struts 1…6 [−1 … 1]
   std::uint32_t enable;    // 1: drive the valves; 0: valves closed (commands ignored)
-  std::uint32_t reserved;  // zero
+  std::uint32_t flags;     // kCommand* bits
+  // DriverInput.source_time_ns of the newest input the tick used (0: none yet), CLOCK_MONOTONIC:
+  // the bridge takes "valve frames on the bus − this" as the end-to-end latency [ns]
+  std::int64_t input_time_ns;
+  double setpoint_m[6];    // the strut lengths the core's PIDs track this tick [m]: the bridge
+                           // hands a parked platform back only when they are near its own
+  std::uint8_t motion_state;  // motion::MotionState of the core's supervisor this tick
+  std::uint8_t reserved[7];   // zero
 };
 static_assert(std::is_trivially_copyable_v<ActuatorCommand>);
-static_assert(sizeof(ActuatorCommand) == 72);
+static_assert(sizeof(ActuatorCommand) == 136);
+static_assert(offsetof(ActuatorCommand, input_time_ns) == 72);
+static_assert(offsetof(ActuatorCommand, setpoint_m) == 80);
+static_assert(offsetof(ActuatorCommand, motion_state) == 128);
 
 // Actuator feedback, servo-DAQ bridge → core (seqlock slot, newest wins).
 struct ActuatorFeedback {
