@@ -3,6 +3,7 @@
 #include <linux/can.h>
 #include <linux/can/error.h>
 #include <linux/can/raw.h>
+#include <net/if_arp.h>
 #include <net/if.h>
 #include <poll.h>
 #include <sys/ioctl.h>
@@ -94,6 +95,12 @@ std::unique_ptr<SocketCanBus> SocketCanBus::open(std::string_view ifname, std::s
   std::memcpy(ifr.ifr_name, name.c_str(), name.size() + 1);
   if (::ioctl(fd, SIOCGIFINDEX, &ifr) < 0)
     return fail("no such interface (SIOCGIFINDEX: " + errno_text(errno) + ")");
+  // bind() would refuse another link type with ENODEV ("No such device") although the
+  // interface exists: say what is wrong instead.
+  ifreq hw = ifr;  // ifr_hwaddr shares ifr_ifindex's storage
+  if (::ioctl(fd, SIOCGIFHWADDR, &hw) == 0 && hw.ifr_hwaddr.sa_family != ARPHRD_CAN)
+    return fail("not a CAN interface (link type " + std::to_string(hw.ifr_hwaddr.sa_family) +
+                ", CAN is " + std::to_string(ARPHRD_CAN) + ")");
   // Every error class, so bus-off and the state changes are seen.
   const can_err_mask_t err_mask = CAN_ERR_MASK;
   if (::setsockopt(fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &err_mask, sizeof err_mask) < 0)
