@@ -149,7 +149,11 @@ IoStatus SocketCanBus::send(const Frame& f) noexcept {
   cf.can_id = f.id;
   cf.len = f.dlc;
   std::memcpy(cf.data, f.data.data(), f.dlc);
-  const ssize_t n = ::send(fd_, &cf, sizeof cf, MSG_DONTWAIT);
+  ssize_t n = ::send(fd_, &cf, sizeof cf, MSG_DONTWAIT);
+  // The kernel leaves ENETDOWN pending on every socket bound to a link that went down, and the
+  // next call reports it even when the link is up again by then; that call has consumed it, so
+  // one retry tells a past bounce (the frame goes out) from a link that is down now.
+  if (n < 0 && errno == ENETDOWN) n = ::send(fd_, &cf, sizeof cf, MSG_DONTWAIT);
   if (n == static_cast<ssize_t>(sizeof cf)) {
     ++status_.tx_frames;
     return IoStatus::kOk;
@@ -161,7 +165,15 @@ IoStatus SocketCanBus::send(const Frame& f) noexcept {
   return IoStatus::kError;
 }
 
+bool SocketCanBus::link_up() const noexcept {
+  ifreq ifr{};
+  std::memcpy(ifr.ifr_name, ifname_.c_str(), ifname_.size() + 1);
+  return ::ioctl(fd_, SIOCGIFFLAGS, &ifr) == 0 && (ifr.ifr_flags & IFF_UP);
+}
+
 IoStatus SocketCanBus::receive(Frame& out, std::int64_t timeout_ns) noexcept {
+  // The interface was unregistered: the kernel unbound the socket, nothing arrives any more.
+  if (gone_) return IoStatus::kClosed;
   const std::int64_t deadline = monotonic_ns() + (timeout_ns > 0 ? timeout_ns : 0);
   for (;;) {
     can_frame cf{};
@@ -176,6 +188,10 @@ IoStatus SocketCanBus::receive(Frame& out, std::int64_t timeout_ns) noexcept {
     if (n < 0) {
       errno_ = errno;
       if (errno_ == EINTR) continue;
+      // ENETDOWN is the kernel's pending report of the link going down (see send()): closed
+      // while it is down, a past bounce once it is up again.
+      if (errno_ == ENETDOWN && link_up()) continue;
+      if (errno_ == ENODEV) gone_ = true;
       if (errno_ != EAGAIN)
         return errno_ == ENETDOWN || errno_ == ENODEV ? IoStatus::kClosed : IoStatus::kError;
       const std::int64_t left = deadline - monotonic_ns();

@@ -452,6 +452,24 @@ TEST(SocketCanKernel, TheLinkGoingDownIsReportedAndTrafficResumesWhenItComesBack
   EXPECT_EQ(tx->status().tx_dropped, 1u);
 }
 
+TEST(SocketCanKernel, AnIdleSocketThroughALinkBounceSendsAndReceivesOnceItIsBack) {
+  REQUIRE_VCAN0();
+  // The kernel leaves ENETDOWN pending on every socket bound to the link; one that did nothing
+  // while it was down finds it on its next call, although the link is up again by then.
+  auto idle = open_or_fail("vcan0");
+  auto peer = open_or_fail("vcan0");
+  ASSERT_TRUE(idle && peer);
+  ASSERT_EQ(set_link_up("vcan0", false), "");
+  ASSERT_EQ(set_link_up("vcan0", true), "");
+  EXPECT_EQ(idle->send(frame(0x501, {1})), IoStatus::kOk) << "errno " << idle->last_errno();
+  Frame in;
+  ASSERT_EQ(peer->receive(in, 2'000'000'000), IoStatus::kOk) << "errno " << peer->last_errno();
+  EXPECT_EQ(in.id, 0x501);
+  ASSERT_EQ(peer->send(frame(0x502, {2})), IoStatus::kOk) << "errno " << peer->last_errno();
+  ASSERT_EQ(idle->receive(in, 2'000'000'000), IoStatus::kOk) << "errno " << idle->last_errno();
+  EXPECT_EQ(in.id, 0x502);
+}
+
 TEST(SocketCanKernel, AnInterfaceThatGoesAwayClosesTheBus) {
   REQUIRE_VCAN0();
   const std::string e = create_vcan("vcan7");
@@ -466,11 +484,13 @@ TEST(SocketCanKernel, AnInterfaceThatGoesAwayClosesTheBus) {
   ASSERT_EQ(delete_link("vcan7"), "");
   EXPECT_EQ(bus->receive(in, 200'000'000), IoStatus::kClosed);
   EXPECT_EQ(bus->last_errno(), ENODEV);
+  EXPECT_EQ(bus->receive(in, 100'000'000), IoStatus::kClosed) << "and stays closed";
   EXPECT_EQ(bus->send(frame(0x10, {2})), IoStatus::kClosed);
   // A new interface of the same name is a new link: the old socket stays closed.
   ASSERT_EQ(create_vcan("vcan7"), "");
   ASSERT_EQ(set_link_up("vcan7", true), "");
   EXPECT_EQ(bus->send(frame(0x10, {3})), IoStatus::kClosed);
+  EXPECT_EQ(bus->receive(in, 0), IoStatus::kClosed);
   auto fresh = open_or_fail("vcan7");
   ASSERT_TRUE(fresh);
   EXPECT_EQ(fresh->send(frame(0x10, {4})), IoStatus::kOk);

@@ -8,6 +8,10 @@
 // Bus-off recovery is the kernel's: configure the interface with `ip link set canX type can
 // bitrate 1000000 restart-ms 100` and the controller restarts itself; the CAN_ERR_RESTARTED error
 // frame then brings status() back to error-active. While bus-off, send() refuses (kBusOff).
+//
+// The link: while the interface is down, send() and receive() return kClosed; once it is up
+// again the same bus carries traffic (a bounce between two calls is not reported). When the
+// interface is removed the kernel unbinds the socket: kClosed from then on, reopen to go on.
 
 #include <memory>
 #include <string>
@@ -34,11 +38,13 @@ class SocketCanBus final : public Bus {
 
  private:
   SocketCanBus(int fd, std::string ifname) : fd_(fd), ifname_(std::move(ifname)) {}
+  bool link_up() const noexcept;  // the interface's IFF_UP (one ioctl; error paths only)
   int fd_ = -1;
   std::string ifname_;
   BusStatus status_{};
   std::uint32_t last_overflow_ = 0;  // SO_RXQ_OVFL's running drop count
   int errno_ = 0;
+  bool gone_ = false;  // the interface was unregistered (ENODEV): closed for good
 };
 
 // Decodes one SocketCAN error frame (can_id with CAN_ERR_FLAG set, data[8] as in
