@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <optional>
 #include <string_view>
+#include <vector>
 
 #include "drivesim/protocol/calibration.hpp"
 #include "drivesim/serial/port.hpp"
@@ -34,8 +35,23 @@ struct HostSettings {
   double status_timeout_ms = 500.0;   // no CabStatus this long: the cab is reported faulty [ms]
   TorqueLimits torque;
   // [host.pedal_feel] (optional): the pedal actuators' force laws, sent on connect and at 1 Hz.
+  // Each pedal is given as the law (preload_n, stiffness_n_per_m) or as a table of force over
+  // travel (travel_m, force_n), reduced to its least-squares line (fit_pedal_line); a table the
+  // line misses by more than fit_tolerance_n is refused, since the frame carries only the line.
   std::optional<protocol::PedalFeel> pedal_feel;
 };
+
+// The least-squares line F = preload + stiffness·x through a pedal's force-over-travel table
+// (with preload ≥ 0: through the origin when the free fit's preload is negative), and how far it
+// misses the table (largest |error| and where).
+struct PedalLine {
+  double preload_n = 0;          // [N]
+  double stiffness_n_per_m = 0;  // [N/m]
+  double max_error_n = 0;        // [N]
+  std::size_t worst_point = 0;
+};
+// travel_m strictly increasing, same length as force_n, at least 2 points (the loader checks).
+PedalLine fit_pedal_line(const std::vector<double>& travel_m, const std::vector<double>& force_n);
 
 struct CabFile {
   std::filesystem::path path;
