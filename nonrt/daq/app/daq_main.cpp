@@ -26,6 +26,8 @@
 #include "drivesim/config/reader.hpp"
 #include "drivesim/config/rig.hpp"
 #include "drivesim/daq/bridge.hpp"
+#include "drivesim/daq/status_segment.hpp"
+#include "drivesim/daq/takeover.hpp"
 #include "drivesim/motion/motion_chain.hpp"
 #include "drivesim/nonrt/core_attach.hpp"
 #include "drivesim/rt/clock.hpp"
@@ -39,6 +41,7 @@ namespace pd = protocol::daq;
 
 constexpr const char* kUsage =
     R"(usage: drivesim-daq [--config FILE] [--instance NAME] [options]
+       drivesim-daq --resume | --safe-home | --status [--instance NAME]
 
 The host side of the servo-DAQ link (docs/daq.md): attaches to the running drivesim-core's
 shared memory, opens the CAN bus of the DAQ file ([bus]: SocketCAN for the rig, or the
@@ -49,8 +52,13 @@ simulated bus to drivesim-rig-sim), and every 1 ms (absolute CLOCK_MONOTONIC sle
     segment), so each of the core's ticks is read once, and the DAQ's answer is back in the
     slot before the core's next tick (one tick of delay, as with the in-process rig);
   * when the core wrote a new ActuatorCommand (its tick counter moved) sends the cycle's two
-    ValveCommand frames with the next host counter; when it did not, sends nothing, so a stalled
-    core stops the DAQ's heartbeat and the DAQ's own watchdog parks the platform;
+    ValveCommand frames with the next host counter;
+  * watches the core: when its tick stops moving for heartbeat_timeout_ms (10 ms), it reports a
+    fault in motion, it stops, or the operator asks (--safe-home), the bridge takes over
+    bumplessly from the measured lengths and rates, runs the platform's homing profile with its
+    own position loop on the feedback (motion::DaqFailsafe), parks at neutral and holds there
+    until the operator's --resume, carried out once the core ticks again with its setpoints
+    near the parked lengths (a core that stopped: the bridge parks, then exits);
   * sends Control enable while the DAQ reports itself disabled (every 100 ms);
   * waits up to 0.7 ms for the DAQ's answer and publishes an ActuatorFeedback (seq + 1) for each
     complete fresh position sample (both Position frames of one DAQ counter): lengths, forces
@@ -59,7 +67,11 @@ simulated bus to drivesim-rig-sim), and every 1 ms (absolute CLOCK_MONOTONIC sle
 It stops on SIGINT/SIGTERM, after --duration, or when the core stops.
 
 DAQ file (config/daq/*.toml):
-  [daq]  platform = "../platform/seed_6dof.toml"   # cylinder areas (relative to the file)
+  [daq]  platform = "../platform/seed_6dof.toml"   # areas, PID, homing (relative to the file)
+         heartbeat_timeout_ms = 10                 # the core's tick unchanged this long (1 .. 1000)
+         resume_tolerance_mm = 2                   # core setpoints vs parked lengths (0.1 .. 50)
+         resume_valve_tolerance = 0.1              # core vs bridge valve commands (0.001 .. 1)
+         resume_wait_s = 30                        # a resume waits this long (0 .. 3600)
   [bus]  backend = "socketcan", interface = "can0"
          | backend = "sim", socket = "/abs/path", peer = "/abs/path" (+ injection keys)
 
@@ -73,13 +85,24 @@ options:
       --rt-priority N     run the loop SCHED_FIFO at priority N (1 .. 99) with mlockall; if the
                           system refuses, say so and continue SCHED_OTHER (default: SCHED_OTHER)
       --clear-faults      at start, if the DAQ reports a latched fault or its watchdog hold,
-                          send Control clear faults (then enable): the operator's "told to
-                          resume" after the DAQ parked by itself
+                          send Control clear faults (then enable): after the servo DAQ's own
+                          watchdog closed its valves (a bridge that died)
+      --trace FILE        write every cycle as CSV: t_s, state (0 waiting, 1 relay, 2 homing,
+                          3 parked), len_1_m … len_6_m (the newest feedback), valve_1 … valve_6
+                          and sent (1: a pair went out this cycle)
+
+one-shot commands to a running bridge (its segment /drivesim.<instance>.daq):
+      --resume            ask it to hand a parked platform back to the core (it waits up to
+                          resume_wait_s for the core's heartbeat and setpoints, see above)
+      --safe-home         ask it to take over, home and park the platform now
+      --status            print its status: state, take-over reason and times, counters,
+                          end-to-end latency
   -q, --quiet             only state changes, the summary and errors
   -h, --help              this text
       --version           print the version
 
-exit status: 0 ok, 1 runtime failure (no core, bus cannot be opened), 2 bad usage or DAQ file
+exit status: 0 ok, 1 runtime failure (no core, bus cannot be opened; one-shot: no bridge, or
+it did not take the request within 2 s), 2 bad usage or DAQ file
 )";
 
 std::atomic<bool> g_stop{false};
@@ -156,10 +179,86 @@ class LatencyBins {
   std::int64_t max_ = 0;
 };
 
+// --resume / --safe-home / --status: one request into a running bridge's mailbox, or its
+// status printed. 0 taken (or printed), 1 no bridge / not taken within 2 s.
+int one_shot(const std::string& instance, daq::DaqRequest req) {
+  const std::string name = daq::daq_segment_name(instance);
+  std::optional<shm::Segment> seg;
+  try {
+    seg.emplace(shm::Segment::open(name, daq::kDaqMagic, daq::kDaqLayoutVersion,
+                                   sizeof(daq::DaqSegment)));
+  } catch (const std::exception& e) {
+    std::cerr << "drivesim-daq: no running drivesim-daq for instance '" << instance << "' ("
+              << e.what() << ")\n";
+    return 1;
+  }
+  daq::DaqSegment& d = seg->as<daq::DaqSegment>();
+  if (req != daq::DaqRequest::kNone) {
+    std::uint64_t old = d.mailbox.request.load(std::memory_order_acquire), want = 0;
+    do {
+      want = (((old >> 8) + 1) << 8) | static_cast<std::uint64_t>(req);
+    } while (!d.mailbox.request.compare_exchange_weak(old, want, std::memory_order_acq_rel));
+    const std::uint64_t seq = want >> 8;
+    const std::int64_t until = rt::monotonic_ns() + 2'000'000'000;
+    while (d.mailbox.ack_seq.load(std::memory_order_acquire) < seq) {
+      if (rt::monotonic_ns() > until || !seg->writer_alive()) {
+        std::cerr << "drivesim-daq: the bridge did not take the request within 2 s\n";
+        return 1;
+      }
+      const timespec ts{0, 1'000'000};
+      nanosleep(&ts, nullptr);
+    }
+    const std::uint32_t res = d.mailbox.ack_result.load(std::memory_order_acquire);
+    if (req == daq::DaqRequest::kResume)
+      std::printf("drivesim-daq: resume %s\n",
+                  res == 0 ? "taken: the bridge hands back once the core is ready"
+                           : "not needed: the bridge is not holding the platform");
+    else
+      std::printf("drivesim-daq: safe-home %s\n",
+                  res == 0 ? "taken: the bridge takes over and parks"
+                           : "not needed: the bridge already holds the platform");
+  }
+  const daq::DaqStatus& st = d.status;
+  const auto t = [](const std::atomic<std::int64_t>& ns) {
+    return 1e-9 * static_cast<double>(ns.load(std::memory_order_relaxed));
+  };
+  std::printf(
+      "drivesim-daq status: %s (reason: %s), resume %s (%s); take-overs %llu, parks %llu, "
+      "resumes %llu, refused %llu; last take-over %.3f s, park %.3f s, hand-back %.3f s "
+      "(CLOCK_MONOTONIC); feedback %s; cycles %llu, pairs %llu, samples %llu; end-to-end "
+      "p50 %lld us, p99 %lld us, max %lld us\n",
+      daq::to_string(static_cast<daq::HostState>(st.state.load())),
+      daq::to_string(static_cast<daq::TakeoverReason>(st.reason.load())),
+      st.resume_pending.load() ? "pending" : "not pending",
+      daq::to_string(static_cast<daq::ResumeBlock>(st.resume_block.load())),
+      static_cast<unsigned long long>(st.takeovers.load()),
+      static_cast<unsigned long long>(st.parks.load()),
+      static_cast<unsigned long long>(st.resumes.load()),
+      static_cast<unsigned long long>(st.resumes_refused.load()), t(st.took_over_ns),
+      t(st.parked_ns), t(st.handed_back_ns), st.link_up.load() ? "up" : "lost",
+      static_cast<unsigned long long>(st.cycles.load()),
+      static_cast<unsigned long long>(st.command_pairs.load()),
+      static_cast<unsigned long long>(st.samples.load()),
+      static_cast<long long>(st.e2e_p50_us.load()), static_cast<long long>(st.e2e_p99_us.load()),
+      static_cast<long long>(st.e2e_max_us.load()));
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  enum { kInstance = 256, kWait, kRtPriority, kClearFaults, kPhase, kVersionOpt };
+  enum {
+    kInstance = 256,
+    kWait,
+    kRtPriority,
+    kClearFaults,
+    kPhase,
+    kVersionOpt,
+    kResume,
+    kSafeHome,
+    kStatus,
+    kTrace
+  };
   static const option longopts[] = {{"config", required_argument, nullptr, 'c'},
                                     {"instance", required_argument, nullptr, kInstance},
                                     {"wait", required_argument, nullptr, kWait},
@@ -167,6 +266,10 @@ int main(int argc, char** argv) {
                                     {"rt-priority", required_argument, nullptr, kRtPriority},
                                     {"clear-faults", no_argument, nullptr, kClearFaults},
                                     {"phase-us", required_argument, nullptr, kPhase},
+                                    {"resume", no_argument, nullptr, kResume},
+                                    {"safe-home", no_argument, nullptr, kSafeHome},
+                                    {"status", no_argument, nullptr, kStatus},
+                                    {"trace", required_argument, nullptr, kTrace},
                                     {"quiet", no_argument, nullptr, 'q'},
                                     {"help", no_argument, nullptr, 'h'},
                                     {"version", no_argument, nullptr, kVersionOpt},
@@ -178,6 +281,8 @@ int main(int argc, char** argv) {
   int rt_priority = 0;
   std::int64_t phase_ns = 300'000;
   bool clear_faults = false, quiet = false;
+  std::optional<daq::DaqRequest> one_shot_request;  // kNone: --status
+  std::optional<std::string> trace_path;
   opterr = 0;
   int c;
   while ((c = getopt_long(argc, argv, ":c:d:qh", longopts, nullptr)) != -1) {
@@ -205,6 +310,20 @@ int main(int argc, char** argv) {
       case kPhase:
         phase_ns = static_cast<std::int64_t>(number("--phase-us", optarg, 0, 900) * 1e3);
         break;
+      case kResume:
+      case kSafeHome:
+      case kStatus: {
+        const daq::DaqRequest r = c == kResume     ? daq::DaqRequest::kResume
+                                  : c == kSafeHome ? daq::DaqRequest::kSafeHome
+                                                   : daq::DaqRequest::kNone;
+        if (one_shot_request && *one_shot_request != r)
+          usage_error("--resume, --safe-home and --status exclude each other");
+        one_shot_request = r;
+        break;
+      }
+      case kTrace:
+        trace_path = optarg;
+        break;
       case 'q':
         quiet = true;
         break;
@@ -221,25 +340,32 @@ int main(int argc, char** argv) {
     }
   }
   if (optind < argc) usage_error(std::string("unexpected argument '") + argv[optind] + "'");
+  if (one_shot_request) return one_shot(instance, *one_shot_request);
 
   // ---- configure -------------------------------------------------------------------------------
   const fs::path file = config_file ? *config_file : config::find_shipped_file("config/daq/sim.toml");
   can::BusSettings bus_settings;
   daq::CylinderAreas areas;
+  daq::TakeoverParams tp;
+  std::unique_ptr<motion::MotionChainModel> model;
   fs::path platform;
   try {
     const config::Document doc = config::Document::load(file);
     config::TableReader root(doc);
     config::TableReader d = root.table("daq");
     platform = d.path("platform");
+    tp.heartbeat_timeout_s = 1e-3 * d.number("heartbeat_timeout_ms", {1, 1000}, "ms", 10);
+    tp.resume_tolerance_m = 1e-3 * d.number("resume_tolerance_mm", {0.1, 50}, "mm", 2);
+    tp.resume_valve_tolerance = d.number("resume_valve_tolerance", {0.001, 1}, "", 0.1);
+    tp.resume_wait_s = d.number("resume_wait_s", {0, 3600}, "s", 30);
     d.finish();
     config::TableReader b = root.table("bus");
     bus_settings = can::read_bus_settings(b);
     b.finish();
     root.finish();
-    const motion::MotionChainModel m = motion::load_motion_chain(platform);
-    areas.cap_m2 = motion::cap_area_m2(m.actuation.actuator);
-    areas.rod_m2 = motion::rod_area_m2(m.actuation.actuator);
+    model = std::make_unique<motion::MotionChainModel>(motion::load_motion_chain(platform));
+    areas.cap_m2 = motion::cap_area_m2(model->actuation.actuator);
+    areas.rod_m2 = motion::rod_area_m2(model->actuation.actuator);
   } catch (const std::exception& e) {
     std::cerr << "drivesim-daq: " << e.what() << "\n";
     return 2;
@@ -264,6 +390,37 @@ int main(int argc, char** argv) {
     return 1;
   }
   shm::CoreSegment& core = seg->as<shm::CoreSegment>();
+  // Our own segment: status for the console, the operator's mailbox.
+  std::optional<shm::Segment> own;
+  try {
+    own.emplace(shm::Segment::create(daq::daq_segment_name(instance), daq::kDaqMagic,
+                                     daq::kDaqLayoutVersion, sizeof(daq::DaqSegment)));
+  } catch (const std::exception& e) {
+    std::cerr << "drivesim-daq: " << daq::daq_segment_name(instance) << ": " << e.what() << "\n";
+    return 1;
+  }
+  daq::DaqSegment& ds = own->as<daq::DaqSegment>();
+  ds.end_to_end.reset();
+  ds.status.e2e_p50_us.store(-1);
+  ds.status.e2e_p99_us.store(-1);
+  ds.status.e2e_max_us.store(-1);
+  own->mark_ready();
+  std::FILE* trace = nullptr;
+  if (trace_path) {
+    trace = std::fopen(trace_path->c_str(), "w");
+    if (!trace) {
+      std::cerr << "drivesim-daq: --trace " << *trace_path << ": " << std::strerror(errno) << "\n";
+      return 1;
+    }
+    std::fputs("t_s,state", trace);
+    for (const char* k : {"len_%d_m", "valve_%d"})
+      for (int i = 1; i <= 6; ++i) {
+        char b[24];
+        std::snprintf(b, sizeof b, k, i);
+        std::fprintf(trace, ",%s", b);
+      }
+    std::fputs(",sent\n", trace);
+  }
 
   struct sigaction sa {};
   sa.sa_handler = on_signal;
@@ -293,29 +450,61 @@ int main(int argc, char** argv) {
   // ---- loop ------------------------------------------------------------------------------------
   daq::CommandEncoder enc;
   daq::FeedbackAssembler fba(areas);
+  daq::Takeover tk(*model, tp);
+  if (!quiet)
+    std::printf("drivesim-daq: watching the core: heartbeat timeout %.0f ms; resume within %.1f mm "
+                "and %.3f of the valve commands, waiting up to %.0f s\n",
+                tp.heartbeat_timeout_s * 1e3, tp.resume_tolerance_m * 1e3,
+                tp.resume_valve_tolerance, tp.resume_wait_s);
   constexpr std::int64_t kPeriod = pd::kCyclePeriodNs;
   constexpr std::int64_t kAnswerWait = 700'000;  // how long a cycle waits for the DAQ's answer
+  constexpr std::int64_t kCoreGoneParkLimit = 20'000'000'000;  // core gone: give up parking [ns]
   const std::int64_t start = rt::monotonic_ns();
   const std::int64_t end =
       duration_s ? start + static_cast<std::int64_t>(*duration_s * 1e9) : INT64_MAX;
   std::int64_t next = start;
   std::uint64_t cycles = 0, overruns = 0, core_idle = 0, commands_sent = 0, send_failed = 0;
-  std::uint64_t fb_seq = 0, rx_closed = 0, no_answer = 0, late_cycles = 0, late_samples = 0;
+  std::uint64_t own_pairs = 0, fb_seq = 0, rx_closed = 0, no_answer = 0, late_cycles = 0;
+  std::uint64_t late_samples = 0, requests = 0;
   std::int64_t max_late = 0, sent_ns = 0;
   LatencyBins tick_to_bus, round_trip;
-  std::uint64_t last_cmd_seq = 0;
   std::int64_t last_enable_ns = INT64_MIN / 2;
+  std::int64_t core_gone_ns = 0, last_input_stamp = 0;
   bool cleared = false, core_gone = false, aligned = false, was_late = false;
   std::optional<pd::DaqState> shown_state;
   std::uint16_t shown_faults = 0;
   bool shown_link = false;
   std::int64_t last_report = start;
+  // The newest sample published, and the one the take-over last stepped on.
+  shm::ActuatorFeedback last_fb{};
+  std::uint64_t stepped_fb_seq = 0;
+  std::int64_t stepped_fb_ns = 0;
+  std::uint64_t handled_request = ds.mailbox.request.load() >> 8;
+  // Figures of the drill: strut speed at the take-over, the fastest since, the hand-back step.
+  daq::TakeoverReason last_reason = daq::TakeoverReason::kNone;
+  double takeover_speed = 0, homing_peak_speed = 0, hand_back_step = -1;
+  motion::ActuatorArray prev_len{};
+  std::int64_t prev_len_ns = 0;
+  double strut_speed = 0;  // fastest |dL/dt| over the last two samples [m/s]
+  const auto t_of = [&](std::int64_t ns) { return 1e-9 * static_cast<double>(ns - start); };
   // Publishes a complete sample if one is ready; its time, 0 if none.
   const auto publish = [&]() -> std::int64_t {
     shm::ActuatorFeedback fb{};
     if (!fba.take(fb, rt::monotonic_ns())) return 0;
     fb.seq = ++fb_seq;
+    // The core's commands do not reach the valves while the bridge holds the platform.
+    if (tk.state() == daq::HostState::kHoming || tk.state() == daq::HostState::kParked)
+      fb.status |= shm::kDaqWatchdogEngaged;
     core.actuator_feedback.store(fb);
+    if (prev_len_ns > 0 && fb.time_ns > prev_len_ns) {
+      double v = 0;
+      for (int i = 0; i < motion::kActuatorCount; ++i)
+        v = std::max(v, std::abs(fb.length_m[i] - prev_len[i]));
+      strut_speed = v / (1e-9 * static_cast<double>(fb.time_ns - prev_len_ns));
+    }
+    for (int i = 0; i < motion::kActuatorCount; ++i) prev_len[i] = fb.length_m[i];
+    prev_len_ns = fb.time_ns;
+    last_fb = fb;
     return fb.time_ns;
   };
   const auto send = [&](const can::Frame& f) {
@@ -362,36 +551,145 @@ int main(int argc, char** argv) {
     // A stall worth a line (the core's feedback timeout is of this order): once per run of
     // late cycles, at its start.
     if (late > pd::kFeedbackTimeoutNs && !was_late)
-      std::printf("drivesim-daq: %.3f s: cycle woke %.3f ms late\n",
-                  1e-9 * static_cast<double>(now - start), 1e-6 * static_cast<double>(late));
+      std::printf("drivesim-daq: %.3f s: cycle woke %.3f ms late\n", t_of(now),
+                  1e-6 * static_cast<double>(late));
     was_late = late > kPeriod;
     // What arrived since the last cycle; a sample completed by it is a late answer to the last
     // cycle's pair: published now, so that the wait below is for this cycle's answer.
     while (receive_into(0) == can::IoStatus::kOk) {
     }
     if (publish()) ++late_samples;
-    // The core: stopped or gone ends the bridge (a syscall: every 100 cycles).
-    if (cycles % 100 == 0 && !nonrt::core_running(*seg)) {
+    // The core: stopped or gone (a syscall: every 100 cycles). A bridge that relays takes over
+    // and parks first, then ends; one that never saw the core tick ends at once.
+    if (!core_gone && cycles % 100 == 0 && !nonrt::core_running(*seg)) {
       core_gone = true;
-      break;
+      core_gone_ns = now;
+      std::printf("drivesim-daq: %.3f s: the core stopped\n", t_of(now));
     }
-    shm::ActuatorCommand cmd{};
-    if (core.actuator_command.load(cmd, 8) == shm::ReadStatus::kOk && cmd.seq != last_cmd_seq) {
-      last_cmd_seq = cmd.seq;
+    if (core_gone && (tk.state() == daq::HostState::kWaiting ||
+                      tk.state() == daq::HostState::kParked ||
+                      now - core_gone_ns > kCoreGoneParkLimit))
+      break;
+
+    // The operator's mailbox.
+    bool resume_req = false, safe_home_req = false;
+    {
+      const std::uint64_t r = ds.mailbox.request.load(std::memory_order_acquire);
+      if ((r >> 8) != handled_request) {
+        handled_request = r >> 8;
+        ++requests;
+        const auto what = static_cast<daq::DaqRequest>(r & 0xFF);
+        const bool holding =
+            tk.state() == daq::HostState::kHoming || tk.state() == daq::HostState::kParked;
+        std::uint32_t result = 0;
+        if (what == daq::DaqRequest::kResume) {
+          resume_req = holding;
+          result = holding ? 0 : 1;
+        } else if (what == daq::DaqRequest::kSafeHome) {
+          safe_home_req = !holding;
+          result = holding ? 1 : 0;
+        }
+        std::printf("drivesim-daq: %.3f s: operator %s%s\n", t_of(now),
+                    what == daq::DaqRequest::kResume ? "resume" : "safe-home",
+                    result == 0 ? "" : " (nothing to do)");
+        ds.mailbox.ack_result.store(result, std::memory_order_relaxed);
+        ds.mailbox.ack_seq.store(handled_request, std::memory_order_release);
+      }
+    }
+
+    // The core's newest command, the newest feedback, and the take-over's decision.
+    daq::TakeoverInput in;
+    in.time_s = 1e-9 * static_cast<double>(now);
+    in.have_command = core.actuator_command.load(in.command, 8) == shm::ReadStatus::kOk &&
+                      in.command.seq > 0;
+    in.feedback_fresh = last_fb.seq > 0 && now - last_fb.time_ns <= pd::kFeedbackTimeoutNs;
+    in.new_sample = last_fb.seq != stepped_fb_seq;
+    in.sample_dt_s = stepped_fb_ns > 0 ? 1e-9 * static_cast<double>(last_fb.time_ns - stepped_fb_ns)
+                                       : 1e-3;
+    if (in.new_sample) {
+      stepped_fb_seq = last_fb.seq;
+      stepped_fb_ns = last_fb.time_ns;
+    }
+    for (int i = 0; i < motion::kActuatorCount; ++i) {
+      in.length_m[i] = last_fb.length_m[i];
+      in.force_n[i] = last_fb.force_n[i];
+    }
+    in.core_stopped = core_gone;
+    in.safe_home = safe_home_req;
+    in.resume = resume_req;
+    daq::TakeoverOutput out;
+    tk.step(in, out);
+    const bool relaying = tk.state() == daq::HostState::kRelay ||
+                          tk.state() == daq::HostState::kWaiting;
+    if (out.send) {
+      shm::ActuatorCommand pair{};
+      for (int i = 0; i < motion::kActuatorCount; ++i) pair.valve[i] = out.valve[i];
+      pair.enable = out.enable ? 1u : 0u;
       std::array<can::Frame, 2> frames;
-      enc.encode(cmd, true, frames);
+      enc.encode(pair, true, frames);
       send(frames[0]);
       send(frames[1]);
-      ++commands_sent;
       sent_ns = rt::monotonic_ns();
-      // From the core's deadline of that tick (its sim time is deadline − first deadline +
-      // period) to the frames handed to the bus.
-      const std::int64_t core_start_ns = core.status.start_time_ns.load(std::memory_order_relaxed);
-      if (core_start_ns > 0) tick_to_bus.add(sent_ns - (core_start_ns + cmd.time_ns - kPeriod));
+      if (relaying) {
+        ++commands_sent;
+        // From the core's deadline of that tick (its sim time is deadline − first deadline +
+        // period) to the frames handed to the bus.
+        const std::int64_t cs = core.status.start_time_ns.load(std::memory_order_relaxed);
+        if (cs > 0) tick_to_bus.add(sent_ns - (cs + in.command.time_ns - kPeriod));
+        // End to end: the first valve frames carrying a new input, from its arrival.
+        const std::int64_t stamp = in.command.input_time_ns;
+        if (stamp > 0 && stamp != last_input_stamp && stamp <= sent_ns) {
+          ds.end_to_end.record(sent_ns - stamp);
+        }
+        if (stamp > 0) last_input_stamp = stamp;
+      } else {
+        ++own_pairs;
+      }
     } else {
       sent_ns = 0;
-      ++core_idle;  // no new tick from the core: nothing sent, the DAQ's heartbeat pauses
+      ++core_idle;  // no new tick from the core: nothing sent
     }
+    if (trace) {
+      std::fprintf(trace, "%.6f,%d", t_of(now), static_cast<int>(tk.state()));
+      for (int i = 0; i < motion::kActuatorCount; ++i)
+        std::fprintf(trace, ",%.6f", last_fb.length_m[i]);
+      for (int i = 0; i < motion::kActuatorCount; ++i)
+        std::fprintf(trace, ",%.5f", out.send ? (out.enable ? out.valve[i] : 0.0) : NAN);
+      std::fprintf(trace, ",%d\n", out.send ? 1 : 0);
+    }
+    // The take-over's events, at once.
+    if (out.took_over) {
+      last_reason = tk.reason();
+      takeover_speed = strut_speed;
+      homing_peak_speed = strut_speed;
+      // The last tick's deadline: the core's sim time is deadline − first deadline + period.
+      const double since_ms =
+          in.have_command && core_start > 0
+              ? 1e-6 * static_cast<double>(now - (core_start + in.command.time_ns - kPeriod))
+              : 0.0;
+      std::printf("drivesim-daq: %.3f s: took over (%s; core tick %llu, %.1f ms after its "
+                  "deadline): homing, strut speed %.3f m/s\n",
+                  t_of(now), daq::to_string(tk.reason()),
+                  static_cast<unsigned long long>(in.command.seq), since_ms, strut_speed);
+    }
+    if (tk.state() == daq::HostState::kHoming) homing_peak_speed = std::max(homing_peak_speed, strut_speed);
+    if (out.parked_now) {
+      double park_err = 0;
+      for (int i = 0; i < motion::kActuatorCount; ++i)
+        park_err = std::max(park_err, std::abs(last_fb.length_m[i] - tk.parked_lengths_m()[i]));
+      std::printf("drivesim-daq: %.3f s: parked %.3f s after the take-over, %.3f mm from "
+                  "neutral, fastest strut while homing %.3f m/s; holding until told to resume\n",
+                  t_of(now), tk.parked_s() - tk.took_over_s(), park_err * 1e3, homing_peak_speed);
+    }
+    if (out.handed_back) {
+      hand_back_step = out.hand_back_step;
+      std::printf("drivesim-daq: %.3f s: handed back to the core (tick %llu), valve step %.4f\n",
+                  t_of(now), static_cast<unsigned long long>(in.command.seq), out.hand_back_step);
+    }
+    if (out.resume_refused)
+      std::printf("drivesim-daq: %.3f s: resume refused after %.0f s: %s\n", t_of(now),
+                  tp.resume_wait_s, daq::to_string(tk.resume_block()));
+
     // Enabling, and clearing faults when told to.
     const bool have_status = fba.have_status();
     const pd::StatusFrame& st = fba.last_status();
@@ -423,16 +721,50 @@ int main(int argc, char** argv) {
       ++no_answer;
     }
 
-    // ---- reporting (state changes at once, counters every 5 s unless quiet) ----
+    // ---- status segment (atomics: cheap), percentiles every 100 cycles ----
     const bool link = now - fba.last_position_ns() <= pd::kFeedbackTimeoutNs && fb_seq > 0;
+    {
+      daq::DaqStatus& o = ds.status;
+      const daq::TakeoverCounters& tn = tk.counters();
+      const auto to_ns = [](double s_) { return static_cast<std::int64_t>(s_ * 1e9); };
+      o.state.store(static_cast<std::uint32_t>(tk.state()), std::memory_order_relaxed);
+      o.reason.store(static_cast<std::uint32_t>(tk.reason()), std::memory_order_relaxed);
+      o.resume_pending.store(tk.resume_pending() ? 1 : 0, std::memory_order_relaxed);
+      o.resume_block.store(static_cast<std::uint32_t>(tk.resume_block()), std::memory_order_relaxed);
+      o.link_up.store(link ? 1 : 0, std::memory_order_relaxed);
+      o.daq_state.store(have_status ? static_cast<std::uint32_t>(st.state) : 0,
+                        std::memory_order_relaxed);
+      o.took_over_ns.store(tn.takeovers ? to_ns(tk.took_over_s()) : 0, std::memory_order_relaxed);
+      o.parked_ns.store(tn.parks ? to_ns(tk.parked_s()) : 0, std::memory_order_relaxed);
+      o.handed_back_ns.store(tn.resumes ? to_ns(tk.handed_back_s()) : 0,
+                             std::memory_order_relaxed);
+      o.takeovers.store(tn.takeovers, std::memory_order_relaxed);
+      o.parks.store(tn.parks, std::memory_order_relaxed);
+      o.resumes.store(tn.resumes, std::memory_order_relaxed);
+      o.resumes_refused.store(tn.resumes_refused, std::memory_order_relaxed);
+      o.cycles.store(cycles, std::memory_order_relaxed);
+      o.command_pairs.store(commands_sent + own_pairs, std::memory_order_relaxed);
+      o.samples.store(fb_seq, std::memory_order_relaxed);
+      o.no_answer.store(no_answer, std::memory_order_relaxed);
+      if (cycles % 100 == 0) {
+        o.e2e_p50_us.store(daq::histogram_percentile_us(ds.end_to_end, 0.5),
+                           std::memory_order_relaxed);
+        o.e2e_p99_us.store(daq::histogram_percentile_us(ds.end_to_end, 0.99),
+                           std::memory_order_relaxed);
+        const std::int64_t mx = ds.end_to_end.max_ns.load(std::memory_order_relaxed);
+        o.e2e_max_us.store(ds.end_to_end.count.load() ? mx / 1000 : -1, std::memory_order_relaxed);
+      }
+      own->bump_heartbeat();
+    }
+
+    // ---- reporting (state changes at once, counters every 5 s unless quiet) ----
     if (link != shown_link) {
-      std::printf("drivesim-daq: %.3f s: DAQ feedback %s\n",
-                  1e-9 * static_cast<double>(now - start), link ? "up" : "lost");
+      std::printf("drivesim-daq: %.3f s: DAQ feedback %s\n", t_of(now), link ? "up" : "lost");
       shown_link = link;
     }
     if (have_status && (!shown_state || *shown_state != st.state || shown_faults != st.faults)) {
-      std::printf("drivesim-daq: %.3f s: DAQ %s, faults 0x%04x\n",
-                  1e-9 * static_cast<double>(now - start), state_name(st.state), st.faults);
+      std::printf("drivesim-daq: %.3f s: DAQ %s, faults 0x%04x\n", t_of(now),
+                  state_name(st.state), st.faults);
       shown_state = st.state;
       shown_faults = st.faults;
     }
@@ -440,24 +772,46 @@ int main(int argc, char** argv) {
       fba.update_counter_totals();
       const daq::FeedbackCounters& n = fba.counters();
       std::printf(
-          "drivesim-daq: %.0f s: sent %llu, samples %llu, stale %llu, refused %llu, "
+          "drivesim-daq: %.0f s: %s, sent %llu, samples %llu, stale %llu, refused %llu, "
           "gaps %llu\n",
-          1e-9 * static_cast<double>(now - start), static_cast<unsigned long long>(commands_sent),
+          t_of(now), daq::to_string(tk.state()), static_cast<unsigned long long>(commands_sent),
           static_cast<unsigned long long>(n.samples), static_cast<unsigned long long>(n.stale),
           static_cast<unsigned long long>(n.refused), static_cast<unsigned long long>(n.gaps));
       last_report = now;
     }
     std::fflush(stdout);
   }
+  if (trace) std::fclose(trace);
 
   // ---- summary ---------------------------------------------------------------------------------
   fba.update_counter_totals();
   const daq::FeedbackCounters& n = fba.counters();
+  const daq::TakeoverCounters& tn = tk.counters();
   const can::BusStatus bs = bus->status();
-  const double run_s = 1e-9 * static_cast<double>(rt::monotonic_ns() - start);
+  const double run_s = t_of(rt::monotonic_ns());
+  const shm::LatencyHistogram& e2e = ds.end_to_end;
+  char e2e_line[160] = "none";
+  if (e2e.count.load() > 0)
+    std::snprintf(e2e_line, sizeof e2e_line, "p50 %lld µs, p99 %lld µs, max %.0f µs (%llu)",
+                  static_cast<long long>(daq::histogram_percentile_us(e2e, 0.5)),
+                  static_cast<long long>(daq::histogram_percentile_us(e2e, 0.99)),
+                  1e-3 * static_cast<double>(e2e.max_ns.load()),
+                  static_cast<unsigned long long>(e2e.count.load()));
+  char takeover_line[320] = "";
+  if (tn.takeovers > 0)
+    std::snprintf(takeover_line, sizeof takeover_line,
+                  " (last: %s at %.3f s, strut speed %.3f m/s; parked %s%.3f s later; hand-back "
+                  "valve step %.4f)",
+                  daq::to_string(last_reason),
+                  tk.took_over_s() - 1e-9 * static_cast<double>(start), takeover_speed,
+                  tn.parks ? "" : "never, ", tn.parks ? tk.parked_s() - tk.took_over_s() : 0.0,
+                  hand_back_step);
   std::printf(
       "drivesim-daq: stopped (%s) after %.3f s, %llu cycles (%llu woke over 1 ms late, latest "
       "%.3f ms; %llu overruns)\n"
+      "  take-over: %s; %llu take-overs, %llu parks, %llu resumes, %llu resumes refused, %llu "
+      "operator requests, %llu own command pairs, %llu cycles without feedback while taken "
+      "over%s\n"
       "  to the DAQ:   %llu command pairs (%llu cycles without a new core tick), %llu refused "
       "commands, %llu control frames, %llu frames not sent\n"
       "  from the DAQ: %llu samples published (%llu cycles without an answer in time, %llu late "
@@ -466,12 +820,18 @@ int main(int argc, char** argv) {
       "id; %llu position gaps (%llu lost), %llu incomplete\n"
       "  bus: tx %llu, rx %llu, tx dropped %llu, rx dropped %llu, rx invalid %llu, state %s\n"
       "  latency: core tick deadline -> valve frames on the bus %s; valve frames -> feedback "
-      "published %s\n",
+      "published %s\n"
+      "  end to end: cab frame arrival -> valve frames on the bus %s\n",
       g_stop.load() ? "signal"
       : core_gone   ? "the core stopped"
                     : "duration",
       run_s, static_cast<unsigned long long>(cycles), static_cast<unsigned long long>(late_cycles),
       1e-6 * static_cast<double>(max_late), static_cast<unsigned long long>(overruns),
+      daq::to_string(tk.state()), static_cast<unsigned long long>(tn.takeovers),
+      static_cast<unsigned long long>(tn.parks), static_cast<unsigned long long>(tn.resumes),
+      static_cast<unsigned long long>(tn.resumes_refused),
+      static_cast<unsigned long long>(requests), static_cast<unsigned long long>(own_pairs),
+      static_cast<unsigned long long>(tn.no_feedback_cycles), takeover_line,
       static_cast<unsigned long long>(commands_sent), static_cast<unsigned long long>(core_idle),
       static_cast<unsigned long long>(enc.counters().refused),
       static_cast<unsigned long long>(enc.counters().controls),
@@ -486,7 +846,9 @@ int main(int argc, char** argv) {
       static_cast<unsigned long long>(bs.tx_dropped),
       static_cast<unsigned long long>(bs.rx_dropped),
       static_cast<unsigned long long>(bs.rx_invalid), can::to_string(bs.state),
-      tick_to_bus.summary().c_str(), round_trip.summary().c_str());
+      tick_to_bus.summary().c_str(), round_trip.summary().c_str(), e2e_line);
   (void)rx_closed;
+  own->mark_closed();
+  shm::Segment::unlink(daq::daq_segment_name(instance));
   return 0;
 }

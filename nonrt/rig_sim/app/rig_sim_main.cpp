@@ -1,6 +1,6 @@
 // drivesim-rig-sim: the servo DAQ and the hydraulic motion platform in software, on the far side
-// of the CAN bus from drivesim-daq (docs/daq.md): the DAQ's watchdog (motion::DaqFailsafe) and
-// six actuator models carrying the payload (motion::RigPlant) at 1 kHz, behind the protocol of
+// of the CAN bus from drivesim-daq (docs/daq.md): the amplifiers' own watchdog (valves closed
+// when the commands stop) and six actuator models carrying the payload (motion::RigPlant) at 1 kHz, behind the protocol of
 // docs/protocols/daq.md.
 
 #include <getopt.h>
@@ -42,23 +42,24 @@ constexpr const char* kUsage =
 The simulated servo DAQ and hydraulic motion platform (docs/daq.md), on the CAN bus of the
 rig-sim file ([bus]; normally the simulated bus to drivesim-daq). Each cycle it
   * decodes the host's ValveCommand pairs and Control frames (stale counters refused, counted);
-  * runs the DAQ's watchdog: while the host's command counter advances it passes the valve
-    commands through (valves nulled until a Control enable, and while the host clears the
-    enable flag); when it stops advancing for the platform's [supervisor] heartbeat_timeout_s
-    (50 ms) it takes over and parks the platform at neutral by itself (state "watchdog hold",
-    fault bit 2), and stays parked until a Control clear faults;
+  * runs the amplifiers' watchdog: while the host's command counter advances the valve
+    commands go to the valves (nulled until a Control enable, and while the host clears the
+    enable flag); when it stops advancing for command_timeout_ms (50 ms) the valves close and
+    the platform holds, settling slowly by leakage (state "watchdog hold", fault bit 2), until
+    a Control clear faults (parking after a lost core is drivesim-daq's job, not this one's);
   * steps the six actuator models carrying the payload ([actuators], [payload]) and sends the
     Position frames (every cycle), Pressure frames (chamber a on even, b on odd counters),
     Status (every 10th cycle and on a fault) and Fault frames (on each new fault).
 A cycle runs when the host's pair completes (so feedback follows a command within
 microseconds), else on its own 1 kHz clock (an absolute CLOCK_MONOTONIC grid; the first own step
 2 ms after the last pair); the plant steps the elapsed time. It prints a status line every second (unless
---quiet) and at once on a state change (enabled, watchdog engaged, parked), and a summary at exit
+--quiet) and at once on a state change (enabled, watchdog hold), and a summary at exit
 (SIGINT/SIGTERM or --duration).
 
 rig-sim file (config/daq/*.toml):
   [rig_sim]  platform = "../platform/seed_6dof.toml"  # relative to the file
              start = "end_stops"                       # or "neutral"
+             command_timeout_ms = 50                   # the watchdog (1 .. 1000)
   [bus]      backend = "sim", socket = "/abs/path", peer = "/abs/path" (+ injection keys)
              | backend = "socketcan", interface = "vcan0"
 
@@ -71,8 +72,8 @@ options:
       --rt-priority N    SCHED_FIFO priority N (1 .. 99) with mlockall; if refused, say so and
                          continue SCHED_OTHER (default: SCHED_OTHER)
       --trace FILE       write every cycle as CSV: t_s, state (0 disabled, 1 enabled, 3 watchdog
-                         hold), engaged, parked, len_1_m … len_6_m, vel_1_mps … vel_6_mps,
-                         valve_1 … valve_6 (the homing trace of a watchdog drill)
+                         hold), len_1_m … len_6_m, vel_1_mps … vel_6_mps, valve_1 … valve_6
+                         (what the valves got; the trace of a watchdog drill)
   -q, --quiet            no per-second status lines (state changes and the summary remain)
   -h, --help             this text
       --version          print the version
@@ -175,6 +176,7 @@ int main(int argc, char** argv) {
   can::BusSettings bus_settings;
   fs::path platform;
   bool at_neutral = false;
+  double command_timeout_s = 0.05;
   std::unique_ptr<motion::MotionChainModel> model;
   try {
     const config::Document doc = config::Document::load(file);
@@ -182,6 +184,7 @@ int main(int argc, char** argv) {
     config::TableReader r = root.table("rig_sim");
     platform = r.path("platform");
     at_neutral = r.choice("start", {"end_stops", "neutral"}, "end_stops") == "neutral";
+    command_timeout_s = 1e-3 * r.number("command_timeout_ms", {1, 1000}, "ms", 50);
     r.finish();
     config::TableReader b = root.table("bus");
     bus_settings = can::read_bus_settings(b);
@@ -207,7 +210,7 @@ int main(int argc, char** argv) {
                 << "\n";
       return 1;
     }
-    std::fputs("t_s,state,engaged,parked", trace);
+    std::fputs("t_s,state", trace);
     for (const char* k : {"len_%d_m", "vel_%d_mps", "valve_%d"})
       for (int i = 1; i <= 6; ++i) {
         char b[24];
@@ -237,9 +240,12 @@ int main(int argc, char** argv) {
   }
 
   const motion::MotionChainModel& m = *model;
-  rig_sim::SimulatedDaq daq(m, at_neutral ? m.neutral_lengths_m : motion::rest_on_end_stops(m));
-  std::printf("drivesim-rig-sim: platform %s, starting %s, bus %s, %s\n", platform.string().c_str(),
+  rig_sim::SimulatedDaq daq(m, at_neutral ? m.neutral_lengths_m : motion::rest_on_end_stops(m),
+                            command_timeout_s);
+  std::printf("drivesim-rig-sim: platform %s, starting %s, watchdog %.0f ms, bus %s, %s\n",
+              platform.string().c_str(),
               at_neutral ? "parked at neutral" : "resting on the lower end stops",
+              command_timeout_s * 1e3,
               (bus_settings.backend == can::BusBackend::kSocketCan
                    ? "socketcan " + bus_settings.interface
                    : "sim " + bus_settings.socket_path + " -> " + bus_settings.peer_path)
@@ -254,20 +260,21 @@ int main(int argc, char** argv) {
   std::uint64_t send_failed = 0, self_paced = 0, rx_closed = 0;
   std::array<can::Frame, rig_sim::kMaxFramesPerCycle> out{};
   pd::DaqState shown_state = daq.state();
-  bool shown_parked = false;
   std::int64_t last_line = start;
   double max_speed = 0;
+  // While the watchdog holds: the lengths when it closed the valves, the largest drift since and
+  // the fastest strut (the closed valves' settling).
+  motion::ActuatorArray hold_start{};
+  double hold_drift = 0, hold_speed = 0;
   const auto t_of = [&](std::int64_t ns) { return 1e-9 * static_cast<double>(ns - start); };
   const auto line = [&](const char* what, std::int64_t now) {
     double mean = 0;
     for (int i = 0; i < motion::kActuatorCount; ++i) mean += daq.plant().out[i].length_m;
     mean /= motion::kActuatorCount;
     std::printf(
-        "drivesim-rig-sim: %8.3f s %s: %s%s, mean strut %.4f m, %.1f mm from neutral, "
+        "drivesim-rig-sim: %8.3f s %s: %s, mean strut %.4f m, %.1f mm from neutral, "
         "%llu command pairs (%llu stale)\n",
-        t_of(now), what, state_name(daq.state()),
-        daq.engaged() ? (daq.parked() ? " (watchdog engaged, parked)" : " (watchdog engaged)") : "",
-        mean, daq.neutral_error_m() * 1e3,
+        t_of(now), what, state_name(daq.state()), mean, daq.neutral_error_m() * 1e3,
         static_cast<unsigned long long>(daq.counters().command_pairs),
         static_cast<unsigned long long>(daq.counters().stale));
     std::fflush(stdout);
@@ -281,8 +288,7 @@ int main(int argc, char** argv) {
     for (int i = 0; i < motion::kActuatorCount; ++i)
       max_speed = std::max(max_speed, std::abs(daq.plant().out[i].velocity_mps));
     if (trace) {
-      std::fprintf(trace, "%.6f,%d,%d,%d", t_of(now), static_cast<int>(daq.state()),
-                   daq.engaged() ? 1 : 0, daq.parked() ? 1 : 0);
+      std::fprintf(trace, "%.6f,%d", t_of(now), static_cast<int>(daq.state()));
       for (int i = 0; i < motion::kActuatorCount; ++i)
         std::fprintf(trace, ",%.6f", daq.plant().out[i].length_m);
       for (int i = 0; i < motion::kActuatorCount; ++i)
@@ -292,13 +298,17 @@ int main(int argc, char** argv) {
       std::fputc('\n', trace);
     }
     if (daq.state() != shown_state) {
-      line(daq.state() == pd::DaqState::kWatchdogHold ? "watchdog engaged" : "state", now);
+      if (daq.holding())
+        for (int i = 0; i < motion::kActuatorCount; ++i)
+          hold_start[i] = daq.plant().out[i].length_m;
+      line(daq.holding() ? "watchdog: commands stopped, valves closed, holding" : "state", now);
       shown_state = daq.state();
     }
-    if (daq.parked() != shown_parked) {
-      shown_parked = daq.parked();
-      if (shown_parked) line("parked at neutral by the watchdog", now);
-    }
+    if (daq.holding())
+      for (int i = 0; i < motion::kActuatorCount; ++i) {
+        hold_drift = std::max(hold_drift, std::abs(daq.plant().out[i].length_m - hold_start[i]));
+        hold_speed = std::max(hold_speed, std::abs(daq.plant().out[i].velocity_mps));
+      }
     if (!quiet && now - last_line >= 1'000'000'000) {
       line("status", now);
       last_line = now;
@@ -337,15 +347,24 @@ int main(int argc, char** argv) {
   const rig_sim::SimDaqCounters& n = daq.counters();
   const can::BusStatus bs = bus->status();
   const std::int64_t now = rt::monotonic_ns();
+  std::string hold_line;
+  if (daq.holding()) {
+    char b[200];
+    std::snprintf(b, sizeof b,
+                  "  watchdog hold for %.3f s: valves closed, struts moved up to %.3f mm since "
+                  "(fastest %.3f mm/s)\n",
+                  t_of(now) - daq.hold_since_s(), hold_drift * 1e3, hold_speed * 1e3);
+    hold_line = b;
+  }
   std::printf(
-      "drivesim-rig-sim: stopped (%s) after %.3f s: %s%s, %.2f mm from neutral, fastest strut "
+      "drivesim-rig-sim: stopped (%s) after %.3f s: %s, %.2f mm from neutral, fastest strut "
       "%.3f m/s\n"
+      "%s"
       "  cycles %llu (%llu on its own clock), command pairs %llu, valve frames %llu, control %llu;"
       " refused: %llu stale, %llu invalid, %llu unknown id, %llu incomplete pairs\n"
       "  frames sent %llu (%llu not sent), bus rx %llu, rx invalid %llu, receive errors %llu\n",
       g_stop.load() ? "signal" : "duration", t_of(now), state_name(daq.state()),
-      daq.engaged() ? (daq.parked() ? " (watchdog engaged, parked)" : " (watchdog engaged)") : "",
-      daq.neutral_error_m() * 1e3, max_speed, static_cast<unsigned long long>(n.cycles),
+      daq.neutral_error_m() * 1e3, max_speed, hold_line.c_str(), static_cast<unsigned long long>(n.cycles),
       static_cast<unsigned long long>(self_paced), static_cast<unsigned long long>(n.command_pairs),
       static_cast<unsigned long long>(n.valve_frames), static_cast<unsigned long long>(n.controls),
       static_cast<unsigned long long>(n.stale), static_cast<unsigned long long>(n.refused),

@@ -7,10 +7,9 @@
 namespace drivesim::rig_sim {
 
 SimulatedDaq::SimulatedDaq(const motion::MotionChainModel& m,
-                           const motion::ActuatorArray& start_length_m)
-    : m_(m) {
+                           const motion::ActuatorArray& start_length_m, double command_timeout_s)
+    : m_(m), timeout_s_(command_timeout_s) {
   motion::reset(m_, plant_, start_length_m);
-  motion::reset(fs_);
 }
 
 void SimulatedDaq::raise(std::uint16_t bit, std::uint8_t code) noexcept {
@@ -56,8 +55,7 @@ bool SimulatedDaq::accept(const can::Frame& f, double time_s) noexcept {
         case pd::DaqCommand::kEnable:
           if (state_ == pd::DaqState::kDisabled && faults_ == 0) {
             state_ = pd::DaqState::kEnabled;
-            motion::reset(fs_);  // the watchdog starts watching from now
-            fs_out_ = {};
+            enabled_s_ = time_s;  // the watchdog starts watching from now
           }
           break;
         case pd::DaqCommand::kDisable:
@@ -65,11 +63,8 @@ bool SimulatedDaq::accept(const can::Frame& f, double time_s) noexcept {
           break;
         case pd::DaqCommand::kClearFaults:
           faults_ = 0;
-          if (state_ == pd::DaqState::kFault || state_ == pd::DaqState::kWatchdogHold) {
+          if (state_ == pd::DaqState::kFault || state_ == pd::DaqState::kWatchdogHold)
             state_ = pd::DaqState::kDisabled;
-            motion::reset(fs_);
-            fs_out_ = {};
-          }
           break;
       }
     }
@@ -103,22 +98,18 @@ double SimulatedDaq::neutral_error_m() const noexcept {
 
 std::size_t SimulatedDaq::step(double time_s, double dt_s, std::span<can::Frame> out) noexcept {
   ++n_.cycles;
-  motion::ActuatorArray len{}, force{};
-  for (int i = 0; i < motion::kActuatorCount; ++i) {
-    len[i] = plant_.out[i].length_m;
-    force[i] = plant_.out[i].force_n;
-  }
   valve_.fill(0.0);
-  if (state_ == pd::DaqState::kEnabled || state_ == pd::DaqState::kWatchdogHold) {
+  if (state_ == pd::DaqState::kEnabled) {
     // The host's heartbeat is the count of its fresh command pairs; a nulled command (enable
-    // flag cleared) still beats.
-    motion::ActuatorArray u{};
-    if (command_enable_) u = command_;
-    fs_out_ = motion::step(m_, fs_, time_s, n_.command_pairs, u, len, force, dt_s);
-    valve_ = fs_out_.valve_command;
-    if (fs_out_.engaged && state_ == pd::DaqState::kEnabled) {
+    // flag cleared) still beats. Silence for the timeout closes the valves: the amplifiers hold
+    // and the platform settles by leakage (no parking here: that is the host's).
+    const double since = std::max(command_s_, enabled_s_);
+    if (time_s - since > timeout_s_) {
       state_ = pd::DaqState::kWatchdogHold;
+      hold_since_s_ = time_s;
       raise(pd::kFaultCommandTimeout, 2);
+    } else if (command_enable_) {
+      valve_ = command_;
     }
   }
   motion::step(m_, plant_, valve_, dt_s);
@@ -133,7 +124,7 @@ std::size_t SimulatedDaq::step(double time_s, double dt_s, std::span<can::Frame>
     }
     if (k < out.size()) out[k++] = f;
   };
-  const bool driving = state_ == pd::DaqState::kEnabled || state_ == pd::DaqState::kWatchdogHold;
+  const bool driving = state_ == pd::DaqState::kEnabled;
   const auto clamp_length = [](double l) {
     return std::isnan(l) ? l : std::clamp(l, pd::kMinLengthM, pd::kMaxLengthM);
   };

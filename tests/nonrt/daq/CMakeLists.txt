@@ -4,7 +4,7 @@ if(NOT TARGET drivesim_daq_bridge OR NOT TARGET drivesim_rig_sim)
 endif()
 
 # The conversions and the simulated DAQ, in one process (the allocation counter replaces malloc).
-add_executable(nonrt_daq_test conversion_test.cpp
+add_executable(nonrt_daq_test conversion_test.cpp takeover_test.cpp
                ${CMAKE_CURRENT_SOURCE_DIR}/../../support/alloc_counter.cpp)
 target_link_libraries(nonrt_daq_test PRIVATE drivesim_daq_bridge drivesim_rig_sim drivesim_can
                       GTest::gtest_main)

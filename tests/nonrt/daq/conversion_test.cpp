@@ -292,7 +292,9 @@ TEST(Bridge, ConversionsDoNotAllocate) {
 // ---- the simulated DAQ ---------------------------------------------------------------------
 
 struct Far {
-  rig_sim::SimulatedDaq daq{model(), motion::rest_on_end_stops(model())};
+  explicit Far(const motion::ActuatorArray& start = motion::rest_on_end_stops(model()))
+      : daq(model(), start) {}
+  rig_sim::SimulatedDaq daq;
   std::array<can::Frame, rig_sim::kMaxFramesPerCycle> out{};
   std::size_t n = 0;
   double t = 0;
@@ -377,45 +379,56 @@ TEST(SimulatedDaq, FeedbackFramesPerCycleAsTheProtocolSays) {
   EXPECT_EQ(a.counters().stale, 0u);
 }
 
-TEST(SimulatedDaq, CommandsStoppingEngageTheWatchdogWhichParksAtNeutralUntilCleared) {
-  Far f;
+TEST(SimulatedDaq, CommandsStoppingCloseTheValvesAndTheRigHoldsSettlingSlowlyUntilCleared) {
+  // Parked at neutral and holding it with a live command stream, then the commands stop.
+  Far f(model().neutral_lengths_m);
   daq::CommandEncoder enc;
   daq::FeedbackAssembler a(areas());
   f.daq.accept(enc.control(pd::DaqCommand::kEnable), 0);
   std::array<can::Frame, 2> cmd;
-  // 20 ms of commands (valves nulled), then silence.
   for (int k = 0; k < 20; ++k) {
     enc.encode(command(static_cast<std::uint64_t>(k + 1), 0.0, 0), true, cmd);
     f.daq.accept(cmd[0], f.t);
     f.daq.accept(cmd[1], f.t);
     f.cycle();
   }
-  EXPECT_FALSE(f.daq.engaged());
+  EXPECT_FALSE(f.daq.holding());
   bool fault_frame = false;
   int k = 0;
-  for (; k < 200 && !f.daq.engaged(); ++k) f.cycle();
-  EXPECT_TRUE(f.daq.engaged());
+  for (; k < 200 && !f.daq.holding(); ++k) f.cycle();
+  EXPECT_TRUE(f.daq.holding());
   EXPECT_EQ(f.daq.state(), pd::DaqState::kWatchdogHold);
   EXPECT_EQ(f.daq.faults(), pd::kFaultCommandTimeout);
-  EXPECT_GE(k, 45);  // heartbeat_timeout_s = 50 ms after the last pair (no timing bound above)
+  EXPECT_GE(k, 45);  // 50 ms after the last pair (no timing bound above)
   for (std::size_t i = 0; i < f.n; ++i) {
     a.accept(f.out[i], 0);
     fault_frame = fault_frame || f.out[i].id == pd::kFaultId;
   }
   EXPECT_TRUE(fault_frame);
   EXPECT_EQ(a.status_bits(0), shm::kDaqWatchdogEngaged | shm::kDaqFault);
-  // It homes from the end stops and parks at neutral by itself; the host's commands coming back
-  // do not take it over.
-  for (int n = 0; n < 15000 && !f.daq.parked(); ++n) f.cycle();
-  EXPECT_TRUE(f.daq.parked());
-  for (int n = 0; n < 500; ++n) {
-    enc.encode(command(static_cast<std::uint64_t>(100 + n), 0.5), true, cmd);
-    f.daq.accept(cmd[0], f.t);
-    f.daq.accept(cmd[1], f.t);
+  // Valves closed: the platform does not park, it stays where it was and settles by leakage
+  // (slowly), whatever the host sends.
+  motion::ActuatorArray held{};
+  for (int i = 0; i < 6; ++i) held[i] = f.daq.plant().out[i].length_m;
+  double drift = 0, speed = 0;
+  for (int n = 0; n < 3000; ++n) {
+    if (n >= 1000) {
+      enc.encode(command(static_cast<std::uint64_t>(100 + n), 0.5), true, cmd);
+      f.daq.accept(cmd[0], f.t);
+      f.daq.accept(cmd[1], f.t);
+    }
     f.cycle();
+    for (double u : f.daq.valve_command()) ASSERT_EQ(u, 0.0);
+    for (int i = 0; i < 6; ++i) {
+      drift = std::max(drift, std::abs(f.daq.plant().out[i].length_m - held[i]));
+      speed = std::max(speed, std::abs(f.daq.plant().out[i].velocity_mps));
+    }
   }
   EXPECT_EQ(f.daq.state(), pd::DaqState::kWatchdogHold);
-  EXPECT_LT(f.daq.neutral_error_m(), 1e-3);
+  EXPECT_LT(drift, 0.01);  // "slowly": under 1 cm in 3 s
+  EXPECT_LT(speed, 0.01);
+  std::printf("[ figures ] closed valves, 3 s: struts moved up to %.3f mm, fastest %.3f mm/s\n",
+              drift * 1e3, speed * 1e3);
   // Told: clear faults → disabled, enable → enabled, following the host again.
   f.daq.accept(enc.control(pd::DaqCommand::kEnable), f.t);
   EXPECT_EQ(f.daq.state(), pd::DaqState::kWatchdogHold);  // enable alone is refused
@@ -424,7 +437,19 @@ TEST(SimulatedDaq, CommandsStoppingEngageTheWatchdogWhichParksAtNeutralUntilClea
   EXPECT_EQ(f.daq.faults(), 0);
   f.daq.accept(enc.control(pd::DaqCommand::kEnable), f.t);
   EXPECT_EQ(f.daq.state(), pd::DaqState::kEnabled);
-  EXPECT_FALSE(f.daq.engaged());
+  EXPECT_FALSE(f.daq.holding());
+}
+
+TEST(SimulatedDaq, TheWatchdogTimeoutIsConfigurable) {
+  rig_sim::SimulatedDaq d(model(), model().neutral_lengths_m, 0.2);
+  std::array<can::Frame, rig_sim::kMaxFramesPerCycle> out{};
+  daq::CommandEncoder enc;
+  d.accept(enc.control(pd::DaqCommand::kEnable), 0);
+  int k = 0;
+  for (; k < 1000 && !d.holding(); ++k) d.step(1e-3 * k, 1e-3, out);
+  EXPECT_TRUE(d.holding());
+  EXPECT_GE(k, 195);
+  EXPECT_DOUBLE_EQ(d.command_timeout_s(), 0.2);
 }
 
 TEST(SimulatedDaq, StepDoesNotAllocate) {
@@ -477,7 +502,7 @@ TEST(DaqOverSimBus, AHostPositionLoopThroughTheFramesMovesThePlatform) {
     if (a.take(fb, k)) have = true;
   }
   EXPECT_EQ(f.daq.state(), pd::DaqState::kEnabled);
-  EXPECT_FALSE(f.daq.engaged());
+  EXPECT_FALSE(f.daq.holding());
   EXPECT_LT(f.daq.neutral_error_m(), 2e-3);
   EXPECT_EQ(a.counters().samples, 5999u);
   EXPECT_EQ(f.daq.counters().stale, 0u);
@@ -515,7 +540,7 @@ TEST(DaqOverSimBus, LostFramesAreCountedAsGapsAndTheLinkCarriesOn) {
   EXPECT_EQ(n.stale, 0u);
   EXPECT_EQ(n.refused, 0u);
   EXPECT_EQ(f.daq.state(), pd::DaqState::kEnabled);  // commands were never lost: no watchdog
-  EXPECT_FALSE(f.daq.engaged());
+  EXPECT_FALSE(f.daq.holding());
 }
 
 }  // namespace

@@ -1,18 +1,19 @@
 #pragma once
 // The servo DAQ and the hydraulic rig on the far side of the CAN bus (drivesim-rig-sim,
 // docs/daq.md), as a pure object the process drives: received frames in (accept), one cycle
-// (step) of the DAQ's watchdog (motion::DaqFailsafe) and the six actuator models carrying the
-// payload (motion::RigPlant), and the cycle's feedback frames out. noexcept, allocation-free and
+// (step) of the amplifiers' own watchdog and the six actuator models carrying the payload
+// (motion::RigPlant), and the cycle's feedback frames out. noexcept, allocation-free and
 // clock-free (time is passed in): rt-safe after construction.
 //
 // The DAQ's states (protocol::daq::DaqState):
 //   disabled       valves nulled; a Control enable (with no latched fault) enables
-//   enabled        following the host's valve commands (the enable flag of both frames set;
-//                  cleared: valves nulled) through the watchdog, which tracks them
-//   watchdog hold  the host's command counter stopped advancing for the supervisor's
-//                  heartbeat_timeout_s: the watchdog has taken over and parks the platform at
-//                  neutral by itself (fault bit 2 latched); it stays there, ignoring the host,
-//                  until a Control clear faults (then disabled, enable again)
+//   enabled        the host's valve commands go to the valves (the enable flag of both frames
+//                  set; cleared: valves nulled)
+//   watchdog hold  the host's command counter stopped advancing for the command timeout (50 ms):
+//                  like a real servo amplifier, the DAQ closes the valves and holds (fault bit 2
+//                  latched); the platform then settles slowly by leakage under its payload. It
+//                  ignores the host until a Control clear faults (then disabled, enable again).
+//                  Parking after a lost core is the host's job (drivesim-daq), not the DAQ's.
 //   fault          not entered by the simulation (no simulated sensor or amplifier faults)
 
 #include <array>
@@ -46,8 +47,10 @@ inline constexpr std::size_t kMaxFramesPerCycle = 2 + 2 + 1 + 4;
 
 class SimulatedDaq {
  public:
-  // The rig at rest at `start_length_m` (motion::rest_on_end_stops, or the neutral lengths).
-  SimulatedDaq(const motion::MotionChainModel& m, const motion::ActuatorArray& start_length_m);
+  // The rig at rest at `start_length_m` (motion::rest_on_end_stops, or the neutral lengths);
+  // the watchdog closes the valves after `command_timeout_s` without a fresh command pair.
+  SimulatedDaq(const motion::MotionChainModel& m, const motion::ActuatorArray& start_length_m,
+               double command_timeout_s = 1e-9 * static_cast<double>(pd::kCommandTimeoutNs));
 
   // One received frame. True when it completed a fresh valve-command pair (both groups, the same
   // host counter): the host's cycle, time for step().
@@ -59,8 +62,10 @@ class SimulatedDaq {
 
   pd::DaqState state() const noexcept { return state_; }
   std::uint16_t faults() const noexcept { return faults_; }
-  bool engaged() const noexcept { return fs_out_.engaged; }
-  bool parked() const noexcept { return fs_out_.parked; }
+  // The watchdog has closed the valves (watchdog hold) and since when [s].
+  bool holding() const noexcept { return state_ == pd::DaqState::kWatchdogHold; }
+  double hold_since_s() const noexcept { return hold_since_s_; }
+  double command_timeout_s() const noexcept { return timeout_s_; }
   // Largest |length − neutral| over the struts [m].
   double neutral_error_m() const noexcept;
   const motion::RigPlantState& plant() const noexcept { return plant_; }
@@ -73,8 +78,9 @@ class SimulatedDaq {
 
   const motion::MotionChainModel& m_;
   motion::RigPlantState plant_;
-  motion::DaqFailsafeState fs_;
-  motion::DaqFailsafeOutput fs_out_;
+  double timeout_s_;
+  double enabled_s_ = 0;     // when the DAQ was last enabled: the watchdog counts from here too
+  double hold_since_s_ = 0;  // when the watchdog closed the valves
   pd::DaqState state_ = pd::DaqState::kDisabled;
   std::uint16_t faults_ = 0;
   std::array<std::uint8_t, 4> new_fault_codes_{};
