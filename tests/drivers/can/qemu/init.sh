@@ -26,9 +26,7 @@ for m in $(cat /modules/order); do
   insmod "/modules/$m.ko" || result fail 1 "insmod-$m-failed"
 done
 ip link set lo up
-# busybox ip passes any link kind to rtnetlink; the test binary creates vcan0 itself otherwise.
-ip link add dev vcan0 type vcan 2>/dev/null && ip link set vcan0 up
-ip -d link show vcan0 2>/dev/null
+# busybox's ip cannot make a vcan link: the test binary creates vcan0 itself over rtnetlink.
 
 args=$(cat /args 2>/dev/null)
 # shellcheck disable=SC2086  # the extra arguments are words

@@ -29,13 +29,16 @@
 #include <vector>
 
 #include "drivesim/can/socketcan.hpp"
+#include "drivesim/protocol/daq.hpp"
 
 namespace drivesim::can {
 namespace {
 
 // ---- Link set-up over rtnetlink and ioctl (busybox's ip need not know `type vcan`) -------------
 
-std::string err_text(int e) { return std::string(std::strerror(e)) + " (errno " + std::to_string(e) + ")"; }
+std::string err_text(int e) {
+  return std::string(std::strerror(e)) + " (errno " + std::to_string(e) + ")";
+}
 
 // Sends one rtnetlink request and reads its ACK; "" on success, else what failed.
 std::string rtnl_request(nlmsghdr* req) {
@@ -44,7 +47,8 @@ std::string rtnl_request(nlmsghdr* req) {
   sockaddr_nl kernel{};
   kernel.nl_family = AF_NETLINK;
   std::string why;
-  if (::sendto(fd, req, req->nlmsg_len, 0, reinterpret_cast<sockaddr*>(&kernel), sizeof kernel) < 0) {
+  if (::sendto(fd, req, req->nlmsg_len, 0, reinterpret_cast<sockaddr*>(&kernel), sizeof kernel) <
+      0) {
     why = "rtnetlink send failed: " + err_text(errno);
   } else {
     alignas(nlmsghdr) char buf[4096];
@@ -128,7 +132,10 @@ class Vcan0 : public ::testing::Environment {
     if (!socketcan_available(&why)) return;
     if (::if_nametoindex("vcan0") == 0) {
       const std::string e = create_vcan("vcan0");
-      if (!e.empty()) std::printf("note: could not create vcan0: %s\n", e.c_str());
+      if (!e.empty())
+        std::printf("note: could not create vcan0: %s\n", e.c_str());
+      else
+        std::printf("vcan0 created over rtnetlink\n");
     }
     const std::string e = set_link_up("vcan0", true);
     if (!e.empty()) std::printf("note: could not bring vcan0 up: %s\n", e.c_str());
@@ -137,10 +144,10 @@ class Vcan0 : public ::testing::Environment {
 const auto* const kVcan0 = ::testing::AddGlobalTestEnvironment(new Vcan0);
 
 // Skips the test (with the reason) unless vcan0 is there and up.
-#define REQUIRE_VCAN0()                                                                \
-  do {                                                                                 \
-    std::string why_;                                                                  \
-    if (!socketcan_available(&why_)) GTEST_SKIP() << "no SocketCAN here: " << why_;     \
+#define REQUIRE_VCAN0()                                                                    \
+  do {                                                                                     \
+    std::string why_;                                                                      \
+    if (!socketcan_available(&why_)) GTEST_SKIP() << "no SocketCAN here: " << why_;        \
     if (::if_nametoindex("vcan0") == 0) GTEST_SKIP() << "no vcan0 (vcan module missing?)"; \
   } while (0)
 
@@ -326,7 +333,8 @@ TEST(SocketCanKernel, TheKernelFiltersOrTheListAndRefuseExtendedAndRemoteFrames)
 
   // 64 filters are taken; more are refused (and the old set stays).
   std::vector<Filter> many(64);
-  for (std::size_t i = 0; i < many.size(); ++i) many[i] = {static_cast<std::uint16_t>(0x600U + i), 0x7FF};
+  for (std::size_t i = 0; i < many.size(); ++i)
+    many[i] = {static_cast<std::uint16_t>(0x600U + i), 0x7FF};
   ASSERT_TRUE(rx->set_filters(many));
   ASSERT_EQ(tx->send(frame(0x63F, {4})), IoStatus::kOk);
   ASSERT_EQ(tx->send(frame(0x640, {5})), IoStatus::kOk);
@@ -347,15 +355,17 @@ TEST(SocketCanKernel, ErrorFramesDriveTheBusStateThroughBusOffAndRestart) {
   ASSERT_TRUE(bus->set_filters({}));
   Frame in;
 
-  ASSERT_EQ(controller.error_frame(CAN_ERR_CRTL, {0, CAN_ERR_CRTL_TX_WARNING, 0, 0, 0, 0, 0, 0}), "");
+  ASSERT_EQ(controller.error_frame(CAN_ERR_CRTL, {0, CAN_ERR_CRTL_TX_WARNING, 0, 0, 0, 0, 0, 0}),
+            "");
   EXPECT_EQ(bus->receive(in, 200'000'000), IoStatus::kTimeout) << "error frames are never returned";
   EXPECT_EQ(bus->status().state, BusState::kErrorWarning);
 
   ASSERT_EQ(controller.error_frame(CAN_ERR_CRTL | CAN_ERR_CNT,
                                    {0, CAN_ERR_CRTL_TX_PASSIVE, 0, 0, 0, 0, 136, 7}),
             "");
-  ASSERT_EQ(controller.error_frame(CAN_ERR_PROT | CAN_ERR_ACK, {0, 0, CAN_ERR_PROT_BIT, 0, 0, 0, 0, 0}),
-            "");
+  ASSERT_EQ(
+      controller.error_frame(CAN_ERR_PROT | CAN_ERR_ACK, {0, 0, CAN_ERR_PROT_BIT, 0, 0, 0, 0, 0}),
+      "");
   EXPECT_EQ(bus->receive(in, 200'000'000), IoStatus::kTimeout);
   EXPECT_EQ(bus->status().state, BusState::kErrorPassive);
   EXPECT_EQ(bus->status().tx_error_counter, 136);
@@ -441,7 +451,8 @@ TEST(SocketCanKernel, TheLinkGoingDownIsReportedAndTrafficResumesWhenItComesBack
   Frame in;
   EXPECT_EQ(tx->send(frame(0x500, {1})), IoStatus::kClosed);
   EXPECT_EQ(tx->last_errno(), ENETDOWN);
-  EXPECT_EQ(rx->receive(in, 200'000'000), IoStatus::kClosed) << "the kernel's ENETDOWN reaches receive()";
+  EXPECT_EQ(rx->receive(in, 200'000'000), IoStatus::kClosed)
+      << "the kernel's ENETDOWN reaches receive()";
   EXPECT_EQ(rx->last_errno(), ENETDOWN);
   ASSERT_EQ(set_link_up("vcan0", true), "");
   // Back up: the same sockets carry traffic again, the first frame included.
@@ -529,6 +540,93 @@ TEST(SocketCanKernel, TheDescriptorPollsReadableWhenAFrameWaits) {
   std::printf("receive(20 ms) with nothing on the bus returned after %.2f ms\n",
               static_cast<double>(t1.tv_sec - t0.tv_sec) * 1e3 +
                   static_cast<double>(t1.tv_nsec - t0.tv_nsec) * 1e-6);
+}
+
+// The servo-DAQ protocol (docs/protocols/daq.md) between a host and a DAQ end on vcan0, each with
+// the acceptance filters drivesim-daq and drivesim-rig-sim set, and a stranger on the bus.
+TEST(SocketCanKernel, TheDaqProtocolRunsBetweenTwoFilteredEnds) {
+  REQUIRE_VCAN0();
+  namespace pd = protocol::daq;
+  auto host = open_or_fail("vcan0");
+  auto daq = open_or_fail("vcan0");
+  auto stranger = open_or_fail("vcan0");
+  ASSERT_TRUE(host && daq && stranger);
+  const Filter host_filters[] = {{pd::kFaultId, 0x7FF},
+                                 {pd::kPositionId0, 0x7FE},
+                                 {pd::kPressureAId0, 0x7FC},
+                                 {pd::kStatusId, 0x7FF}};
+  const Filter daq_filters[] = {{pd::kControlId, 0x7FF}, {pd::kValveCommandId0, 0x7FE}};
+  ASSERT_TRUE(host->set_filters(host_filters));
+  ASSERT_TRUE(daq->set_filters(daq_filters));
+
+  constexpr int kCycles = 100;
+  pd::CounterTracker cmd_track[2], pos_track[2];
+  int commands = 0, positions = 0, refused = 0, heard = 0;
+  for (int c = 0; c < kCycles; ++c) {
+    const auto counter = static_cast<std::uint8_t>(c);
+    std::array<double, pd::kActuators> cmd{};
+    for (int a = 0; a < pd::kActuators; ++a) cmd[static_cast<std::size_t>(a)] = 0.1 * a - 0.25;
+    std::array<Frame, 2> out;
+    ASSERT_EQ(pd::encode_valve_commands(cmd, counter, true, out), pd::DaqError::kNone);
+    for (const Frame& f : out) ASSERT_EQ(host->send(f), IoStatus::kOk);
+    ASSERT_EQ(stranger->send(frame(0x555, {counter})), IoStatus::kOk);  // nobody's id
+    // The DAQ end: both command frames of the cycle, in order, fresh.
+    for (int g = 0; g < 2; ++g) {
+      Frame in;
+      ASSERT_EQ(daq->receive(in, 2'000'000'000), IoStatus::kOk) << "cycle " << c;
+      pd::ValveCommandFrame vc;
+      if (pd::decode(in, vc, cmd_track[g]) != pd::DaqError::kNone || vc.group != g) {
+        ++refused;
+        continue;
+      }
+      ++commands;
+      EXPECT_NEAR(vc.command[1], cmd[static_cast<std::size_t>(g * 3 + 1)], 1.0 / pd::kCommandScale);
+      EXPECT_TRUE(vc.enable);
+      pd::PositionFrame pos;
+      pos.group = vc.group;
+      pos.counter = counter;
+      pos.enabled = 0x7;
+      for (int i = 0; i < pd::kPerFrame; ++i)
+        pos.length_m[static_cast<std::size_t>(i)] = 1.5 + 0.001 * c + 0.01 * i;
+      Frame f;
+      ASSERT_EQ(pd::encode(pos, f), pd::DaqError::kNone);
+      ASSERT_EQ(daq->send(f), IoStatus::kOk);
+    }
+    // The host end: the two position frames.
+    for (int g = 0; g < 2; ++g) {
+      Frame in;
+      ASSERT_EQ(host->receive(in, 2'000'000'000), IoStatus::kOk) << "cycle " << c;
+      pd::PositionFrame pos;
+      if (pd::decode(in, pos, pos_track[g]) != pd::DaqError::kNone || pos.group != g) {
+        ++refused;
+        continue;
+      }
+      ++positions;
+      EXPECT_NEAR(pos.length_m[2], 1.5 + 0.001 * c + 0.02, pd::kLengthLsbM);
+    }
+    // The stranger: the cycle's two commands and two positions, in the order they went out.
+    for (const std::uint16_t id :
+         {pd::kValveCommandId0, pd::kValveCommandId1, pd::kPositionId0, pd::kPositionId1}) {
+      Frame in;
+      if (stranger->receive(in, 2'000'000'000) == IoStatus::kOk && in.id == id) ++heard;
+    }
+  }
+  EXPECT_EQ(commands, 2 * kCycles);
+  EXPECT_EQ(positions, 2 * kCycles);
+  EXPECT_EQ(refused, 0);
+  EXPECT_EQ(heard, 4 * kCycles) << "the stranger (no filters) heard everything but its own";
+  for (int g = 0; g < 2; ++g) {
+    EXPECT_EQ(cmd_track[g].gaps() + cmd_track[g].stale(), 0u);
+    EXPECT_EQ(pos_track[g].gaps() + pos_track[g].stale(), 0u);
+  }
+  // The kernel's filters kept the stranger's frames and each end's own traffic out.
+  Frame in;
+  EXPECT_EQ(host->receive(in, 100'000'000), IoStatus::kTimeout);
+  EXPECT_EQ(daq->receive(in, 0), IoStatus::kTimeout);
+  EXPECT_EQ(host->status().rx_frames, 2u * kCycles);
+  EXPECT_EQ(daq->status().rx_frames, 2u * kCycles);
+  EXPECT_EQ(stranger->receive(in, 0), IoStatus::kTimeout);
+  EXPECT_EQ(stranger->status().rx_dropped, 0u);
 }
 
 }  // namespace
