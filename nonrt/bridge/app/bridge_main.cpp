@@ -55,6 +55,8 @@ options:
                          memory through iox-roudi; config/dds/loopback-noshm.xml: UDP only)
       --dds-domain N     DDS domain id (default: 0)
       --dds-trace FILE   write Cyclone's configuration and discovery trace to FILE
+      --wait-subscribers N  bridge: before draining the ring, wait (up to --wait S) until N
+                         subscribers of drivesim_VehicleState have matched
       --echo TOPIC       subscribe to TOPIC and print its samples
       --count N          echo: exit after N samples
       --duration S       echo: exit after S seconds
@@ -97,6 +99,7 @@ struct Options {
   bool latency = false;
   bool quiet_samples = false;
   bool quiet = false;
+  std::uint32_t wait_subscribers = 0;
 };
 
 dds::ParticipantOptions participant_options(const Options& o) {
@@ -126,6 +129,21 @@ int run_bridge(const Options& o) {
               << (part.config().shared_memory ? (w_veh.shared_memory() ? "on" : "asked for, NOT available")
                                                : "off")
               << ")\n";
+  }
+
+  if (o.wait_subscribers > 0) {
+    // Before the core's first tick is drained, so a test or a recording misses none.
+    const double until = monotonic_s() + o.wait_s;
+    while (w_veh.matched_readers() < o.wait_subscribers && monotonic_s() < until && !g_stop.load()) {
+      sleep_ns(10000000);
+    }
+    const std::uint32_t m = w_veh.matched_readers();
+    if (m < o.wait_subscribers) {
+      std::cerr << "drivesim-bridge: only " << m << " of " << o.wait_subscribers
+                << " subscribers matched within " << o.wait_s << " s\n";
+      return 1;
+    }
+    std::cerr << "drivesim-bridge: " << m << " subscribers matched\n";
   }
 
   std::optional<shm::Segment> seg;
@@ -401,7 +419,7 @@ bool parse_u64(const char* s, std::uint64_t& out) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  enum { kInstance = 256, kWait, kConfig, kDomain, kTrace, kEcho, kCount, kDuration, kIdle, kLatency, kQuietSamples };
+  enum { kInstance = 256, kWait, kConfig, kDomain, kTrace, kEcho, kCount, kDuration, kIdle, kLatency, kQuietSamples, kWaitSubs };
   static const option longopts[] = {
       {"instance", required_argument, nullptr, kInstance}, {"wait", required_argument, nullptr, kWait},
       {"dds-config", required_argument, nullptr, kConfig}, {"dds-domain", required_argument, nullptr, kDomain},
@@ -409,6 +427,7 @@ int main(int argc, char** argv) {
       {"count", required_argument, nullptr, kCount},       {"duration", required_argument, nullptr, kDuration},
       {"idle-exit", required_argument, nullptr, kIdle},    {"latency", no_argument, nullptr, kLatency},
       {"quiet-samples", no_argument, nullptr, kQuietSamples},
+      {"wait-subscribers", required_argument, nullptr, kWaitSubs},
       {"quiet", no_argument, nullptr, 'q'},                {"help", no_argument, nullptr, 'h'},
       {nullptr, 0, nullptr, 0}};
   Options o;
@@ -444,6 +463,10 @@ int main(int argc, char** argv) {
         break;
       case kLatency: o.latency = true; break;
       case kQuietSamples: o.quiet_samples = true; break;
+      case kWaitSubs:
+        if (!parse_u64(optarg, u) || u > 1000) return usage_error(std::string("--wait-subscribers: '") + optarg + "' is not a count");
+        o.wait_subscribers = static_cast<std::uint32_t>(u);
+        break;
       case 'q': o.quiet = true; break;
       case 'h': std::cout << kUsage; return 0;
       case ':': return usage_error(std::string("option ") + argv[optind - 1] + " needs a value");
