@@ -62,10 +62,10 @@ if ! command -v qemu-system-x86_64 >/dev/null; then
   is_root || skip "qemu-system-x86_64 is missing and only root may install it (apt-get install qemu-system-x86)"
   echo "installing qemu-system-x86 with apt-get"
   if ! DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends \
-    qemu-system-x86 >"$work/apt-install.log" 2>&1; then
+    -o DPkg::Lock::Timeout=120 qemu-system-x86 >"$work/apt-install.log" 2>&1; then
     apt_update_once
     DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends \
-      qemu-system-x86 >>"$work/apt-install.log" 2>&1 ||
+      -o DPkg::Lock::Timeout=120 qemu-system-x86 >>"$work/apt-install.log" 2>&1 ||
       skip "apt-get install qemu-system-x86 failed: $(tail -n 1 "$work/apt-install.log")"
   fi
 fi
@@ -111,6 +111,9 @@ if [ -z "$kdeb" ]; then  # apt has no answer: a kernel fetched before will do
   echo "note: apt could not resolve or fetch the current kernel; using the cached $(basename "$kdeb")"
 fi
 kname=$(basename "$kdeb" .deb)
+for old in "$cache"/linux-image-*-amd64_*; do  # kernels linux-image-amd64 has moved on from
+  case "$old" in "$cache/$kname" | "$kdeb") ;; *) rm -rf "$old" ;; esac
+done
 kdir="$cache/$kname"
 if [ ! -f "$kdir/.unpacked" ]; then
   echo "unpacking $(basename "$kdeb") (the kernel and its CAN modules only)"
