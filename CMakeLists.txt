@@ -50,3 +50,6 @@ install(TARGETS drivesim-core drivesim-driver drivesim RUNTIME DESTINATION ${CMA
 install(DIRECTORY config/ DESTINATION ${CMAKE_INSTALL_DATADIR}/drivesim/config)
 install(DIRECTORY systemd/ DESTINATION lib/systemd/system FILES_MATCHING PATTERN "*.service")
 install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR})
+# The systemd units, drop-ins, sysusers.d, udev and networkd files, prefix substituted (after
+# the rules above, so its units replace the verbatim copies).
+add_subdirectory(systemd)

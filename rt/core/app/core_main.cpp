@@ -24,6 +24,7 @@
 #include "drivesim/driver/scenario.hpp"
 #include "drivesim/driver/virtual_driver.hpp"
 #include "drivesim/latency/report.hpp"
+#include "drivesim/launch/notify.hpp"
 #include "drivesim/nonrt/core_attach.hpp"
 #include "drivesim/rt/clock.hpp"
 #include "drivesim/rt/loop.hpp"
@@ -65,6 +66,11 @@ options:
   -q, --quiet              only errors
   -h, --help               this text
       --version            print the version
+
+Under a service manager (systemd Type=notify, or `drivesim launch`; $NOTIFY_SOCKET set) it sends
+READY=1 once the loop runs, STOPPING=1 when it stops, and, when the manager asks for a watchdog
+($WATCHDOG_USEC), WATCHDOG=1 from a non-real-time thread at half the interval, only while the
+loop's tick counter advances: a wedged loop stops the pings and the manager kills the core.
 
 exit status: 0 ok, 1 runtime failure, 2 bad usage or configuration, 3 real-time set-up refused
 )";
@@ -299,11 +305,15 @@ int run(const Options& opt) {
       pipe.emplace(model, cs);
       std::optional<nonrt::TelemetryCsv> csv;
       if (opt.telemetry_csv) csv.emplace(*opt.telemetry_csv);
+      // The watchdog follows the batch's tick counter as it would the live loop's.
+      notify::WatchdogPinger pinger([&cs] { return cs.status.ticks.load(std::memory_order_relaxed); });
+      notify::ready("stepped run of " + scenario->name);
       const core::BatchResult br = core::run_batch(
           *pipe, cs, *scenario, duration, g_stop,
           [&](const shm::TelemetrySample& s, std::uint64_t gap) {
             if (csv) csv->write(s, gap);
           });
+      notify::stopping("batch run done");
       if (csv) {
         csv->flush();
         if (!opt.quiet) {
@@ -369,6 +379,19 @@ int run(const Options& opt) {
                   << " (SIGINT/SIGTERM stops)\n";
       }
 
+      // Tell the manager once the loop has ticked (bounded: a loop that never ticks gets no
+      // READY=1 and the manager's start timeout handles it). The watchdog pings come from a
+      // non-RT thread and only while the tick counter in the segment advances.
+      for (int i = 0; i < 2000 && cs.status.ticks.load(std::memory_order_relaxed) == 0 &&
+                      !loop_done.load(std::memory_order_acquire);
+           ++i) {
+        ::usleep(1000);
+      }
+      notify::WatchdogPinger pinger([&cs] { return cs.status.ticks.load(std::memory_order_relaxed); });
+      if (cs.status.ticks.load(std::memory_order_relaxed) > 0) {
+        notify::ready("running instance " + cfg.instance + (rt_ok ? "" : " (degraded: not real-time)"));
+      }
+
       // Main thread: wait for a signal or the duration, then stop the loop at a tick boundary.
       const std::int64_t until =
           opt.duration_s > 0 ? rt::monotonic_ns() + static_cast<std::int64_t>(opt.duration_s * 1e9)
@@ -384,6 +407,7 @@ int run(const Options& opt) {
           break;
         }
       }
+      notify::stopping("stopping instance " + cfg.instance);
       g_stop.store(true);
       thread.join();
     }
