@@ -39,4 +39,4 @@ target_link_libraries(drivesim_batch PUBLIC drivesim_core drivesim_driver)
 
 add_executable(drivesim-core core/app/core_main.cpp)
 target_link_libraries(drivesim-core PRIVATE drivesim_batch drivesim_core drivesim_rt drivesim_driver
-                      drivesim_nonrt_common drivesim_latency drivesim_version)
+                      drivesim_nonrt_common drivesim_latency drivesim_version drivesim_notify)
