@@ -1,0 +1,164 @@
+// drivesim-console: the experiment console. Serves a web page on 127.0.0.1:8080 with the status
+// of every process of the rig, live plots, the latency histograms and the run controls.
+// (Non-real-time process.)
+
+#include <getopt.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <pthread.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <optional>
+#include <string>
+
+#include "drivesim/config/rig.hpp"
+#include "drivesim/console/operator_mailbox.hpp"
+#include "drivesim/console/protocol.hpp"
+#include "drivesim/console/run_controller.hpp"
+#include "drivesim/console/server.hpp"
+#include "drivesim/console/shm_source.hpp"
+#include "drivesim/version.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace drivesim;
+
+constexpr const char* kUsage = R"(usage: drivesim-console [options]
+
+The experiment console: a web page with the status of every process of the rig (alive,
+heartbeat age, faults, counters), live plots of the vehicle and the platform, the core's latency
+histograms, and the controls: choose a scenario, enter the participant and session notes, start
+and stop a run, e-stop, safe home, resume. Open http://127.0.0.1:8080/ (see docs/console.md).
+
+options:
+      --listen ADDR:PORT  where to serve (default: 127.0.0.1:8080; port 0: any free port).
+                          Beyond loopback a --token is required: it refuses to start without
+      --token FILE|VALUE  the token the controls need (the first line of FILE, or VALUE; at
+                          least 12 characters). Optional on loopback; when given, required there too
+      --instance NAME     the rig's instance (default: default)
+      --scenarios DIR     the scenarios to offer (default: the shipped config/scenarios)
+      --runs DIR          where runs are written, RUNS/<yyyymmdd-HHMMSS>-<scenario>/ (default: runs)
+      --rig FILE          the rig file a run's core uses (default: $DRIVESIM_CONFIG, else the
+                          shipped config/rig.toml)
+      --web DIR           the page's files (default: the build tree's, with uPlot from npm)
+  -q, --quiet             only errors
+  -h, --help              this text
+      --version           print the version
+
+exit status: 0 ok (stopped by SIGINT/SIGTERM), 1 runtime failure, 2 bad usage
+)";
+
+[[noreturn]] void usage_error(const std::string& m) {
+  std::cerr << "drivesim-console: " << m << "\n(see drivesim-console --help)\n";
+  std::exit(2);
+}
+
+fs::path self_dir() {
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? fs::current_path() : exe.parent_path();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  enum { kListen = 256, kToken, kInstance, kScenarios, kRuns, kRig, kWeb, kVersionOpt };
+  static const option longopts[] = {
+      {"listen", required_argument, nullptr, kListen},   {"token", required_argument, nullptr, kToken},
+      {"instance", required_argument, nullptr, kInstance}, {"scenarios", required_argument, nullptr, kScenarios},
+      {"runs", required_argument, nullptr, kRuns},       {"rig", required_argument, nullptr, kRig},
+      {"web", required_argument, nullptr, kWeb},         {"quiet", no_argument, nullptr, 'q'},
+      {"help", no_argument, nullptr, 'h'},               {"version", no_argument, nullptr, kVersionOpt},
+      {nullptr, 0, nullptr, 0}};
+  std::string listen_spec = "127.0.0.1:8080";
+  std::optional<std::string> token_arg;
+  std::string instance = "default";
+  std::optional<fs::path> scenarios, rig;
+  fs::path runs = "runs";
+  fs::path web = DRIVESIM_CONSOLE_WEB_DIR;
+  bool quiet = false;
+  opterr = 0;
+  int c;
+  while ((c = getopt_long(argc, argv, ":qh", longopts, nullptr)) != -1) {
+    switch (c) {
+      case kListen: listen_spec = optarg; break;
+      case kToken: token_arg = optarg; break;
+      case kInstance:
+        instance = optarg;
+        if (!config::valid_instance_name(instance))
+          usage_error("--instance: '" + instance + "' must be 1-32 characters of A-Z a-z 0-9 _ -");
+        break;
+      case kScenarios: scenarios = optarg; break;
+      case kRuns: runs = optarg; break;
+      case kRig: rig = optarg; break;
+      case kWeb: web = optarg; break;
+      case 'q': quiet = true; break;
+      case 'h': std::cout << kUsage; return 0;
+      case kVersionOpt: std::cout << "drivesim-console " << kVersion << "\n"; return 0;
+      case ':': usage_error(std::string("option ") + argv[optind - 1] + " needs a value");
+      default: usage_error(std::string("unknown option ") + argv[optind - 1]);
+    }
+  }
+  if (optind < argc) usage_error(std::string("unexpected argument '") + argv[optind] + "'");
+
+  console::ConsoleConfig cfg;
+  try {
+    cfg.listen = console::parse_listen(listen_spec);
+    if (token_arg) cfg.token = console::resolve_token(*token_arg);
+    console::check_token_rule(cfg.listen, cfg.token);
+  } catch (const std::invalid_argument& e) {
+    usage_error(e.what());
+  }
+  cfg.instance = instance;
+  cfg.scenarios_dir = scenarios ? *scenarios : config::find_shipped_file("config/scenarios");
+  cfg.web_root = web;
+  cfg.quiet = quiet;
+  std::error_code ec;
+  if (!fs::is_directory(cfg.scenarios_dir, ec)) usage_error("--scenarios: no folder '" + cfg.scenarios_dir.string() + "'");
+  if (!fs::is_regular_file(cfg.web_root / "index.html", ec))
+    usage_error("--web: no index.html in '" + cfg.web_root.string() + "'");
+  const fs::path rig_file = rig ? *rig : config::default_rig_path();
+  if (!fs::is_regular_file(rig_file, ec)) usage_error("--rig: no file '" + rig_file.string() + "'");
+  fs::create_directories(runs, ec);
+  if (ec) usage_error("--runs: cannot create '" + runs.string() + "': " + ec.message());
+
+  // SIGINT/SIGTERM are taken by sigwait() in this thread only: blocked before any thread starts,
+  // so civetweb's and the publisher's threads never see them (the run's processes get an empty
+  // mask from posix_spawn).
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  try {
+    console::OperatorMailbox mailbox(instance);
+    console::ShmSource source(instance);
+    console::ProcessRunController runner(
+        {self_dir(), fs::absolute(rig_file), fs::absolute(runs), instance, 3.0});
+    console::Console server(cfg, source, runner, mailbox);
+    std::printf("drivesim-console: listening on http://%s:%d/ (instance '%s', operator mailbox %s, runs in %s)\n",
+                cfg.listen.host.find(':') != std::string::npos ? ("[" + cfg.listen.host + "]").c_str()
+                                                                : cfg.listen.host.c_str(),
+                server.port(), instance.c_str(), mailbox.name().c_str(), fs::absolute(runs).c_str());
+    if (!server.plots_available())
+      std::printf("drivesim-console: uPlot is not in %s: the page says the plots are unavailable\n",
+                  (cfg.web_root / "node_modules").c_str());
+    std::fflush(stdout);
+    int sig = 0;
+    sigwait(&stop_signals, &sig);
+    if (const auto r = runner.current(); r && r->state == "running") {
+      server.log_event("info", "console stopping: stopping run " + r->id);
+      runner.stop();
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "drivesim-console: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,101 @@
+#pragma once
+// Starting and stopping a run of the rig, behind one interface. The implementation today,
+// ProcessRunController, starts the simulated rig as separate processes: drivesim-core (live,
+// the rig file's in-process simulated platform), `drivesim record` (the telemetry CSV) and
+// drivesim-driver (the scenario's driver); the full rig of scripts/demo (cab emulator + cab
+// link, servo-DAQ bridge + simulated rig) is the next implementation, see docs/console.md.
+// Called from the console's threads under its own lock: not thread-safe by itself.
+
+#include <sys/types.h>
+
+#include <filesystem>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace drivesim::console {
+
+struct RunRequest {
+  std::string scenario_file;           // "demo.toml" (for the folder name)
+  std::filesystem::path scenario_path;
+  std::string scenario_name;           // from the file
+  double duration_s = 0;               // from the file
+  std::string participant;
+  std::string notes;
+};
+
+struct ChildStatus {
+  std::string name;     // "drivesim-core"
+  pid_t pid = 0;
+  bool running = false;
+  int exit_code = -1;   // exit status once ended; 128 + signal when killed by one
+  std::filesystem::path log;
+};
+
+struct RunInfo {
+  std::string id;                 // "<yyyymmdd-HHMMSS>-<scenario stem>"
+  std::filesystem::path dir;
+  RunRequest request;
+  std::string state;              // "running", "stopped" (by the operator), "finished", "failed"
+  std::vector<ChildStatus> children;
+};
+
+class RunError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+class RunController {
+ public:
+  virtual ~RunController() = default;
+  // Throws RunError when a run is already going or a process cannot be started.
+  virtual RunInfo start(const RunRequest& r) = 0;
+  // SIGTERM to the run's processes in reverse start order (SIGKILL after a grace period).
+  virtual void stop() = 0;
+  // Reaps ended processes; a run whose processes have all ended becomes finished or failed.
+  virtual void poll() = 0;
+  virtual std::optional<RunInfo> current() const = 0;
+  // Ends the run's own driver-input producer (if it has one) so that the console can hold the
+  // e-stop on the driver-input ring; returns its pid, or 0 when the run has none running.
+  virtual pid_t stop_input_producer() = 0;
+  // Adds an entry to the run's run.json "events" (operator commands, with their time).
+  virtual void record_event(const nlohmann::json& event) = 0;
+};
+
+struct ProcessRigConfig {
+  std::filesystem::path bin_dir;   // where drivesim-core, drivesim-driver, drivesim are
+  std::filesystem::path rig_file;  // the rig file the core runs
+  std::filesystem::path runs_dir;  // RUNS/<id>/ per run
+  std::string instance;
+  double grace_s = 3.0;            // SIGTERM → SIGKILL
+};
+
+class ProcessRunController final : public RunController {
+ public:
+  explicit ProcessRunController(ProcessRigConfig cfg);
+  ~ProcessRunController() override;  // stops a run still going
+  RunInfo start(const RunRequest& r) override;
+  void stop() override;
+  void poll() override;
+  std::optional<RunInfo> current() const override { return run_; }
+  pid_t stop_input_producer() override;
+  void record_event(const nlohmann::json& event) override;
+
+ private:
+  pid_t spawn(const std::string& name, const std::vector<std::string>& argv);
+  void end_child(ChildStatus& c);
+  void write_run_json();
+
+  ProcessRigConfig cfg_;
+  std::optional<RunInfo> run_;
+  nlohmann::json run_json_;
+};
+
+// "drivesim-console 0.1.0", the UTC time as ISO 8601, the folder-name stamp.
+std::string utc_iso8601_now();
+std::string utc_stamp_now();  // yyyymmdd-HHMMSS
+
+}  // namespace drivesim::console

@@ -1,0 +1,258 @@
+#include "drivesim/console/run_controller.hpp"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <ctime>
+#include <fstream>
+
+#include "drivesim/shm/core_segment.hpp"
+#include "drivesim/version.hpp"
+
+extern char** environ;
+
+namespace drivesim::console {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string utc_format(const char* fmt) {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[64];
+  std::strftime(buf, sizeof buf, fmt, &tm);
+  return buf;
+}
+
+void sleep_s(double s) {
+  timespec ts{static_cast<time_t>(s), static_cast<long>((s - static_cast<double>(static_cast<time_t>(s))) * 1e9)};
+  nanosleep(&ts, nullptr);
+}
+
+int decode(int status) {
+  if (WIFEXITED(status)) return WEXITSTATUS(status);
+  if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
+  return -1;
+}
+
+}  // namespace
+
+std::string utc_iso8601_now() { return utc_format("%Y-%m-%dT%H:%M:%SZ"); }
+std::string utc_stamp_now() { return utc_format("%Y%m%d-%H%M%S"); }
+
+ProcessRunController::ProcessRunController(ProcessRigConfig cfg) : cfg_(std::move(cfg)) {}
+
+ProcessRunController::~ProcessRunController() {
+  if (run_ && run_->state == "running") stop();
+}
+
+pid_t ProcessRunController::spawn(const std::string& name, const std::vector<std::string>& argv) {
+  ChildStatus c;
+  c.name = name;
+  c.log = run_->dir / (name + ".log");
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 1, c.log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  posix_spawnattr_t at;
+  posix_spawnattr_init(&at);
+  // Its own process group, so a Ctrl-C at the console's terminal does not skip the ordered stop.
+  posix_spawnattr_setflags(&at, POSIX_SPAWN_SETPGROUP | POSIX_SPAWN_SETSIGMASK);
+  posix_spawnattr_setpgroup(&at, 0);
+  sigset_t none;
+  sigemptyset(&none);
+  posix_spawnattr_setsigmask(&at, &none);
+  std::vector<char*> args;
+  for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  pid_t pid = 0;
+  const int rc = posix_spawn(&pid, argv[0].c_str(), &fa, &at, args.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  posix_spawnattr_destroy(&at);
+  if (rc != 0) throw RunError("cannot start " + argv[0] + ": " + std::strerror(rc));
+  c.pid = pid;
+  c.running = true;
+  run_->children.push_back(c);
+  nlohmann::json a = nlohmann::json::array();
+  for (const auto& s : argv) a.push_back(s);
+  run_json_["processes"].push_back({{"name", name}, {"pid", pid}, {"argv", a},
+                                    {"log", c.log.filename().string()}});
+  return pid;
+}
+
+RunInfo ProcessRunController::start(const RunRequest& r) {
+  poll();
+  if (run_ && run_->state == "running") throw RunError("a run is already going (" + run_->id + "): stop it first");
+  for (const char* p : {"drivesim-core", "drivesim-driver", "drivesim"}) {
+    if (access((cfg_.bin_dir / p).c_str(), X_OK) != 0)
+      throw RunError("no program " + (cfg_.bin_dir / p).string() + " (build it first)");
+  }
+  const std::string core_seg = "/dev/shm" + shm::core_segment_name(cfg_.instance);
+  if (fs::exists(core_seg)) {
+    // A core of this instance started by someone else would collide with ours.
+    std::ifstream f(core_seg, std::ios::binary);
+    shm::SegmentHeader h{};
+    f.read(reinterpret_cast<char*>(&h), sizeof h);
+    if (f && shm::process_alive(h.writer_pid) &&
+        h.state.load() != static_cast<std::uint32_t>(shm::SegmentState::kClosed))
+      throw RunError("a drivesim-core (pid " + std::to_string(h.writer_pid) + ") already runs instance '" +
+                     cfg_.instance + "'");
+  }
+  RunInfo info;
+  info.request = r;
+  info.id = utc_stamp_now() + "-" + fs::path(r.scenario_file).stem().string();
+  info.dir = cfg_.runs_dir / info.id;
+  std::error_code ec;
+  for (int n = 2; fs::exists(info.dir, ec); ++n) info.dir = cfg_.runs_dir / (info.id + "-" + std::to_string(n));
+  info.id = info.dir.filename().string();
+  fs::create_directories(info.dir, ec);
+  if (ec) throw RunError("cannot create the run folder " + info.dir.string() + ": " + ec.message());
+  info.state = "running";
+  run_ = info;
+  run_json_ = {{"id", info.id},
+               {"scenario", {{"file", r.scenario_file}, {"path", r.scenario_path.string()},
+                             {"name", r.scenario_name}, {"duration_s", r.duration_s}}},
+               {"participant", r.participant},
+               {"notes", r.notes},
+               {"software", {{"name", "drivesim"}, {"version", kVersion}, {"console", "drivesim-console"}}},
+               {"instance", cfg_.instance},
+               {"rig_file", fs::absolute(cfg_.rig_file).string()},
+               {"rig", "drivesim-core (in-process simulated platform) + drivesim record + drivesim-driver"},
+               {"started_utc", utc_iso8601_now()},
+               {"state", "running"},
+               {"processes", nlohmann::json::array()},
+               {"events", nlohmann::json::array()}};
+  try {
+    char dur[32];
+    std::snprintf(dur, sizeof dur, "%.3f", r.duration_s + 1.5);  // the safe-input take-over too
+    spawn("drivesim-core", {(cfg_.bin_dir / "drivesim-core").string(), "--config", cfg_.rig_file.string(),
+                            "--instance", cfg_.instance, "--scenario", r.scenario_path.string(),
+                            "--duration", dur, "--histogram-out", (info.dir / "latency.hist").string()});
+    // The core first: its peers attach to its segment (they also wait for it themselves).
+    for (int i = 0; i < 200 && !fs::exists(core_seg); ++i) {
+      poll();
+      if (!run_->children.front().running) break;
+      sleep_s(0.025);
+    }
+    if (!run_->children.front().running)
+      throw RunError("drivesim-core ended at start (exit " + std::to_string(run_->children.front().exit_code) +
+                     "); see " + run_->children.front().log.string());
+    spawn("recorder", {(cfg_.bin_dir / "drivesim").string(), "record", "--instance", cfg_.instance,
+                       "--csv", (info.dir / "telemetry.csv").string()});
+    spawn("drivesim-driver", {(cfg_.bin_dir / "drivesim-driver").string(), "--instance", cfg_.instance,
+                              r.scenario_path.string()});
+  } catch (const RunError&) {
+    stop();
+    run_->state = "failed";
+    run_json_["state"] = "failed";
+    write_run_json();
+    throw;
+  }
+  write_run_json();
+  return *run_;
+}
+
+void ProcessRunController::end_child(ChildStatus& c) {
+  if (!c.running) return;
+  kill(c.pid, SIGTERM);
+  const int steps = static_cast<int>(cfg_.grace_s / 0.02);
+  for (int i = 0; i <= steps; ++i) {
+    int st = 0;
+    const pid_t r = waitpid(c.pid, &st, WNOHANG);
+    if (r == c.pid) {
+      c.running = false;
+      c.exit_code = decode(st);
+      return;
+    }
+    if (r < 0 && errno == ECHILD) {
+      c.running = false;
+      return;
+    }
+    sleep_s(0.02);
+  }
+  kill(c.pid, SIGKILL);
+  int st = 0;
+  if (waitpid(c.pid, &st, 0) == c.pid) c.exit_code = decode(st);
+  c.running = false;
+}
+
+void ProcessRunController::stop() {
+  if (!run_) return;
+  const bool was_running = run_->state == "running";
+  for (auto it = run_->children.rbegin(); it != run_->children.rend(); ++it) end_child(*it);
+  if (was_running) {
+    run_->state = "stopped";
+    run_json_["state"] = "stopped";
+    run_json_["ended_utc"] = utc_iso8601_now();
+  }
+  write_run_json();
+}
+
+void ProcessRunController::poll() {
+  if (!run_) return;
+  bool any = false, changed = false;
+  for (auto& c : run_->children) {
+    if (c.running) {
+      int st = 0;
+      const pid_t r = waitpid(c.pid, &st, WNOHANG);
+      if (r == c.pid || (r < 0 && errno == ECHILD)) {
+        c.running = false;
+        if (r == c.pid) c.exit_code = decode(st);
+        changed = true;
+      }
+    }
+    any = any || c.running;
+  }
+  if (!any && run_->state == "running") {
+    bool ok = true;
+    for (const auto& c : run_->children) ok = ok && c.exit_code == 0;
+    run_->state = ok ? "finished" : "failed";
+    run_json_["state"] = run_->state;
+    run_json_["ended_utc"] = utc_iso8601_now();
+    changed = true;
+  }
+  if (changed) write_run_json();
+}
+
+pid_t ProcessRunController::stop_input_producer() {
+  if (!run_) return 0;
+  for (auto& c : run_->children) {
+    if (c.name == "drivesim-driver" && c.running) {
+      const pid_t pid = c.pid;
+      end_child(c);
+      return pid;
+    }
+  }
+  return 0;
+}
+
+void ProcessRunController::record_event(const nlohmann::json& event) {
+  if (!run_) return;
+  run_json_["events"].push_back(event);
+  write_run_json();
+}
+
+void ProcessRunController::write_run_json() {
+  if (!run_) return;
+  nlohmann::json exits = nlohmann::json::object();
+  for (const auto& c : run_->children)
+    exits[c.name] = c.running ? nlohmann::json("running") : nlohmann::json(c.exit_code);
+  run_json_["exit"] = exits;
+  const fs::path tmp = run_->dir / "run.json.tmp";
+  {
+    std::ofstream f(tmp);
+    f << run_json_.dump(2) << "\n";
+  }
+  std::error_code ec;
+  fs::rename(tmp, run_->dir / "run.json", ec);  // whole or not at all
+}
+
+}  // namespace drivesim::console
