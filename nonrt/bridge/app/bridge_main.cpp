@@ -15,6 +15,7 @@
 #include <iostream>
 #include <optional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "drivesim/bridge/bridge.hpp"
@@ -46,7 +47,7 @@ Runs until the core stops or SIGINT/SIGTERM. Topics, units and QoS: docs/dds.md.
 With --echo TOPIC it subscribes instead and prints one line per sample. TOPIC is one of
 telemetry, vehicle, motion, actuator, status, latency, events. At the end it prints how many
 samples arrived, the tick range, gaps and samples out of order, and with --latency the
-write-to-take latency (p50/p99).
+write-to-take latency (p50/p99; for telemetry also from the core's wake-up for the tick).
 
 options:
       --instance NAME    core instance (default: default)
@@ -56,7 +57,7 @@ options:
       --dds-domain N     DDS domain id (default: 0)
       --dds-trace FILE   write Cyclone's configuration and discovery trace to FILE
       --wait-subscribers N  bridge: before draining the ring, wait (up to --wait S) until N
-                         subscribers of drivesim_VehicleState have matched
+                         subscribers have matched (summed over the bridge's topics)
       --echo TOPIC       subscribe to TOPIC and print its samples
       --count N          echo: exit after N samples
       --duration S       echo: exit after S seconds
@@ -134,10 +135,15 @@ int run_bridge(const Options& o) {
   if (o.wait_subscribers > 0) {
     // Before the core's first tick is drained, so a test or a recording misses none.
     const double until = monotonic_s() + o.wait_s;
-    while (w_veh.matched_readers() < o.wait_subscribers && monotonic_s() < until && !g_stop.load()) {
+    auto matched_total = [&] {
+      return w_tel.matched_readers() + w_veh.matched_readers() + w_mot.matched_readers() +
+             w_act.matched_readers() + w_status.matched_readers() + w_lat.matched_readers() +
+             w_ev.matched_readers();
+    };
+    while (matched_total() < o.wait_subscribers && monotonic_s() < until && !g_stop.load()) {
       sleep_ns(10000000);
     }
-    const std::uint32_t m = w_veh.matched_readers();
+    const std::uint32_t m = matched_total();
     if (m < o.wait_subscribers) {
       std::cerr << "drivesim-bridge: only " << m << " of " << o.wait_subscribers
                 << " subscribers matched within " << o.wait_s << " s\n";
@@ -338,7 +344,7 @@ int run_echo(const Options& o) {
                part.config().shared_memory ? (reader.shared_memory() ? "on" : "asked for, NOT available")
                                            : "off");
   std::vector<dds::Received<T>> got;
-  std::vector<double> latency_us;
+  std::vector<double> latency_us, core_us;
   std::uint64_t n = 0, gaps = 0, lost = 0, out_of_order = 0;
   std::optional<std::uint64_t> first, last;
   const double start = monotonic_s();
@@ -347,11 +353,22 @@ int run_echo(const Options& o) {
     got.clear();
     reader.take(got, DDS_MSECS(50));
     const double now = monotonic_s();
+    const auto now_mono_ns = static_cast<std::int64_t>(now * 1e9);
     for (const auto& r : got) {
       ++n;
       last_rx = now;
       if (!o.quiet_samples) print(r.value);
-      if (o.latency) latency_us.push_back(static_cast<double>(r.reception_time_ns - r.source_time_ns) * 1e-3);
+      if (o.latency) {
+        latency_us.push_back(static_cast<double>(r.reception_time_ns - r.source_time_ns) * 1e-3);
+        if constexpr (std::is_same_v<T, drivesim_dds_Telemetry>) {
+          // From the core's wake-up for the tick (CLOCK_MONOTONIC, this machine) to here: the
+          // tick's work, the ring, the bridge's polling and DDS together. (Not from the end of
+          // the work: compute_ns also covers what the loop does after pushing the sample.)
+          const auto& tm = r.value.timing;
+          const std::int64_t wake = tm.scheduled_ns + tm.wake_latency_ns;
+          core_us.push_back(static_cast<double>(now_mono_ns - wake) * 1e-3);
+        }
+      }
       if (const auto t = tick_of(r.value)) {
         if (!first) first = *t;
         if (last && *t <= *last) {
@@ -378,15 +395,19 @@ int run_echo(const Options& o) {
                  *first, *last, gaps, lost, out_of_order);
   }
   std::fprintf(stderr, "\n");
-  if (o.latency && !latency_us.empty()) {
-    std::sort(latency_us.begin(), latency_us.end());
+  auto summary = [](const char* what, std::vector<double>& v) {
+    if (v.empty()) return;
+    std::sort(v.begin(), v.end());
     auto q = [&](double f) {
-      const auto i = static_cast<std::size_t>(std::ceil(f * static_cast<double>(latency_us.size()))) - 1;
-      return latency_us[std::min(i, latency_us.size() - 1)];
+      const auto i = static_cast<std::size_t>(std::ceil(f * static_cast<double>(v.size())));
+      return v[std::min(i == 0 ? 0 : i - 1, v.size() - 1)];
     };
-    std::printf("latency_us n=%zu min=%.1f p50=%.1f p90=%.1f p99=%.1f p999=%.1f max=%.1f\n",
-                latency_us.size(), latency_us.front(), q(0.5), q(0.9), q(0.99), q(0.999),
-                latency_us.back());
+    std::printf("%s n=%zu min=%.1f p50=%.1f p90=%.1f p99=%.1f p999=%.1f max=%.1f\n", what,
+                v.size(), v.front(), q(0.5), q(0.9), q(0.99), q(0.999), v.back());
+  };
+  if (o.latency) {
+    summary("write_to_take_us", latency_us);
+    summary("tick_wake_to_take_us", core_us);
     std::fflush(stdout);
   }
   return 0;

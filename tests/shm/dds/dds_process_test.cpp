@@ -78,9 +78,12 @@ class DdsProcess : public ::testing::Test {
     Result r;
     std::string echo_out, echo_err, bridge, core;
   };
+  // all_prefix runs every process that way (e.g. in a namespace); the script then also prints
+  // the UDP datagrams its network namespace received during the core's run (udp_in=N).
   Run run_chain(const std::string& config, double seconds, const std::string& echo_prefix = "",
-                const std::string& echo_config = "", const std::string& extra_echo = "") {
-    const std::string b = kBin + "/drivesim-bridge";
+                const std::string& echo_config = "", const std::string& extra_echo = "",
+                const std::string& all_prefix = "") {
+    const std::string b = all_prefix + kBin + "/drivesim-bridge";
     const std::string dom = " --dds-domain " + std::to_string(domain_);
     const std::string ecfg = echo_config.empty() ? config : echo_config;
     const fs::path blog = dir_ / "bridge.log";
@@ -91,14 +94,18 @@ class DdsProcess : public ::testing::Test {
       cmd += echo_prefix + b + " --echo " + extra_echo + " --dds-config " + ecfg + dom +
              " --idle-exit 3 --duration 60 > extra.out 2> extra.err & X=$!\n";
     }
-    // The bridge drains nothing before the vehicle echo has matched, and the core starts after
+    // The bridge drains nothing before the echoes have matched, and the core starts after
     // that: no fixed sleep decides whether the first ticks are seen.
     cmd += b + " --instance " + instance_ + " --dds-config " + config + dom +
-           " --wait 30 --wait-subscribers 1 > bridge.log 2>&1 & B=$!\n";
+           " --wait 30 --wait-subscribers " + std::to_string(extra_echo.empty() ? 1 : 2) +
+           " > bridge.log 2>&1 & B=$!\n";
     cmd += wait_for(blog, "subscribers matched") + "\n";
-    cmd += kBin + "/drivesim-core --config " + kRig + " --instance " + instance_ + " --duration " +
+    const std::string udp = all_prefix + "awk '/^Udp:/ && $2 ~ /^[0-9]/ {print $2}' /proc/net/snmp";
+    cmd += "u0=$(" + udp + ")\n";
+    cmd += all_prefix + kBin + "/drivesim-core --config " + kRig + " --instance " + instance_ + " --duration " +
            std::to_string(seconds) + " > core.log 2>&1; echo core=$?\n";
     cmd += "wait $B; echo bridge=$?; wait $E; echo echo=$?\n";
+    cmd += "u1=$(" + udp + ")\necho udp_in=$((u1-u0))\n";
     if (!extra_echo.empty()) cmd += "wait $X; echo extra=$?\n";
     std::ofstream(dir_ / "run.sh") << cmd;
     Run run;
@@ -149,6 +156,41 @@ TEST_F(DdsProcess, EveryTickArrivesInOrderOverUdpLoopback) {
   const Run run = run_chain(kSrc + "/config/dds/loopback-noshm.xml", 2);
   EXPECT_NE(run.bridge.find("shared memory off"), std::string::npos) << run.bridge;
   expect_every_tick(run);
+}
+
+// Shared memory really carries the samples: the same chain in a network namespace of its own
+// (nothing else sends UDP there) receives next to no UDP datagrams with loopback.xml (only
+// discovery and heartbeats), and at least one per sample with loopback-noshm.xml.
+TEST_F(DdsProcess, SharedMemoryCarriesTheSamplesInsteadOfUdp) {
+  if (!roudi_up()) skip("iox-roudi is not running (scripts/test starts it: iox-roudi -c config/iceoryx/roudi.toml)");
+  const std::string ns = "drivesim-dds-shm-" + std::to_string(::getpid());
+  const Result add = sh("ip netns add " + ns, 20);
+  if (add.status != 0) skip("cannot create a network namespace here (ip netns add: " + add.out + ")");
+  struct Cleanup {
+    std::string ns;
+    ~Cleanup() {
+      sh("sh -c 'for p in $(ip netns pids " + ns + "); do kill -9 $p; done'", 10);
+      sh("ip netns del " + ns, 10);
+    }
+  } cleanup{ns};
+  ASSERT_EQ(sh("ip -n " + ns + " link set lo up", 20).status, 0);
+  const std::string in_ns = "ip netns exec " + ns + " ";
+  auto udp_in = [](const Run& run) {
+    std::smatch m;
+    EXPECT_TRUE(std::regex_search(run.r.out, m, std::regex(R"(udp_in=(\d+))"))) << run.r.out;
+    return m.empty() ? 0ull : std::stoull(m[1]);
+  };
+  const Run shm = run_chain(kSrc + "/config/dds/loopback.xml", 2, "", "", "", in_ns);
+  expect_every_tick(shm);
+  const std::uint64_t shm_samples = ticks_of(shm.echo_out).size(), shm_udp = udp_in(shm);
+  fs::remove(dir_ / "bridge.log");
+  const Run udp = run_chain(kSrc + "/config/dds/loopback-noshm.xml", 2, "", "", "", in_ns);
+  expect_every_tick(udp);
+  const std::uint64_t udp_samples = ticks_of(udp.echo_out).size(), udp_udp = udp_in(udp);
+  std::cout << "UDP datagrams received: shared memory " << shm_udp << " for " << shm_samples
+            << " samples, UDP loopback " << udp_udp << " for " << udp_samples << " samples\n";
+  EXPECT_LT(shm_udp * 10, shm_samples) << shm.r.out;
+  EXPECT_GE(udp_udp, udp_samples) << udp.r.out;
 }
 
 TEST_F(DdsProcess, SharedMemoryWithoutRoudiIsAClearErrorNotAHang) {
