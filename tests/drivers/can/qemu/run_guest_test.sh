@@ -8,6 +8,7 @@
 # 1. qemu-system-x86 from apt when missing (root), busybox-static's binary (installed, or
 #    downloaded with apt-get download into the cache), the kernel package that
 #    linux-image-amd64 depends on (apt-get download into the cache; reruns reuse it).
+#    With CONFIG_PVH the kernel is decompressed here once and booted as an ELF (faster).
 # 2. An initramfs (cpio newc, gzip): busybox, /init (init.sh beside this script), the CAN modules
 #    decompressed and listed in dependency order, the test binary.
 # 3. qemu-system-x86_64 -accel tcg, serial console on stdout (and in WORK/console.log), with a
@@ -19,7 +20,7 @@ set -u
 here=$(cd "$(dirname "$0")" && pwd)
 binary="" cache="" work="" timeout_s=300 accel=tcg
 guest_args=()
-usage() { sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --binary) binary=$2; shift 2 ;;
@@ -118,7 +119,7 @@ kdir="$cache/$kname"
 if [ ! -f "$kdir/.unpacked" ]; then
   echo "unpacking $(basename "$kdeb") (the kernel and its CAN modules only)"
   rm -rf "$kdir" && mkdir -p "$kdir"
-  dpkg-deb --fsys-tarfile "$kdeb" | tar -x -C "$kdir" --wildcards './boot/vmlinuz-*' \
+  dpkg-deb --fsys-tarfile "$kdeb" | tar -x -C "$kdir" --wildcards './boot/vmlinuz-*' './boot/config-*' \
     './lib/modules/*/modules.builtin' './lib/modules/*/kernel/net/can/*' \
     './lib/modules/*/kernel/drivers/net/can/*' \
     2>"$work/unpack.log" || fail "cannot unpack $kdeb: $(tail -n 1 "$work/unpack.log")"
@@ -126,6 +127,27 @@ if [ ! -f "$kdir/.unpacked" ]; then
 fi
 vmlinuz=$(ls "$kdir"/boot/vmlinuz-* 2>/dev/null | head -n 1)
 [ -n "$vmlinuz" ] || skip "$kname has no /boot/vmlinuz-*"
+# Emulated, decompressing the bzImage takes the guest seconds: with CONFIG_PVH qemu boots the
+# uncompressed ELF kernel directly (PVH entry), so decompress it here once (about 5 s saved).
+boot_kernel=$vmlinuz
+if grep -q '^CONFIG_PVH=y' "$kdir"/boot/config-* 2>/dev/null; then
+  elf="$kdir/vmlinux"
+  if [ ! -s "$elf" ]; then
+    for fmt in xz gzip zstd; do
+      case $fmt in
+        xz) magic='\xFD7zXZ\x00'; unpack() { xz -dc --single-stream 2>/dev/null; } ;;
+        gzip) magic='\x1F\x8B\x08'; unpack() { gzip -dc 2>/dev/null; } ;;
+        zstd) magic='\x28\xB5\x2F\xFD'; unpack() { zstd -dcq 2>/dev/null; } ;;
+      esac
+      off=$(LC_ALL=C grep -obUaP "$magic" "$vmlinuz" | head -n 1 | cut -d: -f1)
+      [ -n "$off" ] || continue
+      tail -c +$((off + 1)) "$vmlinuz" | unpack >"$elf.tmp"
+      if [ "$(head -c 4 "$elf.tmp" | od -An -c | tr -d ' ')" = '177ELF' ]; then mv "$elf.tmp" "$elf"; break; fi
+      rm -f "$elf.tmp"
+    done
+  fi
+  [ -s "$elf" ] && boot_kernel=$elf
+fi
 modroot=$(ls -d "$kdir"/lib/modules/*/ | head -n 1)
 
 # ---- 2. The initramfs ---------------------------------------------------------------------------
@@ -165,7 +187,7 @@ initrd="$work/initramfs.cpio.gz"
 (cd "$root" && find . | "$busybox" cpio -o -H newc -R 0:0 2>/dev/null) | gzip -1 >"$initrd" ||
   fail "cannot build the initramfs"
 t_ready=$(now)
-echo "guest: $(basename "$vmlinuz") from $kname; modules in order: ${order[*]}; initramfs $(($(stat -c %s "$initrd") / 1024)) KiB; prepared in $(secs "$t_start" "$t_ready") s"
+echo "guest: $(basename "$vmlinuz") from $kname, booted as $([ "$boot_kernel" = "$vmlinuz" ] && echo bzImage || echo 'uncompressed ELF (PVH)'); modules in order: ${order[*]}; initramfs $(($(stat -c %s "$initrd") / 1024)) KiB; prepared in $(secs "$t_start" "$t_ready") s"
 
 # ---- 3. Boot, test, read the result -------------------------------------------------------------
 log="$work/console.log"
@@ -173,7 +195,7 @@ echo "booting: qemu-system-x86_64 -accel $accel (timeout ${timeout_s} s), consol
 echo "---- guest console ----"
 t_boot=$(now)
 timeout -k 5 "$timeout_s" qemu-system-x86_64 -accel "$accel" -m 512M -smp 1 -nodefaults \
-  -display none -no-reboot -serial stdio -kernel "$vmlinuz" -initrd "$initrd" \
+  -display none -no-reboot -serial stdio -kernel "$boot_kernel" -initrd "$initrd" \
   -append "console=ttyS0 panic=-1 quiet loglevel=4" </dev/null 2>"$work/qemu.stderr" |
   sed -u 's/\r$//' | tee "$log"
 qemu_rc=${PIPESTATUS[0]}
