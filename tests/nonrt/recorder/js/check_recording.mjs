@@ -6,6 +6,9 @@
 //
 //   node check_recording.mjs FILE            a closed recording (through the summary)
 //   node check_recording.mjs FILE --stream   a truncated one (streaming; stops where it ends)
+//   --total N    recorded ticks + ticks in gap records must be N (the core's tick count)
+//   --no-gaps    there must be no gap record
+//   --lapped     there must be a gap record with reason "lapped"
 //
 // Prints one JSON line with what it found; exit 0 when every check passed, 1 when one failed.
 
@@ -217,8 +220,10 @@ async function readStreaming(file) {
 }
 
 const args = process.argv.slice(2);
-const file = args.find((a) => !a.startsWith("--"));
+const file = args.find((a, i) => !a.startsWith("--") && args[i - 1] !== "--total");
 const stream = args.includes("--stream");
+const totalAt = args.indexOf("--total");
+const total = totalAt >= 0 ? Number(args[totalAt + 1]) : undefined;
 if (!file) {
   console.error("usage: node check_recording.mjs FILE [--stream]");
   process.exit(2);
@@ -233,6 +238,16 @@ try {
   }
   if (!stream) check("drivesim.recording_end" in r.meta, "no drivesim.recording_end metadata");
   check(ticks.count > 0, "no ticks at all");
+  const missing = r.t.gaps.reduce((n, g) => n + g.count, 0);
+  if (total !== undefined) {
+    check(ticks.count + missing === total,
+          `${ticks.count} ticks recorded + ${missing} in gap records, the core ran ${total}`);
+  }
+  if (args.includes("--no-gaps")) check(r.t.gaps.length === 0, `${r.t.gaps.length} gap records`);
+  if (args.includes("--lapped")) {
+    check(r.t.gaps.some((g) => g.reason === "lapped" && g.count > 0 && g.lost_reported === g.count),
+          "no gap record with reason lapped");
+  }
   out = {
     ok: failures.length === 0,
     mode: stream ? "stream" : "indexed",
