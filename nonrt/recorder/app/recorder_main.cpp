@@ -97,17 +97,27 @@ int main(int argc, char** argv) {
   int c;
   while ((c = getopt_long(argc, argv, ":o:c:qh", longopts, nullptr)) != -1) {
     switch (c) {
-      case 'o': out = optarg; break;
-      case 'c': config_file = optarg; break;
+      case 'o':
+        out = optarg;
+        break;
+      case 'c':
+        config_file = optarg;
+        break;
       case kInstance:
         info.instance = optarg;
         if (!drivesim::config::valid_instance_name(info.instance)) {
           return usage_error("--instance: '" + info.instance + "' is not [A-Za-z0-9_-]{1,32}");
         }
         break;
-      case kParticipant: info.participant = optarg; break;
-      case kNotes: info.notes = optarg; break;
-      case kScenario: info.scenario_file = fs::path(optarg); break;
+      case kParticipant:
+        info.participant = optarg;
+        break;
+      case kNotes:
+        info.notes = optarg;
+        break;
+      case kScenario:
+        info.scenario_file = fs::path(optarg);
+        break;
       case kFrom:
         if (std::strcmp(optarg, "oldest") == 0) {
           from_oldest = true;
@@ -125,11 +135,19 @@ int main(int argc, char** argv) {
         }
         break;
       }
-      case 'q': quiet = true; break;
-      case 'h': std::cout << kUsage; return 0;
-      case kVersion: std::cout << "drivesim-recorder " << drivesim::kVersion << "\n"; return 0;
-      case ':': return usage_error(std::string("option ") + argv[optind - 1] + " needs a value");
-      default: return usage_error(std::string("unknown option ") + argv[optind - 1]);
+      case 'q':
+        quiet = true;
+        break;
+      case 'h':
+        std::cout << kUsage;
+        return 0;
+      case kVersion:
+        std::cout << "drivesim-recorder " << drivesim::kVersion << "\n";
+        return 0;
+      case ':':
+        return usage_error(std::string("option ") + argv[optind - 1] + " needs a value");
+      default:
+        return usage_error(std::string("unknown option ") + argv[optind - 1]);
     }
   }
   if (optind != argc) return usage_error(std::string("unexpected argument '") + argv[optind] + "'");
@@ -168,7 +186,8 @@ int main(int argc, char** argv) {
   std::error_code ec;
   fs::create_directories(*out, ec);
   if (ec) {
-    std::cerr << "drivesim-recorder: cannot create " << out->string() << ": " << ec.message() << "\n";
+    std::cerr << "drivesim-recorder: cannot create " << out->string() << ": " << ec.message()
+              << "\n";
     return 1;
   }
   const fs::path file = *out / "recording.mcap";
@@ -225,13 +244,12 @@ int main(int argc, char** argv) {
       }
       if (!quiet && now >= next_progress) {
         char line[200];
-        std::snprintf(line, sizeof line,
-                      "drivesim-recorder: %.0f s, %llu ticks, %llu gaps (%llu ticks lost), %.1f MB",
-                      1e-9 * static_cast<double>(now - t0),
-                      static_cast<unsigned long long>(w.ticks()),
-                      static_cast<unsigned long long>(w.gaps()),
-                      static_cast<unsigned long long>(w.lost()),
-                      1e-6 * static_cast<double>(w.bytes_written()));
+        std::snprintf(
+            line, sizeof line,
+            "drivesim-recorder: %.0f s, %llu ticks, %llu gaps (%llu ticks lost), %.1f MB",
+            1e-9 * static_cast<double>(now - t0), static_cast<unsigned long long>(w.ticks()),
+            static_cast<unsigned long long>(w.gaps()), static_cast<unsigned long long>(w.lost()),
+            1e-6 * static_cast<double>(w.bytes_written()));
         if (tty) {
           std::fprintf(stderr, "\r%s", line);
         } else if ((now - t0) / 1000000000 % 10 == 0) {
@@ -242,11 +260,11 @@ int main(int argc, char** argv) {
     }
     if (!quiet && tty) std::fputc('\n', stderr);
     w.close(ended);
-    std::fprintf(stderr, "drivesim-recorder: %s: %llu ticks, %llu gaps (%llu ticks lost), %.1f MB (%s)\n",
-                 file.c_str(), static_cast<unsigned long long>(w.ticks()),
-                 static_cast<unsigned long long>(w.gaps()),
-                 static_cast<unsigned long long>(w.lost()),
-                 1e-6 * static_cast<double>(w.bytes_written()), ended.c_str());
+    std::fprintf(
+        stderr, "drivesim-recorder: %s: %llu ticks, %llu gaps (%llu ticks lost), %.1f MB (%s)\n",
+        file.c_str(), static_cast<unsigned long long>(w.ticks()),
+        static_cast<unsigned long long>(w.gaps()), static_cast<unsigned long long>(w.lost()),
+        1e-6 * static_cast<double>(w.bytes_written()), ended.c_str());
   } catch (const std::exception& e) {
     std::cerr << "drivesim-recorder: " << e.what() << "\n";
     return 1;

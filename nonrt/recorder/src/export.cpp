@@ -56,12 +56,22 @@ int export_main(int argc, char** argv) {
   int c;
   while ((c = getopt_long(argc, argv, ":o:qh", longopts, nullptr)) != -1) {
     switch (c) {
-      case kCsv: csv_format = true; break;
-      case 'o': out = optarg; break;
-      case 'q': quiet = true; break;
-      case 'h': std::cout << kUsage; return 0;
-      case ':': return usage(std::string("option ") + argv[optind - 1] + " needs a value");
-      default: return usage(std::string("unknown option ") + argv[optind - 1]);
+      case kCsv:
+        csv_format = true;
+        break;
+      case 'o':
+        out = optarg;
+        break;
+      case 'q':
+        quiet = true;
+        break;
+      case 'h':
+        std::cout << kUsage;
+        return 0;
+      case ':':
+        return usage(std::string("option ") + argv[optind - 1] + " needs a value");
+      default:
+        return usage(std::string("unknown option ") + argv[optind - 1]);
     }
   }
   if (optind + 1 != argc) return usage(optind == argc ? "PATH is required" : "one PATH only");
@@ -77,17 +87,16 @@ int export_main(int argc, char** argv) {
 
   try {
     nonrt::TelemetryCsv csv(csv_path);
-    const Recording rec = read_recording(
-        file, [&](const Recording::Tick& t) { csv.write(t.sample, t.gap_before); });
+    const Recording rec =
+        read_recording(file, [&](const Recording::Tick& t) { csv.write(t.sample, t.gap_before); });
     csv.flush();
     if (!quiet) {
       std::cerr << "drivesim export: " << csv.rows() << " ticks → " << csv_path.string() << "; "
-                << rec.gap_records.size() << " gap record(s), " << csv.lost()
-                << " ticks missing\n";
+                << rec.gap_records.size() << " gap record(s), " << csv.lost() << " ticks missing\n";
       for (const Gap& g : rec.gap_records) {
         std::cerr << "  gap: ticks " << g.first_missing_tick << " … "
-                  << (g.count ? g.first_missing_tick + g.count - 1 : g.first_missing_tick)
-                  << " (" << g.count << ", " << g.reason << ")\n";
+                  << (g.count ? g.first_missing_tick + g.count - 1 : g.first_missing_tick) << " ("
+                  << g.count << ", " << g.reason << ")\n";
       }
     }
     if (!rec.complete || !rec.error.empty()) {
@@ -101,7 +110,8 @@ int export_main(int argc, char** argv) {
       std::cerr << "\n  read " << rec.progress.chunks << " chunk(s), " << rec.ticks
                 << " tick(s), up to byte " << rec.progress.bytes_ok << " of " << fs::file_size(file)
                 << "; last log time " << rec.progress.last_log_time << " ns";
-      if (rec.partial_ticks) std::cerr << "; " << rec.partial_ticks << " incomplete tick(s) left out";
+      if (rec.partial_ticks)
+        std::cerr << "; " << rec.partial_ticks << " incomplete tick(s) left out";
       std::cerr << "\n";
       return 3;
     }

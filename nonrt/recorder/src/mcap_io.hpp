@@ -84,8 +84,9 @@ class Cursor {
   std::map<std::uint16_t, std::uint64_t> u16_u64_map(const char* what) {
     const std::uint32_t n = u32(what);
     need(n, what);
-    if (n % 10 != 0) throw Error(std::string(what) + ": map length " + std::to_string(n) +
-                                 " is not a multiple of 10 bytes");
+    if (n % 10 != 0)
+      throw Error(std::string(what) + ": map length " + std::to_string(n) +
+                  " is not a multiple of 10 bytes");
     std::map<std::uint16_t, std::uint64_t> out;
     for (std::uint32_t i = 0; i < n / 10; ++i) {
       const std::uint16_t k = u16(what);

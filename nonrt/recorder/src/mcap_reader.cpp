@@ -34,21 +34,36 @@ unsigned long crc_of(const unsigned char* p, std::uint64_t n) {
 
 const char* op_name(std::uint8_t op) {
   switch (static_cast<Op>(op)) {
-    case Op::kHeader: return "header";
-    case Op::kFooter: return "footer";
-    case Op::kSchema: return "schema";
-    case Op::kChannel: return "channel";
-    case Op::kMessage: return "message";
-    case Op::kChunk: return "chunk";
-    case Op::kMessageIndex: return "message index";
-    case Op::kChunkIndex: return "chunk index";
-    case Op::kAttachment: return "attachment";
-    case Op::kAttachmentIndex: return "attachment index";
-    case Op::kStatistics: return "statistics";
-    case Op::kMetadata: return "metadata";
-    case Op::kMetadataIndex: return "metadata index";
-    case Op::kSummaryOffset: return "summary offset";
-    case Op::kDataEnd: return "data end";
+    case Op::kHeader:
+      return "header";
+    case Op::kFooter:
+      return "footer";
+    case Op::kSchema:
+      return "schema";
+    case Op::kChannel:
+      return "channel";
+    case Op::kMessage:
+      return "message";
+    case Op::kChunk:
+      return "chunk";
+    case Op::kMessageIndex:
+      return "message index";
+    case Op::kChunkIndex:
+      return "chunk index";
+    case Op::kAttachment:
+      return "attachment";
+    case Op::kAttachmentIndex:
+      return "attachment index";
+    case Op::kStatistics:
+      return "statistics";
+    case Op::kMetadata:
+      return "metadata";
+    case Op::kMetadataIndex:
+      return "metadata index";
+    case Op::kSummaryOffset:
+      return "summary offset";
+    case Op::kDataEnd:
+      return "data end";
   }
   return "unknown";
 }
@@ -139,8 +154,7 @@ void Reader::read_summary() {
     metadata_offsets_.clear();
     has_stats_ = false;
   };
-  if (size_ < data_start_ + kFooterRecord + 8 ||
-      std::memcmp(base_ + size_ - 8, kMagic, 8) != 0) {
+  if (size_ < data_start_ + kFooterRecord + 8 || std::memcmp(base_ + size_ - 8, kMagic, 8) != 0) {
     return incomplete("no trailing magic: the file was not closed (recorder killed?)");
   }
   const std::uint64_t footer_at = size_ - 8 - kFooterRecord;
@@ -158,14 +172,13 @@ void Reader::read_summary() {
        (summary_offset_start < summary_start_ || summary_offset_start > footer_at))) {
     return incomplete("the footer's summary offsets point outside the file");
   }
-  if (summary_crc != 0 &&
-      crc_of(base_ + summary_start_, footer_at + kRecordPrefix + 16 - summary_start_) !=
-          summary_crc) {
+  if (summary_crc != 0 && crc_of(base_ + summary_start_,
+                                 footer_at + kRecordPrefix + 16 - summary_start_) != summary_crc) {
     return incomplete("the summary's CRC does not match (corrupt summary)");
   }
   try {
-    Cursor c(base_ + summary_start_, (summary_offset_start ? summary_offset_start : footer_at) -
-                                         summary_start_);
+    Cursor c(base_ + summary_start_,
+             (summary_offset_start ? summary_offset_start : footer_at) - summary_start_);
     while (!c.empty()) {
       const std::uint8_t op = c.u8("summary record opcode");
       const std::uint64_t len = c.u64("summary record length");
@@ -219,7 +232,8 @@ void Reader::read_summary() {
           metadata_offsets_.push_back(off);
           break;
         }
-        default: break;  // attachment indexes and future records: not ours to read
+        default:
+          break;  // attachment indexes and future records: not ours to read
       }
     }
   } catch (const Error& e) {
@@ -256,8 +270,9 @@ std::string Reader::read(const std::function<void(const MessageView&)>& on_messa
       plain.resize(usize);
       const std::size_t n = ZSTD_decompress(plain.data(), plain.size(), rec.data(), rec.size());
       if (ZSTD_isError(n)) throw Error(std::string("chunk: zstd: ") + ZSTD_getErrorName(n));
-      if (n != usize) throw Error("chunk decompressed to " + std::to_string(n) +
-                                  " bytes, its header says " + std::to_string(usize));
+      if (n != usize)
+        throw Error("chunk decompressed to " + std::to_string(n) + " bytes, its header says " +
+                    std::to_string(usize));
       records = plain;
     } else {
       throw Error("chunk compression '" + comp + "' is not supported (zstd or none)");
@@ -373,13 +388,22 @@ std::string Reader::read(const std::function<void(const MessageView&)>& on_messa
           channels_[ch.id] = std::move(ch);
           break;
         }
-        case Op::kMetadata: metadata_.push_back(parse_metadata(r)); break;
-        case Op::kChunk: chunk(r, off); break;
-        case Op::kMessage: throw Error("a message outside a chunk (this reader needs chunks)");
-        case Op::kDataEnd: progress.bytes_ok = off + kRecordPrefix + len; return "";
+        case Op::kMetadata:
+          metadata_.push_back(parse_metadata(r));
+          break;
+        case Op::kChunk:
+          chunk(r, off);
+          break;
+        case Op::kMessage:
+          throw Error("a message outside a chunk (this reader needs chunks)");
+        case Op::kDataEnd:
+          progress.bytes_ok = off + kRecordPrefix + len;
+          return "";
         case Op::kHeader:
-        case Op::kFooter: throw Error(std::string("unexpected ") + op_name(op) + " record");
-        default: break;  // message indexes, attachments, extensions: skipped
+        case Op::kFooter:
+          throw Error(std::string("unexpected ") + op_name(op) + " record");
+        default:
+          break;  // message indexes, attachments, extensions: skipped
       }
       off += kRecordPrefix + len;
       progress.bytes_ok = off;

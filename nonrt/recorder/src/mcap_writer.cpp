@@ -122,8 +122,7 @@ std::string schema_body(const Schema& s) {
 }  // namespace
 
 std::uint16_t Writer::add_channel(std::uint16_t schema_id, const std::string& topic,
-                                  const std::string& message_encoding,
-                                  const StringMap& metadata) {
+                                  const std::string& message_encoding, const StringMap& metadata) {
   if (schema_id > schemas_.size()) {
     throw Error("mcap: channel '" + topic + "' names schema " + std::to_string(schema_id) +
                 ", which was not added");
@@ -152,8 +151,7 @@ void Writer::write_message(std::uint16_t channel_id, std::uint32_t sequence,
                            std::uint64_t log_time_ns, std::uint64_t publish_time_ns,
                            std::string_view data) {
   if (channel_id == 0 || channel_id > channels_.size()) {
-    throw Error("mcap: message on channel " + std::to_string(channel_id) +
-                ", which was not added");
+    throw Error("mcap: message on channel " + std::to_string(channel_id) + ", which was not added");
   }
   if (!chunk_.empty() &&
       (log_time_ns >= chunk_start_ + opt_.max_chunk_span_ns || log_time_ns < chunk_start_ ||
@@ -201,8 +199,8 @@ void Writer::close_chunk() {
   put_u64(b, chunk_start_);
   put_u64(b, chunk_end_);
   put_u64(b, chunk_.size());
-  put_u32(b, static_cast<std::uint32_t>(crc_update(::crc32(0L, Z_NULL, 0), chunk_.data(),
-                                                   chunk_.size())));
+  put_u32(b, static_cast<std::uint32_t>(
+                 crc_update(::crc32(0L, Z_NULL, 0), chunk_.data(), chunk_.size())));
   put_str(b, opt_.compression);
   put_u64(b, records.size());
   b += records;

@@ -33,7 +33,8 @@ struct Field {
   const char* description;
 };
 
-#define F(T, member, kind, desc) Field{#member, Kind::kind, offsetof(T, member), desc}
+#define F(T, member, kind, desc) \
+  Field { #member, Kind::kind, offsetof(T, member), desc }
 
 const Field kVehicleFields[] = {
     F(shm::VehicleState, tick, kU64, "core tick number, from 0"),
@@ -58,9 +59,12 @@ const Field kVehicleFields[] = {
     F(shm::VehicleState, throttle, kF64, "accelerator pedal used [0..1]"),
     F(shm::VehicleState, brake, kF64, "brake pedal used [0..1]"),
     F(shm::VehicleState, distance_m, kF64, "path length travelled [m]"),
-    F(shm::VehicleState, head_fx_mps2, kF64, "specific force at the driver's head, vehicle x [m/s^2]"),
-    F(shm::VehicleState, head_fy_mps2, kF64, "specific force at the driver's head, vehicle y [m/s^2]"),
-    F(shm::VehicleState, head_fz_mps2, kF64, "specific force at the driver's head, vehicle z [m/s^2]"),
+    F(shm::VehicleState, head_fx_mps2, kF64,
+      "specific force at the driver's head, vehicle x [m/s^2]"),
+    F(shm::VehicleState, head_fy_mps2, kF64,
+      "specific force at the driver's head, vehicle y [m/s^2]"),
+    F(shm::VehicleState, head_fz_mps2, kF64,
+      "specific force at the driver's head, vehicle z [m/s^2]"),
     F(shm::VehicleState, engine_speed_radps, kF64, "crankshaft speed [rad/s]"),
     F(shm::VehicleState, steering_torque_nm, kF64, "steering-wheel reaction torque, + left [N m]"),
     F(shm::VehicleState, slip_ratio_max, kF64, "largest |longitudinal slip| over the tyres [-]"),
@@ -70,10 +74,13 @@ const Field kVehicleFields[] = {
 };
 
 const Field kMotionFields[] = {
-    F(shm::MotionState, pose, kF64x6, "platform pose from neutral: x, y, z [m], roll, pitch, yaw [rad]"),
-    F(shm::MotionState, specific_force_mps2, kF64x3, "specific force at the head on the platform, platform frame [m/s^2]"),
+    F(shm::MotionState, pose, kF64x6,
+      "platform pose from neutral: x, y, z [m], roll, pitch, yaw [rad]"),
+    F(shm::MotionState, specific_force_mps2, kF64x3,
+      "specific force at the head on the platform, platform frame [m/s^2]"),
     F(shm::MotionState, length_cmd_m, kF64x6, "strut length setpoints, struts 1..6 [m]"),
-    F(shm::MotionState, length_meas_m, kF64x6, "strut lengths measured by the DAQ, struts 1..6 [m]"),
+    F(shm::MotionState, length_meas_m, kF64x6,
+      "strut lengths measured by the DAQ, struts 1..6 [m]"),
     F(shm::MotionState, valve_cmd, kF64x6, "servo-valve commands, struts 1..6 [-1..1]"),
     F(shm::MotionState, supervisor_state, kU8, "0 HOLD 1 HOMING 2 PARKED 3 RESUMING 4 RUN 5 FAULT"),
     F(shm::MotionState, latched_fault, kU8, "latched fault cause (0 none)"),
@@ -97,7 +104,8 @@ const Field kInputFields[] = {
 };
 
 const Field kTimingFields[] = {
-    F(shm::TickTiming, scheduled_ns, kI64, "the tick's deadline, CLOCK_MONOTONIC (virtual when stepped) [ns]"),
+    F(shm::TickTiming, scheduled_ns, kI64,
+      "the tick's deadline, CLOCK_MONOTONIC (virtual when stepped) [ns]"),
     F(shm::TickTiming, wake_latency_ns, kI64, "wake-up minus deadline [ns]"),
     F(shm::TickTiming, compute_ns, kI64, "wake-up to end of the tick's work [ns]"),
     F(shm::TickTiming, overruns, kU64, "missed deadlines since start"),
@@ -144,12 +152,24 @@ void encode_fields(std::string& o, const void* obj, const Field* fields, std::si
       return v;
     };
     switch (f.kind) {
-      case Kind::kF64: put_double(o, get(double{})); break;
-      case Kind::kI64: put_int(o, get(std::int64_t{})); break;
-      case Kind::kU64: put_int(o, get(std::uint64_t{})); break;
-      case Kind::kU32: put_int(o, get(std::uint32_t{})); break;
-      case Kind::kI32: put_int(o, get(std::int32_t{})); break;
-      case Kind::kU8: put_int(o, static_cast<unsigned>(get(std::uint8_t{}))); break;
+      case Kind::kF64:
+        put_double(o, get(double{}));
+        break;
+      case Kind::kI64:
+        put_int(o, get(std::int64_t{}));
+        break;
+      case Kind::kU64:
+        put_int(o, get(std::uint64_t{}));
+        break;
+      case Kind::kU32:
+        put_int(o, get(std::uint32_t{}));
+        break;
+      case Kind::kI32:
+        put_int(o, get(std::int32_t{}));
+        break;
+      case Kind::kU8:
+        put_int(o, static_cast<unsigned>(get(std::uint8_t{})));
+        break;
       case Kind::kF64x3:
       case Kind::kF64x6: {
         const int k = f.kind == Kind::kF64x3 ? 3 : 6;
@@ -277,12 +297,24 @@ void decode_fields(std::string_view json, void* obj, std::pair<const Field*, std
       unsigned char* p = base + f.offset;
       auto set = [p](auto v) { std::memcpy(p, &v, sizeof v); };
       switch (f.kind) {
-        case Kind::kF64: set(in.number()); break;
-        case Kind::kI64: set(in.integer<std::int64_t>()); break;
-        case Kind::kU64: set(in.integer<std::uint64_t>()); break;
-        case Kind::kU32: set(in.integer<std::uint32_t>()); break;
-        case Kind::kI32: set(in.integer<std::int32_t>()); break;
-        case Kind::kU8: set(in.integer<std::uint8_t>()); break;
+        case Kind::kF64:
+          set(in.number());
+          break;
+        case Kind::kI64:
+          set(in.integer<std::int64_t>());
+          break;
+        case Kind::kU64:
+          set(in.integer<std::uint64_t>());
+          break;
+        case Kind::kU32:
+          set(in.integer<std::uint32_t>());
+          break;
+        case Kind::kI32:
+          set(in.integer<std::int32_t>());
+          break;
+        case Kind::kU8:
+          set(in.integer<std::uint8_t>());
+          break;
         case Kind::kF64x3:
         case Kind::kF64x6: {
           const int n = f.kind == Kind::kF64x3 ? 3 : 6;
@@ -374,9 +406,13 @@ std::string schema_json(const char* title, const char* description,
       }
       case Kind::kU64:
       case Kind::kU32:
-      case Kind::kU8: prop(f.name, "\"type\":\"integer\",\"minimum\":0", f.description); break;
+      case Kind::kU8:
+        prop(f.name, "\"type\":\"integer\",\"minimum\":0", f.description);
+        break;
       case Kind::kI64:
-      case Kind::kI32: prop(f.name, "\"type\":\"integer\"", f.description); break;
+      case Kind::kI32:
+        prop(f.name, "\"type\":\"integer\"", f.description);
+        break;
     }
   }
   o += "},\"required\":[" + required + "],\"additionalProperties\":false}";
@@ -542,15 +578,16 @@ mcap::StringMap run_metadata(const RunInfo& info) {
 
 TelemetryWriter::TelemetryWriter(const std::filesystem::path& file, const RunInfo& info,
                                  mcap::Writer::Options options)
-    : w_(file, [&] {
-        options.profile = kProfile;
-        options.library = std::string("drivesim ") + kVersion;
-        return options;
-      }()),
+    : w_(file,
+         [&] {
+           options.profile = kProfile;
+           options.library = std::string("drivesim ") + kVersion;
+           return options;
+         }()),
       time_base_ns_(info.time_base_ns) {
   const mcap::StringMap meta = run_metadata(info);  // before any byte: a bad file costs nothing
   auto channel = [&](const char* topic) {
-    const std::string name = topic == std::string(kTopicGap) ? "drivesim.Gap"
+    const std::string name = topic == std::string(kTopicGap)       ? "drivesim.Gap"
                              : topic == std::string(kTopicVehicle) ? "drivesim.VehicleState"
                              : topic == std::string(kTopicMotion)  ? "drivesim.MotionState"
                              : topic == std::string(kTopicInput)   ? "drivesim.DriverInput"

@@ -1,6 +1,8 @@
 // The MCAP writer and reader: round trip through the summary, uncompressed chunks, a truncated
 // file read by streaming up to the damage, and corrupt bytes caught by the CRCs.
 
+#include "drivesim/recorder/mcap.hpp"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -9,8 +11,6 @@
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include "drivesim/recorder/mcap.hpp"
 
 namespace fs = std::filesystem;
 namespace mcap = drivesim::recorder::mcap;
@@ -27,7 +27,10 @@ class McapFile : public ::testing::Test {
   fs::path dir_;
 };
 
-std::string payload(int i) { return "{\"i\":" + std::to_string(i) + ",\"pad\":\"" + std::string(static_cast<std::size_t>(i % 97), 'x') + "\"}"; }
+std::string payload(int i) {
+  return "{\"i\":" + std::to_string(i) + ",\"pad\":\"" +
+         std::string(static_cast<std::size_t>(i % 97), 'x') + "\"}";
+}
 
 // 3000 messages on two channels, 1 ms apart: 6 chunks of 0.5 s.
 struct Written {
@@ -133,8 +136,8 @@ TEST_F(McapFile, ATruncatedFileReadsEveryWholeChunkThenSaysWhereItStopped) {
   std::uint32_t next = 0;
   bool in_order = true;
   mcap::Reader::Progress pr;
-  const std::string err = r.read(
-      [&](const mcap::MessageView& m) { in_order = in_order && m.sequence == next++; }, pr);
+  const std::string err =
+      r.read([&](const mcap::MessageView& m) { in_order = in_order && m.sequence == next++; }, pr);
   EXPECT_TRUE(in_order);
   EXPECT_EQ(pr.messages, 1500u);
   EXPECT_EQ(pr.chunks, 3u);
@@ -158,13 +161,14 @@ TEST_F(McapFile, ACorruptChunkIsCaughtAndNamed) {
   }
   const std::size_t at = static_cast<std::size_t>(chunk2) + 200;
   bytes[at] = static_cast<char>(bytes[at] ^ 0x20);
-  std::ofstream(f, std::ios::binary | std::ios::trunc).write(bytes.data(),
-                                                             static_cast<std::streamsize>(bytes.size()));
+  std::ofstream(f, std::ios::binary | std::ios::trunc)
+      .write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   mcap::Reader r(f);
   ASSERT_TRUE(r.complete());  // the summary itself is intact
   mcap::Reader::Progress pr;
   const std::string err = r.read([](const mcap::MessageView&) {}, pr);
-  EXPECT_NE(err.find(":" + std::to_string(chunk2) + ": chunk CRC does not match"), std::string::npos)
+  EXPECT_NE(err.find(":" + std::to_string(chunk2) + ": chunk CRC does not match"),
+            std::string::npos)
       << err;
   EXPECT_EQ(pr.chunks, 2u);  // the two chunks before it were delivered
   EXPECT_EQ(pr.messages, 1000u);
@@ -175,8 +179,8 @@ TEST_F(McapFile, ACorruptSummaryFallsBackToStreaming) {
   write_file(f, "zstd");
   std::string bytes = slurp(f);
   bytes[bytes.size() - 8 - 29 - 10] ^= 0x01;  // a summary offset record, before the footer
-  std::ofstream(f, std::ios::binary | std::ios::trunc).write(bytes.data(),
-                                                             static_cast<std::streamsize>(bytes.size()));
+  std::ofstream(f, std::ios::binary | std::ios::trunc)
+      .write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   mcap::Reader r(f);
   EXPECT_FALSE(r.complete());
   EXPECT_NE(r.incomplete_reason().find("CRC"), std::string::npos) << r.incomplete_reason();

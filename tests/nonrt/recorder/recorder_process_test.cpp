@@ -126,9 +126,12 @@ struct Seen {
 rec::Recording read_all(const fs::path& f, Seen& s) {
   return rec::read_recording(f, [&](const rec::Recording::Tick& t) {
     const std::uint64_t k = t.sample.state.tick;
-    if (s.ticks == 0) s.first = k;
-    else if (k <= s.last) ++s.backwards;
-    else if (k != s.last + 1) ++s.jumps;
+    if (s.ticks == 0)
+      s.first = k;
+    else if (k <= s.last)
+      ++s.backwards;
+    else if (k != s.last + 1)
+      ++s.jumps;
     s.last = k;
     ++s.ticks;
     s.gap_before_sum += t.gap_before;
@@ -169,11 +172,12 @@ TEST_F(RecorderProcess, EveryTickOfALiveCoreInOrderBesideTheRingsConsumer) {
   std::size_t rows = 0;
   for (std::string line; std::getline(cf, line);) ++rows;
   EXPECT_GT(rows, 1000u);
-  std::printf("live: %llu ticks, %ju bytes (%.0f bytes/tick); consumer %zu rows\n",
-              static_cast<unsigned long long>(ticks),
-              static_cast<std::uintmax_t>(fs::file_size(out / "recording.mcap")),
-              static_cast<double>(fs::file_size(out / "recording.mcap")) / static_cast<double>(ticks),
-              rows - 1);
+  std::printf(
+      "live: %llu ticks, %ju bytes (%.0f bytes/tick); consumer %zu rows\n",
+      static_cast<unsigned long long>(ticks),
+      static_cast<std::uintmax_t>(fs::file_size(out / "recording.mcap")),
+      static_cast<double>(fs::file_size(out / "recording.mcap")) / static_cast<double>(ticks),
+      rows - 1);
   keep(out / "recording.mcap", "live", "--total " + std::to_string(ticks) + " --no-gaps");
 }
 
@@ -238,11 +242,12 @@ TEST_F(RecorderProcess, AKilledRecorderLosesAtMostTheLastSecond) {
   EXPECT_EQ(s.backwards, 0u);
   ASSERT_GT(s.ticks, 0u);
   const std::uint64_t lost = after > s.last + 1 ? after - (s.last + 1) : 0;
-  std::printf("killed at tick %llu..%llu; the file reads back to tick %llu: %llu ticks (%.3f s) "
-              "lost; %s\n",
-              static_cast<unsigned long long>(at_kill), static_cast<unsigned long long>(after),
-              static_cast<unsigned long long>(s.last), static_cast<unsigned long long>(lost),
-              1e-3 * static_cast<double>(lost), r.error.c_str());
+  std::printf(
+      "killed at tick %llu..%llu; the file reads back to tick %llu: %llu ticks (%.3f s) "
+      "lost; %s\n",
+      static_cast<unsigned long long>(at_kill), static_cast<unsigned long long>(after),
+      static_cast<unsigned long long>(s.last), static_cast<unsigned long long>(lost),
+      1e-3 * static_cast<double>(lost), r.error.c_str());
   // The crash guarantee: chunks are synced every 0.5 s of recording time.
   EXPECT_LE(lost, 1000u) << "more than 1 s lost";
   ASSERT_GE(r.metadata.size(), 1u);

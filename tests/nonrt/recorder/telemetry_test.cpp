@@ -47,7 +47,8 @@ shm::TelemetrySample sample(std::uint64_t tick) {
   s.state.tick = tick;
   s.state.sim_time_ns = static_cast<std::int64_t>(tick + 1) * 1000000;
   double* d = &s.state.x_m;
-  for (int i = 0; i < 27; ++i) d[i] = (i % 2 ? -1.0 : 1.0) * (k * 0.001 + i) / 3.0 * std::pow(10.0, i % 7 - 3);
+  for (int i = 0; i < 27; ++i)
+    d[i] = (i % 2 ? -1.0 : 1.0) * (k * 0.001 + i) / 3.0 * std::pow(10.0, i % 7 - 3);
   s.state.status = static_cast<std::uint32_t>(tick % 16);
   s.state.gear = static_cast<std::int32_t>(tick % 7) - 1;
   for (int i = 0; i < 6; ++i) {
@@ -147,7 +148,7 @@ TEST_F(Telemetry, EveryJumpInTheTickSequenceIsAGapRecordWithItsSize) {
   const fs::path f = dir_ / "recording.mcap";
   {
     rec::TelemetryWriter w(f, info_for_test());
-    for (std::uint64_t t = 10; t < 100; ++t) w.write(sample(t), 0);   // began late: 0…9 missing
+    for (std::uint64_t t = 10; t < 100; ++t) w.write(sample(t), 0);  // began late: 0…9 missing
     for (std::uint64_t t = 150; t < 200; ++t) w.write(sample(t), t == 150 ? 50 : 0);  // lapped
     for (std::uint64_t t = 203; t < 300; ++t) w.write(sample(t), 0);  // jump, nothing reported
     w.close();
@@ -276,7 +277,8 @@ TEST_F(Telemetry, ExportOfATruncatedRecordingSaysHowFarItGot) {
   const std::string err = testing::internal::GetCapturedStderr();
   EXPECT_EQ(rc, 3) << err;
   EXPECT_NE(err.find("incomplete (no trailing magic"), std::string::npos) << err;
-  EXPECT_NE(err.find("damaged: " + (cut_dir / "recording.mcap").string() + ":"), std::string::npos) << err;
+  EXPECT_NE(err.find("damaged: " + (cut_dir / "recording.mcap").string() + ":"), std::string::npos)
+      << err;
   EXPECT_NE(err.find(": truncated "), std::string::npos) << err;  // chunk or its index
   EXPECT_NE(err.find("up to byte"), std::string::npos) << err;
   // What it wrote is every whole chunk: 0.5 s each, so a multiple of 500 ticks, in order.
@@ -294,7 +296,8 @@ TEST_F(Telemetry, ABatchRunRecordedAndExportedMatchesItsCsv) {
   namespace core = drivesim::core;
   const fs::path rig_path = fs::path(kSrc) / "config/rig.toml";
   const auto rig = drivesim::config::load_rig(rig_path);
-  const auto scenario = drivesim::driver::load_scenario(fs::path(kSrc) / "config/scenarios/demo.toml");
+  const auto scenario =
+      drivesim::driver::load_scenario(fs::path(kSrc) / "config/scenarios/demo.toml");
   core::CoreModel model = core::build_core_model(rig, &scenario);
   model.motion_start_parked = true;
   auto seg = std::make_unique<shm::CoreSegment>();
@@ -305,11 +308,11 @@ TEST_F(Telemetry, ABatchRunRecordedAndExportedMatchesItsCsv) {
   auto mc = rec::open_offline_recording(dir_, info);
   drivesim::nonrt::TelemetryCsv csv(dir_ / "direct.csv");
   std::atomic<bool> stop{false};
-  const core::BatchResult br = core::run_batch(pipe, *seg, scenario, 3.0, stop,
-                                               [&](const shm::TelemetrySample& s, std::uint64_t gap) {
-                                                 mc->write(s, gap);
-                                                 csv.write(s, gap);
-                                               });
+  const core::BatchResult br = core::run_batch(
+      pipe, *seg, scenario, 3.0, stop, [&](const shm::TelemetrySample& s, std::uint64_t gap) {
+        mc->write(s, gap);
+        csv.write(s, gap);
+      });
   mc->close("completed");
   csv.flush();
   EXPECT_EQ(mc->ticks(), br.ticks);

@@ -104,8 +104,8 @@ class Writer {
     std::string compression = "zstd";  // "zstd" or "" (none)
     int zstd_level = 3;
     std::uint64_t max_chunk_span_ns = 500'000'000;  // log time per chunk [ns]
-    std::size_t max_chunk_bytes = 8u << 20;          // uncompressed
-    bool sync = true;                                // fdatasync after every chunk
+    std::size_t max_chunk_bytes = 8u << 20;         // uncompressed
+    bool sync = true;                               // fdatasync after every chunk
   };
 
   // Creates (truncates) `file` and writes the magic and header. Throws Error.

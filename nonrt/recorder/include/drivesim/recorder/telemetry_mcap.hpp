@@ -34,9 +34,9 @@ struct RunInfo {
   std::string instance;         // core instance (live runs)
   std::string participant;
   std::string notes;
-  std::optional<std::filesystem::path> rig_file;       // with its vehicle/platform/threads files
+  std::optional<std::filesystem::path> rig_file;  // with its vehicle/platform/threads files
   std::optional<std::filesystem::path> scenario_file;
-  std::optional<std::filesystem::path> vehicle_file;   // when it overrides the rig's
+  std::optional<std::filesystem::path> vehicle_file;  // when it overrides the rig's
   std::int64_t start_unix_ns = 0;  // wall clock (CLOCK_REALTIME) when the recording began [ns]
   // log_time = time_base_ns + TickTiming::scheduled_ns. Live: CLOCK_REALTIME − CLOCK_MONOTONIC,
   // so log times are the ticks' deadlines on the wall clock. Offline (virtual time from 0): the
@@ -54,7 +54,7 @@ mcap::StringMap run_metadata(const RunInfo& info);
 struct Gap {
   std::uint64_t first_missing_tick = 0;
   std::uint64_t count = 0;
-  std::string reason;             // "lapped", "before_start", "source"
+  std::string reason;               // "lapped", "before_start", "source"
   std::uint64_t lost_reported = 0;  // what the ring reader itself counted as lost for this gap
 };
 
