@@ -144,6 +144,19 @@ class Vcan0 : public ::testing::Environment {
 const auto* const kVcan0 = ::testing::AddGlobalTestEnvironment(new Vcan0);
 
 // Skips the test (with the reason) unless vcan0 is there and up.
+// Puts a link back up (or removes a made one) however the test ends, so that a failed case
+// does not take the later ones down with it.
+struct LinkUpAtExit {
+  std::string name;
+  ~LinkUpAtExit() { set_link_up(name, true); }
+};
+struct LinkDeletedAtExit {
+  std::string name;
+  ~LinkDeletedAtExit() {
+    if (::if_nametoindex(name.c_str()) != 0) delete_link(name);
+  }
+};
+
 #define REQUIRE_VCAN0()                                                                    \
   do {                                                                                     \
     std::string why_;                                                                      \
@@ -447,6 +460,7 @@ TEST(SocketCanKernel, TheLinkGoingDownIsReportedAndTrafficResumesWhenItComesBack
   auto tx = open_or_fail("vcan0");
   auto rx = open_or_fail("vcan0");
   ASSERT_TRUE(tx && rx);
+  const LinkUpAtExit restore{"vcan0"};
   ASSERT_EQ(set_link_up("vcan0", false), "");
   Frame in;
   EXPECT_EQ(tx->send(frame(0x500, {1})), IoStatus::kClosed);
@@ -470,6 +484,7 @@ TEST(SocketCanKernel, AnIdleSocketThroughALinkBounceSendsAndReceivesOnceItIsBack
   auto idle = open_or_fail("vcan0");
   auto peer = open_or_fail("vcan0");
   ASSERT_TRUE(idle && peer);
+  const LinkUpAtExit restore{"vcan0"};
   ASSERT_EQ(set_link_up("vcan0", false), "");
   ASSERT_EQ(set_link_up("vcan0", true), "");
   EXPECT_EQ(idle->send(frame(0x501, {1})), IoStatus::kOk) << "errno " << idle->last_errno();
@@ -485,6 +500,7 @@ TEST(SocketCanKernel, AnInterfaceThatGoesAwayClosesTheBus) {
   REQUIRE_VCAN0();
   const std::string e = create_vcan("vcan7");
   if (!e.empty()) GTEST_SKIP() << "cannot create vcan7 here: " << e;
+  const LinkDeletedAtExit remove{"vcan7"};
   ASSERT_EQ(set_link_up("vcan7", true), "");
   auto bus = open_or_fail("vcan7");
   auto peer = open_or_fail("vcan7");
