@@ -122,7 +122,8 @@ if [ ! -f "$kdir/.unpacked" ]; then
   dpkg-deb --fsys-tarfile "$kdeb" | tar -x -C "$kdir" --wildcards './boot/vmlinuz-*' './boot/config-*' \
     './lib/modules/*/modules.builtin' './lib/modules/*/kernel/net/can/*' \
     './lib/modules/*/kernel/drivers/net/can/*' \
-    2>"$work/unpack.log" || fail "cannot unpack $kdeb: $(tail -n 1 "$work/unpack.log")"
+    2>"$work/unpack.log" ||
+    { rm -f "$kdeb"; fail "cannot unpack $kdeb (removed: the next run downloads it again): $(tail -n 1 "$work/unpack.log")"; }
   touch "$kdir/.unpacked"
 fi
 vmlinuz=$(ls "$kdir"/boot/vmlinuz-* 2>/dev/null | head -n 1)
