@@ -124,6 +124,19 @@ std::string set_link_up(const std::string& name, bool up) {
   return why;
 }
 
+// `ip link set NAME mtu N` (vcan takes 16, CAN_MTU, or 72, CANFD_MTU, while it is down).
+std::string set_mtu(const std::string& name, int mtu) {
+  const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return "socket(AF_INET) failed: " + err_text(errno);
+  ifreq ifr{};
+  std::snprintf(ifr.ifr_name, IFNAMSIZ, "%s", name.c_str());
+  ifr.ifr_mtu = mtu;
+  std::string why;
+  if (::ioctl(fd, SIOCSIFMTU, &ifr) < 0) why = "SIOCSIFMTU " + name + ": " + err_text(errno);
+  ::close(fd);
+  return why;
+}
+
 // vcan0, created and brought up before any test runs (the shared socketcan_test.cpp finds it).
 class Vcan0 : public ::testing::Environment {
  public:
@@ -643,6 +656,46 @@ TEST(SocketCanKernel, TheDaqProtocolRunsBetweenTwoFilteredEnds) {
   EXPECT_EQ(daq->status().rx_frames, 2u * kCycles);
   EXPECT_EQ(stranger->receive(in, 0), IoStatus::kTimeout);
   EXPECT_EQ(stranger->status().rx_dropped, 0u);
+}
+
+TEST(SocketCanKernel, CanFdFramesNeverReachTheClassicBackend) {
+  REQUIRE_VCAN0();
+  // vcan7 as a CAN FD link (MTU 72), so vcan0 stays as the other cases expect it.
+  const std::string e = create_vcan("vcan7");
+  if (!e.empty()) GTEST_SKIP() << "cannot create vcan7 here: " << e;
+  const LinkDeletedAtExit remove{"vcan7"};
+  ASSERT_EQ(set_mtu("vcan7", CANFD_MTU), "");
+  ASSERT_EQ(set_link_up("vcan7", true), "");
+  auto bus = open_or_fail("vcan7");
+  ASSERT_TRUE(bus);
+  const int fd = ::socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC, CAN_RAW);
+  ASSERT_GE(fd, 0);
+  const int on = 1;
+  ASSERT_EQ(::setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FD_FRAMES, &on, sizeof on), 0);
+  sockaddr_can addr{};
+  addr.can_family = AF_CAN;
+  addr.can_ifindex = static_cast<int>(::if_nametoindex("vcan7"));
+  ASSERT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  canfd_frame fd_frame{};
+  fd_frame.can_id = 0x123;
+  fd_frame.len = 12;
+  fd_frame.flags = CANFD_BRS;
+  EXPECT_EQ(::write(fd, &fd_frame, sizeof fd_frame), static_cast<ssize_t>(sizeof fd_frame))
+      << err_text(errno);
+  can_frame classic{};
+  classic.can_id = 0x124;
+  classic.len = 2;
+  classic.data[0] = 0xAB;
+  EXPECT_EQ(::write(fd, &classic, sizeof classic), static_cast<ssize_t>(sizeof classic))
+      << err_text(errno);
+  ::close(fd);
+  // The backend never enables CAN_RAW_FD_FRAMES: the kernel keeps the FD frame from it, and the
+  // classic frame from the same FD-capable sender arrives as usual.
+  std::vector<Frame> got;
+  ASSERT_EQ(drain(*bus, &got), 1);
+  EXPECT_EQ(got[0].id, 0x124);
+  EXPECT_EQ(got[0].data[0], 0xAB);
+  EXPECT_EQ(bus->status().rx_invalid, 0u);
 }
 
 }  // namespace
