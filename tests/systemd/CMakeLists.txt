@@ -19,3 +19,8 @@ target_compile_definitions(systemd_notify_test PRIVATE DRIVESIM_SOURCE_DIR="${PR
                            DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(systemd_notify_test drivesim-core)
 gtest_discover_tests(systemd_notify_test DISCOVERY_TIMEOUT 30 PROPERTIES RUN_SERIAL TRUE)
+
+# The install rules of systemd/ into a temporary prefix, and the installed units verified.
+add_test(NAME systemd_units_installed
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/verify_installed.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+set_tests_properties(systemd_units_installed PROPERTIES SKIP_RETURN_CODE 77)

@@ -130,7 +130,8 @@ LaunchSpec load_launch_file(const fs::path& file, const LaunchOverrides& ov, con
   }
   if (ov.instance) spec.instance = *ov.instance;
   if (ov.log_dir) spec.log_dir = *ov.log_dir;
-  if (spec.log_dir.empty()) spec.log_dir = run_dir / "log";
+  // Default: beside the caller, one folder per instance (kept after the run, unlike run_dir).
+  if (spec.log_dir.empty()) spec.log_dir = fs::current_path() / "out" / "launch" / spec.instance;
 
   const std::map<std::string, std::string> vars = {
       {"instance", spec.instance},
@@ -161,9 +162,12 @@ LaunchSpec load_launch_file(const fs::path& file, const LaunchOverrides& ov, con
     for (std::size_t i = 0; i < words.size(); ++i) s.argv.push_back(expand(r, "command", i, words[i], vars));
     const auto prog = resolve_program(s.argv[0], ov.bin_dir);
     if (!prog) {
-      r.fail_element("command", 0, "program '" + s.argv[0] + "' not found or not executable (looked in " +
-                                       (ov.bin_dir.empty() ? std::string() : ov.bin_dir.string() + " and ") +
-                                       "$PATH)");
+      r.fail_element("command", 0,
+                     "program '" + s.argv[0] + "' not found or not executable" +
+                         (s.argv[0].find('/') != std::string::npos
+                              ? std::string()
+                              : " (looked in " + (ov.bin_dir.empty() ? std::string() : ov.bin_dir.string() + " and ") +
+                                    "$PATH)"));
     }
     s.argv[0] = prog->string();
     s.type = r.choice("type", {"simple", "notify"}, std::string("simple")) == "notify" ? ServiceType::kNotify

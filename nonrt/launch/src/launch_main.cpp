@@ -46,7 +46,8 @@ Launch file (TOML):
 
 options:
       --instance NAME   the instance, instead of [launch] instance (default "default")
-      --log-dir DIR     the log folder, instead of [launch] log_dir (default RUN_DIR/log)
+      --log-dir DIR     the log folder, instead of [launch] log_dir (default
+                        out/launch/INSTANCE in the working directory)
       --check           validate the launch file, print the start order and exit
   -q, --quiet           state changes to LOG_DIR/launch.log only
   -h, --help            this text

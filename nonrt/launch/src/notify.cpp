@@ -1,5 +1,7 @@
 #include "drivesim/launch/notify.hpp"
 
+#include <pthread.h>
+#include <sched.h>
 #include <systemd/sd-daemon.h>
 
 #include <atomic>
@@ -60,6 +62,10 @@ std::uint64_t WatchdogPinger::withheld() const { return shared_->withheld.load()
 
 void WatchdogPinger::run() {
   // Half the interval, as sd_watchdog_enabled(3) advises: one late ping is not yet a kill.
+  // A time-sharing thread even when created by a SCHED_FIFO thread (drivesim-daq's loop runs
+  // on its main thread): the pings must never compete with real-time work.
+  sched_param sp{};
+  pthread_setschedparam(pthread_self(), SCHED_OTHER, &sp);
   const auto half = interval_ / 2;
   std::uint64_t last = heartbeat_();
   auto next = std::chrono::steady_clock::now();

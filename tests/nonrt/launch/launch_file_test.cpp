@@ -69,7 +69,7 @@ restart = "always"
   EXPECT_EQ(s.services[1].type, ServiceType::kNotify);
   EXPECT_EQ(s.services[1].restart, RestartPolicy::kAlways);
   EXPECT_DOUBLE_EQ(s.services[1].watchdog_s, 2);
-  EXPECT_EQ(s.log_dir, fs::path("/run/x/log"));
+  EXPECT_EQ(s.log_dir, fs::current_path() / "out/launch/x1");
   LaunchOverrides ov;
   ov.instance = "y2";
   EXPECT_EQ(load(f, ov).services[2].argv[1], "y2");
@@ -128,6 +128,55 @@ TEST(LaunchFile, ShippedSimLaunchLoads) {
   EXPECT_EQ(order, "core rig-sim daq cab-emu cab audio ");
   EXPECT_EQ(s.services[0].type, ServiceType::kNotify);
   EXPECT_GT(s.services[0].watchdog_s, 0);
+}
+
+}  // namespace
+
+namespace {
+
+// One key of a unit file's [Service] section ("" when absent).
+std::string unit_key(const fs::path& unit, const std::string& key) {
+  std::ifstream f(unit);
+  std::string line, value;
+  while (std::getline(f, line)) {
+    if (line.rfind(key + "=", 0) == 0) value = line.substr(key.size() + 1);
+  }
+  return value;
+}
+
+double seconds_of(const std::string& v) {  // "2s", "1s", "500ms"
+  if (v.size() > 2 && v.substr(v.size() - 2) == "ms") return std::stod(v.substr(0, v.size() - 2)) / 1000;
+  return std::stod(v.substr(0, v.size() - (v.back() == 's' ? 1 : 0)));
+}
+
+// The shipped launch file and the systemd units agree on type, watchdog, restart policy and
+// delay, service by service (the launch file's services are the units' programs).
+TEST(LaunchFile, SimLaunchMirrorsTheUnits) {
+  LaunchOverrides ov;
+  ov.bin_dir = DRIVESIM_BIN_DIR;
+  for (const char* prog : {"drivesim-core", "drivesim-rig-sim", "drivesim-daq", "drivesim-cab-emu", "drivesim-cab",
+                           "drivesim-audio"}) {
+    if (!fs::exists(ov.bin_dir / prog)) GTEST_SKIP() << prog << " not built in " << ov.bin_dir;
+  }
+  const fs::path src = DRIVESIM_SOURCE_DIR;
+  const LaunchSpec s = load(src / "config/launch/sim.toml", ov);
+  for (const auto& svc : s.services) {
+    const fs::path unit = src / "systemd" / ("drivesim-" + svc.name + "@.service");
+    SCOPED_TRACE(unit.string());
+    ASSERT_TRUE(fs::exists(unit));
+    EXPECT_EQ(unit_key(unit, "Restart"), to_string(svc.restart));
+    EXPECT_DOUBLE_EQ(seconds_of(unit_key(unit, "RestartSec")), svc.restart_delay_s);
+    // drivesim-daq does not send READY=1 yet (docs/systemd.md): the launch file runs it simple
+    // until it does; its unit is already Type=notify.
+    if (svc.name == "daq" && svc.type == ServiceType::kSimple) {
+      std::printf("note: daq is type simple in the launch file, Type=%s in its unit\n",
+                  unit_key(unit, "Type").c_str());
+      continue;
+    }
+    EXPECT_EQ(unit_key(unit, "Type"), to_string(svc.type));
+    const std::string wd = unit_key(unit, "WatchdogSec");
+    EXPECT_DOUBLE_EQ(wd.empty() ? 0.0 : seconds_of(wd), svc.watchdog_s);
+  }
 }
 
 }  // namespace

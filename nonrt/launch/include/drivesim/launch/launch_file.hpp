@@ -36,7 +36,7 @@ struct ServiceSpec {
 struct LaunchSpec {
   std::filesystem::path file;
   std::string instance;
-  std::filesystem::path log_dir;
+  std::filesystem::path log_dir;  // default: ./out/launch/INSTANCE
   std::vector<ServiceSpec> services;  // in start order (dependencies first, else file order)
 };
 
