@@ -26,7 +26,8 @@ add_library(drivesim_rt STATIC runtime/src/rt_setup.cpp)
 target_include_directories(drivesim_rt PUBLIC runtime/include)
 target_link_libraries(drivesim_rt PUBLIC drivesim_config drivesim_shm Threads::Threads)
 
-add_library(drivesim_core STATIC core/src/pipeline.cpp core/src/vehicle_sim.cpp)
+add_library(drivesim_core STATIC core/src/pipeline.cpp core/src/vehicle_sim.cpp
+            core/src/control_loading.cpp)
 target_include_directories(drivesim_core PUBLIC core/include)
 target_link_libraries(drivesim_core PUBLIC drivesim_vehicle drivesim_lumped16 drivesim_multibody14 drivesim_road
                       drivesim_motion_system drivesim_config drivesim_shm)

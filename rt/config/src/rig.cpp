@@ -1,6 +1,7 @@
 #include "drivesim/config/rig.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 
 #include "drivesim/config/reader.hpp"
@@ -47,6 +48,14 @@ ThreadSpec load_thread(const std::filesystem::path& file, const std::string& thr
   return out;
 }
 
+namespace {
+std::string short_number(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", v);
+  return b;
+}
+}  // namespace
+
 std::optional<SpecViolation> check_control_loading(const ControlLoadingSpec& c) {
   const auto bad = [](std::string key, std::string rule,
                       std::optional<std::size_t> i = std::nullopt) {
@@ -62,8 +71,8 @@ std::optional<SpecViolation> check_control_loading(const ControlLoadingSpec& c) 
     if (!std::isfinite(v) || v < 0.0) return bad("speed_mps", "must be finite and ≥ 0 m/s", i);
     if (i > 0 && !(v > c.speed_mps[i - 1])) {
       return bad("speed_mps",
-                 "breakpoints must be strictly increasing (" + std::to_string(v) + " m/s after " +
-                     std::to_string(c.speed_mps[i - 1]) + " m/s)",
+                 "breakpoints must be strictly increasing (" + short_number(v) + " m/s after " +
+                     short_number(c.speed_mps[i - 1]) + " m/s)",
                  i);
     }
   }
@@ -100,7 +109,7 @@ std::optional<SpecViolation> check_control_loading(const ControlLoadingSpec& c) 
   if (!positive(c.fault_ramp_nm_per_s)) return bad("fault_ramp_nm_per_s", "must be > 0 N·m/s");
   if (c.fault_ramp_nm_per_s > c.slew_nm_per_s) {
     return bad("fault_ramp_nm_per_s", "must not exceed slew_nm_per_s (" +
-                                          std::to_string(c.slew_nm_per_s) +
+                                          short_number(c.slew_nm_per_s) +
                                           " N·m/s): the ramp to zero is the gentle one");
   }
   return std::nullopt;

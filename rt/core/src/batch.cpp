@@ -17,6 +17,7 @@ CoreModel build_core_model(const config::RigConfig& rig, const driver::Scenario*
   if (scenario) road = std::make_shared<const road::Road>(scenario->road);
   m.vehicle = load_vehicle_sim(choices.vehicle_file ? *choices.vehicle_file : rig.vehicle_file,
                                std::move(road));
+  m.vehicle.control_loading = make_control_loading_model(rig.control_loading);
   if (choices.motion && !rig.platform_file.empty()) {
     auto mc = std::make_shared<motion::MotionChainModel>(motion::load_motion_chain(rig.platform_file));
     m.vehicle.head_from_cg_m = mc->washout.head_from_cg_m;

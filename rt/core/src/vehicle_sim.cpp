@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "drivesim/config/reader.hpp"
 #include "drivesim/config/rig.hpp"
@@ -26,8 +27,7 @@ const road::Road& road_of(const VehicleSimModel& m) noexcept { return *m.road; }
 // The full models share their API shape (state vector indices 0–11, tyre outputs, driveline).
 template <class Model, class State>
 vehicle::StepStatus step_full(const Model& fm, State& l, const VehicleSimModel& m,
-                              VehicleSimState& s, const VehicleSimInput& in, double steer_rate,
-                              double dt_s) noexcept {
+                              VehicleSimState& s, const VehicleSimInput& in, double dt_s) noexcept {
   vehicle::Lumped16Inputs u;
   u.steering_wheel_angle_rad = in.steering_wheel_angle_rad;
   u.throttle = in.throttle;
@@ -39,17 +39,19 @@ vehicle::StepStatus step_full(const Model& fm, State& l, const VehicleSimModel& 
   s.distance_m += speed * dt_s;
   s.road_wheel_angle_rad =
       0.5 * (l.road_wheel_angle_rad[vehicle::kFl] + l.road_wheel_angle_rad[vehicle::kFr]);
-  // The torque the driver must hold against the tyres' moments through the rack; the cab renders
-  // its opposite.
+  // The tyres' torque on the steering wheel through the rack and the assist, as the cab renders
+  // it (+ left). At zero steering rate: friction and damping are the control loading's feel
+  // tables, not the vehicle file's column parameters (so they are not counted twice).
   vehicle::SteeringInputs si;
   si.steering_wheel_angle_rad = in.steering_wheel_angle_rad;
-  si.steering_wheel_rate_radps = std::isfinite(steer_rate) ? steer_rate : 0.0;
+  si.steering_wheel_rate_radps = 0.0;
   const auto& fl = l.tyre[vehicle::kFl];
   const auto& fr = l.tyre[vehicle::kFr];
   si.left = {fl.mz_nm, fl.fy_n, fl.fx_n};
   si.right = {fr.mz_nm, fr.fy_n, fr.fx_n};
-  s.steering_torque_nm =
-      -vehicle::steering_wheel_torque(fm.powertrain.steering, si).driver_torque_nm;
+  s.rack_torque_nm =
+      -vehicle::steering_wheel_torque(fm.powertrain.steering, si).torsion_bar_torque_nm;
+  s.speed_mps = speed;
   return st;
 }
 
@@ -125,6 +127,7 @@ VehicleSimModel load_vehicle_sim(const std::filesystem::path& vehicle_file,
 void init(const VehicleSimModel& m, VehicleSimState& s, double x_m, double y_m, double yaw_rad,
           double speed_mps, shm::GearSelector gear) {
   s = VehicleSimState{};
+  s.speed_mps = speed_mps;
   s.single_track.x_m = x_m;
   s.single_track.y_m = y_m;
   s.single_track.yaw_rad = yaw_rad;
@@ -138,18 +141,10 @@ void init(const VehicleSimModel& m, VehicleSimState& s, double x_m, double y_m, 
   }
 }
 
-vehicle::StepStatus step(const VehicleSimModel& m, VehicleSimState& s, const VehicleSimInput& in,
-                         double dt_s) noexcept {
-  // The steering-wheel rate drives the column's friction and damping in the reaction torque. A
-  // raw per-tick difference of encoder-quantised angles would flip that friction at 1 kHz, so it
-  // is low-passed (20 ms: well above the cab's encoder step, well below a driver's input).
-  const double raw_rate = (in.steering_wheel_angle_rad - s.steering_wheel_angle_rad) / dt_s;
-  if (std::isfinite(raw_rate)) {
-    const double alpha = dt_s / (0.02 + dt_s);
-    s.steering_rate_radps += alpha * (raw_rate - s.steering_rate_radps);
-  }
-  const double steer_rate = s.steering_rate_radps;
-  s.steering_wheel_angle_rad = in.steering_wheel_angle_rad;
+namespace {
+
+vehicle::StepStatus step_chassis(const VehicleSimModel& m, VehicleSimState& s,
+                                 const VehicleSimInput& in, double dt_s) noexcept {
   if (m.kind == ChassisModel::kSingleTrack) {
     vehicle::SingleTrackControls u;
     u.road_wheel_angle_rad = vehicle::road_wheel_angle(m.single_track, in.steering_wheel_angle_rad);
@@ -165,13 +160,40 @@ vehicle::StepStatus step(const VehicleSimModel& m, VehicleSimState& s, const Veh
     if (st == vehicle::StepStatus::kOk) {
       s.distance_m = s.single_track.distance_m;
       s.road_wheel_angle_rad = u.road_wheel_angle_rad;
-      s.steering_torque_nm = 0.0;  // the linear model has no tyre moments
+      // The linear model has no tyre moments: its feel is the control loading's tables alone.
+      s.rack_torque_nm = 0.0;
+      s.speed_mps = std::hypot(s.single_track.vx_mps, s.single_track.vy_mps);
     }
     return st;
   }
   return m.kind == ChassisModel::kLumped16
-             ? step_full(*m.lumped16, s.lumped16, m, s, in, steer_rate, dt_s)
-             : step_full(*m.multibody14, s.multibody14, m, s, in, steer_rate, dt_s);
+             ? step_full(*m.lumped16, s.lumped16, m, s, in, dt_s)
+             : step_full(*m.multibody14, s.multibody14, m, s, in, dt_s);
+}
+
+}  // namespace
+
+vehicle::StepStatus step(const VehicleSimModel& m, VehicleSimState& s, const VehicleSimInput& in,
+                         double dt_s) noexcept {
+  // The steering-wheel rate drives the feel's friction and damping. A raw per-tick difference of
+  // encoder-quantised angles would flip that friction at 1 kHz, so it is low-passed (20 ms: well
+  // above the cab's encoder step, well below a driver's input).
+  const double raw_rate = (in.steering_wheel_angle_rad - s.steering_wheel_angle_rad) / dt_s;
+  if (std::isfinite(raw_rate)) {
+    const double alpha = dt_s / (0.02 + dt_s);
+    s.steering_rate_radps += alpha * (raw_rate - s.steering_rate_radps);
+  }
+  s.steering_wheel_angle_rad = in.steering_wheel_angle_rad;
+  const vehicle::StepStatus st = step_chassis(m, s, in, dt_s);
+  ControlLoadingInput cl;
+  // A refused step leaves no valid tyre torque: the control loading ramps to zero (counted).
+  cl.rack_torque_nm =
+      st == vehicle::StepStatus::kOk ? s.rack_torque_nm : std::numeric_limits<double>::quiet_NaN();
+  cl.steering_wheel_angle_rad = in.steering_wheel_angle_rad;
+  cl.steering_wheel_rate_radps = s.steering_rate_radps;
+  cl.speed_mps = s.speed_mps;
+  s.steering_torque_nm = step(m.control_loading, s.control_loading, cl, dt_s);
+  return st;
 }
 
 void fill_state(const VehicleSimModel& m, const VehicleSimState& s,

@@ -21,8 +21,9 @@ struct ModelChoices {
   bool motion = true;                                 // run the motion chain if the rig has one
 };
 
-// The vehicle model on the scenario's road (flat ground without one), the motion chain from the
-// rig's platform file, the rig's timing and safe-input settings. Throws config::ConfigError.
+// The vehicle model on the scenario's road (flat ground without one) with the rig's control
+// loading ([control_loading]), the motion chain from the rig's platform file, the rig's timing and
+// safe-input settings. Throws config::ConfigError.
 CoreModel build_core_model(const config::RigConfig& rig, const driver::Scenario* scenario,
                            const ModelChoices& choices = {});
 

@@ -14,6 +14,7 @@
 #include <memory>
 #include <string>
 
+#include "drivesim/core/control_loading.hpp"
 #include "drivesim/road/road.hpp"
 #include "drivesim/shm/messages.hpp"
 #include "drivesim/vehicle/lumped16.hpp"
@@ -34,6 +35,8 @@ struct VehicleSimModel {
   // The ground under the tyres (the scenario's; flat by default).
   std::shared_ptr<const road::Road> road = std::make_shared<const road::Road>();
   Eigen::Vector3d head_from_cg_m{-0.45, 0.37, 0.60};  // the driver's head, vehicle frame [m]
+  // The steering feel and the torque command's limits (the rig file's [control_loading]).
+  ControlLoadingModel control_loading = default_control_loading_model();
 };
 
 struct VehicleSimState {
@@ -41,9 +44,12 @@ struct VehicleSimState {
   vehicle::Lumped16State lumped16;
   vehicle::Multibody14State multibody14;
   double distance_m = 0;               // path length [m]
+  double speed_mps = 0;                // speed over ground, last valid step [m/s]
   double steering_wheel_angle_rad = 0; // last input, for the steering-wheel rate [rad]
   double steering_rate_radps = 0;      // low-passed steering-wheel rate (friction, damping) [rad/s]
-  double steering_torque_nm = 0;       // reaction torque for the cab [N·m]
+  double rack_torque_nm = 0;           // tyres' torque on the wheel via the rack, + left [N·m]
+  double steering_torque_nm = 0;       // the control-loading command for the cab, + left [N·m]
+  ControlLoadingState control_loading;
   double road_wheel_angle_rad = 0;     // mean front road-wheel angle [rad]
 };
 
@@ -62,7 +68,9 @@ VehicleSimModel load_vehicle_sim(const std::filesystem::path& vehicle_file,
 void init(const VehicleSimModel& m, VehicleSimState& s, double x_m, double y_m, double yaw_rad,
           double speed_mps, shm::GearSelector gear);
 
-// One tick (rt-safe). On kNonFinite the state is unchanged (the caller makes it safe).
+// One tick (rt-safe): the chassis model, then the control loading (steering_torque_nm). On
+// kNonFinite the vehicle's state is unchanged (the caller makes it safe) and the control loading
+// counts a non-finite input and ramps its torque towards zero.
 vehicle::StepStatus step(const VehicleSimModel& m, VehicleSimState& s, const VehicleSimInput& in,
                          double dt_s) noexcept;
 
