@@ -160,6 +160,7 @@ IoStatus SocketCanBus::send(const Frame& f) noexcept {
   }
   errno_ = errno;
   ++status_.tx_dropped;
+  if (errno_ == ENXIO) gone_ = true;  // the kernel unbound the socket: its interface is gone
   if (errno_ == EAGAIN || errno_ == ENOBUFS) return IoStatus::kWouldBlock;
   if (errno_ == ENETDOWN || errno_ == ENODEV || errno_ == ENXIO) return IoStatus::kClosed;
   return IoStatus::kError;

@@ -534,7 +534,14 @@ TEST(SocketCanKernel, AnInterfaceThatGoesAwayClosesTheBus) {
   auto fresh = open_or_fail("vcan7");
   ASSERT_TRUE(fresh);
   EXPECT_EQ(fresh->send(frame(0x10, {4})), IoStatus::kOk);
-  EXPECT_EQ(delete_link("vcan7"), "");
+  // Found by send() first, the interface's removal closes receive() too.
+  auto other = open_or_fail("vcan7");
+  ASSERT_TRUE(other);
+  ASSERT_EQ(delete_link("vcan7"), "");
+  EXPECT_EQ(other->send(frame(0x10, {5})), IoStatus::kClosed);
+  EXPECT_EQ(other->last_errno(), ENXIO);
+  EXPECT_EQ(other->receive(in, 0), IoStatus::kClosed);
+  EXPECT_EQ(other->receive(in, 0), IoStatus::kClosed);
 }
 
 TEST(SocketCanKernel, OpeningSaysWhatIsWrongWithTheInterface) {
