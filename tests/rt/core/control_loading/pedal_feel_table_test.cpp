@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -109,6 +110,7 @@ TEST(PedalFeelTable, ATableTheFrameCannotCarryIsRefusedNamingThePoint) {
   const std::string progressive = error(
       "travel_m = [0.0, 0.02, 0.04, 0.06, 0.08]\nforce_n = [30, 90, 210, 450, 930]\n"
       "damping_ns_per_m = 40\nfriction_n = 6\n");
+  std::printf("progressive brake: %s\n", progressive.c_str());
   EXPECT_NE(progressive.find("cab.toml:"), std::string::npos) << progressive;
   EXPECT_NE(progressive.find("host.pedal_feel.brake.force_n["), std::string::npos) << progressive;
   EXPECT_NE(progressive.find("linear law"), std::string::npos) << progressive;
