@@ -208,11 +208,13 @@ int main(int argc, char** argv) {
     shm::TelemetrySample s;
     std::uint64_t last_lost = tap->lost();
     const std::int64_t t0 = now_ns(CLOCK_MONOTONIC);
-    std::int64_t next_progress = t0 + 1000000000, last_flush = t0;
+    std::int64_t next_progress = t0 + 1000000000;
+    std::int64_t chunk_began = t0;  // wall time of the oldest tick not yet on disk
     std::string ended = "core stopped";
     auto drain = [&] {
       bool any = false;
       while (tap->read(s)) {
+        if (!w.pending()) chunk_began = now_ns(CLOCK_MONOTONIC);
         w.write(s, tap->lost() - last_lost);
         last_lost = tap->lost();
         any = true;
@@ -232,16 +234,12 @@ int main(int argc, char** argv) {
           drain();
           break;
         }
-        // Idle (the core stalled or paused): the open chunk still reaches the disk in time.
-        if (now - last_flush >= 500000000) {
-          w.flush();
-          last_flush = now;
-        }
         timespec ts{0, 5000000};  // 5 ms: the ring holds 8 s at 1 kHz
         nanosleep(&ts, nullptr);
-      } else if (now - last_flush >= 500000000) {
-        last_flush = now;  // the writer closes chunks by log time while ticks flow
       }
+      // The writer closes a chunk every 0.5 s of log time while ticks flow; this bounds it in
+      // wall time too (a stalled core, a recorder catching up): nothing waits longer than 0.5 s.
+      if (w.pending() && now - chunk_began >= 500000000) w.flush();
       if (!quiet && now >= next_progress) {
         char line[200];
         std::snprintf(

@@ -127,6 +127,7 @@ class Writer {
   const Statistics& statistics() const noexcept { return stats_; }
   std::uint64_t bytes_written() const noexcept { return offset_; }
   bool open() const noexcept { return fd_ >= 0; }
+  bool chunk_empty() const noexcept { return chunk_.empty(); }  // nothing waiting to be written
 
  private:
   void write_raw(const void* p, std::size_t n);  // to the file, counting offset and data CRC

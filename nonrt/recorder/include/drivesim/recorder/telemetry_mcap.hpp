@@ -67,6 +67,7 @@ class TelemetryWriter {
                   mcap::Writer::Options options = {});
   void write(const shm::TelemetrySample& s, std::uint64_t lost_before);
   void flush() { w_.close_chunk(); }
+  bool pending() const noexcept { return !w_.chunk_empty(); }  // ticks not yet on disk
   // Adds the "drivesim.recording_end" metadata (counts, how it ended) and closes the file.
   void close(const std::string& how_it_ended = "closed");
 
