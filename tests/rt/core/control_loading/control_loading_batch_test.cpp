@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -126,6 +127,43 @@ TEST(ControlLoadingBatch, ATightRigLimitBoundsThePublishedTorque) {
       "limit 1.5 N·m, slew 20 N·m/s: peak |τ| %.3f N·m, peak slew %.2f N·m/s, held %.3f "
       "N·m\n",
       f.peak_nm, f.peak_slew_nm_per_s, f.steady_mean_nm);
+}
+
+}  // namespace
+
+namespace {
+
+// A refused vehicle step (here a non-finite pedal) leaves no valid tyre torque: the published
+// torque ramps to zero at the fault ramp, counted, and comes back slewed once the model runs.
+TEST(ControlLoadingVehicle, ARefusedVehicleStepRampsTheTorqueDownAndIsCounted) {
+  for (const char* vehicle : {"acura_tsx_lumped16.toml", "acura_tsx_multibody14.toml"}) {
+    const core::VehicleSimModel m =
+        core::load_vehicle_sim(kSrc / "config/vehicles" / vehicle, nullptr);
+    core::VehicleSimState s;
+    core::init(m, s, 0, 0, 0, 20.0, shm::GearSelector::kDrive);
+    core::VehicleSimInput in;
+    in.throttle = 0.2;
+    in.steering_wheel_angle_rad = 30 * kDeg;
+    for (int i = 0; i < 2000; ++i) ASSERT_EQ(core::step(m, s, in, 1e-3), vehicle::StepStatus::kOk);
+    const double held = s.steering_torque_nm;
+    EXPECT_LT(held, -1.0) << vehicle << ": a left turn pulls back right";
+    core::VehicleSimInput bad = in;
+    bad.throttle = std::numeric_limits<double>::quiet_NaN();
+    const vehicle::StepStatus st = core::step(m, s, bad, 1e-3);
+    ASSERT_NE(st, vehicle::StepStatus::kOk) << vehicle << " accepted a NaN throttle";
+    EXPECT_EQ(s.control_loading.nonfinite_inputs, 1u);
+    EXPECT_NEAR(s.steering_torque_nm - held, m.control_loading.fault_ramp_nm_per_s * 1e-3, 1e-12);
+    for (int i = 0; i < 99; ++i) core::step(m, s, bad, 1e-3);
+    EXPECT_NEAR(s.steering_torque_nm - held, 100 * m.control_loading.fault_ramp_nm_per_s * 1e-3,
+                1e-9);
+    EXPECT_EQ(s.control_loading.nonfinite_inputs, 100u);
+    std::printf("%s: refused steps ramp %.3f → %.3f N·m in 0.1 s (%.0f N·m/s), counted %llu\n",
+                vehicle, held, s.steering_torque_nm, m.control_loading.fault_ramp_nm_per_s,
+                static_cast<unsigned long long>(s.control_loading.nonfinite_inputs));
+    const double low = s.steering_torque_nm;
+    ASSERT_EQ(core::step(m, s, in, 1e-3), vehicle::StepStatus::kOk);
+    EXPECT_LE(std::abs(s.steering_torque_nm - low), m.control_loading.slew_nm_per_s * 1e-3 + 1e-12);
+  }
 }
 
 }  // namespace
