@@ -393,13 +393,15 @@ std::string schema_json(const char* title, const char* description,
     const Field& f = t.first[i];
     switch (f.kind) {
       case Kind::kF64:
-        prop(f.name, "\"type\":[\"number\",\"null\"]", f.description);  // null: NaN
+        // A single type: Foxglove's JSON Schema reader refuses a list such as
+        // ["number", "null"], so NaN (written as null) is said in the description instead.
+        prop(f.name, "\"type\":\"number\"", f.description);
         break;
       case Kind::kF64x3:
       case Kind::kF64x6: {
         const std::string n = f.kind == Kind::kF64x3 ? "3" : "6";
         prop(f.name,
-             "\"type\":\"array\",\"items\":{\"type\":[\"number\",\"null\"]},\"minItems\":" + n +
+             "\"type\":\"array\",\"items\":{\"type\":\"number\"},\"minItems\":" + n +
                  ",\"maxItems\":" + n,
              f.description);
         break;
@@ -501,15 +503,16 @@ std::string encode_gap(const Gap& g) {
 
 std::string schema_for(const std::string& topic) {
   if (topic == kTopicVehicle) {
-    return schema_json("drivesim.VehicleState",
-                       "The vehicle at the end of a core tick; SI units, ISO 8855 axes (vehicle x "
-                       "forward, y left, z up). null is a non-finite value.",
-                       table(kVehicleFields), false);
+    return schema_json(
+        "drivesim.VehicleState",
+        "The vehicle at the end of a core tick; SI units, ISO 8855 axes (vehicle x "
+        "forward, y left, z up). A number written as null is NaN; 1e999 is infinity.",
+        table(kVehicleFields), false);
   }
   if (topic == kTopicMotion) {
     return schema_json("drivesim.MotionState",
                        "The motion system at the end of a tick (washout, IK, supervisor, PID, "
-                       "DAQ feedback). null is a non-finite value.",
+                       "DAQ feedback). A number written as null is NaN; 1e999 is infinity.",
                        table(kMotionFields), true);
   }
   if (topic == kTopicInput) {

@@ -55,6 +55,39 @@ const decompressHandlers = {
 };
 const text = new TextDecoder();
 
+// The JSON Schema subset Foxglove's reader turns into a message definition (its
+// parseJsonSchema in packages/mcap-support): an object whose every property has one type name
+// (boolean, string, number, integer, object, array of one of those), or a oneOf of numeric
+// constants. Anything else (a list of types, "null") makes Foxglove refuse the channel.
+function foxgloveProblem(schema, path) {
+  if (schema.type !== "object") return `${path}: type ${JSON.stringify(schema.type)}, not "object"`;
+  for (const [name, prop] of Object.entries(schema.properties ?? {})) {
+    const at = `${path}.${name}`;
+    if (Array.isArray(prop.oneOf)) {
+      if (!prop.oneOf.every((alt) => typeof alt.const === "number")) return `${at}: oneOf`;
+      continue;
+    }
+    if (prop.type === "object") {
+      const p = foxgloveProblem(prop, at);
+      if (p) return p;
+    } else if (prop.type === "array") {
+      const it = prop.items ?? {};
+      if (!["boolean", "string", "number", "integer", "object"].includes(it.type)) {
+        return `${at}: array items of type ${JSON.stringify(it.type)}`;
+      }
+      if (it.type === "object") {
+        const p = foxgloveProblem(it, at);
+        if (p) return p;
+      }
+    } else if (!["boolean", "string", "number", "integer"].includes(prop.type)) {
+      return `${at}: type ${JSON.stringify(prop.type)}`;
+    } else if (prop.type === "string" && ![undefined, "base64"].includes(prop.contentEncoding)) {
+      return `${at}: contentEncoding ${prop.contentEncoding}`;
+    }
+  }
+  return null;
+}
+
 function checkSchemasAndChannels(schemas, channels) {
   const byTopic = new Map();
   for (const ch of channels.values()) byTopic.set(ch.topic, ch);
@@ -70,6 +103,8 @@ function checkSchemasAndChannels(schemas, channels) {
       const js = JSON.parse(text.decode(schema.data));
       check(js.type === "object" && js.title === SCHEMA_TITLES[topic], `${topic}: schema body`);
       if (topic !== GAP) check("tick" in js.properties, `${topic}: schema has no tick`);
+      const problem = foxgloveProblem(js, topic);
+      check(problem === null, `Foxglove would refuse the schema: ${problem}`);
     } catch (e) {
       check(false, `${topic}: schema is not JSON: ${e.message}`);
     }
