@@ -74,7 +74,7 @@ struct VehicleState {
   double head_fy_mps2;
   double head_fz_mps2;
   double engine_speed_radps;    // crankshaft [rad/s]; 0 for a model without an engine
-  double steering_torque_nm;    // steering-wheel reaction torque from the rack [N·m], + left
+  double steering_torque_nm;    // control-loading torque command for the cab's steering motor [N·m], + left
   double slip_ratio_max;        // largest |longitudinal slip| over the tyres [-]
   double slip_angle_max_rad;    // largest |slip angle| over the tyres [rad]
   std::uint32_t status;         // kState* bits
