@@ -253,7 +253,7 @@ std::string Reader::read(const std::function<void(const MessageView&)>& on_messa
   data_crc_ok_ = false;
 
   // One chunk: CRC of its uncompressed records, then every record inside it.
-  auto chunk = [&](Cursor c, std::uint64_t at) {
+  auto chunk = [&](Cursor c) {
     c.u64("chunk start time");
     c.u64("chunk end time");
     const std::uint64_t usize = c.u64("chunk uncompressed size");
@@ -315,7 +315,6 @@ std::string Reader::read(const std::function<void(const MessageView&)>& on_messa
       progress.last_log_time = m.log_time;
     }
     ++progress.chunks;
-    (void)at;
   };
 
   if (complete_) {
@@ -343,8 +342,7 @@ std::string Reader::read(const std::function<void(const MessageView&)>& on_messa
         if (len + kRecordPrefix != ci.chunk_length) {
           throw Error("chunk length differs from its index");
         }
-        chunk(Cursor(reinterpret_cast<const unsigned char*>(c.bytes(len, "chunk").data()), len),
-              ci.chunk_start_offset);
+        chunk(Cursor(reinterpret_cast<const unsigned char*>(c.bytes(len, "chunk").data()), len));
         progress.bytes_ok = ci.chunk_start_offset + ci.chunk_length + ci.message_index_length;
       } catch (const Error& e) {
         return error_at(ci.chunk_start_offset, e.what());
@@ -392,7 +390,7 @@ std::string Reader::read(const std::function<void(const MessageView&)>& on_messa
           metadata_.push_back(parse_metadata(r));
           break;
         case Op::kChunk:
-          chunk(r, off);
+          chunk(r);
           break;
         case Op::kMessage:
           throw Error("a message outside a chunk (this reader needs chunks)");
