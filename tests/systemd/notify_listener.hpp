@@ -79,7 +79,8 @@ class NotifyListener {
   std::optional<std::vector<std::string>> receive(std::chrono::milliseconds timeout) {
     const auto until = Clock::now() + timeout;
     for (;;) {
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now()).count();
+      const auto left =
+          std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now()).count();
       pollfd p{fd_, POLLIN, 0};
       if (::poll(&p, 1, static_cast<int>(std::max<long long>(left, 0))) <= 0) {
         if (left <= 0) return std::nullopt;

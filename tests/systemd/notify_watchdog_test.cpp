@@ -24,7 +24,9 @@ using Clock = steady_clock;
 const std::string kBin = DRIVESIM_BIN_DIR;
 const std::string kSrc = DRIVESIM_SOURCE_DIR;
 
-std::string instance_name(const char* tag) { return std::string("nw") + tag + std::to_string(::getpid()); }
+std::string instance_name(const char* tag) {
+  return std::string("nw") + tag + std::to_string(::getpid());
+}
 
 std::string slurp(const std::string& p) {
   std::ifstream f(p);
@@ -35,7 +37,13 @@ std::string slurp(const std::string& p) {
 
 std::vector<std::string> live_core(const std::string& inst) {
   // Not pinned (--cpu -1): the test shares this machine's CPUs; RT set-up may be degraded.
-  return {kBin + "/drivesim-core", "--config", kSrc + "/config/rig.toml", "--instance", inst, "--cpu", "-1"};
+  return {kBin + "/drivesim-core",
+          "--config",
+          kSrc + "/config/rig.toml",
+          "--instance",
+          inst,
+          "--cpu",
+          "-1"};
 }
 
 // Waits for READY=1, counting any pings before it; false when none came within the bound.
@@ -75,15 +83,17 @@ TEST(SystemdNotify, LiveCoreSendsReadyPingsWhileTickingAndStopping) {
       last = now;
     }
   }
-  ASSERT_FALSE(gaps_ms.empty()) << "no WATCHDOG=1 in 2 s with WATCHDOG_USEC=" << kWatchdogUs << "\n" << slurp(log);
+  ASSERT_FALSE(gaps_ms.empty()) << "no WATCHDOG=1 in 2 s with WATCHDOG_USEC=" << kWatchdogUs << "\n"
+                                << slurp(log);
   double sum = 0, mx = 0;
   for (std::size_t i = 1; i < gaps_ms.size(); ++i) {
     sum += gaps_ms[i];
     mx = std::max(mx, gaps_ms[i]);
   }
   if (gaps_ms.size() > 1) {
-    std::printf("%zu pings in 2 s; interval mean %.1f ms, max %.1f ms (half of WatchdogSec: %.0f ms)\n",
-                gaps_ms.size(), sum / static_cast<double>(gaps_ms.size() - 1), mx, kWatchdogUs / 2000.0);
+    std::printf(
+        "%zu pings in 2 s; interval mean %.1f ms, max %.1f ms (half of WatchdogSec: %.0f ms)\n",
+        gaps_ms.size(), sum / static_cast<double>(gaps_ms.size() - 1), mx, kWatchdogUs / 2000.0);
   }
 
   ::kill(nl.pid(), SIGTERM);
@@ -142,10 +152,11 @@ TEST(SystemdNotify, StoppedCoreWhosePingsStopIsKilledByTheWatchdog) {
   }
   ASSERT_TRUE(st.has_value());
   EXPECT_TRUE(WIFSIGNALED(*st) && WTERMSIG(*st) == SIGKILL);
-  std::printf("SIGSTOP → watchdog expiry %.0f ms (WatchdogSec %.0f ms, %d ping(s) already queued), then "
-              "SIGABRT, SIGKILL after %lld ms\n",
-              duration<double, std::milli>(expired_at - stopped_at).count(), kWatchdogUs / 1000.0, late_pings,
-              static_cast<long long>(kStopTimeout.count()));
+  std::printf(
+      "SIGSTOP → watchdog expiry %.0f ms (WatchdogSec %.0f ms, %d ping(s) already queued), then "
+      "SIGABRT, SIGKILL after %lld ms\n",
+      duration<double, std::milli>(expired_at - stopped_at).count(), kWatchdogUs / 1000.0,
+      late_pings, static_cast<long long>(kStopTimeout.count()));
   // The killed core's segment is left behind; a restart would replace it as stale.
   ::shm_unlink(("/drivesim." + inst + ".core").c_str());
   fs::remove(log);
@@ -156,8 +167,9 @@ TEST(SystemdNotify, SteppedCoreSendsReadyThenStopping) {
   ASSERT_TRUE(nl.ok());
   const std::string inst = instance_name("step");
   const std::string log = "/tmp/" + inst + ".log";
-  nl.spawn({kBin + "/drivesim-core", "--config", kSrc + "/config/rig.toml", "--instance", inst, "--stepped",
-            "--scenario", kSrc + "/config/scenarios/step_steer.toml", "--duration", "20", "--quiet"},
+  nl.spawn({kBin + "/drivesim-core", "--config", kSrc + "/config/rig.toml", "--instance", inst,
+            "--stepped", "--scenario", kSrc + "/config/scenarios/step_steer.toml", "--duration",
+            "20", "--quiet"},
            100000, log);
   std::vector<std::string> order;
   int pings = 0;
@@ -166,8 +178,10 @@ TEST(SystemdNotify, SteppedCoreSendsReadyThenStopping) {
     auto m = nl.receive(milliseconds(200));
     if (m) {
       for (const auto& l : *m) {
-        if (l == "WATCHDOG=1") ++pings;
-        else if (l == "READY=1" || l == "STOPPING=1") order.push_back(l);
+        if (l == "WATCHDOG=1")
+          ++pings;
+        else if (l == "READY=1" || l == "STOPPING=1")
+          order.push_back(l);
       }
     }
     if (!order.empty() && order.back() == "STOPPING=1") break;
@@ -185,8 +199,9 @@ TEST(SystemdNotify, SteppedCoreSendsReadyThenStopping) {
 TEST(SystemdNotify, CoreWithoutManagerRunsAsBefore) {
   // No $NOTIFY_SOCKET: the notify calls are no-ops and the stepped run is unchanged.
   const std::string inst = instance_name("none");
-  const std::string cmd = "env -u NOTIFY_SOCKET -u WATCHDOG_USEC " + kBin + "/drivesim-core --config " + kSrc +
-                          "/config/rig.toml --instance " + inst + " --stepped --scenario " + kSrc +
+  const std::string cmd = "env -u NOTIFY_SOCKET -u WATCHDOG_USEC " + kBin +
+                          "/drivesim-core --config " + kSrc + "/config/rig.toml --instance " +
+                          inst + " --stepped --scenario " + kSrc +
                           "/config/scenarios/step_steer.toml --duration 1 --quiet";
   EXPECT_EQ(std::system(cmd.c_str()), 0);
 }

@@ -19,18 +19,24 @@ using config::TableReader;
 const char* to_string(ServiceType t) { return t == ServiceType::kNotify ? "notify" : "simple"; }
 const char* to_string(RestartPolicy r) {
   switch (r) {
-    case RestartPolicy::kNo: return "no";
-    case RestartPolicy::kOnFailure: return "on-failure";
-    case RestartPolicy::kAlways: return "always";
+    case RestartPolicy::kNo:
+      return "no";
+    case RestartPolicy::kOnFailure:
+      return "on-failure";
+    case RestartPolicy::kAlways:
+      return "always";
   }
   return "?";
 }
 
 namespace {
 
-const std::vector<std::string> kServiceKeys = {
-    "command", "type", "watchdog_s", "ready_timeout_s", "restart", "restart_delay_s",
-    "start_limit_burst", "start_limit_interval_s", "stop_timeout_s", "after", "requires"};
+const std::vector<std::string> kServiceKeys = {"command",           "type",
+                                               "watchdog_s",        "ready_timeout_s",
+                                               "restart",           "restart_delay_s",
+                                               "start_limit_burst", "start_limit_interval_s",
+                                               "stop_timeout_s",    "after",
+                                               "requires"};
 
 bool valid_service_name(const std::string& n) {
   if (n.empty() || n.size() > 32) return false;
@@ -70,8 +76,9 @@ std::string expand(const TableReader& r, const char* key, std::size_t i, const s
       const std::string var = word.substr(p + 2, e - p - 2);
       const auto it = vars.find(var);
       if (it == vars.end()) {
-        r.fail_element(key, i, "unknown variable ${" + var +
-                                   "} (known: ${instance}, ${config}, ${log_dir}, ${run_dir})");
+        r.fail_element(key, i,
+                       "unknown variable ${" + var +
+                           "} (known: ${instance}, ${config}, ${log_dir}, ${run_dir})");
       }
       out += it->second;
       p = e + 1;
@@ -87,7 +94,8 @@ bool executable(const fs::path& p) {
   return fs::is_regular_file(p, ec) && ::access(p.c_str(), X_OK) == 0;
 }
 
-// A bare name from bin_dir (the launcher's own directory: the build tree or PREFIX/bin), else $PATH.
+// A bare name from bin_dir (the launcher's own directory: the build tree or PREFIX/bin), else
+// $PATH.
 std::optional<fs::path> resolve_program(const std::string& word, const fs::path& bin_dir) {
   if (word.find('/') != std::string::npos) {
     if (executable(word)) return fs::path(word);
@@ -107,7 +115,8 @@ std::optional<fs::path> resolve_program(const std::string& word, const fs::path&
 
 }  // namespace
 
-LaunchSpec load_launch_file(const fs::path& file, const LaunchOverrides& ov, const fs::path& run_dir) {
+LaunchSpec load_launch_file(const fs::path& file, const LaunchOverrides& ov,
+                            const fs::path& run_dir) {
   const config::Document doc = config::Document::load(file);
   TableReader root(doc);
   LaunchSpec spec;
@@ -133,11 +142,10 @@ LaunchSpec load_launch_file(const fs::path& file, const LaunchOverrides& ov, con
   // Default: beside the caller, one folder per instance (kept after the run, unlike run_dir).
   if (spec.log_dir.empty()) spec.log_dir = fs::current_path() / "out" / "launch" / spec.instance;
 
-  const std::map<std::string, std::string> vars = {
-      {"instance", spec.instance},
-      {"config", file_dir.parent_path().string()},
-      {"log_dir", fs::absolute(spec.log_dir).string()},
-      {"run_dir", run_dir.string()}};
+  const std::map<std::string, std::string> vars = {{"instance", spec.instance},
+                                                   {"config", file_dir.parent_path().string()},
+                                                   {"log_dir", fs::absolute(spec.log_dir).string()},
+                                                   {"run_dir", run_dir.string()}};
 
   TableReader services = root.table("service");
   const toml::table& services_tbl = *doc.root().get("service")->as_table();
@@ -159,27 +167,35 @@ LaunchSpec load_launch_file(const fs::path& file, const LaunchOverrides& ov, con
     s.name = name;
     s.line = tbl.source().begin.line;
     const std::vector<std::string> words = strings(r, tbl, "command", 1);
-    for (std::size_t i = 0; i < words.size(); ++i) s.argv.push_back(expand(r, "command", i, words[i], vars));
+    for (std::size_t i = 0; i < words.size(); ++i)
+      s.argv.push_back(expand(r, "command", i, words[i], vars));
     const auto prog = resolve_program(s.argv[0], ov.bin_dir);
     if (!prog) {
-      r.fail_element("command", 0,
-                     "program '" + s.argv[0] + "' not found or not executable" +
-                         (s.argv[0].find('/') != std::string::npos
-                              ? std::string()
-                              : " (looked in " + (ov.bin_dir.empty() ? std::string() : ov.bin_dir.string() + " and ") +
-                                    "$PATH)"));
+      r.fail_element(
+          "command", 0,
+          "program '" + s.argv[0] + "' not found or not executable" +
+              (s.argv[0].find('/') != std::string::npos
+                   ? std::string()
+                   : " (looked in " +
+                         (ov.bin_dir.empty() ? std::string() : ov.bin_dir.string() + " and ") +
+                         "$PATH)"));
     }
     s.argv[0] = prog->string();
-    s.type = r.choice("type", {"simple", "notify"}, std::string("simple")) == "notify" ? ServiceType::kNotify
-                                                                                    : ServiceType::kSimple;
+    s.type = r.choice("type", {"simple", "notify"}, std::string("simple")) == "notify"
+                 ? ServiceType::kNotify
+                 : ServiceType::kSimple;
     s.watchdog_s = r.number("watchdog_s", {0, 3600}, "s", 0);
-    if (s.watchdog_s > 0 && s.watchdog_s < 0.01) r.fail("watchdog_s", "must be 0 (none) or at least 0.01 s");
+    if (s.watchdog_s > 0 && s.watchdog_s < 0.01)
+      r.fail("watchdog_s", "must be 0 (none) or at least 0.01 s");
     if (s.watchdog_s > 0 && s.type != ServiceType::kNotify) {
       r.fail("watchdog_s", "a watchdog needs type = \"notify\" (the pings are notify messages)");
     }
     s.ready_timeout_s = r.number("ready_timeout_s", {0.1, 3600}, "s", 30);
-    const std::string rp = r.choice("restart", {"no", "on-failure", "always"}, std::string("on-failure"));
-    s.restart = rp == "no" ? RestartPolicy::kNo : rp == "always" ? RestartPolicy::kAlways : RestartPolicy::kOnFailure;
+    const std::string rp =
+        r.choice("restart", {"no", "on-failure", "always"}, std::string("on-failure"));
+    s.restart = rp == "no"       ? RestartPolicy::kNo
+                : rp == "always" ? RestartPolicy::kAlways
+                                 : RestartPolicy::kOnFailure;
     s.restart_delay_s = r.number("restart_delay_s", {0, 3600}, "s", 1);
     s.start_limit_burst = static_cast<int>(r.integer("start_limit_burst", 1, 1000, "starts", 5));
     s.start_limit_interval_s = r.number("start_limit_interval_s", {0, 86400}, "s", 10);
@@ -199,7 +215,8 @@ LaunchSpec load_launch_file(const fs::path& file, const LaunchOverrides& ov, con
     for (const char* key : {"after", "requires"}) {
       const auto& deps = std::string(key) == "after" ? s.after : s.requires_;
       for (std::size_t i = 0; i < deps.size(); ++i) {
-        if (!index.count(deps[i])) r.fail_element(key, i, "'" + deps[i] + "' is not a service of this file");
+        if (!index.count(deps[i]))
+          r.fail_element(key, i, "'" + deps[i] + "' is not a service of this file");
         if (deps[i] == s.name) r.fail_element(key, i, "a service cannot depend on itself");
       }
     }
@@ -226,7 +243,8 @@ LaunchSpec load_launch_file(const fs::path& file, const LaunchOverrides& ov, con
       for (std::size_t i = 0; i < in_file.size(); ++i) {
         if (!placed[i]) cycle += (cycle.empty() ? "" : ", ") + in_file[i].name;
       }
-      const auto first = static_cast<std::size_t>(std::find(placed.begin(), placed.end(), false) - placed.begin());
+      const auto first =
+          static_cast<std::size_t>(std::find(placed.begin(), placed.end(), false) - placed.begin());
       TableReader r = services.table(in_file[first].name);
       r.fail("", "dependency cycle among: " + cycle);
     }

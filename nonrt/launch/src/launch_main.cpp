@@ -90,27 +90,44 @@ int launch_main(int argc, char** argv) {
       case kInstance:
         ov.instance = optarg;
         if (!config::valid_instance_name(*ov.instance)) {
-          return usage_error("--instance: '" + *ov.instance + "' must be 1-32 characters of A-Z a-z 0-9 _ -");
+          return usage_error("--instance: '" + *ov.instance +
+                             "' must be 1-32 characters of A-Z a-z 0-9 _ -");
         }
         break;
-      case kLogDir: ov.log_dir = fs::absolute(optarg); break;
-      case kCheck: check = true; break;
-      case 'q': quiet = true; break;
-      case 'h': std::cout << kUsage; return 0;
-      case kVersionOpt: std::cout << "drivesim launch " << kVersion << "\n"; return 0;
-      case ':': return usage_error(std::string("option ") + argv[optind - 1] + " needs a value");
-      default: return usage_error(std::string("unknown option ") + argv[optind - 1]);
+      case kLogDir:
+        ov.log_dir = fs::absolute(optarg);
+        break;
+      case kCheck:
+        check = true;
+        break;
+      case 'q':
+        quiet = true;
+        break;
+      case 'h':
+        std::cout << kUsage;
+        return 0;
+      case kVersionOpt:
+        std::cout << "drivesim launch " << kVersion << "\n";
+        return 0;
+      case ':':
+        return usage_error(std::string("option ") + argv[optind - 1] + " needs a value");
+      default:
+        return usage_error(std::string("unknown option ") + argv[optind - 1]);
     }
   }
-  if (argc - optind > 1) return usage_error(std::string("unexpected argument '") + argv[optind + 1] + "'");
-  const fs::path file = optind < argc ? fs::path(argv[optind]) : config::find_shipped_file("config/launch/sim.toml");
+  if (argc - optind > 1)
+    return usage_error(std::string("unexpected argument '") + argv[optind + 1] + "'");
+  const fs::path file =
+      optind < argc ? fs::path(argv[optind]) : config::find_shipped_file("config/launch/sim.toml");
   ov.bin_dir = self_dir();
 
   // The run directory holds the notify sockets (and whatever the services put in ${run_dir}).
   const char* xdg = std::getenv("XDG_RUNTIME_DIR");
-  std::string tmpl = (xdg && *xdg ? std::string(xdg) : std::string("/tmp")) + "/drivesim-launch.XXXXXX";
+  std::string tmpl =
+      (xdg && *xdg ? std::string(xdg) : std::string("/tmp")) + "/drivesim-launch.XXXXXX";
   if (!::mkdtemp(tmpl.data())) {
-    std::cerr << "drivesim launch: cannot create a run directory " << tmpl << ": " << std::strerror(errno) << "\n";
+    std::cerr << "drivesim launch: cannot create a run directory " << tmpl << ": "
+              << std::strerror(errno) << "\n";
     return 1;
   }
   const fs::path run_dir = tmpl;

@@ -46,13 +46,20 @@ enum class State { kInactive, kStarting, kRunning, kStopping, kAutoRestart, kExi
 
 const char* to_string(State s) {
   switch (s) {
-    case State::kInactive: return "inactive";
-    case State::kStarting: return "starting";
-    case State::kRunning: return "running";
-    case State::kStopping: return "stopping";
-    case State::kAutoRestart: return "auto-restart";
-    case State::kExited: return "exited";
-    case State::kFailed: return "failed";
+    case State::kInactive:
+      return "inactive";
+    case State::kStarting:
+      return "starting";
+    case State::kRunning:
+      return "running";
+    case State::kStopping:
+      return "stopping";
+    case State::kAutoRestart:
+      return "auto-restart";
+    case State::kExited:
+      return "exited";
+    case State::kFailed:
+      return "failed";
   }
   return "?";
 }
@@ -71,12 +78,14 @@ struct Service {
   std::string failure;          // why the current run counts as failed ("" clean)
   std::uint64_t watchdog_pings = 0;
   bool sigkilled = false;
+  bool foreign_logged = false;
 };
 
 std::string timestamp() {
   const auto now = std::chrono::system_clock::now();
   const std::time_t t = std::chrono::system_clock::to_time_t(now);
-  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
+  const auto ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
   std::tm tm{};
   gmtime_r(&t, &tm);
   char buf[64];
@@ -133,12 +142,15 @@ void Supervisor::log_launch(const std::string& what) {
   launch_log_ << line << std::endl;
 }
 
-void Supervisor::log(const Service& s, const std::string& what) { log_launch(s.spec->name + ": " + what); }
+void Supervisor::log(const Service& s, const std::string& what) {
+  log_launch(s.spec->name + ": " + what);
+}
 
 void Supervisor::set_state(Service& s, State st, const std::string& detail) {
   const State old = s.state;
   s.state = st;
-  log(s, std::string(to_string(old)) + " -> " + to_string(st) + (detail.empty() ? "" : " (" + detail + ")"));
+  log(s, std::string(to_string(old)) + " -> " + to_string(st) +
+             (detail.empty() ? "" : " (" + detail + ")"));
 }
 
 Service* Supervisor::by_pid(pid_t pid) {
@@ -185,7 +197,9 @@ bool Supervisor::deps_up(const Service& s, bool* dep_failed) const {
   // `after` is ordering only: wait while the other is on its way up, not when it ended.
   for (const auto& d : s.spec->after) {
     const Service& o = *const_cast<Supervisor*>(this)->by_name(d);
-    if (o.state == State::kInactive || o.state == State::kStarting || o.state == State::kAutoRestart) up = false;
+    if (o.state == State::kInactive || o.state == State::kStarting ||
+        o.state == State::kAutoRestart)
+      up = false;
   }
   return up;
 }
@@ -193,7 +207,8 @@ bool Supervisor::deps_up(const Service& s, bool* dep_failed) const {
 void Supervisor::start(Service& s) {
   const ServiceSpec& sp = *s.spec;
   const TimePoint now = Clock::now();
-  while (!s.start_times.empty() && now - s.start_times.front() > seconds(sp.start_limit_interval_s)) {
+  while (!s.start_times.empty() &&
+         now - s.start_times.front() > seconds(sp.start_limit_interval_s)) {
     s.start_times.pop_front();
   }
   if (static_cast<int>(s.start_times.size()) >= sp.start_limit_burst) {
@@ -212,13 +227,16 @@ void Supervisor::start(Service& s) {
   }
   std::string cmdline;
   for (const auto& a : sp.argv) cmdline += (cmdline.empty() ? "" : " ") + a;
-  const std::string head = "---- " + timestamp() + " start " + std::to_string(s.starts) + ": " + cmdline + "\n";
-  if (::write(logfd, head.data(), head.size()) < 0) { /* the log is best effort */ }
+  const std::string head =
+      "---- " + timestamp() + " start " + std::to_string(s.starts) + ": " + cmdline + "\n";
+  if (::write(logfd, head.data(), head.size()) < 0) { /* the log is best effort */
+  }
 
   std::vector<char*> argv;
   for (const auto& a : sp.argv) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
-  const std::string wd_usec = std::to_string(static_cast<long long>(std::llround(sp.watchdog_s * 1e6)));
+  const std::string wd_usec =
+      std::to_string(static_cast<long long>(std::llround(sp.watchdog_s * 1e6)));
 
   const pid_t pid = ::fork();
   if (pid < 0) {
@@ -249,8 +267,10 @@ void Supervisor::start(Service& s) {
     sigemptyset(&none);
     ::sigprocmask(SIG_SETMASK, &none, nullptr);
     ::execv(argv[0], argv.data());
-    const std::string msg = std::string("drivesim launch: exec ") + argv[0] + ": " + std::strerror(errno) + "\n";
-    if (::write(STDERR_FILENO, msg.data(), msg.size()) < 0) { /* nothing left to tell */ }
+    const std::string msg =
+        std::string("drivesim launch: exec ") + argv[0] + ": " + std::strerror(errno) + "\n";
+    if (::write(STDERR_FILENO, msg.data(), msg.size()) < 0) { /* nothing left to tell */
+    }
     ::_exit(127);
   }
   ::close(logfd);
@@ -259,13 +279,14 @@ void Supervisor::start(Service& s) {
   s.failure.clear();
   s.stop_requested = false;
   s.sigkilled = false;
+  s.foreign_logged = false;
   s.watchdog_pings = 0;
   s.watchdog_deadline = s.kill_deadline = s.restart_at = kNever;
   const std::string detail = "pid " + std::to_string(pid) + ", start " + std::to_string(s.starts);
   if (sp.type == ServiceType::kNotify) {
+    // Start-up is bounded by the ready timeout; the watchdog starts with READY=1 ("activated
+    // when the start-up is completed", systemd.service(5)).
     s.ready_deadline = now + seconds(sp.ready_timeout_s);
-    // As systemd, the watchdog runs from the start; READY=1 and each WATCHDOG=1 re-arm it.
-    if (sp.watchdog_s > 0) s.watchdog_deadline = now + seconds(sp.watchdog_s);
     set_state(s, State::kStarting, detail);
   } else {
     s.ready_deadline = kNever;
@@ -280,8 +301,10 @@ void Supervisor::kill_for_failure(Service& s, const std::string& why, int sig) {
   set_state(s, State::kStopping, why + ", sending SIG" + std::string(sigabbrev_np(sig)));
   // SIGABRT (systemd's WatchdogSignal=) goes to the main process only, so it can dump core;
   // SIGTERM to the whole group. Either way SIGKILL to the group after the stop timeout.
-  if (sig == SIGABRT) ::kill(s.pid, sig);
-  else ::kill(-s.pid, sig);
+  if (sig == SIGABRT)
+    ::kill(s.pid, sig);
+  else
+    ::kill(-s.pid, sig);
   s.kill_deadline = Clock::now() + seconds(s.spec->stop_timeout_s);
 }
 
@@ -289,10 +312,12 @@ void Supervisor::begin_stop(Service& s) {
   if (s.pid > 0) {
     s.stop_requested = true;
     s.watchdog_deadline = s.ready_deadline = kNever;
-    if (s.state != State::kStopping) set_state(s, State::kStopping, "stop requested, sending SIGTERM");
+    if (s.state != State::kStopping)
+      set_state(s, State::kStopping, "stop requested, sending SIGTERM");
     ::kill(-s.pid, SIGTERM);
     s.kill_deadline = Clock::now() + seconds(s.spec->stop_timeout_s);
-  } else if (s.state != State::kInactive && s.state != State::kExited && s.state != State::kFailed) {
+  } else if (s.state != State::kInactive && s.state != State::kExited &&
+             s.state != State::kFailed) {
     s.restart_at = kNever;
     set_state(s, State::kInactive, "stopped");
   }
@@ -311,12 +336,15 @@ void Supervisor::on_exit(Service& s, int status) {
   const bool clean = WIFEXITED(status) && WEXITSTATUS(status) == 0 && s.failure.empty();
   if (s.failure.empty() && !clean) s.failure = how;
   const ServiceSpec& sp = *s.spec;
-  const bool restart = sp.restart == RestartPolicy::kAlways || (sp.restart == RestartPolicy::kOnFailure && !clean);
-  const std::string detail = clean ? how : "failed: " + s.failure + (s.failure == how ? "" : ", " + how);
+  const bool restart =
+      sp.restart == RestartPolicy::kAlways || (sp.restart == RestartPolicy::kOnFailure && !clean);
+  const std::string detail =
+      clean ? how : "failed: " + s.failure + (s.failure == how ? "" : ", " + how);
   if (restart) {
     s.restart_at = Clock::now() + seconds(sp.restart_delay_s);
     std::ostringstream os;
-    os << detail << "; restart in " << sp.restart_delay_s << " s (restart = " << to_string(sp.restart) << ")";
+    os << detail << "; restart in " << sp.restart_delay_s
+       << " s (restart = " << to_string(sp.restart) << ")";
     set_state(s, State::kAutoRestart, os.str());
   } else {
     set_state(s, clean ? State::kExited : State::kFailed, detail);
@@ -345,8 +373,12 @@ void Supervisor::on_notify(Service& s) {
       }
     }
     if (s.pid == 0 || sender != s.pid) {
-      log(s, "notify message from pid " + std::to_string(sender) + " ignored (not the main pid " +
-                 std::to_string(s.pid) + ")");
+      // Said once per run: a wrapper's child pinging would otherwise fill the log.
+      if (!s.foreign_logged) {
+        log(s, "notify message from pid " + std::to_string(sender) + " ignored (not the main pid " +
+                   std::to_string(s.pid) + "; NotifyAccess=main)");
+        s.foreign_logged = true;
+      }
       continue;
     }
     std::istringstream lines{std::string(buf, static_cast<std::size_t>(n))};
@@ -359,9 +391,12 @@ void Supervisor::on_notify(Service& s) {
         if (s.state == State::kStarting) set_state(s, State::kRunning, "READY=1");
       } else if (line == "WATCHDOG=1") {
         ++s.watchdog_pings;
-        if (s.spec->watchdog_s > 0 && s.state != State::kStopping) s.watchdog_deadline = now + seconds(s.spec->watchdog_s);
+        if (s.spec->watchdog_s > 0 && s.state == State::kRunning) {
+          s.watchdog_deadline = now + seconds(s.spec->watchdog_s);
+        }
       } else if (line == "WATCHDOG=trigger") {
-        if (s.state != State::kStopping) kill_for_failure(s, "watchdog triggered by the service", SIGABRT);
+        if (s.state != State::kStopping)
+          kill_for_failure(s, "watchdog triggered by the service", SIGABRT);
       } else if (line == "STOPPING=1") {
         s.watchdog_deadline = kNever;
         if (s.state != State::kStopping) set_state(s, State::kStopping, "STOPPING=1");
@@ -375,7 +410,8 @@ void Supervisor::on_notify(Service& s) {
 void Supervisor::on_timers(TimePoint now) {
   for (auto& s : svcs_) {
     if (s.pid > 0 && now >= s.kill_deadline && !s.sigkilled) {
-      log(s, "still running " + std::to_string(s.spec->stop_timeout_s) + " s after the stop signal, sending SIGKILL");
+      log(s, "still running " + std::to_string(s.spec->stop_timeout_s) +
+                 " s after the stop signal, sending SIGKILL");
       ::kill(-s.pid, SIGKILL);
       ::kill(s.pid, SIGKILL);
       s.sigkilled = true;
@@ -383,8 +419,8 @@ void Supervisor::on_timers(TimePoint now) {
     }
     if (s.pid > 0 && now >= s.watchdog_deadline) {
       std::ostringstream os;
-      os << "watchdog timeout: no WATCHDOG=1 for " << s.spec->watchdog_s << " s (" << s.watchdog_pings
-         << " pings this run)";
+      os << "watchdog timeout: no WATCHDOG=1 for " << s.spec->watchdog_s << " s ("
+         << s.watchdog_pings << " pings this run)";
       kill_for_failure(s, os.str(), SIGABRT);
     }
     if (s.pid > 0 && now >= s.ready_deadline) {
@@ -395,8 +431,10 @@ void Supervisor::on_timers(TimePoint now) {
     if (s.state == State::kAutoRestart && now >= s.restart_at && !shutting_down_) {
       s.restart_at = kNever;
       bool dep_failed = false;
-      if (deps_up(s, &dep_failed)) start(s);
-      else set_state(s, State::kInactive, "restart waits for its dependencies");
+      if (deps_up(s, &dep_failed))
+        start(s);
+      else
+        set_state(s, State::kInactive, "restart waits for its dependencies");
     }
   }
 }
@@ -409,8 +447,8 @@ void Supervisor::step_shutdown() {
       if (!s.stop_requested) begin_stop(s);
       return;
     }
-    if (s.state == State::kAutoRestart || s.state == State::kStarting || s.state == State::kRunning ||
-        s.state == State::kStopping) {
+    if (s.state == State::kAutoRestart || s.state == State::kStarting ||
+        s.state == State::kRunning || s.state == State::kStopping) {
       begin_stop(s);
     }
   }
@@ -426,7 +464,9 @@ bool Supervisor::all_settled() const {
 int Supervisor::run() {
   std::error_code ec;
   fs::create_directories(spec_.log_dir, ec);
-  if (ec) throw std::runtime_error("cannot create the log directory " + spec_.log_dir.string() + ": " + ec.message());
+  if (ec)
+    throw std::runtime_error("cannot create the log directory " + spec_.log_dir.string() + ": " +
+                             ec.message());
   launch_log_.open(spec_.log_dir / "launch.log", std::ios::app);
   // Orphans of a service (a daemon's grandchildren) come back to us to be reaped.
   ::prctl(PR_SET_CHILD_SUBREAPER, 1);
@@ -448,8 +488,8 @@ int Supervisor::run() {
     open_socket(svcs_[i]);
     order += (order.empty() ? "" : ", ") + spec_.services[i].name;
   }
-  log_launch("launch " + spec_.file.string() + ", instance " + spec_.instance + ": " + order + "; logs in " +
-             spec_.log_dir.string());
+  log_launch("launch " + spec_.file.string() + ", instance " + spec_.instance + ": " + order +
+             "; logs in " + spec_.log_dir.string());
 
   bool any_failed = false;
   bool by_signal = false;
@@ -459,10 +499,13 @@ int Supervisor::run() {
         if (s.state != State::kInactive) continue;
         bool dep_failed = false;
         const bool up = deps_up(s, &dep_failed);
-        if (dep_failed) set_state(s, State::kFailed, "a service it requires failed or ended");
-        else if (up) start(s);
+        if (dep_failed)
+          set_state(s, State::kFailed, "a service it requires failed or ended");
+        else if (up)
+          start(s);
       }
-      const bool all_up = std::all_of(svcs_.begin(), svcs_.end(), [](const Service& s) { return s.state == State::kRunning; });
+      const bool all_up = std::all_of(svcs_.begin(), svcs_.end(),
+                                      [](const Service& s) { return s.state == State::kRunning; });
       if (all_up && !all_ready_sent_) {
         all_ready_sent_ = true;
         log_launch("all services up");
@@ -475,19 +518,23 @@ int Supervisor::run() {
 
     TimePoint next = kNever;
     for (const auto& s : svcs_) {
-      if (s.pid > 0) next = std::min({next, s.ready_deadline, s.watchdog_deadline, s.sigkilled ? kNever : s.kill_deadline});
+      if (s.pid > 0)
+        next = std::min(
+            {next, s.ready_deadline, s.watchdog_deadline, s.sigkilled ? kNever : s.kill_deadline});
       if (s.state == State::kAutoRestart) next = std::min(next, s.restart_at);
     }
     int timeout_ms = -1;
     if (next != kNever) {
-      const auto d = std::chrono::duration_cast<std::chrono::milliseconds>(next - Clock::now()).count() + 1;
+      const auto d =
+          std::chrono::duration_cast<std::chrono::milliseconds>(next - Clock::now()).count() + 1;
       timeout_ms = static_cast<int>(std::clamp<long long>(d, 0, 60000));
     }
     std::vector<pollfd> pfds;
     pfds.push_back({sfd_, POLLIN, 0});
     for (const auto& s : svcs_) pfds.push_back({s.notify_fd, POLLIN, 0});
     const int pr = ::poll(pfds.data(), pfds.size(), timeout_ms);
-    if (pr < 0 && errno != EINTR) throw std::runtime_error(std::string("poll: ") + std::strerror(errno));
+    if (pr < 0 && errno != EINTR)
+      throw std::runtime_error(std::string("poll: ") + std::strerror(errno));
     // Notify messages first: a READY=1 or a last ping sent just before an exit counts.
     for (std::size_t i = 0; i < svcs_.size(); ++i) {
       if (pfds[i + 1].revents & POLLIN) on_notify(svcs_[i]);

@@ -306,7 +306,8 @@ int run(const Options& opt) {
       std::optional<nonrt::TelemetryCsv> csv;
       if (opt.telemetry_csv) csv.emplace(*opt.telemetry_csv);
       // The watchdog follows the batch's tick counter as it would the live loop's.
-      notify::WatchdogPinger pinger([&cs] { return cs.status.ticks.load(std::memory_order_relaxed); });
+      notify::WatchdogPinger pinger(
+          [&cs] { return cs.status.ticks.load(std::memory_order_relaxed); });
       notify::ready("stepped run of " + scenario->name);
       const core::BatchResult br = core::run_batch(
           *pipe, cs, *scenario, duration, g_stop,
@@ -387,9 +388,11 @@ int run(const Options& opt) {
            ++i) {
         ::usleep(1000);
       }
-      notify::WatchdogPinger pinger([&cs] { return cs.status.ticks.load(std::memory_order_relaxed); });
+      notify::WatchdogPinger pinger(
+          [&cs] { return cs.status.ticks.load(std::memory_order_relaxed); });
       if (cs.status.ticks.load(std::memory_order_relaxed) > 0) {
-        notify::ready("running instance " + cfg.instance + (rt_ok ? "" : " (degraded: not real-time)"));
+        notify::ready("running instance " + cfg.instance +
+                      (rt_ok ? "" : " (degraded: not real-time)"));
       }
 
       // Main thread: wait for a signal or the duration, then stop the loop at a tick boundary.

@@ -1,13 +1,14 @@
 // The launch file: start order from the dependencies, variables, and each rule broken refused
 // with the file, line and field named.
 
+#include "drivesim/launch/launch_file.hpp"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
 
 #include "drivesim/config/reader.hpp"
-#include "drivesim/launch/launch_file.hpp"
 
 namespace {
 
@@ -29,7 +30,9 @@ struct TempDir {
   }
 };
 
-LaunchSpec load(const fs::path& f, LaunchOverrides ov = {}) { return load_launch_file(f, ov, "/run/x"); }
+LaunchSpec load(const fs::path& f, LaunchOverrides ov = {}) {
+  return load_launch_file(f, ov, "/run/x");
+}
 
 std::string error_of(const fs::path& f) {
   try {
@@ -84,23 +87,28 @@ struct BadCase {
 
 TEST(LaunchFile, EachBrokenRuleNamesFileLineAndField) {
   const BadCase cases[] = {
-      {"[service.a]\ncommand = [\"/bin/true\"]\nrestrat = \"no\"\n", "test.toml:3", "service.a.restrat", "unknown key"},
-      {"[service.a]\ncommand = [\"/bin/true\"]\ntype = \"forking\"\n", "test.toml:3", "service.a.type", "forking"},
-      {"[service.a]\ncommand = [\"/bin/true\"]\nrequires = [\"b\"]\n", "test.toml:3", "service.a.requires[0]",
-       "not a service of this file"},
-      {"[service.a]\ncommand = [\"/bin/true\"]\nafter = [\"b\"]\n[service.b]\ncommand = [\"/bin/true\"]\nafter = [\"a\"]\n",
+      {"[service.a]\ncommand = [\"/bin/true\"]\nrestrat = \"no\"\n", "test.toml:3",
+       "service.a.restrat", "unknown key"},
+      {"[service.a]\ncommand = [\"/bin/true\"]\ntype = \"forking\"\n", "test.toml:3",
+       "service.a.type", "forking"},
+      {"[service.a]\ncommand = [\"/bin/true\"]\nrequires = [\"b\"]\n", "test.toml:3",
+       "service.a.requires[0]", "not a service of this file"},
+      {"[service.a]\ncommand = [\"/bin/true\"]\nafter = [\"b\"]\n[service.b]\ncommand = "
+       "[\"/bin/true\"]\nafter = [\"a\"]\n",
        "test.toml:", "service.a", "dependency cycle among: a, b"},
-      {"[service.a]\ncommand = [\"/nonexistent/prog\"]\n", "test.toml:2", "service.a.command[0]", "not found"},
-      {"[service.a]\ncommand = [\"/bin/true\"]\nwatchdog_s = 1\n", "test.toml:3", "service.a.watchdog_s",
-       "needs type = \"notify\""},
-      {"[service.a]\ncommand = [\"/bin/true\", \"${foo}\"]\n", "test.toml:2", "service.a.command[1]",
-       "unknown variable ${foo}"},
+      {"[service.a]\ncommand = [\"/nonexistent/prog\"]\n", "test.toml:2", "service.a.command[0]",
+       "not found"},
+      {"[service.a]\ncommand = [\"/bin/true\"]\nwatchdog_s = 1\n", "test.toml:3",
+       "service.a.watchdog_s", "needs type = \"notify\""},
+      {"[service.a]\ncommand = [\"/bin/true\", \"${foo}\"]\n", "test.toml:2",
+       "service.a.command[1]", "unknown variable ${foo}"},
       {"[service.a]\ncommand = []\n", "test.toml:2", "service.a.command", "at least 1"},
-      {"[service.a]\ncommand = [\"/bin/true\"]\nrestart_delay_s = -1\n", "test.toml:3", "service.a.restart_delay_s",
-       ""},
-      {"[service.a]\ncommand = [\"/bin/true\"]\nstart_limit_burst = 0\n", "test.toml:3", "service.a.start_limit_burst",
-       ""},
-      {"[launch]\ninstance = \"a b\"\n[service.a]\ncommand = [\"/bin/true\"]\n", "test.toml:2", "launch.instance", ""},
+      {"[service.a]\ncommand = [\"/bin/true\"]\nrestart_delay_s = -1\n", "test.toml:3",
+       "service.a.restart_delay_s", ""},
+      {"[service.a]\ncommand = [\"/bin/true\"]\nstart_limit_burst = 0\n", "test.toml:3",
+       "service.a.start_limit_burst", ""},
+      {"[launch]\ninstance = \"a b\"\n[service.a]\ncommand = [\"/bin/true\"]\n", "test.toml:2",
+       "launch.instance", ""},
       {"[launch]\n", "test.toml", "service", ""},
   };
   for (const auto& c : cases) {
@@ -118,8 +126,8 @@ TEST(LaunchFile, ShippedSimLaunchLoads) {
   LaunchOverrides ov;
   ov.bin_dir = DRIVESIM_BIN_DIR;
   const fs::path f = fs::path(DRIVESIM_SOURCE_DIR) / "config/launch/sim.toml";
-  for (const char* prog : {"drivesim-core", "drivesim-rig-sim", "drivesim-daq", "drivesim-cab-emu", "drivesim-cab",
-                           "drivesim-audio"}) {
+  for (const char* prog : {"drivesim-core", "drivesim-rig-sim", "drivesim-daq", "drivesim-cab-emu",
+                           "drivesim-cab", "drivesim-audio"}) {
     if (!fs::exists(ov.bin_dir / prog)) GTEST_SKIP() << prog << " not built in " << ov.bin_dir;
   }
   const LaunchSpec s = load(f, ov);
@@ -145,7 +153,8 @@ std::string unit_key(const fs::path& unit, const std::string& key) {
 }
 
 double seconds_of(const std::string& v) {  // "2s", "1s", "500ms"
-  if (v.size() > 2 && v.substr(v.size() - 2) == "ms") return std::stod(v.substr(0, v.size() - 2)) / 1000;
+  if (v.size() > 2 && v.substr(v.size() - 2) == "ms")
+    return std::stod(v.substr(0, v.size() - 2)) / 1000;
   return std::stod(v.substr(0, v.size() - (v.back() == 's' ? 1 : 0)));
 }
 
@@ -154,8 +163,8 @@ double seconds_of(const std::string& v) {  // "2s", "1s", "500ms"
 TEST(LaunchFile, SimLaunchMirrorsTheUnits) {
   LaunchOverrides ov;
   ov.bin_dir = DRIVESIM_BIN_DIR;
-  for (const char* prog : {"drivesim-core", "drivesim-rig-sim", "drivesim-daq", "drivesim-cab-emu", "drivesim-cab",
-                           "drivesim-audio"}) {
+  for (const char* prog : {"drivesim-core", "drivesim-rig-sim", "drivesim-daq", "drivesim-cab-emu",
+                           "drivesim-cab", "drivesim-audio"}) {
     if (!fs::exists(ov.bin_dir / prog)) GTEST_SKIP() << prog << " not built in " << ov.bin_dir;
   }
   const fs::path src = DRIVESIM_SOURCE_DIR;

@@ -4,8 +4,8 @@
 // refused naming file, line and field; a crashing service runs into its start limit. The
 // launcher's timestamped state lines are what is checked (events and their order, never times).
 
-#include <gtest/gtest.h>
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/mman.h>
 #include <sys/wait.h>
@@ -47,8 +47,10 @@ class Launcher {
       ::waitpid(pid_, nullptr, 0);
     }
     ::shm_unlink(("/drivesim." + instance_ + ".core").c_str());
-    if (!::testing::Test::HasFailure()) fs::remove_all(dir_);
-    else std::printf("kept %s for inspection\n", dir_.c_str());
+    if (!::testing::Test::HasFailure())
+      fs::remove_all(dir_);
+    else
+      std::printf("kept %s for inspection\n", dir_.c_str());
   }
   fs::path file() const { return dir_ / "config/launch/test.toml"; }
   fs::path out() const { return dir_ / "launch.out"; }
@@ -62,13 +64,15 @@ class Launcher {
       const int fd = ::open(out().c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
       ::dup2(fd, 1);
       ::dup2(fd, 2);
-      ::execl((kBin + "/drivesim-launch").c_str(), "drivesim-launch", "--instance", instance_.c_str(),
-              "--log-dir", logs().c_str(), file().c_str(), static_cast<char*>(nullptr));
+      ::execl((kBin + "/drivesim-launch").c_str(), "drivesim-launch", "--instance",
+              instance_.c_str(), "--log-dir", logs().c_str(), file().c_str(),
+              static_cast<char*>(nullptr));
       ::_exit(127);
     }
   }
   // Waits (bounded) for a line matching re after position *from; returns its match.
-  std::optional<std::smatch> await(const std::string& re, std::size_t* from, seconds bound = seconds(60)) {
+  std::optional<std::smatch> await(const std::string& re, std::size_t* from,
+                                   seconds bound = seconds(60)) {
     const std::regex r(re);
     const auto until = steady_clock::now() + bound;
     while (steady_clock::now() < until) {
@@ -124,7 +128,8 @@ TEST(Launch, StoppedCoreIsKilledByTheWatchdogAndRestartedThenAllStopInReverseOrd
 stop_timeout_s = 1
 
 [service.core]
-command = [")" + kBin + R"(/drivesim-core", "--config", ")" + kSrc + R"(/config/rig.toml",
+command = [")" +
+          kBin + R"(/drivesim-core", "--config", ")" + kSrc + R"(/config/rig.toml",
            "--instance", "${instance}", "--cpu", "-1"]
 type = "notify"
 watchdog_s = 1
@@ -133,7 +138,8 @@ restart = "on-failure"
 restart_delay_s = 0.5
 
 [service.audio]
-command = [")" + kBin + R"(/drivesim-audio", "--live", "--instance", "${instance}", "--wait", "30",
+command = [")" +
+          kBin + R"(/drivesim-audio", "--live", "--instance", "${instance}", "--wait", "30",
            "--out", "${log_dir}/audio.wav", "--quiet"]
 requires = ["core"]
 restart = "always"
@@ -151,14 +157,19 @@ start_limit_burst = 20
   ASSERT_TRUE(l.await(R"(audio: inactive -> starting)", &audio_at)) << l.text();
   ASSERT_TRUE(l.await(R"(all services up)", &at)) << l.text();
   const std::string before = l.text();
-  EXPECT_LT(before.find("core: starting -> running (READY=1)"), before.find("audio: inactive -> starting"));
+  EXPECT_LT(before.find("core: starting -> running (READY=1)"),
+            before.find("audio: inactive -> starting"));
 
   // Stop the core: no more pings; the launcher's watchdog kills it and restarts it.
   ASSERT_EQ(::kill(core1, SIGSTOP), 0);
-  ASSERT_TRUE(l.await(R"(core: running -> stopping \(watchdog timeout: no WATCHDOG=1 for 1 s .*sending SIGABRT\))", &at))
+  ASSERT_TRUE(l.await(
+      R"(core: running -> stopping \(watchdog timeout: no WATCHDOG=1 for 1 s .*sending SIGABRT\))",
+      &at))
       << l.text();
   ASSERT_TRUE(l.await(R"(core: still running .* sending SIGKILL)", &at)) << l.text();
-  ASSERT_TRUE(l.await(R"(core: stopping -> auto-restart \(failed: watchdog timeout.*killed by SIGKILL; restart in 0.5 s)", &at))
+  ASSERT_TRUE(l.await(
+      R"(core: stopping -> auto-restart \(failed: watchdog timeout.*killed by SIGKILL; restart in 0.5 s)",
+      &at))
       << l.text();
   auto restarted = l.await(R"(core: auto-restart -> starting \(pid (\d+), start 2\))", &at);
   ASSERT_TRUE(restarted) << l.text();
@@ -181,7 +192,8 @@ start_limit_burst = 20
   EXPECT_LT(audio_stop, core_stop) << all;
   EXPECT_NE(tail.find("all services stopped"), std::string::npos) << all;
   // Timestamps on every state line, logs in the folder.
-  EXPECT_TRUE(std::regex_search(all, std::regex(R"(\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z core: )")));
+  EXPECT_TRUE(
+      std::regex_search(all, std::regex(R"(\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z core: )")));
   EXPECT_NE(slurp(l.logs() / "core.log").find("---- "), std::string::npos);
   EXPECT_NE(slurp(l.logs() / "core.log").find("start 2"), std::string::npos);
   EXPECT_TRUE(fs::exists(l.logs() / "audio.log"));
@@ -207,12 +219,15 @@ start_limit_interval_s = 60
   EXPECT_NE(t.find("start 3)"), std::string::npos) << t;
   EXPECT_EQ(t.find("start 4)"), std::string::npos) << t;
   EXPECT_NE(t.find("failed: exit status 3; restart in 0 s"), std::string::npos) << t;
-  EXPECT_NE(t.find("crash: auto-restart -> failed (start limit hit: 3 starts within 60 s)"), std::string::npos) << t;
+  EXPECT_NE(t.find("crash: auto-restart -> failed (start limit hit: 3 starts within 60 s)"),
+            std::string::npos)
+      << t;
 }
 
 TEST(Launch, BadLaunchFileIsRefusedNamingFileLineAndField) {
   Launcher l("bad");
-  l.write("[service.core]\ncommand = [\"/bin/true\"]\ntype = \"notify\"\nrestart = \"sometimes\"\n");
+  l.write(
+      "[service.core]\ncommand = [\"/bin/true\"]\ntype = \"notify\"\nrestart = \"sometimes\"\n");
   l.start();
   const auto st = l.wait_exit(seconds(30));
   ASSERT_TRUE(st);
@@ -239,8 +254,12 @@ stop_timeout_s = 1
   ASSERT_TRUE(st) << l.text();
   EXPECT_TRUE(WIFEXITED(*st) && WEXITSTATUS(*st) == 1) << l.text();
   const std::string t = l.text();
-  EXPECT_NE(t.find("silent: starting -> stopping (no READY=1 within 0.5 s, sending SIGTERM)"), std::string::npos) << t;
-  EXPECT_NE(t.find("silent: stopping -> failed (failed: no READY=1 within 0.5 s, killed by SIGTERM)"), std::string::npos)
+  EXPECT_NE(t.find("silent: starting -> stopping (no READY=1 within 0.5 s, sending SIGTERM)"),
+            std::string::npos)
+      << t;
+  EXPECT_NE(
+      t.find("silent: stopping -> failed (failed: no READY=1 within 0.5 s, killed by SIGTERM)"),
+      std::string::npos)
       << t;
 }
 

@@ -2,13 +2,14 @@
 // pinger's rule: pings while the heartbeat advances, none while it stalls. No timing asserted:
 // the counts compared are of events, and the waits are bounds.
 
+#include "drivesim/launch/notify.hpp"
+
 #include <gtest/gtest.h>
 #include <stdlib.h>
 
 #include <atomic>
 #include <thread>
 
-#include "drivesim/launch/notify.hpp"
 #include "notify_listener.hpp"
 
 namespace {
@@ -101,7 +102,8 @@ TEST(Notify, PingerPingsOnlyWhileTheHeartbeatAdvances) {
   // already queued; after draining them, no more come however long the stall.
   beating = false;
   const std::uint64_t withheld0 = pinger.withheld();
-  for (int i = 0; i < 500 && pinger.withheld() == withheld0; ++i) std::this_thread::sleep_for(milliseconds(10));
+  for (int i = 0; i < 500 && pinger.withheld() == withheld0; ++i)
+    std::this_thread::sleep_for(milliseconds(10));
   ASSERT_GT(pinger.withheld(), withheld0);
   drain_pings(nl, milliseconds(0));
   const std::uint64_t sent_before = pinger.pings();

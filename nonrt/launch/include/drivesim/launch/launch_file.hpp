@@ -21,22 +21,23 @@ struct ServiceSpec {
   std::string name;
   std::vector<std::string> argv;  // argv[0] resolved to an executable path
   ServiceType type = ServiceType::kSimple;
-  double watchdog_s = 0;          // notify only: WatchdogSec= (0: none) [s]
-  double ready_timeout_s = 30;    // notify only: READY=1 within this, else killed (TimeoutStartSec=) [s]
+  double watchdog_s = 0;  // notify only: WatchdogSec= (0: none) [s]
+  double ready_timeout_s =
+      30;  // notify only: READY=1 within this, else killed (TimeoutStartSec=) [s]
   RestartPolicy restart = RestartPolicy::kOnFailure;
-  double restart_delay_s = 1;     // RestartSec= [s]
-  int start_limit_burst = 5;      // StartLimitBurst=: at most this many starts …
+  double restart_delay_s = 1;          // RestartSec= [s]
+  int start_limit_burst = 5;           // StartLimitBurst=: at most this many starts …
   double start_limit_interval_s = 10;  // … within this window (StartLimitIntervalSec=) [s]
-  double stop_timeout_s = 5;      // SIGTERM (or the watchdog's SIGABRT) → SIGKILL after this [s]
-  std::vector<std::string> after;     // ordering only
+  double stop_timeout_s = 5;       // SIGTERM (or the watchdog's SIGABRT) → SIGKILL after this [s]
+  std::vector<std::string> after;  // ordering only
   std::vector<std::string> requires_;  // ordering and requirement (`requires`)
-  int line = 0;                   // of its table in the file, for messages
+  int line = 0;                        // of its table in the file, for messages
 };
 
 struct LaunchSpec {
   std::filesystem::path file;
   std::string instance;
-  std::filesystem::path log_dir;  // default: ./out/launch/INSTANCE
+  std::filesystem::path log_dir;      // default: ./out/launch/INSTANCE
   std::vector<ServiceSpec> services;  // in start order (dependencies first, else file order)
 };
 
