@@ -127,8 +127,9 @@ int run_bridge(const Options& o) {
   if (!o.quiet) {
     std::cerr << "drivesim-bridge: DDS domain " << o.domain << " with "
               << part.config().file.string() << " (shared memory "
-              << (part.config().shared_memory ? (w_veh.shared_memory() ? "on" : "asked for, NOT available")
-                                               : "off")
+              << (part.config().shared_memory
+                      ? (w_veh.shared_memory() ? "on" : "asked for, NOT available")
+                      : "off")
               << ")\n";
   }
 
@@ -190,7 +191,8 @@ int run_bridge(const Options& o) {
     if (!o.quiet) std::cerr << "drivesim-bridge: bridging instance '" << o.instance << "'\n";
 
     auto publish_status = [&](bool alive) {
-      w_status.write(bridge::rig_status(o.instance, cs.status, have_prev ? &prev : nullptr, alive, gaps));
+      w_status.write(
+          bridge::rig_status(o.instance, cs.status, have_prev ? &prev : nullptr, alive, gaps));
       next_status = monotonic_s() + 0.1;
       status_dirty = false;
     };
@@ -244,19 +246,22 @@ int run_bridge(const Options& o) {
       const double now = monotonic_s();
       if (status_dirty || now >= next_status) publish_status(true);
       if (now >= next_latency) {
-        w_lat.write(bridge::latency_stats(drivesim::latency::snapshot_from_core(cs), gaps.last_tick));
+        w_lat.write(
+            bridge::latency_stats(drivesim::latency::snapshot_from_core(cs), gaps.last_tick));
         next_latency = now + 1.0;
       }
       if (g_stop.load()) break;
       if (n == 0) {
         if (!drivesim::nonrt::core_running(*seg)) {
           drain();
-          const bool clean = cs.status.run_state.load() == static_cast<std::uint32_t>(shm::CoreRunState::kStopped);
-          w_lat.write(bridge::latency_stats(drivesim::latency::snapshot_from_core(cs), gaps.last_tick));
+          const bool clean =
+              cs.status.run_state.load() == static_cast<std::uint32_t>(shm::CoreRunState::kStopped);
+          w_lat.write(
+              bridge::latency_stats(drivesim::latency::snapshot_from_core(cs), gaps.last_tick));
           publish_status(clean);
           publish_event(bridge::make_event(
-              clean ? drivesim_dds_EVENT_CORE_STOPPED : drivesim_dds_EVENT_CORE_LOST, gaps.last_tick,
-              have_prev ? prev.state.sim_time_ns : 0, 0,
+              clean ? drivesim_dds_EVENT_CORE_STOPPED : drivesim_dds_EVENT_CORE_LOST,
+              gaps.last_tick, have_prev ? prev.state.sim_time_ns : 0, 0,
               clean ? "core '" + o.instance + "' stopped" : "core '" + o.instance + "' died"));
           break;
         }
@@ -274,8 +279,8 @@ int run_bridge(const Options& o) {
   }
   cs.telemetry.release_consumer(pid);
   if (!o.quiet || gaps.gaps > 0) {
-    std::cerr << "drivesim-bridge: published " << published << " ticks, " << gaps.gaps
-              << " gaps (" << gaps.lost << " ticks lost)\n";
+    std::cerr << "drivesim-bridge: published " << published << " ticks, " << gaps.gaps << " gaps ("
+              << gaps.lost << " ticks lost)\n";
   }
   return rc;
 }
@@ -284,7 +289,8 @@ int run_bridge(const Options& o) {
 // The echo subscriber
 
 void print(const drivesim_dds_VehicleState& v) {
-  std::printf("vehicle tick=%" PRIu64 " t_s=%.3f x_m=%.4f y_m=%.4f yaw_rad=%.5f vx_mps=%.4f "
+  std::printf("vehicle tick=%" PRIu64
+              " t_s=%.3f x_m=%.4f y_m=%.4f yaw_rad=%.5f vx_mps=%.4f "
               "head_fx_mps2=%.4f status=%u gear=%d\n",
               v.tick, static_cast<double>(v.sim_time_ns) * 1e-9, v.x_m, v.y_m, v.yaw_rad, v.vx_mps,
               v.head_fx_mps2, v.status, v.gear);
@@ -301,7 +307,8 @@ void print(const drivesim_dds_Telemetry& t) {
               static_cast<double>(t.timing.compute_ns) * 1e-3);
 }
 void print(const drivesim_dds_ActuatorState& a) {
-  std::printf("actuator tick=%" PRIu64 " len_cmd_1_m=%.5f len_meas_1_m=%.5f valve_1=%.4f "
+  std::printf("actuator tick=%" PRIu64
+              " len_cmd_1_m=%.5f len_meas_1_m=%.5f valve_1=%.4f "
               "feedback_seq=%" PRIu64 "\n",
               a.tick, a.length_cmd_m[0], a.length_meas_m[0], a.valve_cmd[0], a.feedback_seq);
 }
@@ -313,7 +320,8 @@ void print(const drivesim_dds_RigStatus& r) {
               r.latched_fault, r.active_faults, r.bridge_gaps, r.bridge_lost);
 }
 void print(const drivesim_dds_LatencyStats& l) {
-  std::printf("latency tick=%" PRIu64 " wake_n=%" PRIu64 " wake_p50_us=%.0f wake_p99_us=%.0f "
+  std::printf("latency tick=%" PRIu64 " wake_n=%" PRIu64
+              " wake_p50_us=%.0f wake_p99_us=%.0f "
               "wake_max_us=%.1f compute_p50_us=%.0f compute_p99_us=%.0f\n",
               l.tick, l.wake_latency.count, static_cast<double>(l.wake_latency.p50_ns) * 1e-3,
               static_cast<double>(l.wake_latency.p99_ns) * 1e-3,
@@ -322,14 +330,16 @@ void print(const drivesim_dds_LatencyStats& l) {
               static_cast<double>(l.compute_time.p99_ns) * 1e-3);
 }
 void print(const drivesim_dds_ExperimentEvent& e) {
-  std::printf("event seq=%" PRIu64 " tick=%" PRIu64 " kind=%s code=%" PRId64 " text=\"%s\"\n", e.seq,
-              e.tick, dds::event_kind_name(e.kind), e.code, e.text);
+  std::printf("event seq=%" PRIu64 " tick=%" PRIu64 " kind=%s code=%" PRId64 " text=\"%s\"\n",
+              e.seq, e.tick, dds::event_kind_name(e.kind), e.code, e.text);
 }
 
 // The tick a sample carries, for the order and gap check (none for status/latency/events:
 // those use their own counters).
 template <class T>
-std::optional<std::uint64_t> tick_of(const T&) { return std::nullopt; }
+std::optional<std::uint64_t> tick_of(const T&) {
+  return std::nullopt;
+}
 std::optional<std::uint64_t> tick_of(const drivesim_dds_VehicleState& v) { return v.tick; }
 std::optional<std::uint64_t> tick_of(const drivesim_dds_Telemetry& t) { return t.state.tick; }
 std::optional<std::uint64_t> tick_of(const drivesim_dds_ActuatorState& a) { return a.tick; }
@@ -341,8 +351,9 @@ int run_echo(const Options& o) {
   dds::Reader<T> reader(part);
   std::fprintf(stderr, "drivesim-bridge: echo %s in DDS domain %u with %s (shared memory %s)\n",
                dds::Topic<T>::kName, o.domain, part.config().file.c_str(),
-               part.config().shared_memory ? (reader.shared_memory() ? "on" : "asked for, NOT available")
-                                           : "off");
+               part.config().shared_memory
+                   ? (reader.shared_memory() ? "on" : "asked for, NOT available")
+                   : "off");
   std::vector<dds::Received<T>> got;
   std::vector<double> latency_us, core_us;
   std::uint64_t n = 0, gaps = 0, lost = 0, out_of_order = 0;
@@ -390,8 +401,9 @@ int run_echo(const Options& o) {
   std::fflush(stdout);
   std::fprintf(stderr, "drivesim-bridge: echo %s: %" PRIu64 " samples", dds::Topic<T>::kName, n);
   if (first) {
-    std::fprintf(stderr, ", ticks %" PRIu64 " … %" PRIu64 ", %" PRIu64 " gaps (%" PRIu64
-                 " lost), %" PRIu64 " out of order",
+    std::fprintf(stderr,
+                 ", ticks %" PRIu64 " … %" PRIu64 ", %" PRIu64 " gaps (%" PRIu64 " lost), %" PRIu64
+                 " out of order",
                  *first, *last, gaps, lost, out_of_order);
   }
   std::fprintf(stderr, "\n");
@@ -402,8 +414,8 @@ int run_echo(const Options& o) {
       const auto i = static_cast<std::size_t>(std::ceil(f * static_cast<double>(v.size())));
       return v[std::min(i == 0 ? 0 : i - 1, v.size() - 1)];
     };
-    std::printf("%s n=%zu min=%.1f p50=%.1f p90=%.1f p99=%.1f p999=%.1f max=%.1f\n", what,
-                v.size(), v.front(), q(0.5), q(0.9), q(0.99), q(0.999), v.back());
+    std::printf("%s n=%zu min=%.1f p50=%.1f p90=%.1f p99=%.1f p999=%.1f max=%.1f\n", what, v.size(),
+                v.front(), q(0.5), q(0.9), q(0.99), q(0.999), v.back());
   };
   if (o.latency) {
     summary("write_to_take_us", latency_us);
@@ -440,17 +452,35 @@ bool parse_u64(const char* s, std::uint64_t& out) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  enum { kInstance = 256, kWait, kConfig, kDomain, kTrace, kEcho, kCount, kDuration, kIdle, kLatency, kQuietSamples, kWaitSubs };
-  static const option longopts[] = {
-      {"instance", required_argument, nullptr, kInstance}, {"wait", required_argument, nullptr, kWait},
-      {"dds-config", required_argument, nullptr, kConfig}, {"dds-domain", required_argument, nullptr, kDomain},
-      {"dds-trace", required_argument, nullptr, kTrace},   {"echo", required_argument, nullptr, kEcho},
-      {"count", required_argument, nullptr, kCount},       {"duration", required_argument, nullptr, kDuration},
-      {"idle-exit", required_argument, nullptr, kIdle},    {"latency", no_argument, nullptr, kLatency},
-      {"quiet-samples", no_argument, nullptr, kQuietSamples},
-      {"wait-subscribers", required_argument, nullptr, kWaitSubs},
-      {"quiet", no_argument, nullptr, 'q'},                {"help", no_argument, nullptr, 'h'},
-      {nullptr, 0, nullptr, 0}};
+  enum {
+    kInstance = 256,
+    kWait,
+    kConfig,
+    kDomain,
+    kTrace,
+    kEcho,
+    kCount,
+    kDuration,
+    kIdle,
+    kLatency,
+    kQuietSamples,
+    kWaitSubs
+  };
+  static const option longopts[] = {{"instance", required_argument, nullptr, kInstance},
+                                    {"wait", required_argument, nullptr, kWait},
+                                    {"dds-config", required_argument, nullptr, kConfig},
+                                    {"dds-domain", required_argument, nullptr, kDomain},
+                                    {"dds-trace", required_argument, nullptr, kTrace},
+                                    {"echo", required_argument, nullptr, kEcho},
+                                    {"count", required_argument, nullptr, kCount},
+                                    {"duration", required_argument, nullptr, kDuration},
+                                    {"idle-exit", required_argument, nullptr, kIdle},
+                                    {"latency", no_argument, nullptr, kLatency},
+                                    {"quiet-samples", no_argument, nullptr, kQuietSamples},
+                                    {"wait-subscribers", required_argument, nullptr, kWaitSubs},
+                                    {"quiet", no_argument, nullptr, 'q'},
+                                    {"help", no_argument, nullptr, 'h'},
+                                    {nullptr, 0, nullptr, 0}};
   Options o;
   opterr = 0;
   int c;
@@ -460,38 +490,64 @@ int main(int argc, char** argv) {
       case kInstance:
         o.instance = optarg;
         if (!drivesim::config::valid_instance_name(o.instance)) {
-          return usage_error("--instance: '" + o.instance + "' is not a valid name ([A-Za-z0-9_-]{1,32})");
+          return usage_error("--instance: '" + o.instance +
+                             "' is not a valid name ([A-Za-z0-9_-]{1,32})");
         }
         break;
       case kWait:
-        if (!parse_double(optarg, o.wait_s)) return usage_error(std::string("--wait: '") + optarg + "' is not a number of seconds");
+        if (!parse_double(optarg, o.wait_s))
+          return usage_error(std::string("--wait: '") + optarg + "' is not a number of seconds");
         break;
-      case kConfig: o.dds_config = optarg; break;
+      case kConfig:
+        o.dds_config = optarg;
+        break;
       case kDomain:
-        if (!parse_u64(optarg, u) || u > 230) return usage_error(std::string("--dds-domain: '") + optarg + "' is not a domain id 0 … 230");
+        if (!parse_u64(optarg, u) || u > 230)
+          return usage_error(std::string("--dds-domain: '") + optarg +
+                             "' is not a domain id 0 … 230");
         o.domain = static_cast<std::uint32_t>(u);
         break;
-      case kTrace: o.trace = optarg; break;
-      case kEcho: o.echo = optarg; break;
+      case kTrace:
+        o.trace = optarg;
+        break;
+      case kEcho:
+        o.echo = optarg;
+        break;
       case kCount:
-        if (!parse_u64(optarg, o.count)) return usage_error(std::string("--count: '") + optarg + "' is not a count");
+        if (!parse_u64(optarg, o.count))
+          return usage_error(std::string("--count: '") + optarg + "' is not a count");
         break;
       case kDuration:
-        if (!parse_double(optarg, o.duration_s)) return usage_error(std::string("--duration: '") + optarg + "' is not a number of seconds");
+        if (!parse_double(optarg, o.duration_s))
+          return usage_error(std::string("--duration: '") + optarg +
+                             "' is not a number of seconds");
         break;
       case kIdle:
-        if (!parse_double(optarg, o.idle_exit_s)) return usage_error(std::string("--idle-exit: '") + optarg + "' is not a number of seconds");
+        if (!parse_double(optarg, o.idle_exit_s))
+          return usage_error(std::string("--idle-exit: '") + optarg +
+                             "' is not a number of seconds");
         break;
-      case kLatency: o.latency = true; break;
-      case kQuietSamples: o.quiet_samples = true; break;
+      case kLatency:
+        o.latency = true;
+        break;
+      case kQuietSamples:
+        o.quiet_samples = true;
+        break;
       case kWaitSubs:
-        if (!parse_u64(optarg, u) || u > 1000) return usage_error(std::string("--wait-subscribers: '") + optarg + "' is not a count");
+        if (!parse_u64(optarg, u) || u > 1000)
+          return usage_error(std::string("--wait-subscribers: '") + optarg + "' is not a count");
         o.wait_subscribers = static_cast<std::uint32_t>(u);
         break;
-      case 'q': o.quiet = true; break;
-      case 'h': std::cout << kUsage; return 0;
-      case ':': return usage_error(std::string("option ") + argv[optind - 1] + " needs a value");
-      default: return usage_error(std::string("unknown option ") + argv[optind - 1]);
+      case 'q':
+        o.quiet = true;
+        break;
+      case 'h':
+        std::cout << kUsage;
+        return 0;
+      case ':':
+        return usage_error(std::string("option ") + argv[optind - 1] + " needs a value");
+      default:
+        return usage_error(std::string("unknown option ") + argv[optind - 1]);
     }
   }
   if (optind != argc) return usage_error(std::string("unexpected argument '") + argv[optind] + "'");

@@ -133,17 +133,20 @@ std::vector<drivesim_dds_ExperimentEvent> tick_events(const shm::TelemetrySample
   const auto tick = cur.state.tick;
   const auto t = cur.state.sim_time_ns;
   if (m.present && m.supervisor_state != prev_state) {
-    out.push_back(make_event(
-        drivesim_dds_EVENT_SUPERVISOR_STATE, tick, t, m.supervisor_state,
-        std::string("motion ") + motion::to_string(static_cast<motion::MotionState>(m.supervisor_state))));
+    out.push_back(
+        make_event(drivesim_dds_EVENT_SUPERVISOR_STATE, tick, t, m.supervisor_state,
+                   std::string("motion ") +
+                       motion::to_string(static_cast<motion::MotionState>(m.supervisor_state))));
   }
   if (m.latched_fault != prev_fault) {
     if (m.latched_fault != 0) {
-      out.push_back(make_event(
-          drivesim_dds_EVENT_FAULT_LATCHED, tick, t, m.latched_fault,
-          std::string("fault latched: ") + motion::to_string(static_cast<motion::FaultCause>(m.latched_fault))));
+      out.push_back(
+          make_event(drivesim_dds_EVENT_FAULT_LATCHED, tick, t, m.latched_fault,
+                     std::string("fault latched: ") +
+                         motion::to_string(static_cast<motion::FaultCause>(m.latched_fault))));
     } else {
-      out.push_back(make_event(drivesim_dds_EVENT_FAULT_CLEARED, tick, t, prev_fault, "fault cleared"));
+      out.push_back(
+          make_event(drivesim_dds_EVENT_FAULT_CLEARED, tick, t, prev_fault, "fault cleared"));
     }
   }
   if ((cur.state.status & shm::kStateEstop) && !(prev_status & shm::kStateEstop)) {

@@ -81,14 +81,22 @@ bool roudi_running(std::string* why) {
 
 const char* event_kind_name(drivesim_dds_EventKind k) noexcept {
   switch (k) {
-    case drivesim_dds_EVENT_CORE_STARTED: return "core-started";
-    case drivesim_dds_EVENT_CORE_STOPPED: return "core-stopped";
-    case drivesim_dds_EVENT_CORE_LOST: return "core-lost";
-    case drivesim_dds_EVENT_FAULT_LATCHED: return "fault-latched";
-    case drivesim_dds_EVENT_FAULT_CLEARED: return "fault-cleared";
-    case drivesim_dds_EVENT_SUPERVISOR_STATE: return "supervisor-state";
-    case drivesim_dds_EVENT_ESTOP: return "estop";
-    case drivesim_dds_EVENT_TELEMETRY_GAP: return "telemetry-gap";
+    case drivesim_dds_EVENT_CORE_STARTED:
+      return "core-started";
+    case drivesim_dds_EVENT_CORE_STOPPED:
+      return "core-stopped";
+    case drivesim_dds_EVENT_CORE_LOST:
+      return "core-lost";
+    case drivesim_dds_EVENT_FAULT_LATCHED:
+      return "fault-latched";
+    case drivesim_dds_EVENT_FAULT_CLEARED:
+      return "fault-cleared";
+    case drivesim_dds_EVENT_SUPERVISOR_STATE:
+      return "supervisor-state";
+    case drivesim_dds_EVENT_ESTOP:
+      return "estop";
+    case drivesim_dds_EVENT_TELEMETRY_GAP:
+      return "telemetry-gap";
   }
   return "unknown";
 }

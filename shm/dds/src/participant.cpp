@@ -1,9 +1,9 @@
 // Participant, topics, writers and readers over Cyclone DDS's C API.
 
-#include <cstdlib>
-#include <iostream>
 #include <chrono>
 #include <condition_variable>
+#include <cstdlib>
+#include <iostream>
 #include <mutex>
 #include <thread>
 
@@ -30,7 +30,8 @@ Handle& Handle::operator=(Handle&& o) noexcept {
   return *this;
 }
 
-dds_entity_t make_topic(const Participant& p, const dds_topic_descriptor_t* desc, const char* name) {
+dds_entity_t make_topic(const Participant& p, const dds_topic_descriptor_t* desc,
+                        const char* name) {
   const dds_entity_t t = dds_create_topic(p.handle(), desc, name, nullptr, nullptr);
   check(t, std::string("create topic ") + name);
   return t;
@@ -50,9 +51,15 @@ void set_qos(dds_qos_t* q, QosProfile profile, bool writer) {
   dds_qset_liveliness(q, DDS_LIVELINESS_AUTOMATIC, DDS_INFINITY);
   int depth = 1;
   switch (profile) {
-    case QosProfile::kStream: depth = writer ? 16 : 256; break;
-    case QosProfile::kStatus: depth = writer ? 1 : 16; break;
-    case QosProfile::kEvents: depth = writer ? 16 : 64; break;
+    case QosProfile::kStream:
+      depth = writer ? 16 : 256;
+      break;
+    case QosProfile::kStatus:
+      depth = writer ? 1 : 16;
+      break;
+    case QosProfile::kEvents:
+      depth = writer ? 16 : 64;
+      break;
   }
   dds_qset_history(q, DDS_HISTORY_KEEP_LAST, depth);
 }
@@ -123,7 +130,8 @@ class CreateWatchdog {
 };
 }  // namespace
 
-Participant::Participant(const ParticipantOptions& opt) : config_(read_config(opt.config)), domain_(opt.domain) {
+Participant::Participant(const ParticipantOptions& opt)
+    : config_(read_config(opt.config)), domain_(opt.domain) {
   if (opt.domain > 230) {
     throw DdsError("DDS domain " + std::to_string(opt.domain) +
                    " is out of range (0 … 230 with the standard port mapping)");
@@ -143,7 +151,8 @@ Participant::Participant(const ParticipantOptions& opt) : config_(read_config(op
   // Anything else in this process that reads CYCLONEDDS_URI sees the same configuration.
   ::setenv("CYCLONEDDS_URI", uri.c_str(), 1);
   {
-    CreateWatchdog guard(opt.create_timeout_s, "creating the DDS domain from " + config_.file.string());
+    CreateWatchdog guard(opt.create_timeout_s,
+                         "creating the DDS domain from " + config_.file.string());
     domain_entity_ = dds_create_domain(opt.domain, uri.c_str());
     if (domain_entity_ < 0) {
       throw DdsError(config_.file.string() + ": Cyclone DDS refused the configuration (" +

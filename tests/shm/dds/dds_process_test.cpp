@@ -102,8 +102,8 @@ class DdsProcess : public ::testing::Test {
     cmd += wait_for(blog, "subscribers matched") + "\n";
     const std::string udp = all_prefix + "awk '/^Udp:/ && $2 ~ /^[0-9]/ {print $2}' /proc/net/snmp";
     cmd += "u0=$(" + udp + ")\n";
-    cmd += all_prefix + kBin + "/drivesim-core --config " + kRig + " --instance " + instance_ + " --duration " +
-           std::to_string(seconds) + " > core.log 2>&1; echo core=$?\n";
+    cmd += all_prefix + kBin + "/drivesim-core --config " + kRig + " --instance " + instance_ +
+           " --duration " + std::to_string(seconds) + " > core.log 2>&1; echo core=$?\n";
     cmd += "wait $B; echo bridge=$?; wait $E; echo echo=$?\n";
     cmd += "u1=$(" + udp + ")\necho udp_in=$((u1-u0))\n";
     if (!extra_echo.empty()) cmd += "wait $X; echo extra=$?\n";
@@ -127,7 +127,9 @@ class DdsProcess : public ::testing::Test {
     std::smatch m;
     ASSERT_TRUE(std::regex_search(run.core, m, std::regex(R"(drivesim-core: (\d+) ticks)"))) << all;
     const std::uint64_t core_ticks = std::stoull(m[1]);
-    ASSERT_TRUE(std::regex_search(run.bridge, m, std::regex(R"(published (\d+) ticks, (\d+) gaps)"))) << all;
+    ASSERT_TRUE(
+        std::regex_search(run.bridge, m, std::regex(R"(published (\d+) ticks, (\d+) gaps)")))
+        << all;
     EXPECT_EQ(std::stoull(m[1]), core_ticks) << all;
     EXPECT_EQ(m[2], "0") << all;
     const auto t = ticks_of(run.echo_out);
@@ -145,7 +147,10 @@ class DdsProcess : public ::testing::Test {
 };
 
 TEST_F(DdsProcess, EveryTickArrivesInOrderThroughSharedMemory) {
-  if (!roudi_up()) skip("iox-roudi is not running (scripts/test starts it: iox-roudi -c config/iceoryx/roudi.toml)");
+  if (!roudi_up())
+    skip(
+        "iox-roudi is not running (scripts/test starts it: iox-roudi -c "
+        "config/iceoryx/roudi.toml)");
   const Run run = run_chain(kSrc + "/config/dds/loopback.xml", 2);
   EXPECT_NE(run.bridge.find("shared memory on"), std::string::npos) << run.bridge;
   EXPECT_NE(run.echo_err.find("shared memory on"), std::string::npos) << run.echo_err;
@@ -162,10 +167,14 @@ TEST_F(DdsProcess, EveryTickArrivesInOrderOverUdpLoopback) {
 // (nothing else sends UDP there) receives next to no UDP datagrams with loopback.xml (only
 // discovery and heartbeats), and at least one per sample with loopback-noshm.xml.
 TEST_F(DdsProcess, SharedMemoryCarriesTheSamplesInsteadOfUdp) {
-  if (!roudi_up()) skip("iox-roudi is not running (scripts/test starts it: iox-roudi -c config/iceoryx/roudi.toml)");
+  if (!roudi_up())
+    skip(
+        "iox-roudi is not running (scripts/test starts it: iox-roudi -c "
+        "config/iceoryx/roudi.toml)");
   const std::string ns = "drivesim-dds-shm-" + std::to_string(::getpid());
   const Result add = sh("ip netns add " + ns, 20);
-  if (add.status != 0) skip("cannot create a network namespace here (ip netns add: " + add.out + ")");
+  if (add.status != 0)
+    skip("cannot create a network namespace here (ip netns add: " + add.out + ")");
   struct Cleanup {
     std::string ns;
     ~Cleanup() {
@@ -196,22 +205,29 @@ TEST_F(DdsProcess, SharedMemoryCarriesTheSamplesInsteadOfUdp) {
 TEST_F(DdsProcess, SharedMemoryWithoutRoudiIsAClearErrorNotAHang) {
   if (roudi_up()) skip("iox-roudi is running: this test needs a machine without it");
   const Result r = sh(kBin + "/drivesim-bridge --echo vehicle --duration 1 --dds-config " + kSrc +
-                      "/config/dds/loopback.xml --dds-domain " + std::to_string(domain_), 30);
+                          "/config/dds/loopback.xml --dds-domain " + std::to_string(domain_),
+                      30);
   EXPECT_EQ(r.status, 1) << r.out;
-  EXPECT_NE(r.out.find("enables shared memory, but iox-roudi is not running"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("enables shared memory, but iox-roudi is not running"), std::string::npos)
+      << r.out;
 }
 
 TEST_F(DdsProcess, BadConfigurationsAreRefusedByName) {
   const Result missing = sh(kBin + "/drivesim-bridge --echo vehicle --duration 1 --dds-config " +
-                            (dir_ / "nope.xml").string(), 30);
+                                (dir_ / "nope.xml").string(),
+                            30);
   EXPECT_EQ(missing.status, 1) << missing.out;
-  EXPECT_NE(missing.out.find("nope.xml: cannot read the DDS configuration"), std::string::npos) << missing.out;
+  EXPECT_NE(missing.out.find("nope.xml: cannot read the DDS configuration"), std::string::npos)
+      << missing.out;
   std::ofstream(dir_ / "bad.xml") << "<CycloneDDS><Domain><General><NoSuchElement>1</NoSuchElement>"
                                      "</General></Domain></CycloneDDS>\n";
-  const Result bad = sh(kBin + "/drivesim-bridge --echo vehicle --duration 1 --dds-config " +
-                        (dir_ / "bad.xml").string() + " --dds-domain " + std::to_string(domain_), 30);
+  const Result bad =
+      sh(kBin + "/drivesim-bridge --echo vehicle --duration 1 --dds-config " +
+             (dir_ / "bad.xml").string() + " --dds-domain " + std::to_string(domain_),
+         30);
   EXPECT_EQ(bad.status, 1) << bad.out;
-  EXPECT_NE(bad.out.find("bad.xml: Cyclone DDS refused the configuration"), std::string::npos) << bad.out;
+  EXPECT_NE(bad.out.find("bad.xml: Cyclone DDS refused the configuration"), std::string::npos)
+      << bad.out;
   const Result topic = sh(kBin + "/drivesim-bridge --echo nosuch", 30);
   EXPECT_EQ(topic.status, 2) << topic.out;
   EXPECT_NE(topic.out.find("unknown topic 'nosuch'"), std::string::npos) << topic.out;
@@ -244,11 +260,13 @@ TEST_F(DdsProcess, LoopbackConfigStaysOnLoWithoutMulticast) {
   static const std::regex local_re(R"(UNCONN\s+\d+\s+\d+\s+(\S+):(\d+)\s)");
   int n = 0;
   const int mc_port = 7400 + 250 * d;  // Cyclone's discovery and data multicast ports: +0, +1
-  for (auto it = std::sregex_iterator(sockets.begin(), sockets.end(), local_re); it != std::sregex_iterator(); ++it) {
+  for (auto it = std::sregex_iterator(sockets.begin(), sockets.end(), local_re);
+       it != std::sregex_iterator(); ++it) {
     const std::string addr = (*it)[1];
     const int port = std::stoi((*it)[2]);
     ++n;
-    EXPECT_TRUE(addr == "127.0.0.1" || addr == "0.0.0.0") << "socket bound to " << addr << "\n" << sockets;
+    EXPECT_TRUE(addr == "127.0.0.1" || addr == "0.0.0.0") << "socket bound to " << addr << "\n"
+                                                          << sockets;
     EXPECT_NE(port, mc_port) << sockets;
     EXPECT_NE(port, mc_port + 1) << sockets;
     std::cout << "socket " << addr << ":" << port << "\n";
@@ -264,8 +282,8 @@ TEST_F(DdsProcess, LoopbackConfigStaysOnLoWithoutMulticast) {
   EXPECT_EQ(std::string(m[1]).find(","), std::string::npos) << "more than one interface: " << m[1];
   EXPECT_NE(t.find("add_peer_addresses: add udp/"), std::string::npos);
   static const std::regex peer_re(R"(add_peer_addresses: add udp/([0-9.]+))");
-  for (auto it = std::sregex_iterator(t.begin(), t.end(), peer_re);
-       it != std::sregex_iterator(); ++it) {
+  for (auto it = std::sregex_iterator(t.begin(), t.end(), peer_re); it != std::sregex_iterator();
+       ++it) {
     EXPECT_EQ((*it)[1], "127.0.0.1");
   }
 }
@@ -278,7 +296,8 @@ TEST_F(DdsProcess, TopicsArriveInASecondNetworkNamespace) {
   const std::string v0 = "dsv0-" + std::to_string(::getpid() % 100000);
   const std::string v1 = "dsv1-" + std::to_string(::getpid() % 100000);
   const Result add = sh("ip netns add " + ns, 20);
-  if (add.status != 0) skip("cannot create a network namespace here (ip netns add: " + add.out + ")");
+  if (add.status != 0)
+    skip("cannot create a network namespace here (ip netns add: " + add.out + ")");
   struct Cleanup {  // always, whatever fails below
     std::string ns, v0;
     ~Cleanup() {
@@ -293,9 +312,10 @@ TEST_F(DdsProcess, TopicsArriveInASecondNetworkNamespace) {
   const std::string a = net + "1", b = net + "2";
   std::ofstream(dir_ / "veth.sh") << "set -e\nip link add " + v0 + " type veth peer name " + v1 +
                                          "\nip link set " + v1 + " netns " + ns + "\nip addr add " +
-                                         a + "/24 dev " + v0 + "\nip link set " + v0 + " up\nip -n " +
-                                         ns + " addr add " + b + "/24 dev " + v1 + "\nip -n " + ns +
-                                         " link set " + v1 + " up\nip -n " + ns + " link set lo up\n";
+                                         a + "/24 dev " + v0 + "\nip link set " + v0 +
+                                         " up\nip -n " + ns + " addr add " + b + "/24 dev " + v1 +
+                                         "\nip -n " + ns + " link set " + v1 + " up\nip -n " + ns +
+                                         " link set lo up\n";
   const Result setup = sh("sh " + (dir_ / "veth.sh").string(), 20);
   if (setup.status != 0) skip("cannot create a veth pair into the namespace: " + setup.out);
   // Each side's config: the shipped example with its own address and the peer's.
@@ -313,7 +333,8 @@ TEST_F(DdsProcess, TopicsArriveInASecondNetworkNamespace) {
   const Run run = run_chain(root_cfg, 2, "ip netns exec " + ns + " ", ns_cfg, "events");
   expect_every_tick(run);
   const std::string events = slurp(dir_ / "extra.out");
-  EXPECT_NE(events.find("kind=core-stopped"), std::string::npos) << events << slurp(dir_ / "extra.err");
+  EXPECT_NE(events.find("kind=core-stopped"), std::string::npos)
+      << events << slurp(dir_ / "extra.err");
   EXPECT_NE(run.r.out.find("extra=0"), std::string::npos) << run.r.out;
 }
 

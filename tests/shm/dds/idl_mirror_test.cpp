@@ -48,11 +48,12 @@ Structs parse_structs(const std::string& text) {
   std::istringstream in(text);
   std::string line, current, pending;
   int n = 0;
-  bool continues = false;       // the previous line was a field with a trailing comment
+  bool continues = false;        // the previous line was a field with a trailing comment
   std::size_t field_indent = 0;  // where that field's declaration starts
   auto last_unit = [](const std::string& s) {
     std::string u;
-    for (auto it = std::sregex_iterator(s.begin(), s.end(), unit_re); it != std::sregex_iterator(); ++it) {
+    for (auto it = std::sregex_iterator(s.begin(), s.end(), unit_re); it != std::sregex_iterator();
+         ++it) {
       u = (*it)[1];
     }
     return u;
@@ -100,8 +101,9 @@ Structs parse_structs(const std::string& text) {
 
 std::string idl_type_of(const std::string& cpp) {
   static const std::map<std::string, std::string> kMap = {
-      {"std::uint64_t", "uint64"}, {"std::int64_t", "int64"},   {"std::uint32_t", "uint32"},
-      {"std::int32_t", "int32"},   {"std::uint8_t", "uint8"},   {"double", "double"},
+      {"std::uint64_t", "uint64"},      {"std::int64_t", "int64"},
+      {"std::uint32_t", "uint32"},      {"std::int32_t", "int32"},
+      {"std::uint8_t", "uint8"},        {"double", "double"},
       {"GearSelector", "int32"},  // an IDL enum is 32 bits too, but int32 keeps the C type
       {"VehicleState", "VehicleState"}, {"MotionState", "MotionState"},
       {"DriverInput", "DriverInput"},   {"TickTiming", "TickTiming"}};
@@ -112,7 +114,9 @@ std::string idl_type_of(const std::string& cpp) {
 struct Pair {
   const char* shm;
   const char* idl;
-  friend std::ostream& operator<<(std::ostream& o, const Pair& p) { return o << p.shm << " ~ " << p.idl; }
+  friend std::ostream& operator<<(std::ostream& o, const Pair& p) {
+    return o << p.shm << " ~ " << p.idl;
+  }
 };
 class IdlMirror : public ::testing::TestWithParam<Pair> {};
 
@@ -129,8 +133,9 @@ TEST_P(IdlMirror, SameFieldsTypesAndUnitsAsTheShmMessage) {
   ASSERT_EQ(a.size(), b.size()) << shm_name << " has " << a.size() << " fields, the IDL's "
                                 << idl_name << " " << b.size();
   for (std::size_t i = 0; i < a.size(); ++i) {
-    SCOPED_TRACE(std::string(shm_name) + "." + a[i].name + " (messages.hpp:" +
-                 std::to_string(a[i].line) + ", drivesim_topics.idl:" + std::to_string(b[i].line) + ")");
+    SCOPED_TRACE(std::string(shm_name) + "." + a[i].name +
+                 " (messages.hpp:" + std::to_string(a[i].line) +
+                 ", drivesim_topics.idl:" + std::to_string(b[i].line) + ")");
     EXPECT_EQ(a[i].name, b[i].name);
     EXPECT_EQ(idl_type_of(a[i].type), b[i].type);
     EXPECT_EQ(a[i].array, b[i].array);
@@ -138,12 +143,13 @@ TEST_P(IdlMirror, SameFieldsTypesAndUnitsAsTheShmMessage) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    Messages, IdlMirror,
-    ::testing::Values(Pair{"DriverInput", "DriverInput"}, Pair{"VehicleState", "VehicleState"},
-                      Pair{"MotionState", "MotionState"}, Pair{"TickTiming", "TickTiming"},
-                      Pair{"TelemetrySample", "Telemetry"}),
-    [](const auto& param_info) { return std::string(param_info.param.idl); });
+INSTANTIATE_TEST_SUITE_P(Messages, IdlMirror,
+                         ::testing::Values(Pair{"DriverInput", "DriverInput"},
+                                           Pair{"VehicleState", "VehicleState"},
+                                           Pair{"MotionState", "MotionState"},
+                                           Pair{"TickTiming", "TickTiming"},
+                                           Pair{"TelemetrySample", "Telemetry"}),
+                         [](const auto& param_info) { return std::string(param_info.param.idl); });
 
 // The parser itself: a unit that differs is caught (the comparison above can fail).
 TEST(IdlMirrorParser, ReadsUnitsFromTheLineOrTheCommentAbove) {
@@ -203,14 +209,18 @@ TEST(RoudiConfig, EveryTopicFitsAPool) {
   const std::string toml = slurp(kSrc + "/config/iceoryx/roudi.toml");
   static const std::regex size_re(R"(\n\s*size\s*=\s*(\d+))");
   std::vector<std::uint32_t> pools;
-  for (auto it = std::sregex_iterator(toml.begin(), toml.end(), size_re); it != std::sregex_iterator(); ++it) {
+  for (auto it = std::sregex_iterator(toml.begin(), toml.end(), size_re);
+       it != std::sregex_iterator(); ++it) {
     pools.push_back(static_cast<std::uint32_t>(std::stoul((*it)[1])));
   }
   ASSERT_EQ(pools.size(), 3u) << toml;
   const std::pair<const char*, std::uint32_t> topics[] = {
-      {"Telemetry", sizeof(drivesim_dds_Telemetry)},         {"VehicleState", sizeof(drivesim_dds_VehicleState)},
-      {"MotionState", sizeof(drivesim_dds_MotionState)},     {"ActuatorState", sizeof(drivesim_dds_ActuatorState)},
-      {"RigStatus", sizeof(drivesim_dds_RigStatus)},         {"LatencyStats", sizeof(drivesim_dds_LatencyStats)},
+      {"Telemetry", sizeof(drivesim_dds_Telemetry)},
+      {"VehicleState", sizeof(drivesim_dds_VehicleState)},
+      {"MotionState", sizeof(drivesim_dds_MotionState)},
+      {"ActuatorState", sizeof(drivesim_dds_ActuatorState)},
+      {"RigStatus", sizeof(drivesim_dds_RigStatus)},
+      {"LatencyStats", sizeof(drivesim_dds_LatencyStats)},
       {"ExperimentEvent", sizeof(drivesim_dds_ExperimentEvent)}};
   for (const auto& [name, size] : topics) {
     auto cs = iox::mepoo::ChunkSettings::create(size, 8, sizeof(iceoryx_header_t), 8);
@@ -247,21 +257,25 @@ TEST(DdsConfig, MissingOrForeignFilesAreRefusedByName) {
     drivesim::dds::read_config("/nonexistent/dds.xml");
     FAIL() << "no error";
   } catch (const drivesim::dds::DdsError& e) {
-    EXPECT_NE(std::string(e.what()).find("/nonexistent/dds.xml: cannot read"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/dds.xml: cannot read"), std::string::npos)
+        << e.what();
     EXPECT_NE(std::string(e.what()).find("never falls back"), std::string::npos) << e.what();
   }
   try {
     drivesim::dds::read_config(kSrc + "/config/iceoryx/roudi.toml");
     FAIL() << "no error";
   } catch (const drivesim::dds::DdsError& e) {
-    EXPECT_NE(std::string(e.what()).find("roudi.toml: not a Cyclone DDS configuration"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("roudi.toml: not a Cyclone DDS configuration"),
+              std::string::npos)
+        << e.what();
   }
 }
 
 TEST(DdsConfig, SharedMemoryInACommentDoesNotCount) {
   const fs::path f = fs::temp_directory_path() / ("dds-cfg-" + std::to_string(::getpid()) + ".xml");
-  std::ofstream(f) << "<CycloneDDS><Domain><!-- <SharedMemory><Enable>true</Enable></SharedMemory> -->"
-                      "<SharedMemory><Enable>false</Enable></SharedMemory></Domain></CycloneDDS>";
+  std::ofstream(f)
+      << "<CycloneDDS><Domain><!-- <SharedMemory><Enable>true</Enable></SharedMemory> -->"
+         "<SharedMemory><Enable>false</Enable></SharedMemory></Domain></CycloneDDS>";
   EXPECT_FALSE(drivesim::dds::read_config(f).shared_memory);
   fs::remove(f);
 }
@@ -326,7 +340,8 @@ TEST(Bridge, EventsFromConsecutiveTicks) {
   EXPECT_EQ(ev[1].kind, drivesim_dds_EVENT_FAULT_LATCHED);
   EXPECT_EQ(ev[1].code, static_cast<std::int64_t>(FaultCause::kFeedbackLost));
   EXPECT_EQ(ev[1].tick, 10u);
-  EXPECT_EQ(std::string(ev[1].text), std::string("fault latched: ") + drivesim::motion::to_string(FaultCause::kFeedbackLost));
+  EXPECT_EQ(std::string(ev[1].text), std::string("fault latched: ") +
+                                         drivesim::motion::to_string(FaultCause::kFeedbackLost));
   EXPECT_EQ(ev[2].kind, drivesim_dds_EVENT_ESTOP);
   const auto cleared = drivesim::bridge::tick_events(&b, a);
   ASSERT_EQ(cleared.size(), 2u);
@@ -344,7 +359,7 @@ TEST(Bridge, LatencyFiguresFromAHistogram) {
   s.avg_ns = 4000;
   const auto f = drivesim::bridge::latency_figures(s);
   EXPECT_EQ(f.count, 100u);
-  EXPECT_EQ(f.p50_ns, 4000);  // the bin's upper edge
+  EXPECT_EQ(f.p50_ns, 4000);   // the bin's upper edge
   EXPECT_EQ(f.p99_ns, 50500);  // lowered to the max inside that bin
   EXPECT_EQ(f.max_ns, 50500);
   EXPECT_EQ(f.min_ns, 3100);
@@ -352,7 +367,8 @@ TEST(Bridge, LatencyFiguresFromAHistogram) {
 }
 
 TEST(Bridge, EventTextIsCutToTheField) {
-  const auto e = drivesim::bridge::make_event(drivesim_dds_EVENT_CORE_STARTED, 1, 2, 3, std::string(500, 'x'));
+  const auto e =
+      drivesim::bridge::make_event(drivesim_dds_EVENT_CORE_STARTED, 1, 2, 3, std::string(500, 'x'));
   EXPECT_EQ(std::string(e.text).size(), sizeof e.text - 1);
 }
 

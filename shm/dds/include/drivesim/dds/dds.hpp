@@ -82,11 +82,11 @@ enum class QosProfile {
 template <class T>
 struct Topic;  // name, type descriptor and QoS of each topic type (specialised below)
 
-#define DRIVESIM_DDS_TOPIC(type, topic_name, profile)                                   \
-  template <>                                                                           \
-  struct Topic<drivesim_dds_##type> {                                                   \
-    static constexpr const char* kName = topic_name;                                    \
-    static constexpr QosProfile kQos = QosProfile::profile;                             \
+#define DRIVESIM_DDS_TOPIC(type, topic_name, profile)                                         \
+  template <>                                                                                 \
+  struct Topic<drivesim_dds_##type> {                                                         \
+    static constexpr const char* kName = topic_name;                                          \
+    static constexpr QosProfile kQos = QosProfile::profile;                                   \
     static const dds_topic_descriptor_t* descriptor() { return &drivesim_dds_##type##_desc; } \
   };
 DRIVESIM_DDS_TOPIC(Telemetry, "drivesim_Telemetry", kStream)
