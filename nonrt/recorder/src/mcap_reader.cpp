@@ -266,7 +266,17 @@ std::string Reader::read(const std::function<void(const MessageView&)>& on_messa
     if (comp.empty()) {
       records = rec;
     } else if (comp == "zstd") {
-      if (usize > (std::uint64_t{1} << 34)) throw Error("chunk claims an absurd size");
+      // A damaged size must not become a huge allocation: check it against the zstd frame's
+      // own content size (when the frame has one) and a bound no sane chunk reaches.
+      const unsigned long long frame = ZSTD_getFrameContentSize(rec.data(), rec.size());
+      if (frame == ZSTD_CONTENTSIZE_ERROR) throw Error("chunk records are not a zstd frame");
+      if (frame != ZSTD_CONTENTSIZE_UNKNOWN && frame != usize) {
+        throw Error("chunk header says " + std::to_string(usize) +
+                    " bytes uncompressed, its zstd frame says " + std::to_string(frame));
+      }
+      if (usize > (std::uint64_t{1} << 32)) {
+        throw Error("chunk claims " + std::to_string(usize) + " bytes uncompressed (over 4 GiB)");
+      }
       plain.resize(usize);
       const std::size_t n = ZSTD_decompress(plain.data(), plain.size(), rec.data(), rec.size());
       if (ZSTD_isError(n)) throw Error(std::string("chunk: zstd: ") + ZSTD_getErrorName(n));

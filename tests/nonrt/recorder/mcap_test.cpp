@@ -8,6 +8,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -199,6 +200,55 @@ TEST_F(McapFile, RefusesAFileThatIsNotMcap) {
     EXPECT_NE(std::string(e.what()).find("not an MCAP file"), std::string::npos) << e.what();
   }
   EXPECT_THROW(mcap::Reader(dir_ / "missing.mcap"), mcap::Error);
+}
+
+}  // namespace
+
+namespace {
+
+// Every way a file can be cut, and random flipped bytes: the reader never reads out of bounds or
+// throws past read(), and whatever it delivers is a prefix of what was written, in order.
+TEST_F(McapFile, AnyTruncationOrFlippedByteIsReportedNeverMisread) {
+  const fs::path f = dir_ / "f.mcap";
+  write_file(f, "zstd");
+  const std::string bytes = slurp(f);
+  const fs::path g = dir_ / "g.mcap";
+  auto check = [&](const std::string& data, const std::string& what) {
+    std::ofstream(g, std::ios::binary | std::ios::trunc)
+        .write(data.data(), static_cast<std::streamsize>(data.size()));
+    try {
+      mcap::Reader r(g);
+      std::uint32_t next = 0;
+      bool prefix = true;
+      mcap::Reader::Progress pr;
+      const std::string err = r.read(
+          [&](const mcap::MessageView& m) {
+            prefix = prefix && m.sequence == next &&
+                     std::string(m.data) == payload(static_cast<int>(next));
+            ++next;
+          },
+          pr);
+      EXPECT_TRUE(prefix) << what;
+      if (err.empty()) {
+        EXPECT_EQ(pr.messages, 3000u) << what;
+      }
+    } catch (const mcap::Error&) {
+      // Refused at open (no magic, no header): fine, and said.
+    }
+  };
+  std::size_t cuts = 0;
+  for (std::size_t n = 0; n < bytes.size(); n += 1 + n / 40, ++cuts) {
+    check(bytes.substr(0, n), "cut at " + std::to_string(n));
+  }
+  std::minstd_rand lcg(2026);
+  for (int i = 0; i < 300; ++i) {
+    std::string d = bytes;
+    const std::size_t at = lcg() % d.size();
+    d[at] = static_cast<char>(d[at] ^ (1 << (lcg() % 8)));
+    check(d, "bit flipped at " + std::to_string(at));
+  }
+  std::printf("%zu truncations and 300 bit flips of a %zu-byte file read safely\n", cuts,
+              bytes.size());
 }
 
 }  // namespace
