@@ -8,6 +8,7 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <sys/wait.h>
@@ -61,6 +62,8 @@ class NotifyListener {
       const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
       ::dup2(fd, 1);
       ::dup2(fd, 2);
+      const rlimit no_core{0, 0};  // the watchdog's SIGABRT would dump core
+      ::setrlimit(RLIMIT_CORE, &no_core);
       ::setenv("NOTIFY_SOCKET", path_.c_str(), 1);
       if (watchdog_us > 0) {
         ::setenv("WATCHDOG_USEC", std::to_string(watchdog_us).c_str(), 1);

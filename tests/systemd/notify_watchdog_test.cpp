@@ -2,7 +2,8 @@
 // $NOTIFY_SOCKET that does what systemd does (notify_listener.hpp): READY=1 once the loop
 // ticks, WATCHDOG=1 while it runs, STOPPING=1 on SIGTERM; and a SIGSTOPped core, whose pings
 // stop, killed by the watchdog (SIGABRT stays pending on a stopped process, so SIGKILL after the
-// stop timeout ends it, as with systemd). Timings are printed, never asserted.
+// stop timeout ends it, as with systemd); a stepped core whose pipeline stalls (heartbeat frozen,
+// process running) killed the same way. Timings are printed, never asserted.
 
 #include <gtest/gtest.h>
 #include <sys/mman.h>
@@ -193,6 +194,51 @@ TEST(SystemdNotify, SteppedCoreSendsReadyThenStopping) {
   EXPECT_EQ(order[0], "READY=1");
   EXPECT_EQ(order[1], "STOPPING=1");
   std::printf("stepped run: READY=1, %d WATCHDOG=1 while the batch ticked, STOPPING=1\n", pings);
+  fs::remove(log);
+}
+
+// Alive but not working: a stepped run with --fault core-stall freezes the pipeline's heartbeat
+// while the batch (and the process) goes on. The pings stop all the same, the watchdog expires
+// while the core still runs, and SIGABRT (not stopped, it acts on it) ends it.
+TEST(SystemdNotify, SteppedCoreWhosePipelineStallsIsKilledWhileStillRunning) {
+  NotifyListener nl;
+  ASSERT_TRUE(nl.ok());
+  const std::string inst = instance_name("stall");
+  const std::string log = "/tmp/" + inst + ".log";
+  constexpr long kWatchdogUs = 200000;
+  // 600 s simulated: seconds of wall clock after the stall at 1 s, far more than WatchdogSec.
+  nl.spawn({kBin + "/drivesim-core", "--config", kSrc + "/config/rig.toml", "--instance", inst,
+            "--stepped", "--scenario", kSrc + "/config/scenarios/step_steer.toml", "--duration",
+            "600", "--fault", "core-stall@1", "--quiet"},
+           kWatchdogUs, log);
+  std::string status;
+  ASSERT_TRUE(await_ready(nl, &status)) << slurp(log);
+  int pings = 0;
+  auto deadline = Clock::now() + microseconds(kWatchdogUs);
+  const auto bound = Clock::now() + seconds(120);
+  while (Clock::now() < deadline && Clock::now() < bound) {
+    auto m = nl.receive(duration_cast<milliseconds>(deadline - Clock::now()) + milliseconds(1));
+    if (m && NotifyListener::has(*m, "WATCHDOG=1")) {
+      ++pings;
+      deadline = Clock::now() + microseconds(kWatchdogUs);
+    }
+    ASSERT_FALSE(m && NotifyListener::has(*m, "STOPPING=1"))
+        << "the batch ended before the watchdog expired\n"
+        << slurp(log);
+  }
+  ASSERT_LT(Clock::now(), bound) << "pings never stopped";
+  // Expired: the core is still running (not exited, not stopped).
+  int st = 0;
+  ASSERT_EQ(::waitpid(nl.pid(), &st, WNOHANG), 0) << "the core exited before the watchdog expired";
+  ::kill(nl.pid(), SIGABRT);
+  auto ended = nl.wait_exit(seconds(10));
+  ASSERT_TRUE(ended.has_value());
+  EXPECT_TRUE(WIFSIGNALED(*ended) && WTERMSIG(*ended) == SIGABRT);
+  std::printf(
+      "core-stall@1 s: %d pings (heartbeat advancing), then none for %.0f ms while the "
+      "batch ran on: SIGABRT\n",
+      pings, kWatchdogUs / 1000.0);
+  ::shm_unlink(("/drivesim." + inst + ".core").c_str());
   fs::remove(log);
 }
 

@@ -70,7 +70,7 @@ options:
 Under a service manager (systemd Type=notify, or `drivesim launch`; $NOTIFY_SOCKET set) it sends
 READY=1 once the loop runs, STOPPING=1 when it stops, and, when the manager asks for a watchdog
 ($WATCHDOG_USEC), WATCHDOG=1 from a non-real-time thread at half the interval, only while the
-loop's tick counter advances: a wedged loop stops the pings and the manager kills the core.
+segment's heartbeat advances: a wedged loop stops the pings and the manager kills the core.
 
 exit status: 0 ok, 1 runtime failure, 2 bad usage or configuration, 3 real-time set-up refused
 )";
@@ -305,9 +305,10 @@ int run(const Options& opt) {
       pipe.emplace(model, cs);
       std::optional<nonrt::TelemetryCsv> csv;
       if (opt.telemetry_csv) csv.emplace(*opt.telemetry_csv);
-      // The watchdog follows the batch's tick counter as it would the live loop's.
+      // The watchdog follows the pipeline's heartbeat as in live runs (a --fault core-stall
+      // freezes it while the batch goes on: the manager then kills the core).
       notify::WatchdogPinger pinger(
-          [&cs] { return cs.status.ticks.load(std::memory_order_relaxed); });
+          [&cs] { return cs.header.heartbeat.load(std::memory_order_acquire); });
       notify::ready("stepped run of " + scenario->name);
       const core::BatchResult br = core::run_batch(
           *pipe, cs, *scenario, duration, g_stop,
@@ -382,14 +383,15 @@ int run(const Options& opt) {
 
       // Tell the manager once the loop has ticked (bounded: a loop that never ticks gets no
       // READY=1 and the manager's start timeout handles it). The watchdog pings come from a
-      // non-RT thread and only while the tick counter in the segment advances.
+      // non-RT thread and only while the segment's heartbeat advances: the pipeline bumps it
+      // each tick it works, so a wedged loop and a stalled pipeline both stop the pings.
       for (int i = 0; i < 2000 && cs.status.ticks.load(std::memory_order_relaxed) == 0 &&
                       !loop_done.load(std::memory_order_acquire);
            ++i) {
         ::usleep(1000);
       }
       notify::WatchdogPinger pinger(
-          [&cs] { return cs.status.ticks.load(std::memory_order_relaxed); });
+          [&cs] { return cs.header.heartbeat.load(std::memory_order_acquire); });
       if (cs.status.ticks.load(std::memory_order_relaxed) > 0) {
         notify::ready("running instance " + cfg.instance +
                       (rt_ok ? "" : " (degraded: not real-time)"));
