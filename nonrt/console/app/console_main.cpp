@@ -44,6 +44,10 @@ options:
       --runs DIR          where runs are written, RUNS/<yyyymmdd-HHMMSS>-<scenario>/ (default: runs)
       --rig FILE          the rig file a run's core uses (default: $DRIVESIM_CONFIG, else the
                           shipped config/rig.toml)
+      --rig-set SET       the processes of a run: full (as scripts/demo: simulated hydraulic rig
+                          on a simulated CAN bus behind drivesim-daq, the cab emulator and its
+                          host link) or simple (the core's in-process platform and
+                          drivesim-driver) (default: full when its programs are built)
       --web DIR           the page's files (default: the build tree's, with uPlot from npm)
   -q, --quiet             only errors
   -h, --help              this text
@@ -66,12 +70,13 @@ fs::path self_dir() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  enum { kListen = 256, kToken, kInstance, kScenarios, kRuns, kRig, kWeb, kVersionOpt };
+  enum { kListen = 256, kToken, kInstance, kScenarios, kRuns, kRig, kRigSet, kWeb, kVersionOpt };
   static const option longopts[] = {
       {"listen", required_argument, nullptr, kListen},   {"token", required_argument, nullptr, kToken},
       {"instance", required_argument, nullptr, kInstance}, {"scenarios", required_argument, nullptr, kScenarios},
       {"runs", required_argument, nullptr, kRuns},       {"rig", required_argument, nullptr, kRig},
-      {"web", required_argument, nullptr, kWeb},         {"quiet", no_argument, nullptr, 'q'},
+      {"web", required_argument, nullptr, kWeb}, {"rig-set", required_argument, nullptr, kRigSet},
+              {"quiet", no_argument, nullptr, 'q'},
       {"help", no_argument, nullptr, 'h'},               {"version", no_argument, nullptr, kVersionOpt},
       {nullptr, 0, nullptr, 0}};
   std::string listen_spec = "127.0.0.1:8080";
@@ -81,6 +86,7 @@ int main(int argc, char** argv) {
   fs::path runs = "runs";
   fs::path web = DRIVESIM_CONSOLE_WEB_DIR;
   bool quiet = false;
+  std::string rig_set;
   opterr = 0;
   int c;
   while ((c = getopt_long(argc, argv, ":qh", longopts, nullptr)) != -1) {
@@ -96,6 +102,10 @@ int main(int argc, char** argv) {
       case kRuns: runs = optarg; break;
       case kRig: rig = optarg; break;
       case kWeb: web = optarg; break;
+      case kRigSet:
+        rig_set = optarg;
+        if (rig_set != "full" && rig_set != "simple") usage_error("--rig-set: '" + rig_set + "' is not full or simple");
+        break;
       case 'q': quiet = true; break;
       case 'h': std::cout << kUsage; return 0;
       case kVersionOpt: std::cout << "drivesim-console " << kVersion << "\n"; return 0;
@@ -123,6 +133,13 @@ int main(int argc, char** argv) {
     usage_error("--web: no index.html in '" + cfg.web_root.string() + "'");
   const fs::path rig_file = rig ? *rig : config::default_rig_path();
   if (!fs::is_regular_file(rig_file, ec)) usage_error("--rig: no file '" + rig_file.string() + "'");
+  const fs::path bin_dir = self_dir();
+  if (rig_set.empty()) {
+    rig_set = "full";
+    for (const auto& p : console::ProcessRunController::programs(console::RigSet::kFull))
+      if (access((bin_dir / p).c_str(), X_OK) != 0) rig_set = "simple";
+  }
+  const fs::path config_dir = config::find_shipped_file("config/daq/sim.toml").parent_path().parent_path();
   fs::create_directories(runs, ec);
   if (ec) usage_error("--runs: cannot create '" + runs.string() + "': " + ec.message());
 
@@ -140,12 +157,13 @@ int main(int argc, char** argv) {
     console::OperatorMailbox mailbox(instance);
     console::ShmSource source(instance);
     console::ProcessRunController runner(
-        {self_dir(), fs::absolute(rig_file), fs::absolute(runs), instance, 3.0});
+        {bin_dir, fs::absolute(rig_file), rig_set == "full" ? console::RigSet::kFull : console::RigSet::kSimple,
+         fs::absolute(config_dir), fs::absolute(runs), instance, 3.0});
     console::Console server(cfg, source, runner, mailbox);
-    std::printf("drivesim-console: listening on http://%s:%d/ (instance '%s', operator mailbox %s, runs in %s)\n",
+    std::printf("drivesim-console: listening on http://%s:%d/ (instance '%s', operator mailbox %s, %s rig set, runs in %s)\n",
                 cfg.listen.host.find(':') != std::string::npos ? ("[" + cfg.listen.host + "]").c_str()
                                                                 : cfg.listen.host.c_str(),
-                server.port(), instance.c_str(), mailbox.name().c_str(), fs::absolute(runs).c_str());
+                server.port(), instance.c_str(), mailbox.name().c_str(), rig_set.c_str(), fs::absolute(runs).c_str());
     if (!server.plots_available())
       std::printf("drivesim-console: uPlot is not in %s: the page says the plots are unavailable\n",
                   (cfg.web_root / "node_modules").c_str());

@@ -147,6 +147,10 @@ json Console::execute(const std::string& text, const std::string& header_token) 
     c = parse_command(text);
   } catch (const std::invalid_argument& e) {
     out["error"] = e.what();
+    // The reply still carries the id, so the page can match it to its request.
+    if (const json j = json::parse(text, nullptr, false);
+        j.is_object() && j.contains("id") && (j["id"].is_number_integer() || j["id"].is_string()))
+      out["id"] = j["id"];
     return out;
   }
   out["id"] = c.id;
@@ -163,6 +167,18 @@ json Console::execute(const std::string& text, const std::string& header_token) 
     last_operator_ = std::string(shm::to_string(k)) + " #" + std::to_string(seq) + " at " + utc_iso8601_now();
     runs_.record_event({{"time_utc", utc_iso8601_now()}, {"operator", shm::to_string(k)}, {"seq", seq}});
     return seq;
+  };
+  // Safe home and resume also go to the run's servo-DAQ bridge, which carries them out today
+  // (drivesim-daq --safe-home / --resume); the mailbox is for the core once it reads it.
+  const auto via_daq = [&](const char* what) -> std::string {
+    const auto r = runs_.current();
+    if (!r || r->state != "running") return "; no run: operator mailbox only";
+    try {
+      const std::string said = runs_.daq_command(what);
+      return "; servo-DAQ bridge: " + (said.empty() ? std::string("done") : said);
+    } catch (const RunError& e) {
+      return std::string("; ") + e.what() + ": operator mailbox only";
+    }
   };
   std::lock_guard lk(control_m_);
   try {
@@ -208,8 +224,9 @@ json Console::execute(const std::string& text, const std::string& header_token) 
       }
       case CommandKind::kSafeHome: {
         const auto seq = operator_cmd(shm::OperatorCommandKind::kSafeHome);
-        out["message"] = "safe home sent (#" + std::to_string(seq) + ")";
-        log_event("info", "safe home requested (operator command #" + std::to_string(seq) + ")");
+        const std::string daq = via_daq("safe-home");
+        out["message"] = "safe home sent (#" + std::to_string(seq) + ")" + daq;
+        log_event("info", "safe home requested (operator command #" + std::to_string(seq) + ")" + daq);
         break;
       }
       case CommandKind::kResume:
@@ -218,9 +235,10 @@ json Console::execute(const std::string& text, const std::string& header_token) 
         const auto seq = operator_cmd(resume ? shm::OperatorCommandKind::kResume : shm::OperatorCommandKind::kClear);
         estop_latched_ = false;
         want_input_hold_ = false;
-        out["message"] = std::string(resume ? "resume" : "clear") + " sent (#" + std::to_string(seq) + ")";
+        const std::string daq = resume ? via_daq("resume") : "";
+        out["message"] = std::string(resume ? "resume" : "clear") + " sent (#" + std::to_string(seq) + ")" + daq;
         log_event("info", std::string(resume ? "resume" : "clear faults") + " (operator command #" +
-                              std::to_string(seq) + ")");
+                              std::to_string(seq) + ")" + daq);
         break;
       }
     }

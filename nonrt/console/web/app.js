@@ -112,6 +112,12 @@ function onPlot(s) {
   $('plot-info').dataset.samples = state.samples;
   $('plot-info').dataset.tick = s.tick;
   if (state.plots) state.plots.push(s);
+  const note = $('struts-note');
+  note.hidden = !!s.strut_setpoint_m;
+  if (!s.strut_setpoint_m) {
+    note.textContent = 'No strut lengths from this core: with the in-process simulated rig it publishes them only in ' +
+      'the telemetry ring, which the console leaves to the recorder; a run with the DAQ link shows setpoints and measurements.';
+  }
 }
 
 function onHistograms(m) {

@@ -34,3 +34,11 @@ add_test(NAME nonrt_console_browser
                  DRIVESIM_SCREENSHOT_DIR=${CMAKE_CURRENT_BINARY_DIR}/screenshots
                  bash ${CMAKE_CURRENT_SOURCE_DIR}/js/run_browser_test.sh ${js_dir})
 set_tests_properties(nonrt_console_browser PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE TIMEOUT 180)
+
+# The full rig set's programs, where their parts are built in this tree.
+foreach(t drivesim-rig-sim drivesim-daq drivesim-cab-emu drivesim-cab)
+  if(TARGET ${t})
+    add_dependencies(nonrt_console_process_test ${t})
+    add_dependencies(nonrt_console_browser_js ${t})
+  endif()
+endforeach()

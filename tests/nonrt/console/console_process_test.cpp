@@ -248,8 +248,15 @@ TEST_F(ConsoleProcess, ATokenGuardsTheControlsButNotTheStatus) {
   EXPECT_EQ(request(port, "GET", "/api/nothing").status, 404);
 }
 
-TEST_F(ConsoleProcess, ARunStartsWritesItsFolderTakesTheEstopAndStops) {
-  Child& con = console();
+class ConsoleRun : public ConsoleProcess, public ::testing::WithParamInterface<const char*> {};
+
+TEST_P(ConsoleRun, StartsWritesItsFolderTakesTheEstopAndStops) {
+  const std::string set = GetParam();
+  if (set == "full") {
+    for (const char* p : {"drivesim-rig-sim", "drivesim-daq", "drivesim-cab-emu", "drivesim-cab"})
+      if (access((kBin + "/" + p).c_str(), X_OK) != 0) GTEST_SKIP() << p << " is not built";
+  }
+  Child& con = console({"--rig-set", set});
   const int port = wait_for_port(con);
   ASSERT_GT(port, 0) << drivesim::test::slurp(con.log);
   const Http sc = request(port, "GET", "/api/scenarios");
@@ -302,7 +309,8 @@ TEST_F(ConsoleProcess, ARunStartsWritesItsFolderTakesTheEstopAndStops) {
   EXPECT_EQ(rj["scenario"]["name"], "pull away, lane change, brake to stop");
   EXPECT_EQ(rj["software"]["version"].get<std::string>().rfind("0.", 0), 0u);
   EXPECT_EQ(rj["state"], "stopped");
-  EXPECT_EQ(rj["processes"].size(), 3u);
+  EXPECT_EQ(rj["rig_set"], set);
+  EXPECT_EQ(rj["processes"].size(), set == "full" ? 6u : 3u);
   EXPECT_EQ(rj["exit"]["drivesim-core"], 0) << drivesim::test::slurp(run / "drivesim-core.log");
   EXPECT_EQ(rj["events"][0]["operator"], "estop");
   const std::string csv = drivesim::test::slurp(run / "telemetry.csv");
@@ -314,6 +322,71 @@ TEST_F(ConsoleProcess, ARunStartsWritesItsFolderTakesTheEstopAndStops) {
   EXPECT_TRUE(fs::exists(run / "latency.hist"));
   EXPECT_EQ(con.stop(), 0) << drivesim::test::slurp(con.log);
   EXPECT_FALSE(fs::exists("/dev/shm/drivesim." + instance_ + ".operator"));  // removed at exit
+}
+
+INSTANTIATE_TEST_SUITE_P(RigSets, ConsoleRun, ::testing::Values("simple", "full"));
+
+// With the DAQ link (full set) safe home and resume reach the servo-DAQ bridge, which takes over
+// and parks the platform; the console shows the DAQ's segment and its feedback alive.
+TEST_F(ConsoleProcess, SafeHomeAndResumeReachTheServoDaqBridgeInTheFullSet) {
+  for (const char* p : {"drivesim-rig-sim", "drivesim-daq", "drivesim-cab-emu", "drivesim-cab"})
+    if (access((kBin + "/" + p).c_str(), X_OK) != 0) GTEST_SKIP() << p << " is not built";
+  Child& con = console({"--rig-set", "full"});
+  const int port = wait_for_port(con);
+  ASSERT_GT(port, 0) << drivesim::test::slurp(con.log);
+  const Http start = request(port, "POST", "/api/command",
+                             R"({"cmd":"start","scenario":"demo.toml","participant":"P03"})");
+  ASSERT_EQ(start.status, 200) << start.body;
+  // Until the status shows the DAQ's segment and its feedback alive (bounded at 15 s).
+  bool daq = false, feedback = false;
+  for (int i = 0; i < 150 && !(daq && feedback); ++i) {
+    sleep_ms(100);
+    const json st = json::parse(request(port, "GET", "/api/status").body, nullptr, false);
+    if (!st.is_object() || !st.contains("processes")) continue;
+    for (const auto& p : st["processes"]) {
+      const std::string n = p["name"];
+      if (n.find("/drivesim." + instance_ + ".daq") != std::string::npos && p["state"] == "alive") daq = true;
+      if (n == "servo-DAQ feedback" && p["state"] == "alive") feedback = true;
+    }
+  }
+  EXPECT_TRUE(daq);
+  EXPECT_TRUE(feedback);
+  const Http home = request(port, "POST", "/api/command", R"({"cmd":"safe_home"})");
+  EXPECT_EQ(home.status, 200) << home.body;
+  EXPECT_NE(home.body.find("servo-DAQ bridge: safe-home taken"), std::string::npos) << home.body;
+  const Http resume = request(port, "POST", "/api/command", R"({"cmd":"resume"})");
+  EXPECT_EQ(resume.status, 200) << resume.body;
+  EXPECT_NE(resume.body.find("servo-DAQ bridge: resume taken"), std::string::npos) << resume.body;
+  EXPECT_EQ(request(port, "POST", "/api/command", R"({"cmd":"stop"})").status, 200);
+  EXPECT_EQ(con.stop(), 0) << drivesim::test::slurp(con.log);
+}
+
+// A run ends by itself with its core (a scenario shortened to 2 s): finished, all exits 0.
+TEST_F(ConsoleProcess, ARunFinishesWithItsCore) {
+  fs::create_directories(dir_ / "scenarios");
+  std::string demo = drivesim::test::slurp(kSrc + "/config/scenarios/demo.toml");
+  const auto at = demo.find("duration_s = 20.0");
+  ASSERT_NE(at, std::string::npos);
+  demo.replace(at, 17, "duration_s = 2.0");
+  std::ofstream(dir_ / "scenarios" / "short.toml") << demo;
+  Child& con = console({"--rig-set", "simple", "--scenarios", (dir_ / "scenarios").string()});
+  const int port = wait_for_port(con);
+  ASSERT_GT(port, 0) << drivesim::test::slurp(con.log);
+  const Http start = request(port, "POST", "/api/command", R"({"cmd":"start","scenario":"short.toml","participant":"P04"})");
+  ASSERT_EQ(start.status, 200) << start.body;
+  const fs::path run = dir_ / "runs" / json::parse(start.body)["run"].get<std::string>();
+  json rj;
+  for (int i = 0; i < 300; ++i) {  // bounded at 30 s; the core runs 2 + 1.5 s
+    sleep_ms(100);
+    rj = json::parse(drivesim::test::slurp(run / "run.json"), nullptr, false);
+    if (rj.is_object() && rj["state"] != "running") break;
+  }
+  EXPECT_EQ(rj["state"], "finished") << rj.dump(2);
+  for (const auto& [name, code] : rj["exit"].items()) EXPECT_EQ(code, 0) << name;
+  EXPECT_TRUE(rj.contains("ended_utc"));
+  const std::string events = request(port, "GET", "/api/events").body;
+  EXPECT_NE(events.find("finished (its processes ended)"), std::string::npos) << events;
+  EXPECT_EQ(con.stop(), 0);
 }
 
 }  // namespace

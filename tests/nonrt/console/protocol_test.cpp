@@ -13,6 +13,7 @@
 
 #include "drivesim/console/operator_mailbox.hpp"
 #include "drivesim/console/protocol.hpp"
+#include "drivesim/console/run_controller.hpp"
 #include "drivesim/console/scenarios.hpp"
 
 namespace {
@@ -189,6 +190,26 @@ TEST(ConsoleScenarios, NamesFromTheFilesAndBrokenFilesListedWithTheirError) {
   EXPECT_EQ(mine[0].file, "broken.toml");
   EXPECT_NE(mine[0].error.find("broken.toml"), std::string::npos) << mine[0].error;
   fs::remove_all(dir);
+}
+
+TEST(ConsoleRunFiles, TheFullSetsRigAndBusFilesAsScriptsDemoWritesThem) {
+  const std::string rig =
+      "[rig]\nthreads = \"threads.toml\"\nvehicle = \"vehicles/v.toml\"  # comment\n"
+      "scenario = \"/abs/s.toml\"\n[motion]\nplatform = \"platform/p.toml\"\nrig = \"simulated\"\n"
+      "feedback_timeout_ms = 5         # DAQ link\nmy_rig = \"simulated\"\n";
+  const std::string out = full_rig_text(rig, "/cfg");
+  EXPECT_NE(out.find("threads = \"/cfg/threads.toml\""), std::string::npos) << out;
+  EXPECT_NE(out.find("vehicle = \"/cfg/vehicles/v.toml\"  # comment"), std::string::npos) << out;
+  EXPECT_NE(out.find("scenario = \"/abs/s.toml\""), std::string::npos) << out;  // absolute: kept
+  EXPECT_NE(out.find("platform = \"/cfg/platform/p.toml\""), std::string::npos) << out;
+  EXPECT_NE(out.find("\nrig = \"daq\"\n"), std::string::npos) << out;
+  EXPECT_NE(out.find("feedback_timeout_ms = 20         # DAQ link"), std::string::npos) << out;
+  EXPECT_NE(out.find("my_rig = \"simulated\""), std::string::npos) << out;  // only the key itself
+  const std::string bus = "[daq]\nplatform = \"../platform/seed_6dof.toml\"\n[bus]\n"
+                          "socket = \"/tmp/drivesim.daq.can\"\npeer = \"/tmp/drivesim.rig-sim.can\"\n";
+  const std::string b = bus_file_text(bus, "/cfg", "/runs/r1");
+  EXPECT_EQ(b, "[daq]\nplatform = \"/cfg/platform/seed_6dof.toml\"\n[bus]\n"
+               "socket = \"/runs/r1/daq.can\"\npeer = \"/runs/r1/rig-sim.can\"\n");
 }
 
 TEST(OperatorMailbox, EachCommandIsSeenOnceByAReaderInOrder) {

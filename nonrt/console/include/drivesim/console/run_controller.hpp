@@ -1,9 +1,13 @@
 #pragma once
-// Starting and stopping a run of the rig, behind one interface. The implementation today,
-// ProcessRunController, starts the simulated rig as separate processes: drivesim-core (live,
-// the rig file's in-process simulated platform), `drivesim record` (the telemetry CSV) and
-// drivesim-driver (the scenario's driver); the full rig of scripts/demo (cab emulator + cab
-// link, servo-DAQ bridge + simulated rig) is the next implementation, see docs/console.md.
+// Starting and stopping a run of the rig, behind one interface. The implementation,
+// ProcessRunController, starts the simulated rig as separate processes, in one of two sets:
+//   full    as scripts/demo does: drivesim-rig-sim (the simulated hydraulic platform) on a
+//           simulated CAN bus to drivesim-daq (the servo-DAQ bridge), drivesim-core with its
+//           actuators behind that link (rig = "daq"), `drivesim record`, and the cab:
+//           drivesim-cab-emu (the cab's microcontroller on a pty, playing the scenario's driver)
+//           with its host link drivesim-cab, the driver-input producer;
+//   simple  drivesim-core with the rig file's in-process simulated platform, `drivesim record`
+//           and drivesim-driver (the scenario's driver) as the driver-input producer.
 // Called from the console's threads under its own lock: not thread-safe by itself.
 
 #include <sys/types.h>
@@ -32,6 +36,7 @@ struct ChildStatus {
   pid_t pid = 0;
   bool running = false;
   int exit_code = -1;   // exit status once ended; 128 + signal when killed by one
+  bool terminated = false;  // ended by the controller (the run's end), not by itself
   std::filesystem::path log;
 };
 
@@ -61,13 +66,21 @@ class RunController {
   // Ends the run's own driver-input producer (if it has one) so that the console can hold the
   // e-stop on the driver-input ring; returns its pid, or 0 when the run has none running.
   virtual pid_t stop_input_producer() = 0;
+  // Asks the run's servo-DAQ bridge to home and park the platform (safe_home) or to hand it
+  // back to the core (resume). A message saying what was done; throws RunError when the run
+  // has no bridge or it refused.
+  virtual std::string daq_command(const std::string& what) = 0;
   // Adds an entry to the run's run.json "events" (operator commands, with their time).
   virtual void record_event(const nlohmann::json& event) = 0;
 };
 
+enum class RigSet { kSimple, kFull };
+
 struct ProcessRigConfig {
   std::filesystem::path bin_dir;   // where drivesim-core, drivesim-driver, drivesim are
   std::filesystem::path rig_file;  // the rig file the core runs
+  RigSet set = RigSet::kSimple;
+  std::filesystem::path config_dir;  // the shipped config/ (daq/, cab/ files of the full set)
   std::filesystem::path runs_dir;  // RUNS/<id>/ per run
   std::string instance;
   double grace_s = 3.0;            // SIGTERM → SIGKILL
@@ -82,10 +95,16 @@ class ProcessRunController final : public RunController {
   void poll() override;
   std::optional<RunInfo> current() const override { return run_; }
   pid_t stop_input_producer() override;
+  std::string daq_command(const std::string& what) override;
   void record_event(const nlohmann::json& event) override;
+
+  // The programs a set needs.
+  static std::vector<std::string> programs(RigSet set);
 
  private:
   pid_t spawn(const std::string& name, const std::vector<std::string>& argv);
+  void start_full(const RunRequest& r, const std::string& core_s);
+  void wait_for_core(const std::string& core_seg);
   void end_child(ChildStatus& c);
   void write_run_json();
 
@@ -97,5 +116,13 @@ class ProcessRunController final : public RunController {
 // "drivesim-console 0.1.0", the UTC time as ISO 8601, the folder-name stamp.
 std::string utc_iso8601_now();
 std::string utc_stamp_now();  // yyyymmdd-HHMMSS
+
+// The full set's rig file: the rig file's text with its relative paths made absolute (against
+// rig_dir) and its actuators behind the DAQ link (rig = "daq", feedback timeout 20 ms for a
+// workstation's scheduling), as scripts/demo writes it. Pure: for the tests.
+std::string full_rig_text(const std::string& rig_text, const std::filesystem::path& rig_dir);
+// A DAQ or rig-sim bus file with its platform path absolute and its two sockets in run_dir.
+std::string bus_file_text(const std::string& text, const std::filesystem::path& config_dir,
+                          const std::filesystem::path& run_dir);
 
 }  // namespace drivesim::console
