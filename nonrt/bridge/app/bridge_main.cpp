@@ -56,6 +56,8 @@ options:
                          memory through iox-roudi; config/dds/loopback-noshm.xml: UDP only)
       --dds-domain N     DDS domain id (default: 0)
       --dds-trace FILE   write Cyclone's configuration and discovery trace to FILE
+      --dds-timeout S    give up (exit 3) when creating the participant takes longer than S s
+                         (iox-roudi not answering; default: 15)
       --wait-subscribers N  bridge: before draining the ring, wait (up to --wait S) until N
                          subscribers have matched (summed over the bridge's topics)
       --echo TOPIC       subscribe to TOPIC and print its samples
@@ -68,7 +70,8 @@ options:
   -h, --help             this text
 
 exit status: 0 ok, 1 runtime failure (e.g. iox-roudi not running with a shared-memory
-configuration), 2 bad usage
+configuration), 2 bad usage, 3 creating the DDS participant did not return within --dds-timeout
+(iox-roudi there but not answering)
 )";
 
 int usage_error(const std::string& msg) {
@@ -101,6 +104,7 @@ struct Options {
   bool quiet_samples = false;
   bool quiet = false;
   std::uint32_t wait_subscribers = 0;
+  double dds_timeout_s = 15;
 };
 
 dds::ParticipantOptions participant_options(const Options& o) {
@@ -108,6 +112,7 @@ dds::ParticipantOptions participant_options(const Options& o) {
   p.config = o.dds_config;
   p.domain = o.domain;
   p.trace_file = o.trace;
+  p.create_timeout_s = o.dds_timeout_s;
   return p;
 }
 
@@ -464,7 +469,8 @@ int main(int argc, char** argv) {
     kIdle,
     kLatency,
     kQuietSamples,
-    kWaitSubs
+    kWaitSubs,
+    kDdsTimeout
   };
   static const option longopts[] = {{"instance", required_argument, nullptr, kInstance},
                                     {"wait", required_argument, nullptr, kWait},
@@ -478,6 +484,7 @@ int main(int argc, char** argv) {
                                     {"latency", no_argument, nullptr, kLatency},
                                     {"quiet-samples", no_argument, nullptr, kQuietSamples},
                                     {"wait-subscribers", required_argument, nullptr, kWaitSubs},
+                                    {"dds-timeout", required_argument, nullptr, kDdsTimeout},
                                     {"quiet", no_argument, nullptr, 'q'},
                                     {"help", no_argument, nullptr, 'h'},
                                     {nullptr, 0, nullptr, 0}};
@@ -537,6 +544,11 @@ int main(int argc, char** argv) {
         if (!parse_u64(optarg, u) || u > 1000)
           return usage_error(std::string("--wait-subscribers: '") + optarg + "' is not a count");
         o.wait_subscribers = static_cast<std::uint32_t>(u);
+        break;
+      case kDdsTimeout:
+        if (!parse_double(optarg, o.dds_timeout_s) || o.dds_timeout_s <= 0)
+          return usage_error(std::string("--dds-timeout: '") + optarg +
+                             "' is not a positive number of seconds");
         break;
       case 'q':
         o.quiet = true;

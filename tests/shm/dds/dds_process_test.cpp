@@ -7,9 +7,13 @@
 // shared-memory case (scripts/test starts one), no permission to create a namespace.
 
 #include <gtest/gtest.h>
+#include <sys/socket.h>
+#include <sys/un.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -210,6 +214,26 @@ TEST_F(DdsProcess, SharedMemoryWithoutRoudiIsAClearErrorNotAHang) {
   EXPECT_EQ(r.status, 1) << r.out;
   EXPECT_NE(r.out.find("enables shared memory, but iox-roudi is not running"), std::string::npos)
       << r.out;
+
+  // A RouDi that is there but does not answer (its socket bound, nobody reading it): the
+  // participant's creation would wait forever; the program gives up after --dds-timeout.
+  const int fd = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  ASSERT_GE(fd, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strncpy(addr.sun_path, "/tmp/roudi", sizeof addr.sun_path - 1);
+  if (::bind(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0) {
+    ::close(fd);
+    skip(std::string("cannot bind a stand-in /tmp/roudi: ") + std::strerror(errno));
+  }
+  const Result hung =
+      sh(kBin + "/drivesim-bridge --echo vehicle --duration 1 --dds-timeout 3 " + "--dds-config " +
+             kSrc + "/config/dds/loopback.xml --dds-domain " + std::to_string(domain_),
+         60);
+  ::close(fd);
+  ::unlink("/tmp/roudi");
+  EXPECT_EQ(hung.status, 3) << hung.out;
+  EXPECT_NE(hung.out.find("did not return within 3 s"), std::string::npos) << hung.out;
 }
 
 TEST_F(DdsProcess, BadConfigurationsAreRefusedByName) {
