@@ -234,6 +234,9 @@ int main(int argc, char** argv) {
   const auto on_frame = [&](const protocol::CabFrame& f) {
     if (const auto* in = std::get_if<protocol::CabInputs>(&f.message)) {
       std::uint8_t clamped = 0;
+      // source_time_ns = the frame's arrival (CLOCK_MONOTONIC, taken as it is decoded, right
+      // after the read that completed it): where the end-to-end latency drivesim-daq measures
+      // (cab frame → valve frames on the bus) starts.
       ring.push(cab::to_driver_input(*in, cf.calibration, ++seq, clock.now(), &clamped));
       if (clamped) {
         ++clamped_inputs;

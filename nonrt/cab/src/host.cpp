@@ -12,7 +12,7 @@ shm::DriverInput to_driver_input(const protocol::CabInputs& in, const protocol::
   if (clamped) *clamped = si.clamped;
   shm::DriverInput d{};
   d.seq = seq;
-  d.source_time_ns = source_time_ns;
+  d.source_time_ns = source_time_ns;  // the cab frame's arrival (DriverInput's definition)
   d.steering_wheel_angle_rad = si.steering_wheel_angle_rad;
   d.throttle = std::clamp(si.accelerator, 0.0, 1.0);
   d.brake = std::clamp(si.brake, 0.0, 1.0);

@@ -70,7 +70,8 @@ DAQ file (config/daq/*.toml):
   [daq]  platform = "../platform/seed_6dof.toml"   # areas, PID, homing (relative to the file)
          heartbeat_timeout_ms = 10                 # the core's tick unchanged this long (1 .. 1000)
          resume_tolerance_mm = 2                   # core setpoints vs parked lengths (0.1 .. 50)
-         resume_valve_tolerance = 0.1              # core vs bridge valve commands (0.001 .. 1)
+         resume_valve_tolerance = 0.1              # core vs bridge valve commands (0.001 .. 2;
+                                                   # 2: not checked)
          resume_wait_s = 30                        # a resume waits this long (0 .. 3600)
   [bus]  backend = "socketcan", interface = "can0"
          | backend = "sim", socket = "/abs/path", peer = "/abs/path" (+ injection keys)
@@ -356,7 +357,7 @@ int main(int argc, char** argv) {
     platform = d.path("platform");
     tp.heartbeat_timeout_s = 1e-3 * d.number("heartbeat_timeout_ms", {1, 1000}, "ms", 10);
     tp.resume_tolerance_m = 1e-3 * d.number("resume_tolerance_mm", {0.1, 50}, "mm", 2);
-    tp.resume_valve_tolerance = d.number("resume_valve_tolerance", {0.001, 1}, "", 0.1);
+    tp.resume_valve_tolerance = d.number("resume_valve_tolerance", {0.001, 2}, "", 0.1);
     tp.resume_wait_s = d.number("resume_wait_s", {0, 3600}, "s", 30);
     d.finish();
     config::TableReader b = root.table("bus");
@@ -478,14 +479,16 @@ int main(int argc, char** argv) {
   // The newest sample published, and the one the take-over last stepped on.
   shm::ActuatorFeedback last_fb{};
   std::uint64_t stepped_fb_seq = 0;
-  std::int64_t stepped_fb_ns = 0;
+  std::uint8_t stepped_counter = 0;
   std::uint64_t handled_request = ds.mailbox.request.load() >> 8;
   // Figures of the drill: strut speed at the take-over, the fastest since, the hand-back step.
   daq::TakeoverReason last_reason = daq::TakeoverReason::kNone;
   double takeover_speed = 0, homing_peak_speed = 0, hand_back_step = -1;
   motion::ActuatorArray prev_len{};
-  std::int64_t prev_len_ns = 0;
-  double strut_speed = 0;  // fastest |dL/dt| over the last two samples [m/s]
+  bool have_prev_len = false;
+  std::uint8_t last_counter = 0;
+  double sample_dt_s = 1e-3;  // between the last two samples, from the DAQ's counter [s]
+  double strut_speed = 0;     // fastest |dL/dt| over the last two samples [m/s]
   const auto t_of = [&](std::int64_t ns) { return 1e-9 * static_cast<double>(ns - start); };
   // Publishes a complete sample if one is ready; its time, 0 if none.
   const auto publish = [&]() -> std::int64_t {
@@ -496,14 +499,18 @@ int main(int argc, char** argv) {
     if (tk.state() == daq::HostState::kHoming || tk.state() == daq::HostState::kParked)
       fb.status |= shm::kDaqWatchdogEngaged;
     core.actuator_feedback.store(fb);
-    if (prev_len_ns > 0 && fb.time_ns > prev_len_ns) {
+    const std::uint8_t counter = fba.taken_counter();
+    const auto steps = static_cast<std::uint8_t>(counter - last_counter);
+    sample_dt_s = 1e-9 * static_cast<double>(kPeriod) * (steps == 0 ? 1 : steps);
+    last_counter = counter;
+    if (have_prev_len) {
       double v = 0;
       for (int i = 0; i < motion::kActuatorCount; ++i)
         v = std::max(v, std::abs(fb.length_m[i] - prev_len[i]));
-      strut_speed = v / (1e-9 * static_cast<double>(fb.time_ns - prev_len_ns));
+      strut_speed = v / sample_dt_s;
     }
     for (int i = 0; i < motion::kActuatorCount; ++i) prev_len[i] = fb.length_m[i];
-    prev_len_ns = fb.time_ns;
+    have_prev_len = true;
     last_fb = fb;
     return fb.time_ns;
   };
@@ -566,8 +573,10 @@ int main(int argc, char** argv) {
       core_gone_ns = now;
       std::printf("drivesim-daq: %.3f s: the core stopped\n", t_of(now));
     }
+    // (Without feedback for a second it cannot park: the DAQ's own watchdog closes the valves.)
+    const bool no_feedback = last_fb.seq == 0 || now - last_fb.time_ns > 1'000'000'000;
     if (core_gone && (tk.state() == daq::HostState::kWaiting ||
-                      tk.state() == daq::HostState::kParked ||
+                      tk.state() == daq::HostState::kParked || no_feedback ||
                       now - core_gone_ns > kCoreGoneParkLimit))
       break;
 
@@ -604,11 +613,12 @@ int main(int argc, char** argv) {
                       in.command.seq > 0;
     in.feedback_fresh = last_fb.seq > 0 && now - last_fb.time_ns <= pd::kFeedbackTimeoutNs;
     in.new_sample = last_fb.seq != stepped_fb_seq;
-    in.sample_dt_s = stepped_fb_ns > 0 ? 1e-9 * static_cast<double>(last_fb.time_ns - stepped_fb_ns)
-                                       : 1e-3;
+    // The time between the sample stepped on now and the last one, from the DAQ's counter.
     if (in.new_sample) {
+      const auto steps = static_cast<std::uint8_t>(last_counter - stepped_counter);
+      in.sample_dt_s = 1e-9 * static_cast<double>(kPeriod) * (steps == 0 ? 1 : steps);
       stepped_fb_seq = last_fb.seq;
-      stepped_fb_ns = last_fb.time_ns;
+      stepped_counter = last_counter;
     }
     for (int i = 0; i < motion::kActuatorCount; ++i) {
       in.length_m[i] = last_fb.length_m[i];

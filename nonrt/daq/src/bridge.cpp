@@ -108,6 +108,7 @@ bool FeedbackAssembler::sample_ready() const noexcept {
 bool FeedbackAssembler::take(shm::ActuatorFeedback& fb, std::int64_t now_ns) noexcept {
   if (!sample_ready()) return false;
   pos_have_ = {false, false};
+  taken_counter_ = pos_counter_[0];
   for (int i = 0; i < pd::kActuators; ++i) {
     const auto g = static_cast<std::size_t>(i / pd::kPerFrame);
     const auto s = static_cast<std::size_t>(i % pd::kPerFrame);

@@ -139,6 +139,7 @@ void Takeover::step(const TakeoverInput& in, TakeoverOutput& out) noexcept {
     state_ = HostState::kHoming;
     reason_ = why != TakeoverReason::kNone ? why : TakeoverReason::kHeartbeat;
     seq_at_takeover_ = last_seq_;
+    parked_once_ = false;
     took_over_s_ = in.time_s;
     replan_ = false;
     ++n_.takeovers;
@@ -178,10 +179,14 @@ void Takeover::step(const TakeoverInput& in, TakeoverOutput& out) noexcept {
         motion::step(force_, fs_, in.time_s, last_seq_, zero, in.length_m, in.force_n, dt);
     last_valve_ = fo.valve_command;
     if (fo.parked && state_ == HostState::kHoming) {
+      // Parked; again after a re-plan (feedback was lost) only counts once per take-over.
       state_ = HostState::kParked;
-      parked_s_ = in.time_s;
-      ++n_.parks;
-      out.parked_now = true;
+      if (!parked_once_) {
+        parked_s_ = in.time_s;
+        ++n_.parks;
+        out.parked_now = true;
+        parked_once_ = true;
+      }
     }
   }
   out.enable = true;

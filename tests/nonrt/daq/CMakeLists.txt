@@ -18,10 +18,11 @@ add_executable(nonrt_daq_inject inject.cpp)  # malformed traffic for the bridge'
 target_link_libraries(nonrt_daq_inject PRIVATE drivesim_can drivesim_protocol)
 add_executable(nonrt_daq_process_test process_test.cpp)
 target_include_directories(nonrt_daq_process_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
-target_link_libraries(nonrt_daq_process_test PRIVATE GTest::gtest_main)
+target_link_libraries(nonrt_daq_process_test PRIVATE drivesim_nonrt_common GTest::gtest_main)
 target_compile_definitions(nonrt_daq_process_test PRIVATE
   DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
-  DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+  DRIVESIM_TEST_OUTPUT_DIR="${CMAKE_BINARY_DIR}/test-output")
 add_dependencies(nonrt_daq_process_test drivesim-daq drivesim-rig-sim drivesim-core
                  drivesim-driver drivesim nonrt_daq_inject)
 gtest_discover_tests(nonrt_daq_process_test TEST_PREFIX "daq." DISCOVERY_TIMEOUT 30

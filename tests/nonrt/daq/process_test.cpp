@@ -1,9 +1,10 @@
 // drivesim-daq and drivesim-rig-sim as processes on the simulated CAN bus, with drivesim-core
 // (live, rig = "daq"), drivesim-driver and drivesim record: the platform homes from its end
 // stops through the link, parks, resumes and follows the washout; the rig-sim killed → the
-// core's supervisor holds with "feedback lost"; the core killed or stopped (SIGSTOP) → the
-// rig-sim's own watchdog parks the platform at neutral. Phases are found in the recording and
-// the logs; the only time bounds are generous ones against hangs.
+// core's supervisor holds with "feedback lost"; the core killed or stopped (SIGSTOP) →
+// drivesim-daq takes over, homes and parks the platform at neutral and holds it until told;
+// drivesim-daq killed → the rig-sim's watchdog closes the valves and holds. Phases are found in
+// the recording, the traces and the logs; the only time bounds are generous ones against hangs.
 
 #include <gtest/gtest.h>
 #include <sys/wait.h>
@@ -20,6 +21,7 @@
 #include <sstream>
 #include <string>
 #include <vector>
+#include "drivesim/nonrt/svg_plot.hpp"
 #include "process.hpp"
 
 namespace fs = std::filesystem;
@@ -86,9 +88,7 @@ class DaqProcess : public ::testing::Test {
     const std::string platform = kSrc + "/config/platform/seed_6dof.toml";
     const std::string host_sock = (dir_ / "daq.can").string(),
                       dev_sock = (dir_ / "rig.can").string();
-    std::ofstream(dir_ / "daq.toml")
-        << "[daq]\nplatform = \"" << platform << "\"\n[bus]\nbackend = \"sim\"\nsocket = \""
-        << host_sock << "\"\npeer = \"" << dev_sock << "\"\n";
+    write_daq("");
     std::ofstream(dir_ / "rig_sim.toml") << "[rig_sim]\nplatform = \"" << platform
                                          << "\"\nstart = \"end_stops\"\n[bus]\nbackend = \"sim\"\n"
                                             "socket = \""
@@ -98,11 +98,24 @@ class DaqProcess : public ::testing::Test {
     // Kept on failure, or when DRIVESIM_KEEP_TEST_DIR is set (to look at the traces).
     if (!HasFailure() && !std::getenv("DRIVESIM_KEEP_TEST_DIR")) fs::remove_all(dir_);
     fs::remove("/dev/shm/drivesim." + instance_ + ".core");
+    fs::remove("/dev/shm/drivesim." + instance_ + ".daq");  // a killed bridge leaves it
+  }
+  // The DAQ file, with `extra` lines in [daq].
+  void write_daq(const std::string& extra) const {
+    const std::string platform = kSrc + "/config/platform/seed_6dof.toml";
+    std::ofstream(dir_ / "daq.toml") << "[daq]\nplatform = \"" << platform << "\"\n"
+                                     << extra << "[bus]\nbackend = \"sim\"\nsocket = \""
+                                     << (dir_ / "daq.can").string() << "\"\npeer = \""
+                                     << (dir_ / "rig.can").string() << "\"\n";
+  }
+  std::string daq_cli(const std::string& what) const {
+    return kBin + "/drivesim-daq " + what + " --instance " + instance_;
   }
   std::string p(const char* name) const { return (dir_ / name).string(); }
   // The shell lines starting each process in the background ($RS, $CORE, $DAQ hold their pids),
   // the core running for core_s, the rig-sim for rig_sim_s.
   std::string start_all(double core_s, double rig_sim_s, bool trace = false) const {
+    const std::string daq_trace = trace ? " --trace " + p("daq_trace.csv") : std::string();
     const std::string wait_seg = "w=0; while [ ! -e /dev/shm/drivesim." + instance_ +
                                  ".core ] && [ $w -lt 200 ]; do sleep 0.05; w=$((w+1)); done; ";
     return kBin + "/drivesim-rig-sim -q -c " + p("rig_sim.toml") + " -d " +
@@ -111,7 +124,7 @@ class DaqProcess : public ::testing::Test {
            "/drivesim-core --config " + p("rig.toml") + " --instance " + instance_ +
            " --duration " + std::to_string(core_s) + " > " + p("core.log") + " 2>&1 & CORE=$!; " +
            wait_seg + kBin + "/drivesim-daq -c " + p("daq.toml") + " --instance " + instance_ +
-           " --rt-priority 75 > " + p("daq.log") + " 2>&1 & DAQ=$!; " + kBin +
+           daq_trace + " --rt-priority 75 > " + p("daq.log") + " 2>&1 & DAQ=$!; " + kBin +
            "/drivesim-driver -q --instance " + instance_ + " " + kDemo + " > " + p("driver.log") +
            " 2>&1 & " + kBin + "/drivesim record -q --instance " + instance_ + " --csv " +
            p("rec.csv") + " > " + p("record.log") + " 2>&1 & ";
@@ -220,81 +233,264 @@ TEST_F(DaqProcess, RigSimKilledTheCoreHoldsWithFeedbackLost) {
   EXPECT_NE(daq.find("rx invalid 3,"), std::string::npos) << logs();
 }
 
-TEST_F(DaqProcess, CoreKilledTheRigSimWatchdogParksAtNeutral) {
+TEST_F(DaqProcess, CoreKilledTheBridgeParksAtNeutralThenLeavesTheRigToItsWatchdog) {
   const Result r = sh(start_all(60, 18) + "sleep 9; kill -KILL $CORE; wait");
   ASSERT_EQ(r.status, 0) << r.out << logs();
   const std::string rs = slurp(dir_ / "rig_sim.log"), daq = slurp(dir_ / "daq.log");
+  EXPECT_NE(daq.find("took over (core heartbeat stalled"), std::string::npos) << logs();
   EXPECT_NE(daq.find("stopped (the core stopped)"), std::string::npos) << logs();
-  EXPECT_NE(rs.find("watchdog engaged"), std::string::npos) << logs();
-  EXPECT_NE(rs.find("parked at neutral by the watchdog"), std::string::npos) << logs();
   std::smatch m;
   ASSERT_TRUE(std::regex_search(
-      rs, m,
-      std::regex(
-          R"(stopped \(duration\) after [0-9.]+ s: watchdog hold \(watchdog engaged, parked\), ([0-9.]+) mm from neutral)")))
+      daq, m, std::regex(R"(parked ([0-9.]+) s after the take-over, ([0-9.]+) mm from neutral)")))
       << logs();
-  EXPECT_LT(std::stod(m[1]), 1.0) << logs();
+  EXPECT_LT(std::stod(m[2]), 1.0) << logs();
+  // The bridge gone, the DAQ's own watchdog closes the valves: the platform holds and settles.
+  EXPECT_NE(rs.find("watchdog: commands stopped, valves closed, holding"), std::string::npos)
+      << logs();
+  EXPECT_NE(rs.find("watchdog hold for"), std::string::npos) << logs();
+  std::printf("[ figures ] core killed: parked %s s after the take-over, %s mm from neutral\n",
+              m[1].str().c_str(), m[2].str().c_str());
 }
 
-TEST_F(DaqProcess, CoreStoppedTheBridgeSendsNothingAndTheRigSimWatchdogParks) {
-  const Result r =
-      sh(start_all(20, 18, true) + "sleep 11; kill -STOP $CORE; sleep 5; kill -CONT $CORE; wait");
-  ASSERT_EQ(r.status, 0) << r.out << logs();
-  const std::string rs = slurp(dir_ / "rig_sim.log"), daq = slurp(dir_ / "daq.log");
-  EXPECT_NE(rs.find("parked at neutral by the watchdog"), std::string::npos) << logs();
-  EXPECT_NE(rs.find("watchdog hold (watchdog engaged, parked)"), std::string::npos) << logs();
-  std::smatch m;
-  ASSERT_TRUE(
-      std::regex_search(daq, m, std::regex(R"(\(([0-9]+) cycles without a new core tick\))")))
-      << logs();
-  EXPECT_GT(std::stoull(m[1]), 3000u) << logs();  // the 5 s the core was stopped
-  // The core, continued, sees the DAQ's watchdog engaged in the feedback.
-  const Rec rec = read_csv(p("rec.csv"));
-  ASSERT_FALSE(rec.rows.empty()) << logs();
-  EXPECT_EQ(static_cast<int>(rec.rows.back()[rec.col("daq_engaged")]), 1) << logs();
+// The bridge's trace (--trace): rows of t_s, state, len_1..6_m, valve_1..6, sent.
+struct DrillFigures {
+  std::size_t k_last_relay = 0, k_takeover = 0, k_park = 0;
+  double takeover_delay_s = 0, park_s = 0, final_error_m = 0, peak_speed_mps = 0;
+  double takeover_step = 0, max_valve_change = 0, lmin = 10, lmax = 0;
+  bool ok = false;
+};
 
-  // The homing trace: from the take-over the struts stay inside the stroke less the supervisor's
-  // 20 mm limit margin, move no faster than the in-process chain does after an injected core
-  // stall (docs/motion/chain.md: ≤ 0.27 m/s; the valves hold the core's last command for the
-  // 50 ms before the take-over, then the park brakes and moves at the homing profile's 0.15 m/s),
-  // and end at neutral (1.78122 m for the seed platform).
-  const Rec tr = read_csv(p("trace.csv"));
-  ASSERT_GT(tr.rows.size(), 1000u) << logs();
-  const std::size_t eng = tr.col("engaged"), parked = tr.col("parked"), t = tr.col("t_s");
-  std::size_t k0 = 0;
-  while (k0 < tr.rows.size() && tr.rows[k0][eng] == 0) ++k0;
-  ASSERT_LT(k0, tr.rows.size()) << logs();
-  ASSERT_GT(k0, 0u);
-  double v0 = 0, vmax = 0, lmin = 10, lmax = 0, step = 0, t_park = -1;
-  for (int i = 1; i <= 6; ++i) {
-    const std::string n = std::to_string(i);
-    v0 = std::max(v0, std::abs(tr.rows[k0 - 1][tr.col("vel_" + n + "_mps")]));
-    step = std::max(
-        step, std::abs(tr.rows[k0][tr.col("valve_" + n)] - tr.rows[k0 - 1][tr.col("valve_" + n)]));
+DrillFigures drill_figures(const Rec& tr, double t_until) {
+  DrillFigures f;
+  const std::size_t st = tr.col("state"), sent = tr.col("sent"), t = tr.col("t_s");
+  std::size_t k = 0;
+  while (k < tr.rows.size() && tr.rows[k][st] != 2) {
+    if (tr.rows[k][st] == 1 && tr.rows[k][sent] == 1) f.k_last_relay = k;
+    ++k;
   }
+  if (k == tr.rows.size() || f.k_last_relay == 0) return f;
+  f.k_takeover = k;
+  while (k < tr.rows.size() && tr.rows[k][st] != 3) ++k;
+  if (k == tr.rows.size()) return f;
+  f.k_park = k;
+  f.takeover_delay_s = tr.rows[f.k_takeover][t] - tr.rows[f.k_last_relay][t];
+  f.park_s = tr.rows[f.k_park][t] - tr.rows[f.k_takeover][t];
+  const auto len = [&](std::size_t row, int i) {
+    return tr.rows[row][tr.col("len_" + std::to_string(i) + "_m")];
+  };
+  const auto valve = [&](std::size_t row, int i) {
+    return tr.rows[row][tr.col("valve_" + std::to_string(i))];
+  };
+  for (int i = 1; i <= 6; ++i)
+    f.takeover_step =
+        std::max(f.takeover_step, std::abs(valve(f.k_takeover, i) - valve(f.k_last_relay, i)));
+  // Strut speeds from the lengths (quantised to 20 µm) over 50 ms windows.
+  std::size_t k_end = f.k_park;
+  while (k_end + 1 < tr.rows.size() && tr.rows[k_end + 1][t] < t_until &&
+         tr.rows[k_end + 1][st] >= 2)
+    ++k_end;
+  for (std::size_t j = f.k_takeover; j <= k_end; ++j) {
+    for (int i = 1; i <= 6; ++i) {
+      f.lmin = std::min(f.lmin, len(j, i));
+      f.lmax = std::max(f.lmax, len(j, i));
+      if (j > f.k_takeover && j <= f.k_park && tr.rows[j][sent] == 1 && tr.rows[j - 1][sent] == 1)
+        f.max_valve_change = std::max(f.max_valve_change, std::abs(valve(j, i) - valve(j - 1, i)));
+      // Over 50 ms of the bridge's clock: a stalled cycle's catch-up (several cycles at once,
+      // the feedback behind) does not look like speed.
+      std::size_t j0 = j;
+      while (j0 > f.k_takeover && tr.rows[j][t] - tr.rows[j0][t] < 0.05) --j0;
+      const double dt = tr.rows[j][t] - tr.rows[j0][t];
+      if (dt >= 0.05)
+        f.peak_speed_mps = std::max(f.peak_speed_mps, std::abs(len(j, i) - len(j0, i)) / dt);
+    }
+  }
+  for (int i = 1; i <= 6; ++i)
+    f.final_error_m = std::max(f.final_error_m, std::abs(len(k_end, i) - 1.78122));
+  f.ok = true;
+  return f;
+}
+
+// The trace from 1 s before the take-over to `t_end` as CSV and an SVG plot in `out`.
+void write_drill(const Rec& tr, const DrillFigures& f, double t_end, const fs::path& out) {
+  fs::create_directories(out);
+  const std::size_t t = tr.col("t_s"), st = tr.col("state");
+  const double t0 = tr.rows[f.k_takeover][t] - 1.0;
+  std::ofstream csv(out / "homing_trace.csv");
+  for (std::size_t i = 0; i < tr.names.size(); ++i) csv << (i ? "," : "") << tr.names[i];
+  csv << "\n";
+  drivesim::nonrt::PlotPanel lengths{"strut lengths (feedback)", "t [s]", "length [m]", {}};
+  drivesim::nonrt::PlotPanel valves{"valve commands sent", "t [s]", "command [-]", {}};
+  drivesim::nonrt::PlotPanel states{"drivesim-daq state (1 relay, 2 homing, 3 parked)", "t [s]",
+                                    "state", {}};
+  for (int i = 1; i <= 6; ++i) {
+    lengths.series.push_back({"strut " + std::to_string(i), {}, {}});
+    valves.series.push_back({"strut " + std::to_string(i), {}, {}});
+  }
+  states.series.push_back({"state", {}, {}});
+  for (const auto& row : tr.rows) {
+    if (row[t] < t0 || row[t] > t_end) continue;
+    for (std::size_t i = 0; i < row.size(); ++i) csv << (i ? "," : "") << row[i];
+    csv << "\n";
+    for (int i = 1; i <= 6; ++i) {
+      auto& l = lengths.series[static_cast<std::size_t>(i - 1)];
+      l.x.push_back(row[t]);
+      l.y.push_back(row[tr.col("len_" + std::to_string(i) + "_m")]);
+      const double v = row[tr.col("valve_" + std::to_string(i))];
+      if (std::isfinite(v)) {
+        auto& s = valves.series[static_cast<std::size_t>(i - 1)];
+        s.x.push_back(row[t]);
+        s.y.push_back(v);
+      }
+    }
+    states.series[0].x.push_back(row[t]);
+    states.series[0].y.push_back(row[st]);
+  }
+  char title[200];
+  std::snprintf(title, sizeof title,
+                "SIGSTOP drill: take-over %.1f ms after the core's last tick, parked %.3f s later, "
+                "%.3f mm from neutral",
+                f.takeover_delay_s * 1e3, f.park_s, f.final_error_m * 1e3);
+  std::ofstream(out / "homing_trace.svg")
+      << drivesim::nonrt::render_figure(title, {lengths, valves, states});
+}
+
+double log_time(const std::string& log, const std::string& what) {
+  std::smatch m;
+  if (!std::regex_search(log, m, std::regex("([0-9.]+) s: " + what))) return -1;
+  return std::stod(m[1]);
+}
+
+TEST_F(DaqProcess, CoreStoppedTheBridgeHomesParksAndHoldsUntilTold) {
+  // Stopped 11 s in (the lane change), continued 4 s later, told to resume 3 s after that.
+  const Result r = sh(start_all(24, 26, true) +
+                      "sleep 11; kill -STOP $CORE; sleep 4; kill -CONT $CORE; sleep 3; " +
+                      daq_cli("--status") + " > " + p("status1.log") + " 2>&1; " +
+                      daq_cli("--resume") + " > " + p("resume.log") + " 2>&1; sleep 3; " +
+                      daq_cli("--status") + " > " + p("status2.log") + " 2>&1; wait");
+  ASSERT_EQ(r.status, 0) << r.out << logs();
+  const std::string daq = slurp(dir_ / "daq.log");
+  const std::string status1 = slurp(dir_ / "status1.log"), status2 = slurp(dir_ / "status2.log");
+  EXPECT_NE(daq.find("took over (core heartbeat stalled"), std::string::npos) << logs();
+  // After SIGCONT the core ticks again, yet the platform stays parked: nobody said resume.
+  EXPECT_NE(status1.find("drivesim-daq status: parked (reason: core heartbeat stalled)"),
+            std::string::npos)
+      << status1 << logs();
+  EXPECT_NE(slurp(dir_ / "resume.log").find("resume taken"), std::string::npos)
+      << slurp(dir_ / "resume.log");
+  const double t_resume = log_time(daq, "operator resume");
+  ASSERT_GT(t_resume, 0) << logs();
+
+  const Rec tr = read_csv(p("daq_trace.csv"));
+  ASSERT_GT(tr.rows.size(), 10000u) << logs();
+  const DrillFigures f = drill_figures(tr, t_resume - 1e-3);
+  ASSERT_TRUE(f.ok) << logs();
+  // Held by the bridge from the park until the resume request, whatever the core did: parked
+  // (or homing again for a moment, after a VM stall made the feedback lapse), never relaying.
+  const std::size_t st = tr.col("state"), t = tr.col("t_s");
+  std::size_t replans = 0;
+  // (the log's times have 3 decimals: the request's own cycle is excluded)
+  for (std::size_t k = f.k_park; k < tr.rows.size() && tr.rows[k][t] < t_resume - 1e-3; ++k) {
+    ASSERT_GE(tr.rows[k][st], 2) << "at " << tr.rows[k][t] << " s" << logs();
+    if (tr.rows[k][st] == 2 && tr.rows[k - 1][st] == 3) ++replans;
+  }
+  EXPECT_LT(f.final_error_m, 1e-3) << logs();
+  EXPECT_LE(f.peak_speed_mps, 0.3) << logs();
+  EXPECT_GE(f.lmin, 1.42) << logs();
+  EXPECT_LE(f.lmax, 2.18) << logs();
+  // No jolt: the take-over continues from the core's last command, and the homing moves the
+  // valves smoothly.
+  EXPECT_LT(f.takeover_step, 0.1) << logs();
+  EXPECT_LT(f.max_valve_change, 0.1) << logs();
+  // The resume: carried out only when the core is near. Whether it is depends on the core: one
+  // that latched a fault on continuing (a limit breach from the rates across the stop) has homed
+  // and parked itself and is near; one that ran on has PIDs wound up against the parked
+  // platform, valve commands away from the bridge's, and the resume waits.
+  const bool handed = daq.find("handed back to the core") != std::string::npos;
+  std::smatch m;
+  std::string resume_state = handed ? "handed back" : "?";
+  if (!handed && std::regex_search(status2, m, std::regex(R"(resume pending \(([^)]*)\))")))
+    resume_state = "pending: " + m[1].str();
+  EXPECT_TRUE(handed || resume_state != "?") << status2 << logs();
+
+  const fs::path out = fs::path(DRIVESIM_TEST_OUTPUT_DIR) / "daq-sigstop-drill";
+  write_drill(tr, f, t_resume, out);
+  std::printf(
+      "[ figures ] SIGSTOP drill: take-over %.1f ms after the core's last tick, parked %.3f s "
+      "later, final error %.3f mm, peak strut speed %.3f m/s (50 ms windows), valve step at the "
+      "take-over %.4f, largest valve change per cycle while homing %.4f, struts %.4f … %.4f m, "
+      "%zu re-plans while parked; resume: %s\n[ figures ] homing trace (CSV, SVG): %s\n",
+      f.takeover_delay_s * 1e3, f.park_s, f.final_error_m * 1e3, f.peak_speed_mps,
+      f.takeover_step, f.max_valve_change, f.lmin, f.lmax, replans, resume_state.c_str(),
+      out.string().c_str());
+}
+
+TEST_F(DaqProcess, ResumeIsCarriedOutOnceTheCoreTicksNearThePark) {
+  // The valve-command guard off (resume_valve_tolerance = 2): the hand-back waits only for the
+  // core's heartbeat and its setpoints within 2 mm of the parked lengths (the car braking to a
+  // stop brings the washout back to neutral); the step it makes is printed.
+  write_daq("resume_valve_tolerance = 2\n");
+  const Result r = sh(start_all(26, 28, true) +
+                      "sleep 11; kill -STOP $CORE; sleep 3; kill -CONT $CORE; sleep 2; " +
+                      daq_cli("--resume") + " > " + p("resume.log") + " 2>&1; sleep 8; " +
+                      daq_cli("--status") + " > " + p("status.log") + " 2>&1; wait");
+  ASSERT_EQ(r.status, 0) << r.out << logs();
+  const std::string daq = slurp(dir_ / "daq.log");
+  const double t_resume = log_time(daq, "operator resume");
+  const double t_back = log_time(daq, "handed back to the core");
+  ASSERT_GT(t_resume, 0) << logs();
+  ASSERT_GT(t_back, 0) << logs();
+  EXPECT_GE(t_back, t_resume) << logs();
+  EXPECT_NE(slurp(dir_ / "status.log").find("resumes 1"), std::string::npos)
+      << slurp(dir_ / "status.log");
+  // Relayed again after the hand-back: pairs in state relay.
+  const Rec tr = read_csv(p("daq_trace.csv"));
+  std::size_t relayed = 0;
+  for (const auto& row : tr.rows)
+    if (row[tr.col("t_s")] > t_back + 0.1 && row[tr.col("state")] == 1 && row[tr.col("sent")] == 1)
+      ++relayed;
+  EXPECT_GT(relayed, 1000u) << logs();
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(daq, m, std::regex(R"(handed back to the core \(tick [0-9]+\), valve step ([0-9.]+))")))
+      << logs();
+  std::printf("[ figures ] resume: handed back %.3f s after the request, valve step %s (the "
+              "core's valve commands against the bridge's at that cycle)\n",
+              t_back - t_resume, m[1].str().c_str());
+}
+
+TEST_F(DaqProcess, BridgeKilledTheRigSimWatchdogClosesTheValvesAndHolds) {
+  const Result r = sh(start_all(20, 18, true) + "sleep 10; kill -KILL $DAQ; wait");
+  ASSERT_EQ(r.status, 0) << r.out << logs();
+  const std::string rs = slurp(dir_ / "rig_sim.log");
+  EXPECT_NE(rs.find("watchdog: commands stopped, valves closed, holding"), std::string::npos)
+      << logs();
+  EXPECT_NE(slurp(dir_ / "core.log").find("fault feedback lost"), std::string::npos) << logs();
+  // The rig-sim's trace from the hold on: valves closed, the struts stop and then only settle.
+  const Rec tr = read_csv(p("trace.csv"));
+  const std::size_t st = tr.col("state"), t = tr.col("t_s");
+  std::size_t k0 = 0;
+  while (k0 < tr.rows.size() && tr.rows[k0][st] != 3) ++k0;
+  ASSERT_LT(k0, tr.rows.size()) << logs();
+  double drift = 0, speed_after = 0, speed_at = 0;
   for (std::size_t k = k0; k < tr.rows.size(); ++k) {
     for (int i = 1; i <= 6; ++i) {
       const std::string n = std::to_string(i);
-      vmax = std::max(vmax, std::abs(tr.rows[k][tr.col("vel_" + n + "_mps")]));
-      lmin = std::min(lmin, tr.rows[k][tr.col("len_" + n + "_m")]);
-      lmax = std::max(lmax, tr.rows[k][tr.col("len_" + n + "_m")]);
+      ASSERT_EQ(tr.rows[k][tr.col("valve_" + n)], 0.0) << "valves closed";
+      const double v = std::abs(tr.rows[k][tr.col("vel_" + n + "_mps")]);
+      if (k == k0) speed_at = std::max(speed_at, v);
+      if (tr.rows[k][t] > tr.rows[k0][t] + 0.2) {
+        speed_after = std::max(speed_after, v);
+        drift = std::max(drift, std::abs(tr.rows[k][tr.col("len_" + n + "_m")] -
+                                         tr.rows[k0][tr.col("len_" + n + "_m")]));
+      }
     }
-    if (t_park < 0 && tr.rows[k][parked] != 0) t_park = tr.rows[k][t];
   }
-  EXPECT_GE(lmin, 1.42) << logs();
-  EXPECT_LE(lmax, 2.18) << logs();
-  EXPECT_LE(vmax, 0.3) << logs();
-  ASSERT_GT(t_park, 0) << logs();
-  double err = 0;
-  for (int i = 1; i <= 6; ++i)
-    err = std::max(err,
-                   std::abs(tr.rows.back()[tr.col("len_" + std::to_string(i) + "_m")] - 1.78122));
-  EXPECT_LT(err, 1e-3) << logs();
-  std::printf(
-      "[ figures ] SIGSTOP drill: watchdog took over at %.3f s (strut speed %.3f m/s, "
-      "largest valve step %.4f), parked %.3f s later, fastest strut %.3f m/s, struts "
-      "%.4f … %.4f m, final error %.3f mm\n",
-      tr.rows[k0][t], v0, step, t_park - tr.rows[k0][t], vmax, lmin, lmax, err * 1e3);
+  const double hold_s = tr.rows.back()[t] - tr.rows[k0][t];
+  EXPECT_GT(hold_s, 3.0) << logs();
+  EXPECT_LT(speed_after, 0.01) << logs();  // settling, not moving: < 10 mm/s
+  EXPECT_LT(drift, 0.005 + 0.01 * hold_s) << logs();
+  std::printf("[ figures ] bridge killed: valves closed at %.3f m/s; over the next %.1f s the "
+              "struts moved up to %.2f mm, at most %.2f mm/s after 0.2 s\n",
+              speed_at, hold_s, drift * 1e3, speed_after * 1e3);
 }
 
 TEST_F(DaqProcess, AfterTheWatchdogParkedANewBridgeWithClearFaultsHandsTheRigBack) {
@@ -315,7 +511,7 @@ TEST_F(DaqProcess, AfterTheWatchdogParkedANewBridgeWithClearFaultsHandsTheRigBac
       " --csv " + p("rec.csv") + " > " + p("record.log") + " 2>&1; wait");
   ASSERT_EQ(r.status, 0) << r.out << logs() << slurp(dir_ / "daq2.log");
   const std::string rs = slurp(dir_ / "rig_sim.log"), daq2 = slurp(dir_ / "daq2.log");
-  const auto engaged = rs.find("watchdog engaged");
+  const auto engaged = rs.find("watchdog: commands stopped, valves closed, holding");
   ASSERT_NE(engaged, std::string::npos) << logs();
   EXPECT_NE(rs.find("state: disabled", engaged), std::string::npos) << logs();
   EXPECT_NE(rs.find("state: enabled", engaged), std::string::npos) << logs();

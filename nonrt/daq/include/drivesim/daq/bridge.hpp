@@ -89,6 +89,9 @@ class FeedbackAssembler {
   // Time of the last accepted Position frame (0: none yet) [ns].
   std::int64_t last_position_ns() const noexcept { return last_position_ns_; }
   const FeedbackCounters& counters() const noexcept { return n_; }
+  // The DAQ cycle counter of the last sample taken: the DAQ samples at 1 kHz, so counter steps
+  // are its sample times (the arrival times carry the bus's and the scheduler's jitter).
+  std::uint8_t taken_counter() const noexcept { return taken_counter_; }
   // The Position trackers' totals folded into counters() (gaps, lost).
   void update_counter_totals() noexcept;
 
@@ -108,6 +111,7 @@ class FeedbackAssembler {
   pd::FaultFrame fault_{};
   bool fault_pending_ = false;  // a Fault frame not yet followed by a status without faults
   std::int64_t last_position_ns_ = 0;
+  std::uint8_t taken_counter_ = 0;
   FeedbackCounters n_;
 };
 

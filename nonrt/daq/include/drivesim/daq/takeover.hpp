@@ -121,7 +121,7 @@ class Takeover {
   std::uint64_t last_seq_ = 0, seq_at_takeover_ = 0;
   double last_beat_s_ = 0, sample_s_ = 0;
   double took_over_s_ = 0, parked_s_ = 0, handed_back_s_ = 0, resume_asked_s_ = 0;
-  bool prev_fault_ = false, resume_pending_ = false, replan_ = false;
+  bool prev_fault_ = false, resume_pending_ = false, replan_ = false, parked_once_ = false;
   TakeoverCounters n_;
 };
 
