@@ -236,6 +236,32 @@ TEST_F(DdsProcess, SharedMemoryWithoutRoudiIsAClearErrorNotAHang) {
   EXPECT_NE(hung.out.find("did not return within 3 s"), std::string::npos) << hung.out;
 }
 
+// SIGTERM stops the bridge cleanly (exit 0, its summary printed) and hands the telemetry ring
+// on: a second bridge can claim it. A core that dies is published as EVENT_CORE_LOST.
+TEST_F(DdsProcess, BridgeStopsOnSigtermAndSeesADeadCore) {
+  const std::string b = kBin + "/drivesim-bridge --instance " + instance_ + " --dds-config " +
+                        kSrc + "/config/dds/loopback-noshm.xml --dds-domain " +
+                        std::to_string(domain_) + " --wait 20";
+  std::string cmd = "cd " + dir_.string() + "\n";
+  cmd += kBin + "/drivesim-core -q --config " + kRig + " --instance " + instance_ +
+         " --duration 30 > core.log 2>&1 & C=$!\n";
+  cmd += b + " > b1.log 2>&1 & B=$!\n" + wait_for(dir_ / "b1.log", "bridging instance") + "\n";
+  cmd += "sleep 0.5\nkill -TERM $B\nwait $B; echo b1=$?\n";
+  cmd += b + " > b2.log 2>&1 & B=$!\n" + wait_for(dir_ / "b2.log", "bridging instance") + "\n";
+  cmd += "sleep 0.5\nkill -KILL $C\nwait $C\nwait $B; echo b2=$?\n";
+  std::ofstream(dir_ / "term.sh") << cmd;
+  const Result r = sh("sh " + (dir_ / "term.sh").string(), 90);
+  const std::string b1 = slurp(dir_ / "b1.log"), b2 = slurp(dir_ / "b2.log");
+  const std::string all = r.out + "\n--- b1:\n" + b1 + "\n--- b2:\n" + b2;
+  EXPECT_NE(r.out.find("b1=0"), std::string::npos) << all;
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(b1, m, std::regex(R"(published (\d+) ticks, 0 gaps)"))) << all;
+  EXPECT_GT(std::stoull(m[1]), 0u) << all;
+  EXPECT_EQ(b2.find("already has a live reader"), std::string::npos) << all;
+  EXPECT_NE(r.out.find("b2=0"), std::string::npos) << all;
+  EXPECT_NE(b2.find("event core-lost"), std::string::npos) << all;
+}
+
 TEST_F(DdsProcess, BadConfigurationsAreRefusedByName) {
   const Result missing = sh(kBin + "/drivesim-bridge --echo vehicle --duration 1 --dds-config " +
                                 (dir_ / "nope.xml").string(),
