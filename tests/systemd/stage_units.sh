@@ -5,7 +5,9 @@
 # not written yet; iox-roudi without Debian's iceoryx) is pointed at a placeholder executable
 # and said so, so its unit is still checked for everything else.
 stage_units() {
-  local src=$1 bin=$2 tmp=$3
+  local src bin tmp=$3
+  src=$(realpath "$1")
+  bin=$(realpath "$2")  # ExecStart= needs absolute paths
   local placeholder=$tmp/.placeholder-program
   printf '#!/bin/sh\nexit 0\n' >"$placeholder"
   chmod +x "$placeholder"
