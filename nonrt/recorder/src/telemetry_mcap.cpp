@@ -606,6 +606,14 @@ TelemetryWriter::TelemetryWriter(const std::filesystem::path& file, const RunInf
   w_.write_metadata(kRunMetadataName, meta);
 }
 
+TelemetryWriter::~TelemetryWriter() {
+  try {
+    close("not closed by the program (exception or early return)");
+  } catch (...) {
+    // The mcap::Writer's own destructor still closes the file descriptor.
+  }
+}
+
 void TelemetryWriter::write_gap(const Gap& g, std::uint64_t log_time) {
   w_.write_message(ch_gap_, static_cast<std::uint32_t>(gaps_), log_time, log_time, encode_gap(g));
   ++gaps_;

@@ -220,6 +220,22 @@ TEST_F(Telemetry, RunMetadataNamesTheRunAndCarriesTheFiles) {
   }
 }
 
+TEST_F(Telemetry, AWriterDestroyedWithoutCloseStillLeavesAClosedFile) {
+  const fs::path f = dir_ / "recording.mcap";
+  try {
+    rec::TelemetryWriter w(f, info_for_test());
+    for (std::uint64_t t = 0; t < 700; ++t) w.write(sample(t), 0);
+    throw std::runtime_error("something failed mid-run");
+  } catch (const std::runtime_error&) {
+  }
+  const rec::Recording r = rec::read_recording(f, [](const rec::Recording::Tick&) {});
+  EXPECT_TRUE(r.complete) << r.incomplete_reason;
+  EXPECT_EQ(r.ticks, 700u);
+  ASSERT_EQ(r.metadata.size(), 2u);
+  EXPECT_EQ(r.metadata[1].metadata.at("ended"),
+            "not closed by the program (exception or early return)");
+}
+
 std::string slurp(const fs::path& p) {
   std::ifstream f(p, std::ios::binary);
   std::stringstream s;

@@ -65,6 +65,11 @@ class TelemetryWriter {
  public:
   TelemetryWriter(const std::filesystem::path& file, const RunInfo& info,
                   mcap::Writer::Options options = {});
+  // Closes the file if close() was not called (an exception, an early return), saying so in the
+  // end metadata; errors are swallowed here.
+  ~TelemetryWriter();
+  TelemetryWriter(const TelemetryWriter&) = delete;
+  TelemetryWriter& operator=(const TelemetryWriter&) = delete;
   void write(const shm::TelemetrySample& s, std::uint64_t lost_before);
   void flush() { w_.close_chunk(); }
   bool pending() const noexcept { return !w_.chunk_empty(); }  // ticks not yet on disk
