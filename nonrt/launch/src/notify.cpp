@@ -8,10 +8,12 @@
 #include <condition_variable>
 #include <cstdlib>
 #include <mutex>
+#include <system_error>
 
 namespace drivesim::notify {
 
 namespace {
+constexpr std::size_t kStackBytes = 128 * 1024;
 bool send(const std::string& msg) { return sd_notify(0, msg.c_str()) > 0; }
 std::string with_status(std::string head, const std::string& status) {
   if (!status.empty()) head += "\nSTATUS=" + status;
@@ -44,7 +46,24 @@ struct WatchdogPinger::Shared {
 
 WatchdogPinger::WatchdogPinger(Heartbeat heartbeat, std::chrono::microseconds interval)
     : heartbeat_(std::move(heartbeat)), interval_(interval), shared_(new Shared) {
-  if (enabled()) thread_ = std::thread([this] { run(); });
+  if (!enabled()) return;
+  // A small stack: under mlockall(MCL_FUTURE) (the core, the DAQ link) a thread's whole stack is
+  // locked and resident, and the default would be 8 MiB for a loop that needs a few KiB.
+  pthread_attr_t attr;
+  pthread_attr_init(&attr);
+  pthread_attr_setstacksize(&attr, kStackBytes);
+  const int e = pthread_create(&thread_, &attr, &WatchdogPinger::entry, this);
+  pthread_attr_destroy(&attr);
+  started_ = e == 0;
+  if (!started_) {
+    delete shared_;
+    throw std::system_error(e, std::generic_category(), "watchdog pinger thread");
+  }
+}
+
+void* WatchdogPinger::entry(void* self) {
+  static_cast<WatchdogPinger*>(self)->run();
+  return nullptr;
 }
 
 WatchdogPinger::~WatchdogPinger() {
@@ -53,7 +72,7 @@ WatchdogPinger::~WatchdogPinger() {
     shared_->stop = true;
   }
   shared_->cv.notify_all();
-  if (thread_.joinable()) thread_.join();
+  if (started_) pthread_join(thread_, nullptr);
   delete shared_;
 }
 

@@ -264,3 +264,41 @@ stop_timeout_s = 1
 }
 
 }  // namespace
+
+namespace {
+
+// A service that fails for good (restart = "no") takes down the start of those that require it,
+// but not of those only ordered after it.
+TEST(Launch, RequiredServiceFailingForGoodFailsItsDependants) {
+  Launcher l("dep");
+  l.write(R"(
+[service.base]
+command = ["/bin/sh", "-c", "exit 1"]
+type = "notify"
+restart = "no"
+
+[service.needs]
+command = ["/bin/sleep", "60"]
+requires = ["base"]
+
+[service.orders]
+command = ["/bin/sh", "-c", "exit 0"]
+after = ["base"]
+restart = "no"
+)");
+  l.start();
+  const auto st = l.wait_exit(seconds(30));
+  ASSERT_TRUE(st) << l.text();
+  EXPECT_TRUE(WIFEXITED(*st) && WEXITSTATUS(*st) == 1) << l.text();
+  const std::string t = l.text();
+  EXPECT_NE(t.find("base: starting -> failed (failed: exit status 1)"), std::string::npos) << t;
+  EXPECT_NE(t.find("needs: inactive -> failed (a service it requires failed or ended)"),
+            std::string::npos)
+      << t;
+  EXPECT_EQ(t.find("needs: inactive -> starting"), std::string::npos) << t;
+  // Ordering only: it starts once base has ended, and its clean exit is "exited".
+  EXPECT_NE(t.find("orders: inactive -> starting"), std::string::npos) << t;
+  EXPECT_NE(t.find("orders: running -> exited (exit status 0)"), std::string::npos) << t;
+}
+
+}  // namespace

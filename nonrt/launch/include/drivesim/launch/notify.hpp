@@ -4,11 +4,12 @@
 // Every call is a no-op returning false when no manager listens (NOTIFY_SOCKET unset), so a
 // program run by hand behaves as before. Not rt-safe (a syscall each): call from non-RT threads.
 
+#include <pthread.h>
+
 #include <chrono>
 #include <cstdint>
 #include <functional>
 #include <string>
-#include <thread>
 
 namespace drivesim::notify {
 
@@ -51,12 +52,14 @@ class WatchdogPinger {
 
  private:
   void run();
+  static void* entry(void* self);
 
   Heartbeat heartbeat_;
   std::chrono::microseconds interval_;
   struct Shared;
   Shared* shared_;
-  std::thread thread_;
+  pthread_t thread_{};
+  bool started_ = false;
 };
 
 }  // namespace drivesim::notify
