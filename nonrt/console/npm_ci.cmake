@@ -21,9 +21,12 @@ else()
   if(NOT NPM)
     set(why "npm is not installed")
   else()
+    # The first line npm said is the reason (its whole report is long).
     string(STRIP "${err}" err)
+    string(REGEX REPLACE "\n.*" "" err "${err}")
     set(why "npm ci failed (${rc}): ${err}")
   endif()
-  message(WARNING "npm ci: ${WHAT} NOT installed into ${DST}: ${why}. The build goes on without it.")
+  message(WARNING "npm ci: ${WHAT} NOT installed into ${DST}: ${why}. The build goes on without it "
+                  "(to try again: delete ${DST}/npm-ci.stamp and build).")
 endif()
 file(WRITE ${DST}/npm-ci.stamp "${ok}\n")

@@ -144,6 +144,9 @@ void ProcessRunController::wait_for_core(const std::string& core_seg) {
 
 void ProcessRunController::start_full(const RunRequest& r, const std::string& core_s) {
   const fs::path dir = run_->dir;
+  if ((dir / "rig-sim.can").string().size() > 107)
+    throw RunError("the run folder " + dir.string() + " is too long for the bus sockets in it (a Unix socket path "
+                   "has at most 107 bytes): use a shorter --runs");
   const fs::path rig_dir = fs::absolute(cfg_.rig_file).parent_path();
   // This run's files, as scripts/demo writes them: the rig with its actuators behind the DAQ
   // link, and the two ends of the simulated CAN bus (datagram sockets in the run folder).

@@ -217,8 +217,8 @@ json Console::execute(const std::string& text, const std::string& header_token) 
         want_input_hold_ = true;
         out["message"] = "e-stop sent (operator command #" + std::to_string(seq) + ")";
         log_event("alarm", "E-STOP by the operator (operator command #" + std::to_string(seq) + ")" +
-                               (driver ? ", virtual driver pid " + std::to_string(driver) +
-                                             " ended; the console holds the e-stop input"
+                               (driver ? "; the run's driver-input producer (pid " + std::to_string(driver) +
+                                             ") ended, the console holds the e-stop input"
                                        : ""));
         break;
       }

@@ -23,13 +23,14 @@ std::int64_t now_ns() {
   return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
 }
 
-// The short name the kernel keeps for a pid ("" when it is gone or hidden).
+// The program's name for a pid: argv[0]'s base name ("" when it is gone or hidden). Not
+// /proc/PID/comm, which the kernel cuts at 15 characters.
 std::string comm_of(std::int32_t pid) {
   if (pid <= 0) return "";
-  std::ifstream f("/proc/" + std::to_string(pid) + "/comm");
+  std::ifstream f("/proc/" + std::to_string(pid) + "/cmdline");
   std::string s;
-  std::getline(f, s);
-  return s;
+  std::getline(f, s, '\0');
+  return std::filesystem::path(s).filename().string();
 }
 
 const char* motion_state_name(int s) {

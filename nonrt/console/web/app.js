@@ -54,6 +54,7 @@ function onHello(m) {
     sel.appendChild(o);
   }
   if (keep) sel.value = keep;
+  else if (m.scenarios.some((s) => s.file === 'demo.toml')) sel.value = 'demo.toml';
   showScenario();
   $('event-log').innerHTML = '';
   for (const e of m.events) addEvent(e);
@@ -113,11 +114,12 @@ function onPlot(s) {
   $('plot-info').dataset.tick = s.tick;
   if (state.plots) state.plots.push(s);
   const note = $('struts-note');
-  note.hidden = !!s.strut_setpoint_m;
-  if (!s.strut_setpoint_m) {
-    note.textContent = 'No strut lengths from this core: with the in-process simulated rig it publishes them only in ' +
-      'the telemetry ring, which the console leaves to the recorder; a run with the DAQ link shows setpoints and measurements.';
-  }
+  note.hidden = false;
+  note.textContent = s.strut_setpoint_m
+    ? `Struts 1–6 (blue, red, green, orange, purple, teal): setpoints solid${s.strut_measured_m ? ', measured by the DAQ dashed' : ''}.` +
+      ` Platform ${['HOLD', 'HOMING', 'PARKED', 'RESUMING', 'RUN', 'FAULT'][s.motion_state] ?? '?'}.`
+    : 'No strut lengths from this core: with the in-process simulated rig it publishes them only in the telemetry ' +
+      'ring, which the console leaves to the recorder; a run with the DAQ link (--rig-set full) shows them.';
 }
 
 function onHistograms(m) {

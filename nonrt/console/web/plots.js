@@ -74,15 +74,23 @@ class Plots {
       title, width: width(el), height: 220, series,
       scales: { x: { time: false } },
       axes: [{ label: 't [s]', size: 36 }, { label: unit, size: 56 }],
-      legend: { show: extra.legend !== false },
+      legend: { show: extra.legend !== false, live: false },
       cursor: { drag: { x: false, y: false } },
     };
     const u = new this.uPlot(opts, [[], ...keys.map(() => [])], el);
-    return { u, keys };
+    const empty = document.createElement('div');
+    empty.className = 'plot-empty';
+    empty.textContent = 'waiting for a running core';
+    el.appendChild(empty);
+    return { u, keys, empty };
   }
 
   makeHist(id, title, colour) {
     const el = document.getElementById(id);
+    const empty = document.createElement('div');
+    empty.className = 'plot-empty';
+    empty.textContent = 'no samples yet';
+    el.appendChild(empty);
     const opts = {
       title, width: width(el), height: 220,
       scales: { x: { time: false }, y: { distr: 3, log: 10 } },
@@ -116,7 +124,7 @@ class Plots {
       this.t.splice(0, drop);
       for (const k in c) c[k].splice(0, drop);
     }
-    this.count++;
+    if (this.count++ === 0) for (const p of this.live) p.empty.hidden = true;
     this.dirty = true;
   }
 
@@ -130,6 +138,8 @@ class Plots {
     for (const h of list) {
       const u = this.hists[h.name];
       if (!u) continue;
+      const empty = u.root.parentElement.querySelector('.plot-empty');
+      if (empty) empty.hidden = h.bins.length > 0;
       if (!h.bins.length) { u.setData([[0, 1], [null, null]]); continue; }
       const hi = h.bins[h.bins.length - 1][0] + 2;
       const xs = [], ys = [];
