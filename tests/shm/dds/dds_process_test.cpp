@@ -290,13 +290,19 @@ TEST_F(DdsProcess, BadConfigurationsAreRefusedByName) {
 // running participant (ss) are on 127.0.0.1 or the wildcard, none on another address, none on
 // the domain's multicast ports; Cyclone's own trace selected lo alone; the kernel shows no
 // membership of Cyclone's multicast group.
-TEST_F(DdsProcess, LoopbackConfigStaysOnLoWithoutMulticast) {
+class DdsLoopbackConfig : public DdsProcess, public ::testing::WithParamInterface<const char*> {};
+
+TEST_P(DdsLoopbackConfig, StaysOnLoWithoutMulticast) {
+  const std::string file = GetParam();
+  if (file == "loopback.xml" && !roudi_up()) {
+    skip("iox-roudi is not running (loopback.xml enables shared memory; scripts/test starts it)");
+  }
   const int d = domain_;
   const fs::path trace = dir_ / "trace.log";
   const std::string cmd =
-      kBin + "/drivesim-bridge --echo vehicle --duration 4 --dds-config " + kSrc +
-      "/config/dds/loopback-noshm.xml --dds-domain " + std::to_string(d) + " --dds-trace " +
-      trace.string() + " > /dev/null 2>&1 & P=$!\n" + wait_for(trace, "add_peer_addresses") +
+      kBin + "/drivesim-bridge --echo vehicle --duration 4 --dds-config " + kSrc + "/config/dds/" +
+      file + " --dds-domain " + std::to_string(d) + " --dds-trace " + trace.string() +
+      " > /dev/null 2>&1 & P=$!\n" + wait_for(trace, "add_peer_addresses") +
       "\nsleep 0.5\necho SOCKETS\nss -u -a -n -p | grep \"pid=$P,\"\necho IGMP\n"
       "cat /proc/net/igmp\nwait $P\n";
   std::ofstream(dir_ / "lo.sh") << cmd;
@@ -337,6 +343,12 @@ TEST_F(DdsProcess, LoopbackConfigStaysOnLoWithoutMulticast) {
     EXPECT_EQ((*it)[1], "127.0.0.1");
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Shipped, DdsLoopbackConfig,
+                         ::testing::Values("loopback.xml", "loopback-noshm.xml"),
+                         [](const auto& param_info) {
+                           return std::string(param_info.index == 0 ? "loopback" : "noshm");
+                         });
 
 // The topics cross a veth pair into a second network namespace: the subscribers run there with
 // a UDP configuration made from config/dds/network.example.xml naming the peer, the bridge and
