@@ -410,8 +410,10 @@ void Supervisor::on_notify(Service& s) {
 void Supervisor::on_timers(TimePoint now) {
   for (auto& s : svcs_) {
     if (s.pid > 0 && now >= s.kill_deadline && !s.sigkilled) {
-      log(s, "still running " + std::to_string(s.spec->stop_timeout_s) +
-                 " s after the stop signal, sending SIGKILL");
+      std::ostringstream os;
+      os << "still running " << s.spec->stop_timeout_s
+         << " s after the stop signal, sending SIGKILL";
+      log(s, os.str());
       ::kill(-s.pid, SIGKILL);
       ::kill(s.pid, SIGKILL);
       s.sigkilled = true;
