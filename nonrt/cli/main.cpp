@@ -8,6 +8,7 @@
 #include "drivesim/latency/report.hpp"
 #include "drivesim/motion_cli/cueing_report_cmd.hpp"
 #include "drivesim/motion_cli/kinematics_cmd.hpp"
+#include "drivesim/recorder/export.hpp"
 #include "drivesim/studies/integrators_study.hpp"
 #include "drivesim/version.hpp"
 
@@ -21,6 +22,7 @@ commands:
   offline            run a scenario through the core's whole pipeline (vehicle, washout, IK,
                      PID, simulated rig) in stepped time, faster than real time, to CSV
   record             record a running core's telemetry to CSV
+  export             convert a recording (DIR/recording.mcap) to CSV: export DIR --csv
   status             show a running core's state and counters
   plot               draw a telemetry CSV as an SVG figure (path, speed, steering, pedals)
   integrators-study  the seed paper's integration-method study: error, phase lag, stability
@@ -35,7 +37,8 @@ commands:
   version            print the version
 
 `drivesim COMMAND --help` describes each command. The long-running processes are separate
-programs: drivesim-core (the real-time core) and drivesim-driver (the virtual driver).
+programs: drivesim-core (the real-time core), drivesim-driver (the virtual driver),
+drivesim-recorder (MCAP recording of a live run) and the rig's peers (README).
 )";
 
 }  // namespace
@@ -57,6 +60,7 @@ int main(int argc, char** argv) {
   if (cmd == "latency-report") return drivesim::latency::latency_report_main(argc - 1, argv + 1);
   if (cmd == "offline") return drivesim::cli::offline_main(argc - 1, argv + 1);
   if (cmd == "record") return drivesim::cli::record_main(argc - 1, argv + 1);
+  if (cmd == "export") return drivesim::recorder::export_main(argc - 1, argv + 1);
   if (cmd == "status") return drivesim::cli::status_main(argc - 1, argv + 1);
   if (cmd == "plot") return drivesim::cli::plot_main(argc - 1, argv + 1);
   if (cmd == "vehicle-info") return drivesim::cli::vehicle_info_main(argc - 1, argv + 1);

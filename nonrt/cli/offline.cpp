@@ -30,6 +30,7 @@
 #include "drivesim/config/rig.hpp"
 #include "drivesim/core/batch.hpp"
 #include "drivesim/nonrt/core_attach.hpp"
+#include "drivesim/recorder/offline_recording.hpp"
 #include "drivesim/version.hpp"
 
 namespace drivesim::cli {
@@ -38,20 +39,28 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Formatting CSV costs about a third of a tick's work, so it runs on a second thread: the batch
-// loop fills blocks of samples, the writer formats them, and a bounded pool of blocks holds the
-// loop back if the writer falls behind (memory stays bounded; the file is the same, row for row).
-class AsyncCsvWriter {
+// Formatting CSV (and MCAP) costs about a third of a tick's work, so it runs on a second thread:
+// the batch loop fills blocks of samples, the writer formats them, and a bounded pool of blocks
+// holds the loop back if the writer falls behind (memory stays bounded; the files are the same,
+// row for row). The CSV takes every `decimate`th tick, the MCAP recording every tick.
+class AsyncSampleWriter {
  public:
-  explicit AsyncCsvWriter(nonrt::TelemetryCsv& csv) : csv_(csv) {
+  AsyncSampleWriter(nonrt::TelemetryCsv& csv, std::uint64_t decimate,
+                    recorder::TelemetryWriter* mcap)
+      : csv_(csv), decimate_(decimate), mcap_(mcap) {
     for (auto& b : pool_) b.reserve(kBlock);
     for (std::size_t i = 0; i < kBlocks; ++i) free_.push_back(&pool_[i]);
     fill_ = take_free();
     thread_ = std::thread([this] { run(); });
   }
-  ~AsyncCsvWriter() { finish(); }
-  AsyncCsvWriter(const AsyncCsvWriter&) = delete;
-  AsyncCsvWriter& operator=(const AsyncCsvWriter&) = delete;
+  ~AsyncSampleWriter() {
+    try {
+      finish();
+    } catch (...) {  // an error already reported by finish() on the normal path
+    }
+  }
+  AsyncSampleWriter(const AsyncSampleWriter&) = delete;
+  AsyncSampleWriter& operator=(const AsyncSampleWriter&) = delete;
 
   void write(const shm::TelemetrySample& s, std::uint64_t gap) {
     fill_->emplace_back(s, gap);
@@ -105,7 +114,14 @@ class AsyncCsvWriter {
       }
       try {
         if (!error_)
-          for (const auto& [sample, gap] : *b) csv_.write(sample, gap);
+          for (const auto& [sample, gap] : *b) {
+            if (mcap_) mcap_->write(sample, gap);
+            pending_gap_ += gap;
+            if (n_++ % decimate_ == 0) {
+              csv_.write(sample, pending_gap_);
+              pending_gap_ = 0;
+            }
+          }
       } catch (...) {
         std::lock_guard lk(mu_);
         error_ = std::current_exception();
@@ -120,6 +136,9 @@ class AsyncCsvWriter {
   }
 
   nonrt::TelemetryCsv& csv_;
+  const std::uint64_t decimate_;
+  recorder::TelemetryWriter* const mcap_;
+  std::uint64_t n_ = 0, pending_gap_ = 0;  // writer thread only
   Block pool_[kBlocks];
   std::vector<Block*> free_, full_;
   Block* fill_ = nullptr;
@@ -152,6 +171,8 @@ options:
                         core-stall (the core's work stops; the DAQ's watchdog must park),
                         feedback-loss (0.5 s without actuator feedback), estop
       --no-motion       the vehicle only (no washout, platform or rig; plat_* columns are 0)
+      --mcap            also write DIR/recording.mcap: every tick (whatever --decimate says),
+                        the run's metadata and files (docs/recording.md)
   -q, --quiet           no progress, only the summary line and errors
   -h, --help            this text
 
@@ -165,6 +186,7 @@ struct Options {
   long decimate = 1;
   std::optional<core::FaultInjection> fault;
   bool motion = true;
+  bool mcap = false;
   bool quiet = false;
 };
 
@@ -191,7 +213,7 @@ std::string num(double v) {
 }  // namespace
 
 int offline_main(int argc, char** argv) {
-  enum { kVehicle = 256, kDecimate, kFault, kNoMotion };
+  enum { kVehicle = 256, kDecimate, kFault, kNoMotion, kMcap };
   static const option longopts[] = {{"config", required_argument, nullptr, 'c'},
                                     {"scenario", required_argument, nullptr, 's'},
                                     {"vehicle", required_argument, nullptr, kVehicle},
@@ -200,6 +222,7 @@ int offline_main(int argc, char** argv) {
                                     {"decimate", required_argument, nullptr, kDecimate},
                                     {"fault", required_argument, nullptr, kFault},
                                     {"no-motion", no_argument, nullptr, kNoMotion},
+                                    {"mcap", no_argument, nullptr, kMcap},
                                     {"quiet", no_argument, nullptr, 'q'},
                                     {"help", no_argument, nullptr, 'h'},
                                     {nullptr, 0, nullptr, 0}};
@@ -238,6 +261,7 @@ int offline_main(int argc, char** argv) {
         }
         break;
       case kNoMotion: o.motion = false; break;
+      case kMcap: o.mcap = true; break;
       case 'q': o.quiet = true; break;
       case 'h': std::cout << kUsage; return 0;
       case ':':
@@ -303,20 +327,21 @@ int offline_main(int argc, char** argv) {
     core::init_core_segment(*seg, model.period_ns);
     core::CorePipeline pipe(model, *seg);
     nonrt::TelemetryCsv csv(csv_path);
-    AsyncCsvWriter writer(csv);
-    std::uint64_t n = 0, pending_gap = 0;
+    std::unique_ptr<recorder::TelemetryWriter> mcap;
+    if (o.mcap) {
+      recorder::RunInfo info = recorder::offline_run_info(rig_path, scenario.file, o.vehicle);
+      if (o.fault)
+        info.extra["fault_injected"] =
+            std::string(core::to_string(o.fault->kind)) + "@" + num(o.fault->time_s);
+      mcap = recorder::open_offline_recording(*o.out, info);
+    }
+    AsyncSampleWriter writer(csv, static_cast<std::uint64_t>(o.decimate), mcap.get());
     double last_t = -1;
     const bool show_progress = !o.quiet && ::isatty(STDERR_FILENO);
     const auto wall0 = std::chrono::steady_clock::now();
     core::BatchResult r = core::run_batch(
         pipe, *seg, scenario, duration, g_stop,
-        [&](const shm::TelemetrySample& s, std::uint64_t gap) {
-          pending_gap += gap;
-          if (n++ % static_cast<std::uint64_t>(o.decimate) == 0) {
-            writer.write(s, pending_gap);
-            pending_gap = 0;
-          }
-        },
+        [&](const shm::TelemetrySample& s, std::uint64_t gap) { writer.write(s, gap); },
         [&](double t) {
           last_t = t;
           if (show_progress && std::fmod(t, 10.0) < 0.5) {
@@ -326,6 +351,7 @@ int offline_main(int argc, char** argv) {
     if (show_progress && last_t >= 0) std::fputc('\n', stderr);
     writer.finish();
     csv.flush();
+    if (mcap) mcap->close(g_stop.load() ? "interrupted" : "completed");
     // The real-time factor covers the whole job, the last rows written included.
     r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
 
