@@ -3,10 +3,9 @@
 // (Non-real-time process.)
 
 #include <getopt.h>
+#include <pthread.h>
 #include <signal.h>
 #include <unistd.h>
-
-#include <pthread.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -71,14 +70,18 @@ fs::path self_dir() {
 
 int main(int argc, char** argv) {
   enum { kListen = 256, kToken, kInstance, kScenarios, kRuns, kRig, kRigSet, kWeb, kVersionOpt };
-  static const option longopts[] = {
-      {"listen", required_argument, nullptr, kListen},   {"token", required_argument, nullptr, kToken},
-      {"instance", required_argument, nullptr, kInstance}, {"scenarios", required_argument, nullptr, kScenarios},
-      {"runs", required_argument, nullptr, kRuns},       {"rig", required_argument, nullptr, kRig},
-      {"web", required_argument, nullptr, kWeb}, {"rig-set", required_argument, nullptr, kRigSet},
-              {"quiet", no_argument, nullptr, 'q'},
-      {"help", no_argument, nullptr, 'h'},               {"version", no_argument, nullptr, kVersionOpt},
-      {nullptr, 0, nullptr, 0}};
+  static const option longopts[] = {{"listen", required_argument, nullptr, kListen},
+                                    {"token", required_argument, nullptr, kToken},
+                                    {"instance", required_argument, nullptr, kInstance},
+                                    {"scenarios", required_argument, nullptr, kScenarios},
+                                    {"runs", required_argument, nullptr, kRuns},
+                                    {"rig", required_argument, nullptr, kRig},
+                                    {"web", required_argument, nullptr, kWeb},
+                                    {"rig-set", required_argument, nullptr, kRigSet},
+                                    {"quiet", no_argument, nullptr, 'q'},
+                                    {"help", no_argument, nullptr, 'h'},
+                                    {"version", no_argument, nullptr, kVersionOpt},
+                                    {nullptr, 0, nullptr, 0}};
   std::string listen_spec = "127.0.0.1:8080";
   std::optional<std::string> token_arg;
   std::string instance = "default";
@@ -91,26 +94,47 @@ int main(int argc, char** argv) {
   int c;
   while ((c = getopt_long(argc, argv, ":qh", longopts, nullptr)) != -1) {
     switch (c) {
-      case kListen: listen_spec = optarg; break;
-      case kToken: token_arg = optarg; break;
+      case kListen:
+        listen_spec = optarg;
+        break;
+      case kToken:
+        token_arg = optarg;
+        break;
       case kInstance:
         instance = optarg;
         if (!config::valid_instance_name(instance))
           usage_error("--instance: '" + instance + "' must be 1-32 characters of A-Z a-z 0-9 _ -");
         break;
-      case kScenarios: scenarios = optarg; break;
-      case kRuns: runs = optarg; break;
-      case kRig: rig = optarg; break;
-      case kWeb: web = optarg; break;
+      case kScenarios:
+        scenarios = optarg;
+        break;
+      case kRuns:
+        runs = optarg;
+        break;
+      case kRig:
+        rig = optarg;
+        break;
+      case kWeb:
+        web = optarg;
+        break;
       case kRigSet:
         rig_set = optarg;
-        if (rig_set != "full" && rig_set != "simple") usage_error("--rig-set: '" + rig_set + "' is not full or simple");
+        if (rig_set != "full" && rig_set != "simple")
+          usage_error("--rig-set: '" + rig_set + "' is not full or simple");
         break;
-      case 'q': quiet = true; break;
-      case 'h': std::cout << kUsage; return 0;
-      case kVersionOpt: std::cout << "drivesim-console " << kVersion << "\n"; return 0;
-      case ':': usage_error(std::string("option ") + argv[optind - 1] + " needs a value");
-      default: usage_error(std::string("unknown option ") + argv[optind - 1]);
+      case 'q':
+        quiet = true;
+        break;
+      case 'h':
+        std::cout << kUsage;
+        return 0;
+      case kVersionOpt:
+        std::cout << "drivesim-console " << kVersion << "\n";
+        return 0;
+      case ':':
+        usage_error(std::string("option ") + argv[optind - 1] + " needs a value");
+      default:
+        usage_error(std::string("unknown option ") + argv[optind - 1]);
     }
   }
   if (optind < argc) usage_error(std::string("unexpected argument '") + argv[optind] + "'");
@@ -128,7 +152,8 @@ int main(int argc, char** argv) {
   cfg.web_root = web;
   cfg.quiet = quiet;
   std::error_code ec;
-  if (!fs::is_directory(cfg.scenarios_dir, ec)) usage_error("--scenarios: no folder '" + cfg.scenarios_dir.string() + "'");
+  if (!fs::is_directory(cfg.scenarios_dir, ec))
+    usage_error("--scenarios: no folder '" + cfg.scenarios_dir.string() + "'");
   if (!fs::is_regular_file(cfg.web_root / "index.html", ec))
     usage_error("--web: no index.html in '" + cfg.web_root.string() + "'");
   const fs::path rig_file = rig ? *rig : config::default_rig_path();
@@ -139,7 +164,8 @@ int main(int argc, char** argv) {
     for (const auto& p : console::ProcessRunController::programs(console::RigSet::kFull))
       if (access((bin_dir / p).c_str(), X_OK) != 0) rig_set = "simple";
   }
-  const fs::path config_dir = config::find_shipped_file("config/daq/sim.toml").parent_path().parent_path();
+  const fs::path config_dir =
+      config::find_shipped_file("config/daq/sim.toml").parent_path().parent_path();
   fs::create_directories(runs, ec);
   if (ec) usage_error("--runs: cannot create '" + runs.string() + "': " + ec.message());
 
@@ -157,13 +183,17 @@ int main(int argc, char** argv) {
     console::OperatorMailbox mailbox(instance);
     console::ShmSource source(instance);
     console::ProcessRunController runner(
-        {bin_dir, fs::absolute(rig_file), rig_set == "full" ? console::RigSet::kFull : console::RigSet::kSimple,
+        {bin_dir, fs::absolute(rig_file),
+         rig_set == "full" ? console::RigSet::kFull : console::RigSet::kSimple,
          fs::absolute(config_dir), fs::absolute(runs), instance, 3.0});
     console::Console server(cfg, source, runner, mailbox);
-    std::printf("drivesim-console: listening on http://%s:%d/ (instance '%s', operator mailbox %s, %s rig set, runs in %s)\n",
-                cfg.listen.host.find(':') != std::string::npos ? ("[" + cfg.listen.host + "]").c_str()
-                                                                : cfg.listen.host.c_str(),
-                server.port(), instance.c_str(), mailbox.name().c_str(), rig_set.c_str(), fs::absolute(runs).c_str());
+    std::printf(
+        "drivesim-console: listening on http://%s:%d/ (instance '%s', operator mailbox %s, %s rig "
+        "set, runs in %s)\n",
+        cfg.listen.host.find(':') != std::string::npos ? ("[" + cfg.listen.host + "]").c_str()
+                                                       : cfg.listen.host.c_str(),
+        server.port(), instance.c_str(), mailbox.name().c_str(), rig_set.c_str(),
+        fs::absolute(runs).c_str());
     if (!server.plots_available())
       std::printf("drivesim-console: uPlot is not in %s: the page says the plots are unavailable\n",
                   (cfg.web_root / "node_modules").c_str());

@@ -114,12 +114,18 @@ bool token_ok(const std::optional<std::string>& required, const std::string& giv
 
 const char* to_string(CommandKind k) {
   switch (k) {
-    case CommandKind::kStart: return "start";
-    case CommandKind::kStop: return "stop";
-    case CommandKind::kEstop: return "estop";
-    case CommandKind::kSafeHome: return "safe_home";
-    case CommandKind::kResume: return "resume";
-    case CommandKind::kClear: return "clear";
+    case CommandKind::kStart:
+      return "start";
+    case CommandKind::kStop:
+      return "stop";
+    case CommandKind::kEstop:
+      return "estop";
+    case CommandKind::kSafeHome:
+      return "safe_home";
+    case CommandKind::kResume:
+      return "resume";
+    case CommandKind::kClear:
+      return "clear";
   }
   return "?";
 }
@@ -134,16 +140,18 @@ Command parse_command(std::string_view text) {
   if (!j.is_object()) fail("a command is a JSON object, e.g. {\"cmd\": \"stop\"}");
   Command c;
   if (j.contains("id")) {
-    if (!j["id"].is_number_integer() && !j["id"].is_string()) fail("field 'id': must be an integer or a string");
+    if (!j["id"].is_number_integer() && !j["id"].is_string())
+      fail("field 'id': must be an integer or a string");
     c.id = j["id"];
   }
-  if (!j.contains("cmd")) fail("field 'cmd': required (start, stop, estop, safe_home, resume, clear)");
+  if (!j.contains("cmd"))
+    fail("field 'cmd': required (start, stop, estop, safe_home, resume, clear)");
   if (!j["cmd"].is_string()) fail("field 'cmd': must be a string");
   const std::string cmd = j["cmd"];
   static const std::pair<const char*, CommandKind> kKinds[] = {
-      {"start", CommandKind::kStart},       {"stop", CommandKind::kStop},
-      {"estop", CommandKind::kEstop},       {"safe_home", CommandKind::kSafeHome},
-      {"resume", CommandKind::kResume},     {"clear", CommandKind::kClear}};
+      {"start", CommandKind::kStart},   {"stop", CommandKind::kStop},
+      {"estop", CommandKind::kEstop},   {"safe_home", CommandKind::kSafeHome},
+      {"resume", CommandKind::kResume}, {"clear", CommandKind::kClear}};
   bool known = false;
   for (const auto& [name, kind] : kKinds) {
     if (cmd == name) {
@@ -151,7 +159,8 @@ Command parse_command(std::string_view text) {
       known = true;
     }
   }
-  if (!known) fail("field 'cmd': '" + cmd + "' is not one of start, stop, estop, safe_home, resume, clear");
+  if (!known)
+    fail("field 'cmd': '" + cmd + "' is not one of start, stop, estop, safe_home, resume, clear");
 
   const auto str = [&](const char* key) -> std::optional<std::string> {
     if (!j.contains(key)) return std::nullopt;
@@ -176,7 +185,8 @@ Command parse_command(std::string_view text) {
   if (c.scenario.size() > 128 || c.scenario.find('/') != std::string::npos ||
       c.scenario.rfind('.', 0) == 0 || c.scenario.size() < 6 ||
       c.scenario.compare(c.scenario.size() - 5, 5, ".toml") != 0) {
-    fail("field 'scenario': '" + c.scenario + "' is not a file name in the scenarios folder (NAME.toml)");
+    fail("field 'scenario': '" + c.scenario +
+         "' is not a file name in the scenarios folder (NAME.toml)");
   }
   for (unsigned char ch : c.scenario)
     if (!std::isalnum(ch) && ch != '_' && ch != '-' && ch != '.')
@@ -188,12 +198,13 @@ Command parse_command(std::string_view text) {
   if (!printable(c.participant, false)) fail("field 'participant': has a control character");
   c.notes = str("notes").value_or("");
   if (chars(c.notes) > 4000) fail("field 'notes': longer than 4000 characters");
-  if (!printable(c.notes, true)) fail("field 'notes': has a control character other than a line break or tab");
+  if (!printable(c.notes, true))
+    fail("field 'notes': has a control character other than a line break or tab");
   return c;
 }
 
 nlohmann::json to_json(const ProcessStatus& p) {
-  nlohmann::json j{{"name", p.name}, {"state", p.state}, {"pid", p.pid},
+  nlohmann::json j{{"name", p.name},           {"state", p.state},   {"pid", p.pid},
                    {"heartbeat", p.heartbeat}, {"faults", p.faults}, {"detail", p.detail}};
   j["heartbeat_age_s"] = p.heartbeat_age_s ? nlohmann::json(*p.heartbeat_age_s) : nlohmann::json();
   nlohmann::json c = nlohmann::json::array();
@@ -222,8 +233,8 @@ nlohmann::json to_json(const PlotSample& s) {
 nlohmann::json to_json(const HistogramSnapshot& h) {
   nlohmann::json bins = nlohmann::json::array();
   for (const auto& [us, n] : h.bins) bins.push_back({us, n});
-  return {{"name", h.name},       {"count", h.count},     {"overflow", h.overflow},
-          {"min_us", h.min_us},   {"max_us", h.max_us},   {"mean_us", h.mean_us},
+  return {{"name", h.name},     {"count", h.count},   {"overflow", h.overflow},
+          {"min_us", h.min_us}, {"max_us", h.max_us}, {"mean_us", h.mean_us},
           {"bins", bins}};
 }
 

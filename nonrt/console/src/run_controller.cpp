@@ -34,7 +34,8 @@ std::string utc_format(const char* fmt) {
 }
 
 void sleep_s(double s) {
-  timespec ts{static_cast<time_t>(s), static_cast<long>((s - static_cast<double>(static_cast<time_t>(s))) * 1e9)};
+  timespec ts{static_cast<time_t>(s),
+              static_cast<long>((s - static_cast<double>(static_cast<time_t>(s))) * 1e9)};
   nanosleep(&ts, nullptr);
 }
 
@@ -61,20 +62,25 @@ void write_text(const fs::path& p, const std::string& text) {
 }  // namespace
 
 std::string full_rig_text(const std::string& rig_text, const fs::path& rig_dir) {
-  static const std::regex path_key(R"re(^(threads|vehicle|scenario|platform)( *= *)"([^"/][^"]*)")re",
-                                   std::regex::multiline);
+  static const std::regex path_key(
+      R"re(^(threads|vehicle|scenario|platform)( *= *)"([^"/][^"]*)")re", std::regex::multiline);
   std::string t = std::regex_replace(rig_text, path_key, "$1$2\"" + rig_dir.string() + "/$3\"");
-  t = std::regex_replace(t, std::regex(R"re(^rig *= *"simulated")re", std::regex::multiline), "rig = \"daq\"");
+  t = std::regex_replace(t, std::regex(R"re(^rig *= *"simulated")re", std::regex::multiline),
+                         "rig = \"daq\"");
   t = std::regex_replace(t, std::regex(R"(^feedback_timeout_ms *= *[0-9]+)", std::regex::multiline),
                          "feedback_timeout_ms = 20");
   return t;
 }
 
-std::string bus_file_text(const std::string& text, const fs::path& config_dir, const fs::path& run_dir) {
-  std::string t = std::regex_replace(text, std::regex(R"re(^platform *= *"\.\./)re", std::regex::multiline),
-                                     "platform = \"" + config_dir.string() + "/");
-  t = std::regex_replace(t, std::regex(R"(/tmp/drivesim\.daq\.can)"), (run_dir / "daq.can").string());
-  t = std::regex_replace(t, std::regex(R"(/tmp/drivesim\.rig-sim\.can)"), (run_dir / "rig-sim.can").string());
+std::string bus_file_text(const std::string& text, const fs::path& config_dir,
+                          const fs::path& run_dir) {
+  std::string t =
+      std::regex_replace(text, std::regex(R"re(^platform *= *"\.\./)re", std::regex::multiline),
+                         "platform = \"" + config_dir.string() + "/");
+  t = std::regex_replace(t, std::regex(R"(/tmp/drivesim\.daq\.can)"),
+                         (run_dir / "daq.can").string());
+  t = std::regex_replace(t, std::regex(R"(/tmp/drivesim\.rig-sim\.can)"),
+                         (run_dir / "rig-sim.can").string());
   return t;
 }
 
@@ -117,14 +123,15 @@ pid_t ProcessRunController::spawn(const std::string& name, const std::vector<std
   run_->children.push_back(c);
   nlohmann::json a = nlohmann::json::array();
   for (const auto& s : argv) a.push_back(s);
-  run_json_["processes"].push_back({{"name", name}, {"pid", pid}, {"argv", a},
-                                    {"log", c.log.filename().string()}});
+  run_json_["processes"].push_back(
+      {{"name", name}, {"pid", pid}, {"argv", a}, {"log", c.log.filename().string()}});
   return pid;
 }
 
 std::vector<std::string> ProcessRunController::programs(RigSet set) {
   if (set == RigSet::kSimple) return {"drivesim-core", "drivesim", "drivesim-driver"};
-  return {"drivesim-core", "drivesim", "drivesim-rig-sim", "drivesim-daq", "drivesim-cab-emu", "drivesim-cab"};
+  return {"drivesim-core", "drivesim",         "drivesim-rig-sim",
+          "drivesim-daq",  "drivesim-cab-emu", "drivesim-cab"};
 }
 
 void ProcessRunController::wait_for_core(const std::string& core_seg) {
@@ -138,14 +145,15 @@ void ProcessRunController::wait_for_core(const std::string& core_seg) {
     sleep_s(0.025);
   }
   if (!core->running)
-    throw RunError("drivesim-core ended at start (exit " + std::to_string(core->exit_code) + "); see " +
-                   core->log.string());
+    throw RunError("drivesim-core ended at start (exit " + std::to_string(core->exit_code) +
+                   "); see " + core->log.string());
 }
 
 void ProcessRunController::start_full(const RunRequest& r, const std::string& core_s) {
   const fs::path dir = run_->dir;
   if ((dir / "rig-sim.can").string().size() > 107)
-    throw RunError("the run folder " + dir.string() + " is too long for the bus sockets in it (a Unix socket path "
+    throw RunError("the run folder " + dir.string() +
+                   " is too long for the bus sockets in it (a Unix socket path "
                    "has at most 107 bytes): use a shorter --runs");
   const fs::path rig_dir = fs::absolute(cfg_.rig_file).parent_path();
   // This run's files, as scripts/demo writes them: the rig with its actuators behind the DAQ
@@ -153,35 +161,39 @@ void ProcessRunController::start_full(const RunRequest& r, const std::string& co
   write_text(dir / "rig.toml", full_rig_text(read_text(cfg_.rig_file), rig_dir));
   for (const char* f : {"sim", "rig_sim"}) {
     write_text(dir / (std::string("daq-") + f + ".toml"),
-               bus_file_text(read_text(cfg_.config_dir / "daq" / (std::string(f) + ".toml")), cfg_.config_dir, dir));
+               bus_file_text(read_text(cfg_.config_dir / "daq" / (std::string(f) + ".toml")),
+                             cfg_.config_dir, dir));
   }
   const std::string bin = cfg_.bin_dir.string() + "/";
   char rig_s[32];
   std::snprintf(rig_s, sizeof rig_s, "%.3f", std::stod(core_s) + 3.0);
-  spawn("drivesim-rig-sim", {bin + "drivesim-rig-sim", "-q", "--config", (dir / "daq-rig_sim.toml").string(),
-                             "--duration", rig_s});
-  spawn("drivesim-core", {bin + "drivesim-core", "--config", (dir / "rig.toml").string(), "--instance",
-                          cfg_.instance, "--scenario", r.scenario_path.string(), "--duration", core_s,
-                          "--histogram-out", (dir / "latency.hist").string()});
+  spawn("drivesim-rig-sim", {bin + "drivesim-rig-sim", "-q", "--config",
+                             (dir / "daq-rig_sim.toml").string(), "--duration", rig_s});
+  spawn("drivesim-core",
+        {bin + "drivesim-core", "--config", (dir / "rig.toml").string(), "--instance",
+         cfg_.instance, "--scenario", r.scenario_path.string(), "--duration", core_s,
+         "--histogram-out", (dir / "latency.hist").string()});
   wait_for_core("/dev/shm" + shm::core_segment_name(cfg_.instance));
   spawn("recorder", {bin + "drivesim", "record", "--instance", cfg_.instance, "--csv",
                      (dir / "telemetry.csv").string()});
-  spawn("drivesim-daq", {bin + "drivesim-daq", "-q", "--config", (dir / "daq-sim.toml").string(), "--instance",
-                         cfg_.instance});
+  spawn("drivesim-daq", {bin + "drivesim-daq", "-q", "--config", (dir / "daq-sim.toml").string(),
+                         "--instance", cfg_.instance});
   const fs::path pty = dir / "cab.pty";
   const fs::path cab_file = cfg_.config_dir / "cab" / "seed_cab.toml";
-  spawn("drivesim-cab-emu", {bin + "drivesim-cab-emu", "-q", "--instance", cfg_.instance, "--link", pty.string(),
-                             cab_file.string(), r.scenario_path.string()});
+  spawn("drivesim-cab-emu", {bin + "drivesim-cab-emu", "-q", "--instance", cfg_.instance, "--link",
+                             pty.string(), cab_file.string(), r.scenario_path.string()});
   std::error_code ec;
   for (int i = 0; i < 200 && !fs::exists(pty, ec); ++i) sleep_s(0.05);
-  if (!fs::exists(pty, ec)) throw RunError("drivesim-cab-emu made no pty " + pty.string() + "; see its log");
-  spawn("drivesim-cab", {bin + "drivesim-cab", "-q", "--instance", cfg_.instance, "--port", pty.string(),
-                         "--backend", "termios", cab_file.string()});
+  if (!fs::exists(pty, ec))
+    throw RunError("drivesim-cab-emu made no pty " + pty.string() + "; see its log");
+  spawn("drivesim-cab", {bin + "drivesim-cab", "-q", "--instance", cfg_.instance, "--port",
+                         pty.string(), "--backend", "termios", cab_file.string()});
 }
 
 RunInfo ProcessRunController::start(const RunRequest& r) {
   poll();
-  if (run_ && run_->state == "running") throw RunError("a run is already going (" + run_->id + "): stop it first");
+  if (run_ && run_->state == "running")
+    throw RunError("a run is already going (" + run_->id + "): stop it first");
   for (const auto& p : programs(cfg_.set)) {
     if (access((cfg_.bin_dir / p).c_str(), X_OK) != 0)
       throw RunError("no program " + (cfg_.bin_dir / p).string() + " (build it first)");
@@ -194,51 +206,58 @@ RunInfo ProcessRunController::start(const RunRequest& r) {
     f.read(reinterpret_cast<char*>(&h), sizeof h);
     if (f && shm::process_alive(h.writer_pid) &&
         h.state.load() != static_cast<std::uint32_t>(shm::SegmentState::kClosed))
-      throw RunError("a drivesim-core (pid " + std::to_string(h.writer_pid) + ") already runs instance '" +
-                     cfg_.instance + "'");
+      throw RunError("a drivesim-core (pid " + std::to_string(h.writer_pid) +
+                     ") already runs instance '" + cfg_.instance + "'");
   }
   RunInfo info;
   info.request = r;
   info.id = utc_stamp_now() + "-" + fs::path(r.scenario_file).stem().string();
   info.dir = cfg_.runs_dir / info.id;
   std::error_code ec;
-  for (int n = 2; fs::exists(info.dir, ec); ++n) info.dir = cfg_.runs_dir / (info.id + "-" + std::to_string(n));
+  for (int n = 2; fs::exists(info.dir, ec); ++n)
+    info.dir = cfg_.runs_dir / (info.id + "-" + std::to_string(n));
   info.id = info.dir.filename().string();
   fs::create_directories(info.dir, ec);
   if (ec) throw RunError("cannot create the run folder " + info.dir.string() + ": " + ec.message());
   info.state = "running";
   run_ = info;
   const bool full = cfg_.set == RigSet::kFull;
-  run_json_ = {{"id", info.id},
-               {"scenario", {{"file", r.scenario_file}, {"path", r.scenario_path.string()},
-                             {"name", r.scenario_name}, {"duration_s", r.duration_s}}},
-               {"participant", r.participant},
-               {"notes", r.notes},
-               {"software", {{"name", "drivesim"}, {"version", kVersion}, {"console", "drivesim-console"}}},
-               {"instance", cfg_.instance},
-               {"rig_file", fs::absolute(cfg_.rig_file).string()},
-               {"rig_set", full ? "full" : "simple"},
-               {"rig", full ? "drivesim-rig-sim + drivesim-daq (simulated CAN bus) + drivesim-core (rig = daq) + "
-                              "drivesim record + drivesim-cab-emu + drivesim-cab"
-                            : "drivesim-core (in-process simulated platform) + drivesim record + drivesim-driver"},
-               {"started_utc", utc_iso8601_now()},
-               {"state", "running"},
-               {"processes", nlohmann::json::array()},
-               {"events", nlohmann::json::array()}};
+  run_json_ = {
+      {"id", info.id},
+      {"scenario",
+       {{"file", r.scenario_file},
+        {"path", r.scenario_path.string()},
+        {"name", r.scenario_name},
+        {"duration_s", r.duration_s}}},
+      {"participant", r.participant},
+      {"notes", r.notes},
+      {"software", {{"name", "drivesim"}, {"version", kVersion}, {"console", "drivesim-console"}}},
+      {"instance", cfg_.instance},
+      {"rig_file", fs::absolute(cfg_.rig_file).string()},
+      {"rig_set", full ? "full" : "simple"},
+      {"rig",
+       full ? "drivesim-rig-sim + drivesim-daq (simulated CAN bus) + drivesim-core (rig = daq) + "
+              "drivesim record + drivesim-cab-emu + drivesim-cab"
+            : "drivesim-core (in-process simulated platform) + drivesim record + drivesim-driver"},
+      {"started_utc", utc_iso8601_now()},
+      {"state", "running"},
+      {"processes", nlohmann::json::array()},
+      {"events", nlohmann::json::array()}};
   try {
     char dur[32];
     std::snprintf(dur, sizeof dur, "%.3f", r.duration_s + 1.5);  // the safe-input take-over too
     if (full) {
       start_full(r, dur);
     } else {
-      spawn("drivesim-core", {(cfg_.bin_dir / "drivesim-core").string(), "--config", cfg_.rig_file.string(),
-                              "--instance", cfg_.instance, "--scenario", r.scenario_path.string(),
-                              "--duration", dur, "--histogram-out", (info.dir / "latency.hist").string()});
+      spawn("drivesim-core",
+            {(cfg_.bin_dir / "drivesim-core").string(), "--config", cfg_.rig_file.string(),
+             "--instance", cfg_.instance, "--scenario", r.scenario_path.string(), "--duration", dur,
+             "--histogram-out", (info.dir / "latency.hist").string()});
       wait_for_core(core_seg);
-      spawn("recorder", {(cfg_.bin_dir / "drivesim").string(), "record", "--instance", cfg_.instance,
-                         "--csv", (info.dir / "telemetry.csv").string()});
-      spawn("drivesim-driver", {(cfg_.bin_dir / "drivesim-driver").string(), "--instance", cfg_.instance,
-                                r.scenario_path.string()});
+      spawn("recorder", {(cfg_.bin_dir / "drivesim").string(), "record", "--instance",
+                         cfg_.instance, "--csv", (info.dir / "telemetry.csv").string()});
+      spawn("drivesim-driver", {(cfg_.bin_dir / "drivesim-driver").string(), "--instance",
+                                cfg_.instance, r.scenario_path.string()});
     }
   } catch (const RunError&) {
     stop();
@@ -258,7 +277,8 @@ std::string ProcessRunController::daq_command(const std::string& what) {
   if (!bridge) throw RunError("no servo-DAQ bridge runs in this run");
   const fs::path log = run_->dir / "daq-commands.log";
   {
-    std::ofstream(log, std::ios::app) << "# " << utc_iso8601_now() << " drivesim-daq --" << what << "\n";
+    std::ofstream(log, std::ios::app)
+        << "# " << utc_iso8601_now() << " drivesim-daq --" << what << "\n";
   }
   posix_spawn_file_actions_t fa;
   posix_spawn_file_actions_init(&fa);
@@ -286,10 +306,14 @@ std::string ProcessRunController::daq_command(const std::string& what) {
   std::string said, line;
   std::ifstream f(log);
   while (std::getline(f, line)) {
-    if (!line.empty() && line[0] == '#') said.clear();
-    else if (said.empty() && !line.empty()) said = line.rfind("drivesim-daq: ", 0) == 0 ? line.substr(14) : line;
+    if (!line.empty() && line[0] == '#')
+      said.clear();
+    else if (said.empty() && !line.empty())
+      said = line.rfind("drivesim-daq: ", 0) == 0 ? line.substr(14) : line;
   }
-  if (decode(st) != 0) throw RunError("drivesim-daq " + opt + " refused (exit " + std::to_string(decode(st)) + "): " + said);
+  if (decode(st) != 0)
+    throw RunError("drivesim-daq " + opt + " refused (exit " + std::to_string(decode(st)) +
+                   "): " + said);
   return said;
 }
 
@@ -357,7 +381,8 @@ void ProcessRunController::poll() {
     for (const auto& c : run_->children) recorder_running = recorder_running || c.running;
     if (!recorder_running) {
       bool ok = true;
-      for (const auto& c : run_->children) ok = ok && (c.exit_code == 0 || (c.terminated && c.exit_code == 128 + SIGTERM));
+      for (const auto& c : run_->children)
+        ok = ok && (c.exit_code == 0 || (c.terminated && c.exit_code == 128 + SIGTERM));
       run_->state = ok ? "finished" : "failed";
       run_json_["state"] = run_->state;
       run_json_["ended_utc"] = utc_iso8601_now();

@@ -30,7 +30,8 @@ std::vector<ScenarioEntry> list_scenarios(const std::filesystem::path& dir) {
   return out;
 }
 
-const ScenarioEntry* find_scenario(const std::vector<ScenarioEntry>& list, const std::string& file) {
+const ScenarioEntry* find_scenario(const std::vector<ScenarioEntry>& list,
+                                   const std::string& file) {
   for (const auto& s : list)
     if (s.file == file) return &s;
   return nullptr;

@@ -46,7 +46,7 @@ std::optional<SegmentProbe> probe_segment(const std::string& name) {
   if (fd < 0) return std::nullopt;
   SegmentProbe p;
   p.name = name;
-  struct stat st{};
+  struct stat st {};
   if (fstat(fd, &st) == 0 && st.st_size >= static_cast<off_t>(sizeof(shm::SegmentHeader))) {
     void* m = mmap(nullptr, sizeof(shm::SegmentHeader), PROT_READ, MAP_SHARED, fd, 0);
     if (m != MAP_FAILED) {
@@ -131,7 +131,8 @@ std::vector<ProcessStatus> ShmSource::processes() {
       if (vs.status & shm::kStateStalled) core.faults.push_back("stalled");
     }
     shm::ActuatorCommand cmd{};
-    if (seg.actuator_command.load(cmd) == shm::ReadStatus::kOk && (cmd.flags & shm::kCommandCoreFault))
+    if (seg.actuator_command.load(cmd) == shm::ReadStatus::kOk &&
+        (cmd.flags & shm::kCommandCoreFault))
       core.faults.push_back("motion fault latched");
     if (core.state == "dead") core.faults.push_back("process gone");
     const auto d = [](auto v) { return static_cast<double>(v); };

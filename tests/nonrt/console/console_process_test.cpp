@@ -3,10 +3,9 @@
 // rule at start and on the controls; a run started and stopped over REST, with its run folder,
 // and the e-stop reaching the core through the driver-input path. Counts only, no timing.
 
-#include <gtest/gtest.h>
-
 #include <civetweb.h>
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -89,13 +88,15 @@ struct Http {
   std::string body;
 };
 
-Http request(int port, const std::string& method, const std::string& path, const std::string& body = "",
-             const std::string& extra_headers = "") {
+// The request always goes to 127.0.0.1:port; `host` is what its Host header says.
+Http request(int port, const std::string& method, const std::string& path,
+             const std::string& body = "", const std::string& extra_headers = "",
+             const std::string& host = "127.0.0.1") {
   char err[256] = "";
   mg_connection* c = mg_download("127.0.0.1", port, 0, err, sizeof err,
-                                 "%s %s HTTP/1.0\r\nHost: 127.0.0.1:%d\r\nContent-Length: %zu\r\n%s\r\n%s",
-                                 method.c_str(), path.c_str(), port, body.size(), extra_headers.c_str(),
-                                 body.c_str());
+                                 "%s %s HTTP/1.0\r\nHost: %s:%d\r\nContent-Length: %zu\r\n%s\r\n%s",
+                                 method.c_str(), path.c_str(), host.c_str(), port, body.size(),
+                                 extra_headers.c_str(), body.c_str());
   Http r;
   if (!c) {
     r.body = err;
@@ -127,8 +128,9 @@ class ConsoleProcess : public ::testing::Test {
     return *children_.back();
   }
   Child& console(std::vector<std::string> extra = {}) {
-    std::vector<std::string> a{kBin + "/drivesim-console", "--listen", "127.0.0.1:0", "--instance", instance_,
-                               "--runs", (dir_ / "runs").string()};
+    std::vector<std::string> a{
+        kBin + "/drivesim-console", "--listen", "127.0.0.1:0", "--instance", instance_, "--runs",
+        (dir_ / "runs").string()};
     a.insert(a.end(), extra.begin(), extra.end());
     return spawn(a, "console.log");
   }
@@ -152,16 +154,16 @@ int on_ws(mg_connection*, int bits, char* data, size_t len, void* user) {
 void on_ws_close(const mg_connection*, void*) {}
 
 TEST_F(ConsoleProcess, WebSocketStatusShowsALiveCoreWithAnAdvancingHeartbeat) {
-  Child& core = spawn({kBin + "/drivesim-core", "-q", "--config", kSrc + "/config/rig.toml", "--instance",
-                       instance_, "--duration", "30"},
+  Child& core = spawn({kBin + "/drivesim-core", "-q", "--config", kSrc + "/config/rig.toml",
+                       "--instance", instance_, "--duration", "30"},
                       "core.log");
   Child& con = console();
   const int port = wait_for_port(con);
   ASSERT_GT(port, 0) << drivesim::test::slurp(con.log);
   WsLog log;
   char err[256] = "";
-  mg_connection* ws = mg_connect_websocket_client("127.0.0.1", port, 0, err, sizeof err, "/ws", nullptr, on_ws,
-                                                  on_ws_close, &log);
+  mg_connection* ws = mg_connect_websocket_client("127.0.0.1", port, 0, err, sizeof err, "/ws",
+                                                  nullptr, on_ws, on_ws_close, &log);
   ASSERT_NE(ws, nullptr) << err;
   // Until two status messages show the core alive with different heartbeats (bounded at 15 s).
   std::uint64_t first = 0, last = 0;
@@ -192,10 +194,12 @@ TEST_F(ConsoleProcess, WebSocketStatusShowsALiveCoreWithAnAdvancingHeartbeat) {
     }
   }
   mg_close_connection(ws);
-  std::printf("websocket: %zu hello, %zu status, %zu plot, %zu histogram messages; core heartbeat %llu -> %llu;"
-              " wake-latency samples %.0f\n",
-              hello, statuses, plots, hists, static_cast<unsigned long long>(first),
-              static_cast<unsigned long long>(last), hist_count);
+  std::printf(
+      "websocket: %zu hello, %zu status, %zu plot, %zu histogram messages; core heartbeat %llu -> "
+      "%llu;"
+      " wake-latency samples %.0f\n",
+      hello, statuses, plots, hists, static_cast<unsigned long long>(first),
+      static_cast<unsigned long long>(last), hist_count);
   EXPECT_EQ(hello, 1u);
   EXPECT_GE(alive, 2u) << drivesim::test::slurp(core.log);
   EXPECT_GT(last, first);
@@ -208,12 +212,16 @@ TEST_F(ConsoleProcess, WebSocketStatusShowsALiveCoreWithAnAdvancingHeartbeat) {
 
 TEST_F(ConsoleProcess, RefusesToListenBeyondLoopbackWithoutAToken) {
   // Refused before anything is bound: no traffic leaves loopback.
-  const auto r = drivesim::test::sh(kBin + "/drivesim-console --listen 0.0.0.0:0 --instance " + instance_, 20);
+  const auto r =
+      drivesim::test::sh(kBin + "/drivesim-console --listen 0.0.0.0:0 --instance " + instance_, 20);
   EXPECT_EQ(r.status, 2) << r.out;
-  EXPECT_NE(r.out.find("is beyond loopback: a token is required there (--token FILE|VALUE); refusing to start"),
-            std::string::npos)
+  EXPECT_NE(
+      r.out.find(
+          "is beyond loopback: a token is required there (--token FILE|VALUE); refusing to start"),
+      std::string::npos)
       << r.out;
-  const auto bad = drivesim::test::sh(kBin + "/drivesim-console --listen 127.0.0.1 --instance " + instance_, 20);
+  const auto bad =
+      drivesim::test::sh(kBin + "/drivesim-console --listen 127.0.0.1 --instance " + instance_, 20);
   EXPECT_EQ(bad.status, 2) << bad.out;
   EXPECT_NE(bad.out.find("expected ADDR:PORT"), std::string::npos) << bad.out;
   EXPECT_EQ(drivesim::test::sh(kBin + "/drivesim-console --help").status, 0);
@@ -233,18 +241,29 @@ TEST_F(ConsoleProcess, ATokenGuardsTheControlsButNotTheStatus) {
   EXPECT_EQ(wrong.status, 403);
   EXPECT_NE(wrong.body.find("wrong token"), std::string::npos) << wrong.body;
   // The right token (in the body or as a bearer header) passes; then the command's own rule.
-  const Http right = request(port, "POST", "/api/command", R"({"cmd":"stop","token":"lab-token-0123456789"})");
+  const Http right =
+      request(port, "POST", "/api/command", R"({"cmd":"stop","token":"lab-token-0123456789"})");
   EXPECT_EQ(right.status, 400);
   EXPECT_NE(right.body.find("no run is going"), std::string::npos) << right.body;
   const Http bearer = request(port, "POST", "/api/command", R"({"cmd":"stop"})",
                               "Authorization: Bearer lab-token-0123456789\r\n");
   EXPECT_NE(bearer.body.find("no run is going"), std::string::npos) << bearer.body;
   // Another origin's page is refused (the browser sends Origin).
-  const Http cross = request(port, "POST", "/api/command", R"({"cmd":"stop"})", "Origin: http://evil.example\r\n");
+  const Http cross =
+      request(port, "POST", "/api/command", R"({"cmd":"stop"})", "Origin: http://evil.example\r\n");
   EXPECT_EQ(cross.status, 403);
-  const Http bad = request(port, "POST", "/api/command", R"({"cmd":"start","token":"lab-token-0123456789"})");
+  // A page of a name re-pointed at 127.0.0.1 (DNS rebinding) sends its own name as Host.
+  const Http rebound =
+      request(port, "POST", "/api/command", R"({"cmd":"stop"})",
+              "Origin: http://evil.example:" + std::to_string(port) + "\r\n", "evil.example");
+  EXPECT_EQ(rebound.status, 403) << rebound.body;
+  EXPECT_EQ(request(port, "GET", "/api/info", "", "", "evil.example").status, 403);
+  EXPECT_EQ(request(port, "GET", "/api/info", "", "", "localhost").status, 200);
+  const Http bad =
+      request(port, "POST", "/api/command", R"({"cmd":"start","token":"lab-token-0123456789"})");
   EXPECT_EQ(bad.status, 400);
-  EXPECT_NE(bad.body.find("field 'scenario': required to start a run"), std::string::npos) << bad.body;
+  EXPECT_NE(bad.body.find("field 'scenario': required to start a run"), std::string::npos)
+      << bad.body;
   EXPECT_EQ(request(port, "GET", "/api/nothing").status, 404);
 }
 
@@ -265,13 +284,17 @@ TEST_P(ConsoleRun, StartsWritesItsFolderTakesTheEstopAndStops) {
   const Http missing = request(port, "POST", "/api/command",
                                R"({"cmd":"start","scenario":"nosuch.toml","participant":"P01"})");
   EXPECT_EQ(missing.status, 400);
-  EXPECT_NE(missing.body.find("field 'scenario': no 'nosuch.toml' in"), std::string::npos) << missing.body;
-  const Http start = request(port, "POST", "/api/command",
-                             R"({"cmd":"start","scenario":"demo.toml","participant":"P01","notes":"process test"})");
+  EXPECT_NE(missing.body.find("field 'scenario': no 'nosuch.toml' in"), std::string::npos)
+      << missing.body;
+  const Http start = request(
+      port, "POST", "/api/command",
+      R"({"cmd":"start","scenario":"demo.toml","participant":"P01","notes":"process test"})");
   ASSERT_EQ(start.status, 200) << start.body;
   const std::string id = json::parse(start.body)["run"];
   const fs::path run = dir_ / "runs" / id;
-  EXPECT_EQ(request(port, "POST", "/api/command", R"({"cmd":"start","scenario":"demo.toml","participant":"P02"})").status,
+  EXPECT_EQ(request(port, "POST", "/api/command",
+                    R"({"cmd":"start","scenario":"demo.toml","participant":"P02"})")
+                .status,
             400);  // one run at a time
 
   // The e-stop reaches today's core through the driver-input path: its state shows it latched.
@@ -284,16 +307,17 @@ TEST_P(ConsoleRun, StartsWritesItsFolderTakesTheEstopAndStops) {
   bool latched = false;
   for (int i = 0; i < 100 && !latched; ++i) {
     drivesim::shm::VehicleState vs{};
-    latched = cs.vehicle_state.load(vs) == drivesim::shm::ReadStatus::kOk && (vs.status & drivesim::shm::kStateEstop);
+    latched = cs.vehicle_state.load(vs) == drivesim::shm::ReadStatus::kOk &&
+              (vs.status & drivesim::shm::kStateEstop);
     if (!latched) sleep_ms(50);
   }
   EXPECT_TRUE(latched);
   EXPECT_EQ(cs.driver_input.producer_pid(), con.pid);  // the console holds the e-stop input
   // The operator mailbox has it too, for the core and the DAQ to read.
-  auto op = drivesim::shm::Segment::open(drivesim::shm::operator_segment_name(instance_),
-                                         drivesim::shm::kOperatorMagic, drivesim::shm::kOperatorLayoutVersion,
-                                         sizeof(drivesim::shm::OperatorSegment),
-                                         drivesim::shm::Segment::Access::kReadOnly);
+  auto op = drivesim::shm::Segment::open(
+      drivesim::shm::operator_segment_name(instance_), drivesim::shm::kOperatorMagic,
+      drivesim::shm::kOperatorLayoutVersion, sizeof(drivesim::shm::OperatorSegment),
+      drivesim::shm::Segment::Access::kReadOnly);
   drivesim::shm::OperatorMailboxReader reader;
   drivesim::shm::OperatorCommand oc{};
   ASSERT_TRUE(reader.poll(op.as<drivesim::shm::OperatorSegment>(), oc));
@@ -345,7 +369,8 @@ TEST_F(ConsoleProcess, SafeHomeAndResumeReachTheServoDaqBridgeInTheFullSet) {
     if (!st.is_object() || !st.contains("processes")) continue;
     for (const auto& p : st["processes"]) {
       const std::string n = p["name"];
-      if (n.find("/drivesim." + instance_ + ".daq") != std::string::npos && p["state"] == "alive") daq = true;
+      if (n.find("/drivesim." + instance_ + ".daq") != std::string::npos && p["state"] == "alive")
+        daq = true;
       if (n == "servo-DAQ feedback" && p["state"] == "alive") feedback = true;
     }
   }
@@ -372,7 +397,8 @@ TEST_F(ConsoleProcess, ARunFinishesWithItsCore) {
   Child& con = console({"--rig-set", "simple", "--scenarios", (dir_ / "scenarios").string()});
   const int port = wait_for_port(con);
   ASSERT_GT(port, 0) << drivesim::test::slurp(con.log);
-  const Http start = request(port, "POST", "/api/command", R"({"cmd":"start","scenario":"short.toml","participant":"P04"})");
+  const Http start = request(port, "POST", "/api/command",
+                             R"({"cmd":"start","scenario":"short.toml","participant":"P04"})");
   ASSERT_EQ(start.status, 200) << start.body;
   const fs::path run = dir_ / "runs" / json::parse(start.body)["run"].get<std::string>();
   json rj;

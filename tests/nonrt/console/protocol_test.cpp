@@ -2,8 +2,9 @@
 // rule), the token rule, the listen address, the JSON it sends, the scenario list, and the
 // operator mailbox between its writer and an rt-side reader.
 
-#include <gtest/gtest.h>
+#include "drivesim/console/protocol.hpp"
 
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -12,7 +13,6 @@
 #include <string>
 
 #include "drivesim/console/operator_mailbox.hpp"
-#include "drivesim/console/protocol.hpp"
 #include "drivesim/console/run_controller.hpp"
 #include "drivesim/console/scenarios.hpp"
 
@@ -53,29 +53,36 @@ TEST(ConsoleCommand, StartCarriesScenarioParticipantNotesTokenAndId) {
 TEST(ConsoleCommand, BadMessagesNameTheFieldAndTheRule) {
   EXPECT_EQ(cmd_error("{nope").rfind("not JSON: ", 0), 0u);
   EXPECT_EQ(cmd_error("[1]"), "a command is a JSON object, e.g. {\"cmd\": \"stop\"}");
-  EXPECT_EQ(cmd_error("{}"), "field 'cmd': required (start, stop, estop, safe_home, resume, clear)");
+  EXPECT_EQ(cmd_error("{}"),
+            "field 'cmd': required (start, stop, estop, safe_home, resume, clear)");
   EXPECT_EQ(cmd_error(R"({"cmd":3})"), "field 'cmd': must be a string");
   EXPECT_EQ(cmd_error(R"({"cmd":"launch"})"),
             "field 'cmd': 'launch' is not one of start, stop, estop, safe_home, resume, clear");
-  EXPECT_EQ(cmd_error(R"({"cmd":"start","participant":"P1"})"), "field 'scenario': required to start a run");
-  EXPECT_EQ(cmd_error(R"({"cmd":"start","scenario":"demo.toml"})"), "field 'participant': required to start a run");
+  EXPECT_EQ(cmd_error(R"({"cmd":"start","participant":"P1"})"),
+            "field 'scenario': required to start a run");
+  EXPECT_EQ(cmd_error(R"({"cmd":"start","scenario":"demo.toml"})"),
+            "field 'participant': required to start a run");
   EXPECT_EQ(cmd_error(R"({"cmd":"start","scenario":"demo.toml","participant":""})"),
             "field 'participant': required to start a run");
-  EXPECT_EQ(cmd_error(R"({"cmd":"start","scenario":"../etc/x.toml","participant":"P"})"),
-            "field 'scenario': '../etc/x.toml' is not a file name in the scenarios folder (NAME.toml)");
+  EXPECT_EQ(
+      cmd_error(R"({"cmd":"start","scenario":"../etc/x.toml","participant":"P"})"),
+      "field 'scenario': '../etc/x.toml' is not a file name in the scenarios folder (NAME.toml)");
   EXPECT_EQ(cmd_error(R"({"cmd":"start","scenario":"demo.txt","participant":"P"})"),
             "field 'scenario': 'demo.txt' is not a file name in the scenarios folder (NAME.toml)");
   EXPECT_EQ(cmd_error(R"({"cmd":"start","scenario":"de mo.toml","participant":"P"})"),
             "field 'scenario': 'de mo.toml' may only have A-Z a-z 0-9 _ - .");
   EXPECT_EQ(cmd_error(R"({"cmd":"start","scenario":"demo.toml","participant":"P\u0007"})"),
             "field 'participant': has a control character");
-  EXPECT_EQ(cmd_error(R"({"cmd":"start","scenario":"demo.toml","participant":")" + std::string(65, 'x') + "\"}"),
+  EXPECT_EQ(cmd_error(R"({"cmd":"start","scenario":"demo.toml","participant":")" +
+                      std::string(65, 'x') + "\"}"),
             "field 'participant': longer than 64 characters");
   // 64 characters of two bytes each are still 64 characters.
   std::string umlauts;
   for (int i = 0; i < 64; ++i) umlauts += "\xc3\xa4";
-  EXPECT_EQ(parse_command(R"({"cmd":"start","scenario":"demo.toml","participant":")" + umlauts + "\"}").participant,
-            umlauts);
+  EXPECT_EQ(
+      parse_command(R"({"cmd":"start","scenario":"demo.toml","participant":")" + umlauts + "\"}")
+          .participant,
+      umlauts);
   EXPECT_EQ(cmd_error(R"({"cmd":"start","scenario":"demo.toml","participant":"P","notes":")" +
                       std::string(4001, 'n') + "\"}"),
             "field 'notes': longer than 4000 characters");
@@ -104,19 +111,26 @@ TEST(ConsoleListen, AddressesAndLoopback) {
   EXPECT_FALSE(parse_listen("192.168.1.20:8080").loopback);
   EXPECT_FALSE(parse_listen("[::]:8080").loopback);
   EXPECT_FALSE(parse_listen("128.0.0.1:80").loopback);
-  EXPECT_EQ(error_of([] { parse_listen("8080"); }), "--listen '8080': expected ADDR:PORT (e.g. 127.0.0.1:8080)");
-  EXPECT_EQ(error_of([] { parse_listen("127.0.0.1:99999"); }), "--listen '127.0.0.1:99999': port '99999' is not 0…65535");
-  EXPECT_EQ(error_of([] { parse_listen("127.0.0.1:x"); }), "--listen '127.0.0.1:x': port 'x' is not 0…65535");
+  EXPECT_EQ(error_of([] { parse_listen("8080"); }),
+            "--listen '8080': expected ADDR:PORT (e.g. 127.0.0.1:8080)");
+  EXPECT_EQ(error_of([] { parse_listen("127.0.0.1:99999"); }),
+            "--listen '127.0.0.1:99999': port '99999' is not 0…65535");
+  EXPECT_EQ(error_of([] { parse_listen("127.0.0.1:x"); }),
+            "--listen '127.0.0.1:x': port 'x' is not 0…65535");
   EXPECT_EQ(error_of([] { parse_listen("console.lab:80"); }),
             "--listen 'console.lab:80': 'console.lab' is not an IP address (or localhost)");
-  EXPECT_EQ(error_of([] { parse_listen("::1:80"); }), "--listen '::1:80': an IPv6 address goes in brackets: [::1]:8080");
+  EXPECT_EQ(error_of([] { parse_listen("::1:80"); }),
+            "--listen '::1:80': an IPv6 address goes in brackets: [::1]:8080");
 }
 
 TEST(ConsoleToken, RequiredBeyondLoopbackOnly) {
-  EXPECT_EQ(error_of([] { check_token_rule(parse_listen("0.0.0.0:8080"), std::nullopt); }),
-            "--listen 0.0.0.0:8080 is beyond loopback: a token is required there (--token FILE|VALUE); "
-            "refusing to start");
-  EXPECT_EQ(error_of([] { check_token_rule(parse_listen("0.0.0.0:8080"), std::string("abcdefghijkl")); }), "");
+  EXPECT_EQ(
+      error_of([] { check_token_rule(parse_listen("0.0.0.0:8080"), std::nullopt); }),
+      "--listen 0.0.0.0:8080 is beyond loopback: a token is required there (--token FILE|VALUE); "
+      "refusing to start");
+  EXPECT_EQ(
+      error_of([] { check_token_rule(parse_listen("0.0.0.0:8080"), std::string("abcdefghijkl")); }),
+      "");
   EXPECT_EQ(error_of([] { check_token_rule(parse_listen("127.0.0.1:8080"), std::nullopt); }), "");
   // No token: every command passes; with one, only the same string does.
   EXPECT_TRUE(token_ok(std::nullopt, ""));
@@ -135,10 +149,12 @@ TEST(ConsoleToken, FromAFileOrAValue) {
   EXPECT_EQ(resolve_token((dir / "tok").string()), "abcdefghijklmnop");
   EXPECT_EQ(resolve_token("value-that-is-long"), "value-that-is-long");
   EXPECT_EQ(error_of([] { resolve_token("short"); }), "--token is shorter than 12 characters");
-  EXPECT_EQ(error_of([] { resolve_token("has a space in it"); }), "--token has a space or a control character");
+  EXPECT_EQ(error_of([] { resolve_token("has a space in it"); }),
+            "--token has a space or a control character");
   std::ofstream(dir / "short") << "abc\n";
   EXPECT_EQ(error_of([&] { resolve_token((dir / "short").string()); }),
-            "--token: the first line of '" + (dir / "short").string() + "' is shorter than 12 characters");
+            "--token: the first line of '" + (dir / "short").string() +
+                "' is shorter than 12 characters");
   fs::remove_all(dir);
 }
 
@@ -205,20 +221,22 @@ TEST(ConsoleRunFiles, TheFullSetsRigAndBusFilesAsScriptsDemoWritesThem) {
   EXPECT_NE(out.find("\nrig = \"daq\"\n"), std::string::npos) << out;
   EXPECT_NE(out.find("feedback_timeout_ms = 20         # DAQ link"), std::string::npos) << out;
   EXPECT_NE(out.find("my_rig = \"simulated\""), std::string::npos) << out;  // only the key itself
-  const std::string bus = "[daq]\nplatform = \"../platform/seed_6dof.toml\"\n[bus]\n"
-                          "socket = \"/tmp/drivesim.daq.can\"\npeer = \"/tmp/drivesim.rig-sim.can\"\n";
+  const std::string bus =
+      "[daq]\nplatform = \"../platform/seed_6dof.toml\"\n[bus]\n"
+      "socket = \"/tmp/drivesim.daq.can\"\npeer = \"/tmp/drivesim.rig-sim.can\"\n";
   const std::string b = bus_file_text(bus, "/cfg", "/runs/r1");
-  EXPECT_EQ(b, "[daq]\nplatform = \"/cfg/platform/seed_6dof.toml\"\n[bus]\n"
-               "socket = \"/runs/r1/daq.can\"\npeer = \"/runs/r1/rig-sim.can\"\n");
+  EXPECT_EQ(b,
+            "[daq]\nplatform = \"/cfg/platform/seed_6dof.toml\"\n[bus]\n"
+            "socket = \"/runs/r1/daq.can\"\npeer = \"/runs/r1/rig-sim.can\"\n");
 }
 
 TEST(OperatorMailbox, EachCommandIsSeenOnceByAReaderInOrder) {
   const std::string instance = "cmb" + std::to_string(::getpid());
   OperatorMailbox box(instance);
-  auto seg = drivesim::shm::Segment::open(drivesim::shm::operator_segment_name(instance),
-                                          drivesim::shm::kOperatorMagic, drivesim::shm::kOperatorLayoutVersion,
-                                          sizeof(drivesim::shm::OperatorSegment),
-                                          drivesim::shm::Segment::Access::kReadOnly);
+  auto seg = drivesim::shm::Segment::open(
+      drivesim::shm::operator_segment_name(instance), drivesim::shm::kOperatorMagic,
+      drivesim::shm::kOperatorLayoutVersion, sizeof(drivesim::shm::OperatorSegment),
+      drivesim::shm::Segment::Access::kReadOnly);
   const auto& os = seg.as<drivesim::shm::OperatorSegment>();
   drivesim::shm::OperatorMailboxReader reader;
   drivesim::shm::OperatorCommand c{};
@@ -229,7 +247,7 @@ TEST(OperatorMailbox, EachCommandIsSeenOnceByAReaderInOrder) {
   EXPECT_EQ(c.kind, K::kEstop);
   EXPECT_EQ(c.seq, 1u);
   EXPECT_EQ(c.source_pid, ::getpid());
-  EXPECT_FALSE(reader.poll(os, c));  // once
+  EXPECT_FALSE(reader.poll(os, c));                            // once
   box.send(K::kResume, drivesim::shm::OperatorSource::kTool);  // at least kMinGapNs later
   ASSERT_TRUE(reader.poll(os, c));
   EXPECT_EQ(c.kind, K::kResume);

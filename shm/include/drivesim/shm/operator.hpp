@@ -70,11 +70,16 @@ inline std::string operator_segment_name(const std::string& instance) {
 
 inline const char* to_string(OperatorCommandKind k) noexcept {
   switch (k) {
-    case OperatorCommandKind::kNone: return "none";
-    case OperatorCommandKind::kEstop: return "estop";
-    case OperatorCommandKind::kSafeHome: return "safe_home";
-    case OperatorCommandKind::kResume: return "resume";
-    case OperatorCommandKind::kClear: return "clear";
+    case OperatorCommandKind::kNone:
+      return "none";
+    case OperatorCommandKind::kEstop:
+      return "estop";
+    case OperatorCommandKind::kSafeHome:
+      return "safe_home";
+    case OperatorCommandKind::kResume:
+      return "resume";
+    case OperatorCommandKind::kClear:
+      return "clear";
   }
   return "invalid";
 }
@@ -92,7 +97,8 @@ class OperatorMailboxReader {
     if (c.seq <= last_seq_) return false;
     last_seq_ = c.seq;  // an unknown kind is consumed, not retried every tick
     if (c.kind == OperatorCommandKind::kNone ||
-        static_cast<std::uint32_t>(c.kind) > static_cast<std::uint32_t>(OperatorCommandKind::kClear))
+        static_cast<std::uint32_t>(c.kind) >
+            static_cast<std::uint32_t>(OperatorCommandKind::kClear))
       return false;
     out = c;
     return true;

@@ -13,32 +13,32 @@ namespace drivesim::console {
 
 // One process of the rig as a source sees it.
 struct ProcessStatus {
-  std::string name;       // "drivesim-core", "drivesim-daq", "driver input", …
-  std::string state;      // "alive", "stopped" (ended cleanly), "dead", "unknown"
-  std::int32_t pid = 0;   // 0: not known
+  std::string name;                       // "drivesim-core", "drivesim-daq", "driver input", …
+  std::string state;                      // "alive", "stopped" (ended cleanly), "dead", "unknown"
+  std::int32_t pid = 0;                   // 0: not known
   std::optional<double> heartbeat_age_s;  // since the heartbeat last advanced [s]
   std::uint64_t heartbeat = 0;            // the heartbeat counter itself
   std::vector<std::string> faults;        // short words: "input timeout", "e-stop", …
   std::vector<std::pair<std::string, double>> counters;  // name → value, in display order
-  std::string detail;     // one line for a person (why unknown, what the segment is)
+  std::string detail;  // one line for a person (why unknown, what the segment is)
 };
 
 // One sample for the live plots, taken from the latest-value slots (never from a ring).
 struct PlotSample {
-  double t_s = 0;                      // the core's simulated time [s]
-  std::uint64_t tick = 0;              // core tick
-  double speed_mps = 0;                // vx [m/s]
-  double steering_wheel_angle_rad = 0; // [rad], + left
-  double road_wheel_angle_rad = 0;     // [rad], + left
-  double ay_mps2 = 0;                  // lateral acceleration, vehicle frame [m/s²]
-  double head_fy_mps2 = 0;             // lateral specific force at the head [m/s²]
-  double throttle = 0, brake = 0;      // [0 … 1]
-  bool have_struts = false;            // actuator command slot written
-  double strut_setpoint_m[6] = {};     // strut length setpoints the PIDs track [m]
-  bool have_measured = false;          // actuator feedback slot written (DAQ link)
-  double strut_measured_m[6] = {};     // strut lengths the DAQ measured [m]
-  int motion_state = -1;               // supervisor state (motion::MotionState), -1 unknown
-  std::uint32_t vehicle_status = 0;    // shm::kState* bits
+  double t_s = 0;                       // the core's simulated time [s]
+  std::uint64_t tick = 0;               // core tick
+  double speed_mps = 0;                 // vx [m/s]
+  double steering_wheel_angle_rad = 0;  // [rad], + left
+  double road_wheel_angle_rad = 0;      // [rad], + left
+  double ay_mps2 = 0;                   // lateral acceleration, vehicle frame [m/s²]
+  double head_fy_mps2 = 0;              // lateral specific force at the head [m/s²]
+  double throttle = 0, brake = 0;       // [0 … 1]
+  bool have_struts = false;             // actuator command slot written
+  double strut_setpoint_m[6] = {};      // strut length setpoints the PIDs track [m]
+  bool have_measured = false;           // actuator feedback slot written (DAQ link)
+  double strut_measured_m[6] = {};      // strut lengths the DAQ measured [m]
+  int motion_state = -1;                // supervisor state (motion::MotionState), -1 unknown
+  std::uint32_t vehicle_status = 0;     // shm::kState* bits
 };
 
 // A timing histogram, reduced to its non-empty 1 µs bins.

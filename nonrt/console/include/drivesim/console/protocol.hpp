@@ -9,7 +9,6 @@
 // "id" (a number or string) may be added; the reply carries it back.
 
 #include <nlohmann/json.hpp>
-
 #include <optional>
 #include <stdexcept>
 #include <string>

@@ -13,38 +13,37 @@
 #include <sys/types.h>
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 namespace drivesim::console {
 
 struct RunRequest {
-  std::string scenario_file;           // "demo.toml" (for the folder name)
+  std::string scenario_file;  // "demo.toml" (for the folder name)
   std::filesystem::path scenario_path;
-  std::string scenario_name;           // from the file
-  double duration_s = 0;               // from the file
+  std::string scenario_name;  // from the file
+  double duration_s = 0;      // from the file
   std::string participant;
   std::string notes;
 };
 
 struct ChildStatus {
-  std::string name;     // "drivesim-core"
+  std::string name;  // "drivesim-core"
   pid_t pid = 0;
   bool running = false;
-  int exit_code = -1;   // exit status once ended; 128 + signal when killed by one
+  int exit_code = -1;       // exit status once ended; 128 + signal when killed by one
   bool terminated = false;  // ended by the controller (the run's end), not by itself
   std::filesystem::path log;
 };
 
 struct RunInfo {
-  std::string id;                 // "<yyyymmdd-HHMMSS>-<scenario stem>"
+  std::string id;  // "<yyyymmdd-HHMMSS>-<scenario stem>"
   std::filesystem::path dir;
   RunRequest request;
-  std::string state;              // "running", "stopped" (by the operator), "finished", "failed"
+  std::string state;  // "running", "stopped" (by the operator), "finished", "failed"
   std::vector<ChildStatus> children;
 };
 
@@ -81,9 +80,9 @@ struct ProcessRigConfig {
   std::filesystem::path rig_file;  // the rig file the core runs
   RigSet set = RigSet::kSimple;
   std::filesystem::path config_dir;  // the shipped config/ (daq/, cab/ files of the full set)
-  std::filesystem::path runs_dir;  // RUNS/<id>/ per run
+  std::filesystem::path runs_dir;    // RUNS/<id>/ per run
   std::string instance;
-  double grace_s = 3.0;            // SIGTERM → SIGKILL
+  double grace_s = 3.0;  // SIGTERM → SIGKILL
 };
 
 class ProcessRunController final : public RunController {

@@ -10,12 +10,12 @@
 namespace drivesim::console {
 
 struct ScenarioEntry {
-  std::string file;         // "demo.toml"
+  std::string file;  // "demo.toml"
   std::filesystem::path path;
-  std::string name;         // [scenario] name
+  std::string name;  // [scenario] name
   std::string description;
   double duration_s = 0;
-  std::string error;        // non-empty: the file does not load (then it cannot be started)
+  std::string error;  // non-empty: the file does not load (then it cannot be started)
 };
 
 std::vector<ScenarioEntry> list_scenarios(const std::filesystem::path& dir);  // sorted by file

@@ -11,12 +11,11 @@
 #include <filesystem>
 #include <memory>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
 #include <string>
 #include <thread>
-
-#include <nlohmann/json.hpp>
 
 #include "drivesim/console/data_source.hpp"
 #include "drivesim/console/operator_mailbox.hpp"
@@ -90,13 +89,16 @@ class Console {
   mutable std::mutex control_m_;  // the run controller, the mailbox, the e-stop state
   bool estop_latched_ = false;    // as the console last commanded it
   std::atomic<bool> want_input_hold_{false};
-  std::string last_operator_;     // "estop #3 at …"
+  std::string last_operator_;  // "estop #3 at …"
 
   mutable std::mutex state_m_;  // last_status_, events_
   std::string last_status_;
   std::deque<nlohmann::json> events_;
 
-  // Publisher thread only: the e-stop's hold of the driver-input ring.
+  // Publisher thread only: the run and operator state as last seen, the e-stop's hold of the
+  // driver-input ring.
+  nlohmann::json last_run_;
+  nlohmann::json last_operator_json_ = nlohmann::json::object();
   struct InputHold;
   std::unique_ptr<InputHold> hold_;
 

@@ -18,10 +18,10 @@ namespace drivesim::console {
 
 // What the header of any drivesim segment says, read without knowing its layout.
 struct SegmentProbe {
-  std::string name;  // "/drivesim.<instance>.<what>"
-  bool valid = false;          // a complete header (magic set, size sane)
+  std::string name;    // "/drivesim.<instance>.<what>"
+  bool valid = false;  // a complete header (magic set, size sane)
   std::int32_t writer_pid = 0;
-  std::uint32_t state = 0;     // shm::SegmentState
+  std::uint32_t state = 0;  // shm::SegmentState
   std::uint64_t heartbeat = 0;
   std::uint32_t layout_version = 0;
 };
