@@ -15,5 +15,3 @@ target_include_directories(drivesim_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/inclu
 target_link_libraries(drivesim_dds PRIVATE drivesim_dds_topics)
 target_include_directories(drivesim_dds PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(drivesim_dds PUBLIC CycloneDDS::ddsc drivesim_config Threads::Threads)
-target_compile_definitions(drivesim_dds PUBLIC
-  DRIVESIM_DDS_IDL_FILE="${CMAKE_CURRENT_SOURCE_DIR}/idl/drivesim_topics.idl")
