@@ -58,7 +58,8 @@ simulated bus to drivesim-rig-sim), and every 1 ms (absolute CLOCK_MONOTONIC sle
     bumplessly from the measured lengths and rates, runs the platform's homing profile with its
     own position loop on the feedback (motion::DaqFailsafe), parks at neutral and holds there
     until the operator's --resume, carried out once the core ticks again with its setpoints
-    near the parked lengths (a core that stopped: the bridge parks, then exits);
+    near the parked lengths and its valve commands near the bridge's (no jolt); a core that
+    stopped: the bridge parks, then exits;
   * sends Control enable while the DAQ reports itself disabled (every 100 ms);
   * waits up to 0.7 ms for the DAQ's answer and publishes an ActuatorFeedback (seq + 1) for each
     complete fresh position sample (both Position frames of one DAQ counter): lengths, forces
@@ -90,7 +91,8 @@ options:
                           watchdog closed its valves (a bridge that died)
       --trace FILE        write every cycle as CSV: t_s, state (0 waiting, 1 relay, 2 homing,
                           3 parked), len_1_m … len_6_m (the newest feedback), valve_1 … valve_6
-                          and sent (1: a pair went out this cycle)
+                          and sent (1: a pair went out this cycle); buffered stdio from the
+                          loop: for drills, not for the rig
 
 one-shot commands to a running bridge (its segment /drivesim.<instance>.daq):
       --resume            ask it to hand a parked platform back to the core (it waits up to
@@ -186,8 +188,8 @@ int one_shot(const std::string& instance, daq::DaqRequest req) {
   const std::string name = daq::daq_segment_name(instance);
   std::optional<shm::Segment> seg;
   try {
-    seg.emplace(shm::Segment::open(name, daq::kDaqMagic, daq::kDaqLayoutVersion,
-                                   sizeof(daq::DaqSegment)));
+    seg.emplace(
+        shm::Segment::open(name, daq::kDaqMagic, daq::kDaqLayoutVersion, sizeof(daq::DaqSegment)));
   } catch (const std::exception& e) {
     std::cerr << "drivesim-daq: no running drivesim-daq for instance '" << instance << "' ("
               << e.what() << ")\n";
@@ -344,7 +346,8 @@ int main(int argc, char** argv) {
   if (one_shot_request) return one_shot(instance, *one_shot_request);
 
   // ---- configure -------------------------------------------------------------------------------
-  const fs::path file = config_file ? *config_file : config::find_shipped_file("config/daq/sim.toml");
+  const fs::path file =
+      config_file ? *config_file : config::find_shipped_file("config/daq/sim.toml");
   can::BusSettings bus_settings;
   daq::CylinderAreas areas;
   daq::TakeoverParams tp;
@@ -453,10 +456,11 @@ int main(int argc, char** argv) {
   daq::FeedbackAssembler fba(areas);
   daq::Takeover tk(*model, tp);
   if (!quiet)
-    std::printf("drivesim-daq: watching the core: heartbeat timeout %.0f ms; resume within %.1f mm "
-                "and %.3f of the valve commands, waiting up to %.0f s\n",
-                tp.heartbeat_timeout_s * 1e3, tp.resume_tolerance_m * 1e3,
-                tp.resume_valve_tolerance, tp.resume_wait_s);
+    std::printf(
+        "drivesim-daq: watching the core: heartbeat timeout %.0f ms; resume within %.1f mm "
+        "and %.3f of the valve commands, waiting up to %.0f s\n",
+        tp.heartbeat_timeout_s * 1e3, tp.resume_tolerance_m * 1e3, tp.resume_valve_tolerance,
+        tp.resume_wait_s);
   constexpr std::int64_t kPeriod = pd::kCyclePeriodNs;
   constexpr std::int64_t kAnswerWait = 700'000;  // how long a cycle waits for the DAQ's answer
   constexpr std::int64_t kCoreGoneParkLimit = 20'000'000'000;  // core gone: give up parking [ns]
@@ -495,8 +499,10 @@ int main(int argc, char** argv) {
     shm::ActuatorFeedback fb{};
     if (!fba.take(fb, rt::monotonic_ns())) return 0;
     fb.seq = ++fb_seq;
-    // The core's commands do not reach the valves while the bridge holds the platform.
-    if (tk.state() == daq::HostState::kHoming || tk.state() == daq::HostState::kParked)
+    // The core's commands do not reach the valves while the bridge holds the platform; a resume
+    // pending clears the bit (for a core that homes again once it clears).
+    if ((tk.state() == daq::HostState::kHoming || tk.state() == daq::HostState::kParked) &&
+        !tk.resume_pending())
       fb.status |= shm::kDaqWatchdogEngaged;
     core.actuator_feedback.store(fb);
     const std::uint8_t counter = fba.taken_counter();
@@ -575,9 +581,9 @@ int main(int argc, char** argv) {
     }
     // (Without feedback for a second it cannot park: the DAQ's own watchdog closes the valves.)
     const bool no_feedback = last_fb.seq == 0 || now - last_fb.time_ns > 1'000'000'000;
-    if (core_gone && (tk.state() == daq::HostState::kWaiting ||
-                      tk.state() == daq::HostState::kParked || no_feedback ||
-                      now - core_gone_ns > kCoreGoneParkLimit))
+    if (core_gone &&
+        (tk.state() == daq::HostState::kWaiting || tk.state() == daq::HostState::kParked ||
+         no_feedback || now - core_gone_ns > kCoreGoneParkLimit))
       break;
 
     // The operator's mailbox.
@@ -609,8 +615,8 @@ int main(int argc, char** argv) {
     // The core's newest command, the newest feedback, and the take-over's decision.
     daq::TakeoverInput in;
     in.time_s = 1e-9 * static_cast<double>(now);
-    in.have_command = core.actuator_command.load(in.command, 8) == shm::ReadStatus::kOk &&
-                      in.command.seq > 0;
+    in.have_command =
+        core.actuator_command.load(in.command, 8) == shm::ReadStatus::kOk && in.command.seq > 0;
     in.feedback_fresh = last_fb.seq > 0 && now - last_fb.time_ns <= pd::kFeedbackTimeoutNs;
     in.new_sample = last_fb.seq != stepped_fb_seq;
     // The time between the sample stepped on now and the last one, from the DAQ's counter.
@@ -629,8 +635,8 @@ int main(int argc, char** argv) {
     in.resume = resume_req;
     daq::TakeoverOutput out;
     tk.step(in, out);
-    const bool relaying = tk.state() == daq::HostState::kRelay ||
-                          tk.state() == daq::HostState::kWaiting;
+    const bool relaying =
+        tk.state() == daq::HostState::kRelay || tk.state() == daq::HostState::kWaiting;
     if (out.send) {
       shm::ActuatorCommand pair{};
       for (int i = 0; i < motion::kActuatorCount; ++i) pair.valve[i] = out.valve[i];
@@ -677,19 +683,22 @@ int main(int argc, char** argv) {
           in.have_command && core_start > 0
               ? 1e-6 * static_cast<double>(now - (core_start + in.command.time_ns - kPeriod))
               : 0.0;
-      std::printf("drivesim-daq: %.3f s: took over (%s; core tick %llu, %.1f ms after its "
-                  "deadline): homing, strut speed %.3f m/s\n",
-                  t_of(now), daq::to_string(tk.reason()),
-                  static_cast<unsigned long long>(in.command.seq), since_ms, strut_speed);
+      std::printf(
+          "drivesim-daq: %.3f s: took over (%s; core tick %llu, %.1f ms after its "
+          "deadline): homing, strut speed %.3f m/s\n",
+          t_of(now), daq::to_string(tk.reason()), static_cast<unsigned long long>(in.command.seq),
+          since_ms, strut_speed);
     }
-    if (tk.state() == daq::HostState::kHoming) homing_peak_speed = std::max(homing_peak_speed, strut_speed);
+    if (tk.state() == daq::HostState::kHoming)
+      homing_peak_speed = std::max(homing_peak_speed, strut_speed);
     if (out.parked_now) {
       double park_err = 0;
       for (int i = 0; i < motion::kActuatorCount; ++i)
         park_err = std::max(park_err, std::abs(last_fb.length_m[i] - tk.parked_lengths_m()[i]));
-      std::printf("drivesim-daq: %.3f s: parked %.3f s after the take-over, %.3f mm from "
-                  "neutral, fastest strut while homing %.3f m/s; holding until told to resume\n",
-                  t_of(now), tk.parked_s() - tk.took_over_s(), park_err * 1e3, homing_peak_speed);
+      std::printf(
+          "drivesim-daq: %.3f s: parked %.3f s after the take-over, %.3f mm from "
+          "neutral, fastest strut while homing %.3f m/s; holding until told to resume\n",
+          t_of(now), tk.parked_s() - tk.took_over_s(), park_err * 1e3, homing_peak_speed);
     }
     if (out.handed_back) {
       hand_back_step = out.hand_back_step;
@@ -740,14 +749,14 @@ int main(int argc, char** argv) {
       o.state.store(static_cast<std::uint32_t>(tk.state()), std::memory_order_relaxed);
       o.reason.store(static_cast<std::uint32_t>(tk.reason()), std::memory_order_relaxed);
       o.resume_pending.store(tk.resume_pending() ? 1 : 0, std::memory_order_relaxed);
-      o.resume_block.store(static_cast<std::uint32_t>(tk.resume_block()), std::memory_order_relaxed);
+      o.resume_block.store(static_cast<std::uint32_t>(tk.resume_block()),
+                           std::memory_order_relaxed);
       o.link_up.store(link ? 1 : 0, std::memory_order_relaxed);
       o.daq_state.store(have_status ? static_cast<std::uint32_t>(st.state) : 0,
                         std::memory_order_relaxed);
       o.took_over_ns.store(tn.takeovers ? to_ns(tk.took_over_s()) : 0, std::memory_order_relaxed);
       o.parked_ns.store(tn.parks ? to_ns(tk.parked_s()) : 0, std::memory_order_relaxed);
-      o.handed_back_ns.store(tn.resumes ? to_ns(tk.handed_back_s()) : 0,
-                             std::memory_order_relaxed);
+      o.handed_back_ns.store(tn.resumes ? to_ns(tk.handed_back_s()) : 0, std::memory_order_relaxed);
       o.takeovers.store(tn.takeovers, std::memory_order_relaxed);
       o.parks.store(tn.parks, std::memory_order_relaxed);
       o.resumes.store(tn.resumes, std::memory_order_relaxed);
@@ -773,8 +782,8 @@ int main(int argc, char** argv) {
       shown_link = link;
     }
     if (have_status && (!shown_state || *shown_state != st.state || shown_faults != st.faults)) {
-      std::printf("drivesim-daq: %.3f s: DAQ %s, faults 0x%04x\n", t_of(now),
-                  state_name(st.state), st.faults);
+      std::printf("drivesim-daq: %.3f s: DAQ %s, faults 0x%04x\n", t_of(now), state_name(st.state),
+                  st.faults);
       shown_state = st.state;
       shown_faults = st.faults;
     }
@@ -812,10 +821,9 @@ int main(int argc, char** argv) {
     std::snprintf(takeover_line, sizeof takeover_line,
                   " (last: %s at %.3f s, strut speed %.3f m/s; parked %s%.3f s later; hand-back "
                   "valve step %.4f)",
-                  daq::to_string(last_reason),
-                  tk.took_over_s() - 1e-9 * static_cast<double>(start), takeover_speed,
-                  tn.parks ? "" : "never, ", tn.parks ? tk.parked_s() - tk.took_over_s() : 0.0,
-                  hand_back_step);
+                  daq::to_string(last_reason), tk.took_over_s() - 1e-9 * static_cast<double>(start),
+                  takeover_speed, tn.parks ? "" : "never, ",
+                  tn.parks ? tk.parked_s() - tk.took_over_s() : 0.0, hand_back_step);
   std::printf(
       "drivesim-daq: stopped (%s) after %.3f s, %llu cycles (%llu woke over 1 ms late, latest "
       "%.3f ms; %llu overruns)\n"

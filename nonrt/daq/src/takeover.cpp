@@ -157,7 +157,7 @@ void Takeover::step(const TakeoverInput& in, TakeoverOutput& out) noexcept {
     resume_asked_s_ = in.time_s;
   }
   if (in.safe_home) resume_pending_ = false;  // the operator changed their mind
-  out.send = true;  // the bridge's own heartbeat now
+  out.send = true;                            // the bridge's own heartbeat now
   if (!in.feedback_fresh) {
     // No loop to close: valves closed (the amplifiers hold); plan again once feedback is back.
     ++n_.no_feedback_cycles;

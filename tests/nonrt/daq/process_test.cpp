@@ -6,6 +6,8 @@
 // drivesim-daq killed → the rig-sim's watchdog closes the valves and holds. Phases are found in
 // the recording, the traces and the logs; the only time bounds are generous ones against hangs.
 
+#include "process.hpp"
+
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -21,8 +23,8 @@
 #include <sstream>
 #include <string>
 #include <vector>
+
 #include "drivesim/nonrt/svg_plot.hpp"
-#include "process.hpp"
 
 namespace fs = std::filesystem;
 
@@ -103,10 +105,10 @@ class DaqProcess : public ::testing::Test {
   // The DAQ file, with `extra` lines in [daq].
   void write_daq(const std::string& extra) const {
     const std::string platform = kSrc + "/config/platform/seed_6dof.toml";
-    std::ofstream(dir_ / "daq.toml") << "[daq]\nplatform = \"" << platform << "\"\n"
-                                     << extra << "[bus]\nbackend = \"sim\"\nsocket = \""
-                                     << (dir_ / "daq.can").string() << "\"\npeer = \""
-                                     << (dir_ / "rig.can").string() << "\"\n";
+    std::ofstream(dir_ / "daq.toml")
+        << "[daq]\nplatform = \"" << platform << "\"\n"
+        << extra << "[bus]\nbackend = \"sim\"\nsocket = \"" << (dir_ / "daq.can").string()
+        << "\"\npeer = \"" << (dir_ / "rig.can").string() << "\"\n";
   }
   std::string daq_cli(const std::string& what) const {
     return kBin + "/drivesim-daq " + what + " --instance " + instance_;
@@ -237,7 +239,10 @@ TEST_F(DaqProcess, CoreKilledTheBridgeParksAtNeutralThenLeavesTheRigToItsWatchdo
   const Result r = sh(start_all(60, 18) + "sleep 9; kill -KILL $CORE; wait");
   ASSERT_EQ(r.status, 0) << r.out << logs();
   const std::string rs = slurp(dir_ / "rig_sim.log"), daq = slurp(dir_ / "daq.log");
-  EXPECT_NE(daq.find("took over (core heartbeat stalled"), std::string::npos) << logs();
+  // Its heartbeat stalled (10 ms) or its process gone (checked every 100 ms), whichever first.
+  EXPECT_TRUE(daq.find("took over (core heartbeat stalled") != std::string::npos ||
+              daq.find("took over (core stopped") != std::string::npos)
+      << logs();
   EXPECT_NE(daq.find("stopped (the core stopped)"), std::string::npos) << logs();
   std::smatch m;
   ASSERT_TRUE(std::regex_search(
@@ -320,8 +325,8 @@ void write_drill(const Rec& tr, const DrillFigures& f, double t_end, const fs::p
   csv << "\n";
   drivesim::nonrt::PlotPanel lengths{"strut lengths (feedback)", "t [s]", "length [m]", {}};
   drivesim::nonrt::PlotPanel valves{"valve commands sent", "t [s]", "command [-]", {}};
-  drivesim::nonrt::PlotPanel states{"drivesim-daq state (1 relay, 2 homing, 3 parked)", "t [s]",
-                                    "state", {}};
+  drivesim::nonrt::PlotPanel states{
+      "drivesim-daq state (1 relay, 2 homing, 3 parked)", "t [s]", "state", {}};
   for (int i = 1; i <= 6; ++i) {
     lengths.series.push_back({"strut " + std::to_string(i), {}, {}});
     valves.series.push_back({"strut " + std::to_string(i), {}, {}});
@@ -362,11 +367,11 @@ double log_time(const std::string& log, const std::string& what) {
 
 TEST_F(DaqProcess, CoreStoppedTheBridgeHomesParksAndHoldsUntilTold) {
   // Stopped 11 s in (the lane change), continued 4 s later, told to resume 3 s after that.
-  const Result r = sh(start_all(24, 26, true) +
-                      "sleep 11; kill -STOP $CORE; sleep 4; kill -CONT $CORE; sleep 3; " +
-                      daq_cli("--status") + " > " + p("status1.log") + " 2>&1; " +
-                      daq_cli("--resume") + " > " + p("resume.log") + " 2>&1; sleep 3; " +
-                      daq_cli("--status") + " > " + p("status2.log") + " 2>&1; wait");
+  const Result r =
+      sh(start_all(24, 26, true) +
+         "sleep 11; kill -STOP $CORE; sleep 4; kill -CONT $CORE; sleep 3; " + daq_cli("--status") +
+         " > " + p("status1.log") + " 2>&1; " + daq_cli("--resume") + " > " + p("resume.log") +
+         " 2>&1; sleep 3; " + daq_cli("--status") + " > " + p("status2.log") + " 2>&1; wait");
   ASSERT_EQ(r.status, 0) << r.out << logs();
   const std::string daq = slurp(dir_ / "daq.log");
   const std::string status1 = slurp(dir_ / "status1.log"), status2 = slurp(dir_ / "status2.log");
@@ -419,9 +424,8 @@ TEST_F(DaqProcess, CoreStoppedTheBridgeHomesParksAndHoldsUntilTold) {
       "later, final error %.3f mm, peak strut speed %.3f m/s (50 ms windows), valve step at the "
       "take-over %.4f, largest valve change per cycle while homing %.4f, struts %.4f … %.4f m, "
       "%zu re-plans while parked; resume: %s\n[ figures ] homing trace (CSV, SVG): %s\n",
-      f.takeover_delay_s * 1e3, f.park_s, f.final_error_m * 1e3, f.peak_speed_mps,
-      f.takeover_step, f.max_valve_change, f.lmin, f.lmax, replans, resume_state.c_str(),
-      out.string().c_str());
+      f.takeover_delay_s * 1e3, f.park_s, f.final_error_m * 1e3, f.peak_speed_mps, f.takeover_step,
+      f.max_valve_change, f.lmin, f.lmax, replans, resume_state.c_str(), out.string().c_str());
 }
 
 TEST_F(DaqProcess, ResumeIsCarriedOutOnceTheCoreTicksNearThePark) {
@@ -450,11 +454,13 @@ TEST_F(DaqProcess, ResumeIsCarriedOutOnceTheCoreTicksNearThePark) {
       ++relayed;
   EXPECT_GT(relayed, 1000u) << logs();
   std::smatch m;
-  ASSERT_TRUE(std::regex_search(daq, m, std::regex(R"(handed back to the core \(tick [0-9]+\), valve step ([0-9.]+))")))
+  ASSERT_TRUE(std::regex_search(
+      daq, m, std::regex(R"(handed back to the core \(tick [0-9]+\), valve step ([0-9.]+))")))
       << logs();
-  std::printf("[ figures ] resume: handed back %.3f s after the request, valve step %s (the "
-              "core's valve commands against the bridge's at that cycle)\n",
-              t_back - t_resume, m[1].str().c_str());
+  std::printf(
+      "[ figures ] resume: handed back %.3f s after the request, valve step %s (the "
+      "core's valve commands against the bridge's at that cycle)\n",
+      t_back - t_resume, m[1].str().c_str());
 }
 
 TEST_F(DaqProcess, BridgeKilledTheRigSimWatchdogClosesTheValvesAndHolds) {
@@ -488,9 +494,10 @@ TEST_F(DaqProcess, BridgeKilledTheRigSimWatchdogClosesTheValvesAndHolds) {
   EXPECT_GT(hold_s, 3.0) << logs();
   EXPECT_LT(speed_after, 0.01) << logs();  // settling, not moving: < 10 mm/s
   EXPECT_LT(drift, 0.005 + 0.01 * hold_s) << logs();
-  std::printf("[ figures ] bridge killed: valves closed at %.3f m/s; over the next %.1f s the "
-              "struts moved up to %.2f mm, at most %.2f mm/s after 0.2 s\n",
-              speed_at, hold_s, drift * 1e3, speed_after * 1e3);
+  std::printf(
+      "[ figures ] bridge killed: valves closed at %.3f m/s; over the next %.1f s the "
+      "struts moved up to %.2f mm, at most %.2f mm/s after 0.2 s\n",
+      speed_at, hold_s, drift * 1e3, speed_after * 1e3);
 }
 
 TEST_F(DaqProcess, AfterTheWatchdogParkedANewBridgeWithClearFaultsHandsTheRigBack) {

@@ -2,13 +2,14 @@
 // (motion::RigPlant) at 1 kHz: a stand-in core (six PIDs on a moving setpoint) that ticks, stops,
 // ticks again far from the park and then near it; a core fault; lost feedback; no allocation.
 
+#include "drivesim/daq/takeover.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
 
 #include "alloc_counter.hpp"
-#include "drivesim/daq/takeover.hpp"
 #include "drivesim/motion/motion_chain.hpp"
 
 using namespace drivesim;
@@ -155,10 +156,11 @@ TEST(DaqTakeover, ACoreThatStopsTickingIsTakenOverBumplesslyHomedParkedAndHanded
   EXPECT_LT(vmax, std::max(v0, 0.15) * 1.3);
   EXPECT_LT(step, 0.05);
   EXPECT_LT(max_dvalve, 0.05);
-  std::printf("[ figures ] take-over after %d ms at %.3f m/s, valve step %.4f, largest valve "
-              "change per ms while homing %.4f, fastest strut %.3f m/s, parked %.3f s after the "
-              "stop, %.3f mm from neutral\n",
-              takeover_ms, v0, step, max_dvalve, vmax, park_s, L.neutral_error() * 1e3);
+  std::printf(
+      "[ figures ] take-over after %d ms at %.3f m/s, valve step %.4f, largest valve "
+      "change per ms while homing %.4f, fastest strut %.3f m/s, parked %.3f s after the "
+      "stop, %.3f mm from neutral\n",
+      takeover_ms, v0, step, max_dvalve, vmax, park_s, L.neutral_error() * 1e3);
 
   // The core ticks again, far from the park: the bridge keeps the platform parked.
   L.core_alive = true;

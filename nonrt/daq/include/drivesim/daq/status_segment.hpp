@@ -29,15 +29,15 @@ struct DaqMailbox {
 };
 
 struct DaqStatus {
-  std::atomic<std::uint32_t> state;            // daq::HostState
-  std::atomic<std::uint32_t> reason;           // daq::TakeoverReason of the current take-over
-  std::atomic<std::uint32_t> resume_pending;   // 1 while a resume waits for its conditions
-  std::atomic<std::uint32_t> resume_block;     // daq::ResumeBlock: why it waits / was refused
-  std::atomic<std::uint32_t> link_up;          // 1 while DAQ feedback arrives
-  std::atomic<std::uint32_t> daq_state;        // protocol::daq::DaqState of the servo DAQ
-  std::atomic<std::int64_t> took_over_ns;      // CLOCK_MONOTONIC of the last take-over [ns]
-  std::atomic<std::int64_t> parked_ns;         // …of the last park [ns]
-  std::atomic<std::int64_t> handed_back_ns;    // …of the last hand-back [ns]
+  std::atomic<std::uint32_t> state;           // daq::HostState
+  std::atomic<std::uint32_t> reason;          // daq::TakeoverReason of the current take-over
+  std::atomic<std::uint32_t> resume_pending;  // 1 while a resume waits for its conditions
+  std::atomic<std::uint32_t> resume_block;    // daq::ResumeBlock: why it waits / was refused
+  std::atomic<std::uint32_t> link_up;         // 1 while DAQ feedback arrives
+  std::atomic<std::uint32_t> daq_state;       // protocol::daq::DaqState of the servo DAQ
+  std::atomic<std::int64_t> took_over_ns;     // CLOCK_MONOTONIC of the last take-over [ns]
+  std::atomic<std::int64_t> parked_ns;        // …of the last park [ns]
+  std::atomic<std::int64_t> handed_back_ns;   // …of the last hand-back [ns]
   std::atomic<std::uint64_t> takeovers, parks, resumes, resumes_refused;
   std::atomic<std::uint64_t> cycles, command_pairs, samples, no_answer;
   // The newest end-to-end figures (µs) from `end_to_end`, refreshed every 100 cycles.

@@ -40,48 +40,48 @@ enum class TakeoverReason : std::uint8_t {
 // Why the last resume was not (yet) carried out.
 enum class ResumeBlock : std::uint8_t {
   kNone = 0,
-  kNotParked = 1,       // still homing
-  kCoreStalled = 2,     // the core's heartbeat has not moved within the timeout
-  kValvesClosed = 3,    // the core does not drive its valves (HOLD)
-  kSetpointFar = 4,     // the core's setpoints are not near the parked lengths
-  kValveFar = 5,        // the core's valve commands are not near the bridge's
-  kNoFeedback = 6,      // no fresh feedback
-  kNotTakenOver = 7,    // nothing to resume from
+  kNotParked = 1,     // still homing
+  kCoreStalled = 2,   // the core's heartbeat has not moved within the timeout
+  kValvesClosed = 3,  // the core does not drive its valves (HOLD)
+  kSetpointFar = 4,   // the core's setpoints are not near the parked lengths
+  kValveFar = 5,      // the core's valve commands are not near the bridge's
+  kNoFeedback = 6,    // no fresh feedback
+  kNotTakenOver = 7,  // nothing to resume from
 };
 const char* to_string(HostState s) noexcept;
 const char* to_string(TakeoverReason r) noexcept;
 const char* to_string(ResumeBlock b) noexcept;
 
 struct TakeoverParams {
-  double heartbeat_timeout_s = 0.010;  // the core's tick unchanged this long → take over [s]
-  double resume_tolerance_m = 0.002;   // core setpoints vs the parked lengths, each strut [m]
+  double heartbeat_timeout_s = 0.010;   // the core's tick unchanged this long → take over [s]
+  double resume_tolerance_m = 0.002;    // core setpoints vs the parked lengths, each strut [m]
   double resume_valve_tolerance = 0.1;  // core valve commands vs the bridge's, each strut [-]
-  double resume_wait_s = 30;           // a resume waits this long for the conditions [s]
+  double resume_wait_s = 30;            // a resume waits this long for the conditions [s]
 };
 
 struct TakeoverInput {
-  double time_s = 0;                   // CLOCK_MONOTONIC [s]
-  bool have_command = false;           // `command` holds one of the core's (seq ≥ 1)
-  shm::ActuatorCommand command{};      // the newest read from the core's slot
-  bool feedback_fresh = false;         // `length_m`/`force_n` are a recent sample
-  bool new_sample = false;             // …that arrived since the last step
-  double sample_dt_s = 0.001;          // time between this sample and the last [s]
-  motion::ActuatorArray length_m{};    // measured [m]
-  motion::ActuatorArray force_n{};     // hydraulic force [N]
-  bool core_stopped = false;           // the core's loop ended / process gone
-  bool safe_home = false;              // operator: take over and park (one cycle)
-  bool resume = false;                 // operator: hand back (one cycle; then it waits)
+  double time_s = 0;                 // CLOCK_MONOTONIC [s]
+  bool have_command = false;         // `command` holds one of the core's (seq ≥ 1)
+  shm::ActuatorCommand command{};    // the newest read from the core's slot
+  bool feedback_fresh = false;       // `length_m`/`force_n` are a recent sample
+  bool new_sample = false;           // …that arrived since the last step
+  double sample_dt_s = 0.001;        // time between this sample and the last [s]
+  motion::ActuatorArray length_m{};  // measured [m]
+  motion::ActuatorArray force_n{};   // hydraulic force [N]
+  bool core_stopped = false;         // the core's loop ended / process gone
+  bool safe_home = false;            // operator: take over and park (one cycle)
+  bool resume = false;               // operator: hand back (one cycle; then it waits)
 };
 
 struct TakeoverOutput {
-  bool send = false;                 // a valve-command pair goes out this cycle
-  motion::ActuatorArray valve{};     // [−1 … 1]
-  bool enable = false;               // the pair's enable flag
-  bool took_over = false;            // this cycle
-  bool parked_now = false;           // this cycle
-  bool handed_back = false;          // this cycle
-  bool resume_refused = false;       // this cycle: the wait ran out
-  double hand_back_step = 0;         // max |core valve − bridge valve| at the hand-back [-]
+  bool send = false;              // a valve-command pair goes out this cycle
+  motion::ActuatorArray valve{};  // [−1 … 1]
+  bool enable = false;            // the pair's enable flag
+  bool took_over = false;         // this cycle
+  bool parked_now = false;        // this cycle
+  bool handed_back = false;       // this cycle
+  bool resume_refused = false;    // this cycle: the wait ran out
+  double hand_back_step = 0;      // max |core valve − bridge valve| at the hand-back [-]
 };
 
 struct TakeoverCounters {
@@ -104,7 +104,9 @@ class Takeover {
   double handed_back_s() const noexcept { return handed_back_s_; }
   const TakeoverCounters& counters() const noexcept { return n_; }
   const TakeoverParams& params() const noexcept { return p_; }
-  const motion::ActuatorArray& parked_lengths_m() const noexcept { return watch_.neutral_lengths_m; }
+  const motion::ActuatorArray& parked_lengths_m() const noexcept {
+    return watch_.neutral_lengths_m;
+  }
 
  private:
   void relay(const TakeoverInput& in, bool beat, TakeoverOutput& out) noexcept;
