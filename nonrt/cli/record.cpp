@@ -80,11 +80,6 @@ int record_main(int argc, char** argv) {
     return 1;
   }
   auto& cs = seg->as<shm::CoreSegment>();
-  const auto pid = static_cast<std::int32_t>(::getpid());
-  if (!cs.telemetry.try_claim_consumer(pid)) {
-    std::cerr << "drivesim record: the core's telemetry ring already has a live reader\n";
-    return 1;
-  }
   struct sigaction sa {};
   sa.sa_handler = on_signal;
   sigaction(SIGINT, &sa, nullptr);
@@ -93,14 +88,15 @@ int record_main(int argc, char** argv) {
   int rc = 0;
   try {
     nonrt::TelemetryCsv csv(csv_path);
-    shm::RingConsumer<shm::TelemetrySample, 8192> ring(cs.telemetry);
+    // A tap, not the ring's consumer: the DDS bridge and the MCAP recorder read the same ring.
+    shm::RingTap<shm::TelemetrySample, 8192> ring(cs.telemetry);
     shm::TelemetrySample s;
     std::uint64_t last_lost = ring.lost();
     if (!quiet) std::cerr << "drivesim record: recording instance '" << instance << "' to " << csv_path << "\n";
     std::uint64_t since_flush = 0;
     for (;;) {
       bool any = false;
-      while (ring.pop(s)) {
+      while (ring.read(s)) {
         csv.write(s, ring.lost() - last_lost);
         last_lost = ring.lost();
         any = true;
@@ -113,7 +109,7 @@ int record_main(int argc, char** argv) {
       if (g_stop.load()) break;
       if (!any) {
         if (!nonrt::core_running(*seg)) {
-          while (ring.pop(s)) {
+          while (ring.read(s)) {
             csv.write(s, ring.lost() - last_lost);
             last_lost = ring.lost();
           }
@@ -132,7 +128,6 @@ int record_main(int argc, char** argv) {
     std::cerr << "drivesim record: " << e.what() << "\n";
     rc = 1;
   }
-  cs.telemetry.release_consumer(pid);
   return rc;
 }
 
