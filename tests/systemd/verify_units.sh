@@ -124,4 +124,19 @@ for unit in "$src"/systemd/*.service; do
   fi
   echo "checked $name"
 done
+# 5. Targets: what a target starts (Wants=) it also stops (PropagatesStopTo=), but RouDi, which
+# both targets share; and no template ties its instances to a target (PartOf=).
+for t in "$src"/systemd/*.target; do
+  name=$(basename "$t")
+  wants=$(sed -n 's/^Wants=//p' "$t" | tr ' ' '\n' | grep -v '^iox-roudi.service$' | sort)
+  stops=$(sed -n 's/^PropagatesStopTo=//p' "$t" | tr ' ' '\n' | sort)
+  [[ -n "$wants" ]] || bad "$name: wants nothing"
+  if [[ "$wants" != "$stops" ]]; then
+    bad "$name: PropagatesStopTo= differs from Wants=: $(diff <(echo "$wants") <(echo "$stops") | grep '^[<>]' | tr '\n' ' ')"
+  fi
+  echo "checked $name"
+done
+for unit in "$src"/systemd/*@.service; do
+  grep -q '^PartOf=' "$unit" && bad "$(basename "$unit"): PartOf= ties every instance to a target"
+done
 exit $fail

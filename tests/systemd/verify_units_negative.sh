@@ -24,6 +24,8 @@ mutations=(
   "systemd/drivesim-daq@.service#s/^WatchdogSec=.*/WatchdogSek=1s/#WatchdogSek"
   "systemd/drivesim-daq@.service#s/^Type=notify/Type=simple/#Type=notify missing"
   "systemd/drivesim-visual@.service#s|^ExecStart=[^ ]*|ExecStart=/nonexistent/drivesim-visual|#drivesim-visual@test.service"
+  "systemd/drivesim-sim.target#/^PropagatesStopTo=/s/ drivesim-cab@sim.service$//#PropagatesStopTo= differs from Wants="
+  "systemd/drivesim-audio@.service#s/^\\[Unit\\]$/[Unit]\\nPartOf=drivesim.target/#PartOf= ties every instance"
   "systemd/drivesim-daq@sim.service.d/10-sim.conf#s/--rt-priority 70/--rt-priority 75/#--rt-priority 75 above LimitRTPRIO=70"
 )
 for m in "${mutations[@]}"; do
