@@ -472,7 +472,7 @@ int main(int argc, char** argv) {
   std::uint64_t own_pairs = 0, fb_seq = 0, rx_closed = 0, no_answer = 0, late_cycles = 0;
   std::uint64_t late_samples = 0, requests = 0;
   std::int64_t max_late = 0, sent_ns = 0;
-  LatencyBins tick_to_bus, round_trip;
+  LatencyBins tick_to_bus, round_trip, input_to_tick;
   std::int64_t last_enable_ns = INT64_MIN / 2;
   std::int64_t core_gone_ns = 0, last_input_stamp = 0;
   bool cleared = false, core_gone = false, aligned = false, was_late = false;
@@ -656,6 +656,9 @@ int main(int argc, char** argv) {
         const std::int64_t stamp = in.command.input_time_ns;
         if (stamp > 0 && stamp != last_input_stamp && stamp <= sent_ns) {
           ds.end_to_end.record(sent_ns - stamp);
+          // Its first part: waiting for the core's next tick (the tick's deadline − arrival;
+          // an input that came during the core's wake-up counts as 0).
+          if (cs > 0) input_to_tick.add(cs + in.command.time_ns - kPeriod - stamp);
         }
         if (stamp > 0) last_input_stamp = stamp;
       } else {
@@ -839,7 +842,8 @@ int main(int argc, char** argv) {
       "  bus: tx %llu, rx %llu, tx dropped %llu, rx dropped %llu, rx invalid %llu, state %s\n"
       "  latency: core tick deadline -> valve frames on the bus %s; valve frames -> feedback "
       "published %s\n"
-      "  end to end: cab frame arrival -> valve frames on the bus %s\n",
+      "  end to end: cab frame arrival -> valve frames on the bus %s; of which arrival -> the "
+      "deadline of the core's tick that used it %s\n",
       g_stop.load() ? "signal"
       : core_gone   ? "the core stopped"
                     : "duration",
@@ -864,7 +868,8 @@ int main(int argc, char** argv) {
       static_cast<unsigned long long>(bs.tx_dropped),
       static_cast<unsigned long long>(bs.rx_dropped),
       static_cast<unsigned long long>(bs.rx_invalid), can::to_string(bs.state),
-      tick_to_bus.summary().c_str(), round_trip.summary().c_str(), e2e_line);
+      tick_to_bus.summary().c_str(), round_trip.summary().c_str(), e2e_line,
+      input_to_tick.summary().c_str());
   (void)rx_closed;
   own->mark_closed();
   shm::Segment::unlink(daq::daq_segment_name(instance));

@@ -559,6 +559,23 @@ TEST(DaqPrograms, HelpVersionAndBadUsage) {
                                   "socket = \""
                                << (d / "a.can").string() << "\"\npeer = \""
                                << (d / "b.can").string() << "\"\n";
+  // A take-over key out of its range: refused naming the key (exit 2).
+  std::ofstream(d / "range.toml") << "[daq]\nplatform = \"" << kSrc
+                                  << "/config/platform/seed_6dof.toml\"\nheartbeat_timeout_ms = 0\n"
+                                     "[bus]\nbackend = \"sim\"\nsocket = \"/tmp/a.can\"\n"
+                                     "peer = \"/tmp/b.can\"\n";
+  const Result range = sh(kBin + "/drivesim-daq -c " + (d / "range.toml").string());
+  EXPECT_EQ(range.status, 2) << range.out;
+  EXPECT_NE(range.out.find("range.toml:3:"), std::string::npos) << range.out;
+  EXPECT_NE(range.out.find("daq.heartbeat_timeout_ms"), std::string::npos) << range.out;
+  // The one-shot commands: no bridge running is exit 1 with a clear message; two at once, 2.
+  const Result nobridge =
+      sh(kBin + "/drivesim-daq --resume --instance nosuchdaq" + std::to_string(::getpid()));
+  EXPECT_EQ(nobridge.status, 1) << nobridge.out;
+  EXPECT_NE(nobridge.out.find("no running drivesim-daq"), std::string::npos) << nobridge.out;
+  const Result both = sh(kBin + "/drivesim-daq --resume --safe-home");
+  EXPECT_EQ(both.status, 2) << both.out;
+  EXPECT_NE(both.out.find("exclude each other"), std::string::npos) << both.out;
   const Result nocore = sh(kBin + "/drivesim-daq -c " + (d / "ok.toml").string() +
                            " --instance nosuchcore" + std::to_string(::getpid()) + " --wait 0");
   EXPECT_EQ(nocore.status, 1) << nocore.out;
