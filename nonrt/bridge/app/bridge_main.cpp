@@ -58,6 +58,8 @@ options:
       --dds-trace FILE   write Cyclone's configuration and discovery trace to FILE
       --dds-timeout S    give up (exit 3) when creating the participant takes longer than S s
                          (iox-roudi not answering; default: 15)
+      --poll-us N        bridge: sleep N µs when the ring is empty (default: 500; shorter: less
+                         latency from the core to the subscribers, more CPU)
       --wait-subscribers N  bridge: before draining the ring, wait (up to --wait S) until N
                          subscribers have matched (summed over the bridge's topics)
       --echo TOPIC       subscribe to TOPIC and print its samples
@@ -105,6 +107,7 @@ struct Options {
   bool quiet = false;
   std::uint32_t wait_subscribers = 0;
   double dds_timeout_s = 15;
+  long poll_us = 500;
 };
 
 dds::ParticipantOptions participant_options(const Options& o) {
@@ -270,7 +273,7 @@ int run_bridge(const Options& o) {
               clean ? "core '" + o.instance + "' stopped" : "core '" + o.instance + "' died"));
           break;
         }
-        sleep_ns(500000);  // 0.5 ms: at 1 kHz a tick or two per pass; the ring holds 8 s
+        sleep_ns(o.poll_us * 1000);  // 0.5 ms by default: a tick or two per pass at 1 kHz
       }
     }
     // Reliable writers: give the readers a moment to acknowledge the last samples.
@@ -470,7 +473,8 @@ int main(int argc, char** argv) {
     kLatency,
     kQuietSamples,
     kWaitSubs,
-    kDdsTimeout
+    kDdsTimeout,
+    kPollUs
   };
   static const option longopts[] = {{"instance", required_argument, nullptr, kInstance},
                                     {"wait", required_argument, nullptr, kWait},
@@ -485,6 +489,7 @@ int main(int argc, char** argv) {
                                     {"quiet-samples", no_argument, nullptr, kQuietSamples},
                                     {"wait-subscribers", required_argument, nullptr, kWaitSubs},
                                     {"dds-timeout", required_argument, nullptr, kDdsTimeout},
+                                    {"poll-us", required_argument, nullptr, kPollUs},
                                     {"quiet", no_argument, nullptr, 'q'},
                                     {"help", no_argument, nullptr, 'h'},
                                     {nullptr, 0, nullptr, 0}};
@@ -544,6 +549,12 @@ int main(int argc, char** argv) {
         if (!parse_u64(optarg, u) || u > 1000)
           return usage_error(std::string("--wait-subscribers: '") + optarg + "' is not a count");
         o.wait_subscribers = static_cast<std::uint32_t>(u);
+        break;
+      case kPollUs:
+        if (!parse_u64(optarg, u) || u < 50 || u > 100000)
+          return usage_error(std::string("--poll-us: '") + optarg +
+                             "' is not a period of 50 … 100000 µs");
+        o.poll_us = static_cast<long>(u);
         break;
       case kDdsTimeout:
         if (!parse_double(optarg, o.dds_timeout_s) || o.dds_timeout_s <= 0)
