@@ -2,15 +2,21 @@
 # nlohmann-json; the page's plotting package uPlot from npm, installed into the build tree).
 
 # Debian's civetweb-config.cmake also names the civetweb server binary (another package), so the
-# library is found by hand.
-find_path(CIVETWEB_INCLUDE_DIR civetweb.h REQUIRED)
-find_library(CIVETWEB_LIBRARY civetweb REQUIRED)
+# library is found by hand. Without libcivetweb-dev or nlohmann-json3-dev (scripts/setup
+# installs both) the console is left out of the build, with a warning, instead of failing it.
+find_path(CIVETWEB_INCLUDE_DIR civetweb.h)
+find_library(CIVETWEB_LIBRARY civetweb)
+find_package(nlohmann_json 3.10 QUIET)
+if(NOT CIVETWEB_INCLUDE_DIR OR NOT CIVETWEB_LIBRARY OR NOT nlohmann_json_FOUND)
+  message(WARNING "drivesim-console is not built: it needs Debian's libcivetweb-dev and "
+                  "nlohmann-json3-dev (apt-get install libcivetweb-dev nlohmann-json3-dev)")
+  return()
+endif()
 if(NOT TARGET civetweb::civetweb)
   add_library(civetweb::civetweb UNKNOWN IMPORTED)
   set_target_properties(civetweb::civetweb PROPERTIES IMPORTED_LOCATION ${CIVETWEB_LIBRARY}
                         INTERFACE_INCLUDE_DIRECTORIES ${CIVETWEB_INCLUDE_DIR})
 endif()
-find_package(nlohmann_json 3.10 REQUIRED)
 
 add_library(drivesim_console STATIC src/protocol.cpp src/shm_source.cpp src/operator_mailbox.cpp
             src/scenarios.cpp src/run_controller.cpp src/server.cpp)
@@ -44,3 +50,7 @@ target_link_libraries(drivesim-console PRIVATE drivesim_console drivesim_config)
 target_compile_definitions(drivesim-console PRIVATE DRIVESIM_CONSOLE_WEB_DIR="${DRIVESIM_CONSOLE_WEB_DIR}")
 add_dependencies(drivesim-console drivesim_console_web)
 install(TARGETS drivesim-console RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# The installed console finds its page in PREFIX/share/drivesim/console/web when the build tree's
+# is gone (the page, and uPlot when npm ci installed it).
+install(DIRECTORY ${DRIVESIM_CONSOLE_WEB_DIR}/ DESTINATION ${CMAKE_INSTALL_DATADIR}/drivesim/console/web
+        PATTERN npm-ci.stamp EXCLUDE PATTERN package*.json EXCLUDE PATTERN .package-lock.json EXCLUDE)

@@ -90,6 +90,7 @@ int main(int argc, char** argv) {
   fs::path web = DRIVESIM_CONSOLE_WEB_DIR;
   bool quiet = false;
   std::string rig_set;
+  bool web_given = false;
   opterr = 0;
   int c;
   while ((c = getopt_long(argc, argv, ":qh", longopts, nullptr)) != -1) {
@@ -140,6 +141,7 @@ int main(int argc, char** argv) {
   if (optind < argc) usage_error(std::string("unexpected argument '") + argv[optind] + "'");
 
   console::ConsoleConfig cfg;
+  std::error_code ec;
   try {
     cfg.listen = console::parse_listen(listen_spec);
     if (token_arg) cfg.token = console::resolve_token(*token_arg);
@@ -149,9 +151,12 @@ int main(int argc, char** argv) {
   }
   cfg.instance = instance;
   cfg.scenarios_dir = scenarios ? *scenarios : config::find_shipped_file("config/scenarios");
+  if (!web_given && !fs::is_regular_file(web / "index.html", ec)) {
+    // Installed: PREFIX/bin/drivesim-console → PREFIX/share/drivesim/console/web.
+    web = self_dir().parent_path() / "share/drivesim/console/web";
+  }
   cfg.web_root = web;
   cfg.quiet = quiet;
-  std::error_code ec;
   if (!fs::is_directory(cfg.scenarios_dir, ec))
     usage_error("--scenarios: no folder '" + cfg.scenarios_dir.string() + "'");
   if (!fs::is_regular_file(cfg.web_root / "index.html", ec))

@@ -1,6 +1,10 @@
 # drivesim-console: its rules (C++), the console beside a live core and a run (processes), and
 # the page clicked through in Debian's Chromium driven by playwright-core (npm).
 
+if(NOT TARGET drivesim_console)
+  return()  # nonrt/console said why it is not built
+endif()
+
 add_executable(nonrt_console_test protocol_test.cpp)
 target_link_libraries(nonrt_console_test PRIVATE drivesim_console GTest::gtest_main)
 target_compile_definitions(nonrt_console_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
@@ -33,7 +37,8 @@ add_test(NAME nonrt_console_browser
          COMMAND ${CMAKE_COMMAND} -E env DRIVESIM_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY}
                  DRIVESIM_SCREENSHOT_DIR=${CMAKE_CURRENT_BINARY_DIR}/screenshots
                  bash ${CMAKE_CURRENT_SOURCE_DIR}/js/run_browser_test.sh ${js_dir})
-set_tests_properties(nonrt_console_browser PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE TIMEOUT 180)
+# Long enough for the apt-get install of Chromium the script makes when it is missing.
+set_tests_properties(nonrt_console_browser PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE TIMEOUT 900)
 
 # The full rig set's programs, where their parts are built in this tree.
 foreach(t drivesim-rig-sim drivesim-daq drivesim-cab-emu drivesim-cab)
