@@ -108,6 +108,16 @@ std::string describe_status(int status) {
 class Supervisor {
  public:
   Supervisor(const LaunchSpec& spec, const SupervisorOptions& opt) : spec_(spec), opt_(opt) {}
+  // Nothing outlives the launcher, even when it ends by an error: what is left is killed.
+  ~Supervisor() {
+    for (const auto& s : svcs_) {
+      if (s.pid > 0) {
+        ::kill(-s.pid, SIGKILL);
+        ::kill(s.pid, SIGKILL);
+        ::waitpid(s.pid, nullptr, 0);
+      }
+    }
+  }
   int run();
 
  private:
@@ -547,10 +557,22 @@ int Supervisor::run() {
         if (si.ssi_signo == SIGCHLD) continue;
         if (!shutting_down_) {
           log_launch(std::string("SIG") + sigabbrev_np(static_cast<int>(si.ssi_signo)) +
-                     ": stopping all services in reverse order");
+                     ": stopping all services in reverse order (again: kill them all)");
           notify::stopping("stopping");
           shutting_down_ = true;
           by_signal = true;
+        } else {
+          // A second stop signal: no more waiting for orderly stops.
+          log_launch(std::string("SIG") + sigabbrev_np(static_cast<int>(si.ssi_signo)) +
+                     " again: SIGKILL to every service");
+          for (auto& o : svcs_) {
+            if (o.pid > 0) {
+              o.stop_requested = true;
+              o.sigkilled = true;
+              ::kill(-o.pid, SIGKILL);
+              ::kill(o.pid, SIGKILL);
+            }
+          }
         }
       }
       int status = 0;

@@ -302,3 +302,35 @@ restart = "no"
 }
 
 }  // namespace
+
+namespace {
+
+// A service that ignores SIGTERM holds the orderly stop for its stop timeout (60 s here); a
+// second SIGTERM to the launcher kills it at once.
+TEST(Launch, SecondStopSignalKillsWhatIgnoresTheFirst) {
+  Launcher l("kill");
+  l.write(R"(
+[service.stubborn]
+command = ["/bin/sh", "-c", "trap '' TERM; echo up; while :; do sleep 0.05; done"]
+stop_timeout_s = 60
+)");
+  l.start();
+  std::size_t at = 0;
+  ASSERT_TRUE(l.await(R"(all services up)", &at)) << l.text();
+  // Wait until the shell runs its trap (it said so in its log) before the first SIGTERM.
+  for (int i = 0; i < 600 && slurp(l.logs() / "stubborn.log").find("up\n") == std::string::npos;
+       ++i)
+    std::this_thread::sleep_for(milliseconds(50));
+  l.signal(SIGTERM);
+  ASSERT_TRUE(l.await(R"(stubborn: running -> stopping \(stop requested)", &at)) << l.text();
+  l.signal(SIGTERM);
+  ASSERT_TRUE(l.await(R"(SIGTERM again: SIGKILL to every service)", &at)) << l.text();
+  const auto st = l.wait_exit(seconds(30));  // well inside the 60 s stop timeout
+  ASSERT_TRUE(st) << l.text();
+  EXPECT_TRUE(WIFEXITED(*st) && WEXITSTATUS(*st) == 0) << l.text();
+  EXPECT_NE(l.text().find("stubborn: stopping -> inactive (stopped, killed by SIGKILL)"),
+            std::string::npos)
+      << l.text();
+}
+
+}  // namespace
