@@ -119,9 +119,31 @@ void Takeover::step(const TakeoverInput& in, TakeoverOutput& out) noexcept {
         return;
       }
     }
-    if (!in.feedback_fresh || (!in.new_sample && why == TakeoverReason::kNone)) {
-      // Nothing new to track (or no loop to close): pass the core through.
-      relay(in, beat, out);
+    if (!in.feedback_fresh) {
+      // No loop to close. A reason to take over still takes over (valves closed until feedback
+      // returns, then homing from where the platform is); otherwise pass the core through.
+      const bool stalled = in.time_s - last_beat_s_ > p_.heartbeat_timeout_s;
+      if (why == TakeoverReason::kNone && !stalled) {
+        relay(in, beat, out);
+        return;
+      }
+      state_ = HostState::kHoming;
+      reason_ = why != TakeoverReason::kNone ? why : TakeoverReason::kHeartbeat;
+      seq_at_takeover_ = last_seq_;
+      took_over_s_ = in.time_s;
+      parked_once_ = false;
+      replan_ = true;
+      ++n_.takeovers;
+      ++n_.no_feedback_cycles;
+      out.took_over = true;
+      out.send = true;
+      out.enable = false;
+      out.valve.fill(0.0);
+      last_valve_ = out.valve;
+      return;
+    }
+    if (!in.new_sample && why == TakeoverReason::kNone) {
+      relay(in, beat, out);  // nothing new to track
       return;
     }
     motion::ActuatorArray u{};

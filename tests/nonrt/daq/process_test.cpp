@@ -226,6 +226,14 @@ TEST_F(DaqProcess, RigSimKilledTheCoreHoldsWithFeedbackLost) {
   EXPECT_NE(slurp(dir_ / "core.log").find("fault feedback lost"), std::string::npos) << logs();
   const std::string daq = slurp(dir_ / "daq.log");
   EXPECT_NE(daq.find("DAQ feedback lost"), std::string::npos) << logs();
+  // The core's latched fault made the bridge take over, which without feedback can only keep
+  // the valves closed.
+  EXPECT_NE(daq.find("took over (core fault"), std::string::npos) << logs();
+  std::smatch nf;
+  ASSERT_TRUE(std::regex_search(daq, nf,
+                                std::regex(R"(([0-9]+) cycles without feedback while taken over)")))
+      << logs();
+  EXPECT_GT(std::stoull(nf[1]), 100u) << logs();
   // The injected traffic: 3 datagrams that are not frames (the bus refuses them), 3 frames the
   // protocol refuses (wrong DLC, undeclared state, actuator out of range).
   EXPECT_NE(slurp(dir_ / "inject.log").find("3 garbage datagrams, 3 refusable frames"),

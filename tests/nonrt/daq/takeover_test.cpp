@@ -8,8 +8,10 @@
 
 #include <cmath>
 #include <cstdio>
+#include <memory>
 
 #include "alloc_counter.hpp"
+#include "drivesim/daq/status_segment.hpp"
 #include "drivesim/motion/motion_chain.hpp"
 
 using namespace drivesim;
@@ -250,6 +252,40 @@ TEST(DaqTakeover, OperatorSafeHomeAndLostFeedbackClosesTheValvesThenPlansAgain) 
   EXPECT_LT(L.neutral_error(), 1e-3);
 }
 
+TEST(DaqTakeover, ACoreFaultWithoutFeedbackTakesOverWithTheValvesClosedThenHomesWhenItReturns) {
+  Loop L;
+  L.core_alive = true;
+  for (int k = 0; k < 1000; ++k) L.cycle(L.moving(1e-3 * k));
+  L.feedback = false;
+  for (int k = 0; k < 20; ++k) L.cycle(L.moving(1.0));
+  EXPECT_EQ(L.tk.state(), daq::HostState::kRelay);  // the core alive: relayed, blind
+  L.core_fault = true;
+  L.cycle(L.moving(1.0));
+  EXPECT_EQ(L.tk.state(), daq::HostState::kHoming);
+  EXPECT_EQ(L.tk.reason(), daq::TakeoverReason::kCoreFault);
+  EXPECT_TRUE(L.out.send);
+  EXPECT_FALSE(L.out.enable);
+  L.feedback = true;
+  for (int k = 0; k < 10000 && L.tk.state() != daq::HostState::kParked; ++k) L.cycle(L.moving(1.0));
+  EXPECT_EQ(L.tk.state(), daq::HostState::kParked);
+  for (int n = 0; n < 500; ++n) L.cycle(L.moving(1.0));
+  EXPECT_LT(L.neutral_error(), 1e-3);
+}
+
+TEST(DaqTakeover, AStalledCoreWithoutFeedbackIsTakenOverWithTheValvesClosed) {
+  Loop L;
+  L.core_alive = true;
+  for (int k = 0; k < 500; ++k) L.cycle(L.moving(1e-3 * k));
+  L.feedback = false;
+  L.core_alive = false;
+  int k = 0;
+  for (; k < 100 && L.tk.state() == daq::HostState::kRelay; ++k) L.cycle({});
+  EXPECT_EQ(L.tk.state(), daq::HostState::kHoming);
+  EXPECT_EQ(L.tk.reason(), daq::TakeoverReason::kHeartbeat);
+  EXPECT_GE(k, 10);
+  EXPECT_FALSE(L.out.enable);
+}
+
 TEST(DaqTakeover, StepDoesNotAllocate) {
   Loop L;
   L.core_alive = true;
@@ -263,6 +299,19 @@ TEST(DaqTakeover, StepDoesNotAllocate) {
   test::alloc_counting(false);
   EXPECT_EQ(test::alloc_count(), 0u);
   EXPECT_NE(L.tk.state(), daq::HostState::kRelay);
+}
+
+TEST(DaqSegment, PercentilesAreTheUpperEdgeOfTheBinHoldingThem) {
+  auto h = std::make_unique<shm::LatencyHistogram>();
+  h->reset();
+  EXPECT_EQ(daq::histogram_percentile_us(*h, 0.5), -1);
+  for (int i = 0; i < 100; ++i) h->record((i < 90 ? 400 : 1200) * 1000 + 500);  // [ns]
+  EXPECT_EQ(daq::histogram_percentile_us(*h, 0.5), 401);
+  EXPECT_EQ(daq::histogram_percentile_us(*h, 0.9), 401);
+  EXPECT_EQ(daq::histogram_percentile_us(*h, 0.99), 1201);
+  h->record(60'000'000);  // beyond the bins: the overflow
+  EXPECT_EQ(daq::histogram_percentile_us(*h, 1.0),
+            static_cast<std::int64_t>(shm::LatencyHistogram::kBins));
 }
 
 }  // namespace

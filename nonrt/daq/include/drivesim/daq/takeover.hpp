@@ -16,8 +16,9 @@
 //            resume_tolerance_m of the parked lengths and its valve commands within
 //            resume_valve_tolerance of the bridge's own (no jolt). A resume that cannot be
 //            carried out within resume_wait_s is refused.
-// Without fresh feedback the bridge cannot close a loop: taken over, it closes the valves (and
-// plans again from where the platform is once feedback returns).
+// Without fresh feedback the bridge cannot close a loop: taken over (a stalled heartbeat is then
+// judged by the time since the core's tick moved), it sends its pairs with the valves closed and
+// plans the homing from where the platform is once feedback returns.
 //
 // The model copies are made at construction (not rt-safe); step() is rt-safe: noexcept, no
 // allocation, no clock, no I/O.
