@@ -160,7 +160,7 @@ std::vector<ProcessStatus> ShmSource::processes() {
       p.name = std::string(what) + (comm.empty() ? "" : " (" + comm + ")");
       if (pid <= 0) {
         p.state = "unknown";
-        p.detail = "no process has claimed it";
+        p.detail = "no process has claimed it (a tap, as the recorder's, reads without a claim)";
       } else {
         p.state = shm::process_alive(pid) ? "alive" : "dead";
       }
@@ -172,7 +172,7 @@ std::vector<ProcessStatus> ShmSource::processes() {
     const auto in = seg.driver_input.stats();
     ring_end("driver input", seg.driver_input.producer_pid(), in.pushed, "pushed");
     const auto tm = seg.telemetry.stats();
-    ring_end("telemetry reader", seg.telemetry.consumer_pid(), tm.popped, "popped");
+    ring_end("telemetry consumer", seg.telemetry.consumer_pid(), tm.popped, "popped");
 
     // The servo-DAQ link is seen through the feedback it writes.
     ProcessStatus daq;
