@@ -96,6 +96,7 @@ std::optional<double> ShmSource::age(const std::string& key, std::uint64_t value
     return 0.0;
   }
   if (it->second.value != value) it->second = Seen{value, t};
+  if (value == 0) return std::nullopt;  // never moved: no age to give
   return 1e-9 * static_cast<double>(t - it->second.since_ns);
 }
 
