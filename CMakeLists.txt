@@ -48,8 +48,6 @@ add_subdirectory(tests)
 include(GNUInstallDirs)
 install(TARGETS drivesim-core drivesim-driver drivesim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY config/ DESTINATION ${CMAKE_INSTALL_DATADIR}/drivesim/config)
-install(DIRECTORY systemd/ DESTINATION lib/systemd/system FILES_MATCHING PATTERN "*.service")
 install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR})
-# The systemd units, drop-ins, sysusers.d, udev and networkd files, prefix substituted (after
-# the rules above, so its units replace the verbatim copies).
+# The systemd units, drop-ins, sysusers.d, udev and networkd files, prefix substituted.
 add_subdirectory(systemd)

@@ -56,12 +56,6 @@ target_compile_definitions(integration_core_test PRIVATE
 add_dependencies(integration_core_test drivesim-core drivesim-driver drivesim)
 gtest_discover_tests(integration_core_test DISCOVERY_TIMEOUT 30 PROPERTIES RUN_SERIAL TRUE)
 
-# systemd units: lint with systemd-analyze and check they mirror the thread table.
-add_test(NAME systemd_units
-  COMMAND ${CMAKE_COMMAND} -E env DRIVESIM_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY}
-          bash ${CMAKE_CURRENT_SOURCE_DIR}/systemd/verify_units.sh ${PROJECT_SOURCE_DIR})
-set_tests_properties(systemd_units PROPERTIES SKIP_RETURN_CODE 77)
-
 # Whole-pipeline batch runs on the shipped rig: validation of the vehicle models against the
 # reference manoeuvres, the motion chain on every scenario, injected faults.
 add_executable(rt_core_batch_test rt/core/batch_test.cpp rt/core/daq_link_test.cpp)

@@ -6,6 +6,7 @@
 
 #include "commands.hpp"
 #include "drivesim/latency/report.hpp"
+#include "drivesim/launch/launch_main.hpp"
 #include "drivesim/motion_cli/cueing_report_cmd.hpp"
 #include "drivesim/motion_cli/kinematics_cmd.hpp"
 #include "drivesim/recorder/export.hpp"
@@ -21,6 +22,8 @@ commands:
                      format with percentiles, write an SVG plot, or compare two runs
   offline            run a scenario through the core's whole pipeline (vehicle, washout, IK,
                      PID, simulated rig) in stepped time, faster than real time, to CSV
+  launch             run the rig's services without systemd (a launch file: dependency order,
+                     the sd_notify READY/watchdog protocol, restart policies)
   record             record a running core's telemetry to CSV
   export             convert a recording (DIR/recording.mcap) to CSV: export DIR --csv
   status             show a running core's state and counters
@@ -59,6 +62,7 @@ int main(int argc, char** argv) {
   }
   if (cmd == "latency-report") return drivesim::latency::latency_report_main(argc - 1, argv + 1);
   if (cmd == "offline") return drivesim::cli::offline_main(argc - 1, argv + 1);
+  if (cmd == "launch") return drivesim::launch::launch_main(argc - 1, argv + 1);
   if (cmd == "record") return drivesim::cli::record_main(argc - 1, argv + 1);
   if (cmd == "export") return drivesim::recorder::export_main(argc - 1, argv + 1);
   if (cmd == "status") return drivesim::cli::status_main(argc - 1, argv + 1);
