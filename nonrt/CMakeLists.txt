@@ -11,7 +11,7 @@ target_link_libraries(drivesim_driver PUBLIC drivesim_config drivesim_shm drives
 add_subdirectory(latency)
 add_subdirectory(studies)
 add_subdirectory(motion_cli)
-foreach(part audio visual cab cab_emu daq rig_sim recorder launch bridge console)
+foreach(part audio visual cab cab_emu daq rig_sim recorder launch bridge console report)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt AND NOT "nonrt/${part}" IN_LIST DRIVESIM_SKIP_PARTS)
     add_subdirectory(${part})
   endif()

@@ -13,7 +13,7 @@ foreach(part rt/vehicle/wheel rt/vehicle/powertrain rt/vehicle/integrators rt/ve
 endforeach()
 # Parts that land in stages: wired when their directory exists.
 foreach(part drivers nonrt/audio nonrt/visual nonrt/cab nonrt/daq nonrt/recorder nonrt/launch
-             nonrt/bridge nonrt/console shm/dds rt/core/control_loading systemd)
+             nonrt/bridge nonrt/console nonrt/report shm/dds rt/core/control_loading systemd)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt AND NOT "${part}" IN_LIST DRIVESIM_SKIP_PARTS)
     add_subdirectory(${part})
   endif()
