@@ -1,7 +1,7 @@
 // drivesim-rig-sim: the servo DAQ and the hydraulic motion platform in software, on the far side
 // of the CAN bus from drivesim-daq (docs/daq.md): the amplifiers' own watchdog (valves closed
-// when the commands stop) and six actuator models carrying the payload (motion::RigPlant) at 1 kHz, behind the protocol of
-// docs/protocols/daq.md.
+// when the commands stop) and six actuator models carrying the payload (motion::RigPlant) at 1 kHz,
+// behind the protocol of docs/protocols/daq.md.
 
 #include <getopt.h>
 #include <sched.h>
@@ -172,7 +172,8 @@ int main(int argc, char** argv) {
   }
   if (optind < argc) usage_error(std::string("unexpected argument '") + argv[optind] + "'");
 
-  const fs::path file = config_file ? *config_file : config::find_shipped_file("config/daq/rig_sim.toml");
+  const fs::path file =
+      config_file ? *config_file : config::find_shipped_file("config/daq/rig_sim.toml");
   can::BusSettings bus_settings;
   fs::path platform;
   bool at_neutral = false;
@@ -364,8 +365,9 @@ int main(int argc, char** argv) {
       " refused: %llu stale, %llu invalid, %llu unknown id, %llu incomplete pairs\n"
       "  frames sent %llu (%llu not sent), bus rx %llu, rx invalid %llu, receive errors %llu\n",
       g_stop.load() ? "signal" : "duration", t_of(now), state_name(daq.state()),
-      daq.neutral_error_m() * 1e3, max_speed, hold_line.c_str(), static_cast<unsigned long long>(n.cycles),
-      static_cast<unsigned long long>(self_paced), static_cast<unsigned long long>(n.command_pairs),
+      daq.neutral_error_m() * 1e3, max_speed, hold_line.c_str(),
+      static_cast<unsigned long long>(n.cycles), static_cast<unsigned long long>(self_paced),
+      static_cast<unsigned long long>(n.command_pairs),
       static_cast<unsigned long long>(n.valve_frames), static_cast<unsigned long long>(n.controls),
       static_cast<unsigned long long>(n.stale), static_cast<unsigned long long>(n.refused),
       static_cast<unsigned long long>(n.unknown), static_cast<unsigned long long>(n.incomplete),
