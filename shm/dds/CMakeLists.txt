@@ -15,3 +15,8 @@ target_include_directories(drivesim_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/inclu
 target_link_libraries(drivesim_dds PRIVATE drivesim_dds_topics)
 target_include_directories(drivesim_dds PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(drivesim_dds PUBLIC CycloneDDS::ddsc drivesim_config Threads::Threads)
+
+# drivesim_state_source: the non-real-time peers' vehicle state, from the core's seqlock or from
+# the VehicleState topic (include/drivesim/dds/state_source.hpp). Never linked into rt code.
+add_library(drivesim_state_source STATIC src/state_source.cpp)
+target_link_libraries(drivesim_state_source PUBLIC drivesim_dds drivesim_shm drivesim_nonrt_common)
