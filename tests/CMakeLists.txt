@@ -49,7 +49,7 @@ gtest_discover_tests(nonrt_driver_test DISCOVERY_TIMEOUT 30)
 # Whole processes: drivesim-core, drivesim-driver and drivesim record together.
 add_executable(integration_core_test integration/core_process_test.cpp)
 target_include_directories(integration_core_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
-target_link_libraries(integration_core_test PRIVATE drivesim_latency GTest::gtest_main)
+target_link_libraries(integration_core_test PRIVATE drivesim_latency drivesim_nonrt_common GTest::gtest_main)
 target_compile_definitions(integration_core_test PRIVATE
   DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
   DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
@@ -58,7 +58,8 @@ gtest_discover_tests(integration_core_test DISCOVERY_TIMEOUT 30 PROPERTIES RUN_S
 
 # Whole-pipeline batch runs on the shipped rig: validation of the vehicle models against the
 # reference manoeuvres, the motion chain on every scenario, injected faults.
-add_executable(rt_core_batch_test rt/core/batch_test.cpp rt/core/daq_link_test.cpp)
+add_executable(rt_core_batch_test rt/core/batch_test.cpp rt/core/daq_link_test.cpp
+               rt/core/operator_test.cpp)
 target_link_libraries(rt_core_batch_test PRIVATE drivesim_batch GTest::gtest_main)
 target_compile_definitions(rt_core_batch_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 gtest_discover_tests(rt_core_batch_test DISCOVERY_TIMEOUT 30)

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <signal.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <array>
@@ -16,6 +17,9 @@
 #include <string>
 
 #include "drivesim/latency/report.hpp"
+#include "drivesim/nonrt/core_attach.hpp"
+#include "drivesim/shm/core_segment.hpp"
+#include "drivesim/shm/operator.hpp"
 #include "process.hpp"
 
 namespace fs = std::filesystem;
@@ -274,3 +278,69 @@ TEST_F(CoreProcess, RequireRtRefusesWithoutPrivilegeAndDegradesOtherwise) {
 }
 
 }  // namespace
+
+// The console's operator mailbox, written here as drivesim-console writes it: a live core acts on
+// an e-stop and a resume given while it runs, and ignores the one left from before it started.
+TEST_F(CoreProcess, LiveCoreFollowsTheOperatorMailbox) {
+  using namespace drivesim;
+  const std::string op_name = shm::operator_segment_name(instance_);
+  shm::Segment op = shm::Segment::create(op_name, shm::kOperatorMagic, shm::kOperatorLayoutVersion,
+                                         sizeof(shm::OperatorSegment));
+  auto& mailbox = op.as<shm::OperatorSegment>();
+  mailbox.command.init();
+  op.mark_ready();
+  std::uint64_t seq = 0;
+  auto send = [&](shm::OperatorCommandKind k) {
+    shm::OperatorCommand c{};
+    c.seq = ++seq;
+    timespec ts{};
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    c.time_ns = static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+    c.kind = k;
+    c.source = shm::OperatorSource::kTool;
+    c.source_pid = static_cast<std::int32_t>(::getpid());
+    mailbox.command.store(c);
+  };
+  send(shm::OperatorCommandKind::kEstop);  // a previous run's last command
+  ::usleep(20000);
+
+  const fs::path log = dir_ / "core.log";
+  const pid_t core = fork();
+  ASSERT_GE(core, 0);
+  if (core == 0) {
+    const std::string cmd = "exec " + kBin + "/drivesim-core --config " + kRig + " --instance " +
+                            instance_ + " --duration 20 > " + log.string() + " 2>&1";
+    execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  auto estop_now = [&](const shm::Segment& seg) {
+    shm::VehicleState vs{};
+    seg.as<shm::CoreSegment>().vehicle_state.load(vs);
+    return (vs.status & shm::kStateEstop) != 0;
+  };
+  auto wait_until = [&](const shm::Segment& seg, bool want) {
+    for (int i = 0; i < 400; ++i) {  // 4 s
+      if (estop_now(seg) == want) return true;
+      ::usleep(10000);
+    }
+    return false;
+  };
+  {
+    shm::Segment seg = nonrt::attach_core(instance_, 10.0, false);
+    auto& cs = seg.as<shm::CoreSegment>();
+    for (int i = 0; i < 500 && cs.status.ticks.load() < 300; ++i) ::usleep(10000);
+    ASSERT_GE(cs.status.ticks.load(), 300u) << slurp(log);
+    EXPECT_FALSE(estop_now(seg)) << "the command from before the core started was acted on";
+    send(shm::OperatorCommandKind::kEstop);
+    EXPECT_TRUE(wait_until(seg, true)) << "e-stop not latched\n" << slurp(log);
+    send(shm::OperatorCommandKind::kResume);
+    EXPECT_TRUE(wait_until(seg, false)) << "e-stop not released by resume\n" << slurp(log);
+  }
+  ::kill(core, SIGTERM);
+  int st = 0;
+  ::waitpid(core, &st, 0);
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0) << slurp(log);
+  EXPECT_NE(slurp(log).find("following the operator's mailbox"), std::string::npos) << slurp(log);
+  op.mark_closed();
+  shm::Segment::unlink(op_name);
+}

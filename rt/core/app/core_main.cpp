@@ -30,6 +30,7 @@
 #include "drivesim/rt/loop.hpp"
 #include "drivesim/rt/rt_setup.hpp"
 #include "drivesim/shm/core_segment.hpp"
+#include "drivesim/shm/operator_link.hpp"
 #include "drivesim/version.hpp"
 
 namespace {
@@ -333,6 +334,13 @@ int run(const Options& opt) {
       const std::int64_t period = model.period_ns;
       std::int64_t start_ns = 0;
       rt::LoopStats stats;
+      // The console's operator mailbox (optional): mapped by this thread, polled by the loop.
+      // Commands from before this core started belong to an earlier run and are ignored.
+      shm::OperatorLink operator_link(cfg.instance);
+      if (operator_link.refresh() && !opt.quiet)
+        std::cerr << "drivesim-core: following the operator's mailbox " << operator_link.name()
+                  << "\n";
+      shm::OperatorPoller operator_poller(rt::monotonic_ns());
       pipe.emplace(model, cs);
       if (scenario) {
         pipe->init_vehicle(scenario->start.x_m, scenario->start.y_m, scenario->start.yaw_rad,
@@ -350,7 +358,11 @@ int run(const Options& opt) {
                             &cs.status.overruns};
         core::CorePipeline& p = *pipe;
         stats = rt::run_loop(clock, period, start_ns, 0, g_stop, sinks,
-                             [&p](const shm::TickTiming& t) noexcept { p.tick(t); });
+                             [&](const shm::TickTiming& t) noexcept {
+                               shm::OperatorCommand c;
+                               if (operator_poller.poll(operator_link, c)) p.operator_command(c.kind);
+                               p.tick(t);
+                             });
         loop_done.store(true, std::memory_order_release);
       });
       for (const auto& s : trep.steps) report.steps.push_back(s);
@@ -407,6 +419,9 @@ int run(const Options& opt) {
         const std::int64_t wait_ns = std::min<std::int64_t>(until - now, 200000000);
         timespec ts{static_cast<time_t>(wait_ns / 1000000000), static_cast<long>(wait_ns % 1000000000)};
         const int sig = sigtimedwait(&sigs, nullptr, &ts);
+        if (operator_link.refresh() && !opt.quiet)
+          std::cerr << "drivesim-core: following the operator's mailbox " << operator_link.name()
+                    << "\n";
         if (sig == SIGINT || sig == SIGTERM) {
           if (!opt.quiet) std::cerr << "drivesim-core: " << strsignal(sig) << ", stopping\n";
           break;

@@ -44,6 +44,34 @@ FaultInjection parse_fault(const std::string& spec) {
   return f;
 }
 
+void CorePipeline::operator_command(shm::OperatorCommandKind kind) noexcept {
+  ++data_.operator_commands;
+  switch (kind) {
+    case shm::OperatorCommandKind::kEstop:
+      data_.estop_latched = true;
+      data_.operator_hold = true;
+      data_.resume_pending = false;
+      break;
+    case shm::OperatorCommandKind::kSafeHome:
+      data_.park_pending = true;
+      data_.operator_hold = true;
+      data_.resume_pending = false;
+      break;
+    case shm::OperatorCommandKind::kResume:
+      data_.estop_latched = false;
+      data_.operator_hold = false;
+      data_.park_pending = false;
+      data_.resume_pending = model_.motion != nullptr;
+      break;
+    case shm::OperatorCommandKind::kClear:
+      data_.estop_latched = false;
+      break;
+    case shm::OperatorCommandKind::kNone:
+      --data_.operator_commands;
+      break;
+  }
+}
+
 void init_core_segment(shm::CoreSegment& seg, std::int64_t period_ns) {
   auto& st = seg.status;
   st.run_state.store(static_cast<std::uint32_t>(shm::CoreRunState::kStarting));
@@ -140,8 +168,21 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
     const bool start_up = !data_.motion_ran && (so.latched_cause == motion::FaultCause::kNone ||
                                                 so.latched_cause == motion::FaultCause::kFeedbackLost ||
                                                 so.latched_cause == motion::FaultCause::kLimitBreach);
-    in.resume_request = model_.motion_auto_resume && so.state == motion::MotionState::kParked &&
+    in.resume_request = model_.motion_auto_resume && !data_.operator_hold &&
+                        so.state == motion::MotionState::kParked &&
                         (so.latched_cause == motion::FaultCause::kNone || start_up);
+    // The operator's RESUME waits for the park; one given while running is moot.
+    if (data_.resume_pending) {
+      if (so.state == motion::MotionState::kParked) {
+        in.resume_request = true;
+        data_.resume_pending = false;
+      } else if (so.state == motion::MotionState::kRun ||
+                 so.state == motion::MotionState::kResuming) {
+        data_.resume_pending = false;
+      }
+    }
+    in.park_request = data_.park_pending;
+    data_.park_pending = false;
     motion::step(m, data_.motion, in, dt_s, data_.motion_out);
     if (data_.motion_out.supervisor.state == motion::MotionState::kRun) data_.motion_ran = true;
   }

@@ -16,6 +16,7 @@
 #include "drivesim/core/vehicle_sim.hpp"
 #include "drivesim/motion/motion_chain.hpp"
 #include "drivesim/shm/core_segment.hpp"
+#include "drivesim/shm/operator.hpp"
 
 namespace drivesim::core {
 
@@ -65,6 +66,11 @@ struct CoreData {
   std::int64_t input_sim_ns = 0;     // simulated time the last fresh input arrived [ns]
   bool have_input = false;
   bool estop_latched = false;
+  // Operator commands (operator_command()): pending until the motion chain can act on them.
+  bool park_pending = false;    // SAFE HOME: park the platform, no fault
+  bool resume_pending = false;  // RESUME: hand the parked platform back once it is parked
+  bool operator_hold = false;   // e-stop or safe home given: no automatic resume until RESUME
+  std::uint64_t operator_commands = 0;
   std::int64_t start_ns = 0;         // first deadline [ns]
   std::int64_t sim_ns = 0;           // simulated time at the end of the last tick [ns]
   std::uint64_t tick = 0;
@@ -101,6 +107,11 @@ class CorePipeline {
   // The loop's first deadline, from which simulated time counts (rt-safe).
   void begin(std::int64_t start_ns) noexcept { data_.start_ns = start_ns; }
   void tick(const shm::TickTiming& timing) noexcept;  // rt-safe
+  // A command from the console's mailbox, acted on from the next tick (rt-safe): ESTOP latches
+  // the e-stop (safe vehicle inputs, the platform parks); SAFE HOME parks the platform without a
+  // fault; RESUME clears the e-stop latch and hands the parked platform back to the washout
+  // (once it is parked; an input e-stop still held re-latches); CLEAR clears the latch only.
+  void operator_command(shm::OperatorCommandKind kind) noexcept;
 
   const CoreData& data() const noexcept { return data_; }
   const CoreModel& model() const noexcept { return model_; }
