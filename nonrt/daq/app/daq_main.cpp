@@ -819,14 +819,18 @@ int main(int argc, char** argv) {
                   static_cast<long long>(daq::histogram_percentile_us(e2e, 0.99)),
                   1e-3 * static_cast<double>(e2e.max_ns.load()),
                   static_cast<unsigned long long>(e2e.count.load()));
-  char takeover_line[320] = "";
+  char takeover_line[320] = "", parked_part[64] = "not parked", back_part[64] = "";
+  if (tn.parks > 0 && tk.parked_s() >= tk.took_over_s())  // the last take-over parked
+    std::snprintf(parked_part, sizeof parked_part, "parked %.3f s later",
+                  tk.parked_s() - tk.took_over_s());
+  if (hand_back_step >= 0)
+    std::snprintf(back_part, sizeof back_part, "; the last hand-back's valve step %.4f",
+                  hand_back_step);
   if (tn.takeovers > 0)
     std::snprintf(takeover_line, sizeof takeover_line,
-                  " (last: %s at %.3f s, strut speed %.3f m/s; parked %s%.3f s later; hand-back "
-                  "valve step %.4f)",
-                  daq::to_string(last_reason), tk.took_over_s() - 1e-9 * static_cast<double>(start),
-                  takeover_speed, tn.parks ? "" : "never, ",
-                  tn.parks ? tk.parked_s() - tk.took_over_s() : 0.0, hand_back_step);
+                  " (last: %s at %.3f s, strut speed %.3f m/s; %s%s)", daq::to_string(last_reason),
+                  tk.took_over_s() - 1e-9 * static_cast<double>(start), takeover_speed, parked_part,
+                  back_part);
   std::printf(
       "drivesim-daq: stopped (%s) after %.3f s, %llu cycles (%llu woke over 1 ms late, latest "
       "%.3f ms; %llu overruns)\n"

@@ -103,10 +103,14 @@ class DaqProcess : public ::testing::Test {
     fs::remove("/dev/shm/drivesim." + instance_ + ".daq");  // a killed bridge leaves it
   }
   // The DAQ file, with `extra` lines in [daq].
+  // The heartbeat timeout is 25 ms instead of the shipped 10 ms for the same reason as the
+  // core's feedback timeout above: the core's own stalls on this shared VM reach 10 … 20 ms, and
+  // each would be a (correct, but here spurious) take-over that parks the platform for the rest
+  // of the test.
   void write_daq(const std::string& extra) const {
     const std::string platform = kSrc + "/config/platform/seed_6dof.toml";
     std::ofstream(dir_ / "daq.toml")
-        << "[daq]\nplatform = \"" << platform << "\"\n"
+        << "[daq]\nplatform = \"" << platform << "\"\nheartbeat_timeout_ms = 25\n"
         << extra << "[bus]\nbackend = \"sim\"\nsocket = \"" << (dir_ / "daq.can").string()
         << "\"\npeer = \"" << (dir_ / "rig.can").string() << "\"\n";
   }
