@@ -25,6 +25,7 @@ add_library(drivesim_visual STATIC
 )
 target_include_directories(drivesim_visual PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(drivesim_visual PUBLIC drivesim_visual_core drivesim_driver drivesim_config
+                      drivesim_state_source
                       drivesim_nonrt_common
                       PRIVATE PkgConfig::EGL PkgConfig::GLESV2 PkgConfig::PNG PkgConfig::X11
                       tinyobjloader::tinyobjloader)

@@ -1,6 +1,7 @@
 // drivesim-visual: renders the driving scene of a scenario from the driver's eye point, offline
 // from a recorded run (PNG frames and, with ffmpeg, an MP4) or live from a running core's
-// vehicle-state seqlock with transport-delay compensation (docs/visual.md).
+// vehicle state (its seqlock, or the DDS topic drivesim-bridge publishes) with transport-delay
+// compensation (docs/visual.md).
 
 #include <getopt.h>
 #include <signal.h>
@@ -71,9 +72,17 @@ Live (a running drivesim-core's vehicle state, at the display rate):
                         no display needed) or x11 (also presented in a window of the frame's
                         size on the X server named by $DISPLAY, EGL_PLATFORM_X11, swap
                         interval 1; with --out the frames saved are the window's contents)
-  --live                live mode (shared memory of the core named by --instance)
-  --instance NAME       the core's instance (default "default")
-  --wait S              live: wait up to S seconds for the core (default 5)
+  --live                live mode (the core's state from --source)
+  --source shm|dds      live: shm (default) reads the vehicle-state seqlock of the core named by
+                        --instance on this machine; dds subscribes to the drivesim_VehicleState
+                        topic drivesim-bridge publishes (any machine on the DDS network)
+  --instance NAME       the core's instance (default "default"; --source shm)
+  --wait S              live: wait up to S seconds for the core's segment and its first state
+                        (default 5)
+  --dds-config FILE     --source dds: Cyclone DDS configuration (default config/dds/loopback.xml,
+                        shared memory through iox-roudi; loopback-noshm.xml: UDP only; a network
+                        one made from network.example.xml for another machine)
+  --dds-domain N        --source dds: DDS domain id 0 … 230 (default 0, as the bridge's)
   --no-predict          live: draw the latest state as it is (no transport-delay compensation)
   --display-latency-ms MS  live: scan-out latency added to the measured delay (default one frame)
   --histogram FILE      write the per-frame timing histograms (render time, state age) there
@@ -113,6 +122,7 @@ int main(int argc, char** argv) {
   std::optional<int> channels, msaa;
   std::optional<Eigen::Vector3d> eye;
   std::string instance = "default";
+  dds::StateSourceChoice source;
   visual::OutputOptions output;
 
   enum {
@@ -141,6 +151,9 @@ int main(int argc, char** argv) {
     kHistogram,
     kMsaa,
     kDisplay,
+    kSource,
+    kDdsConfig,
+    kDdsDomain,
     kVersionOpt
   };
   const option opts[] = {{"scenario", required_argument, nullptr, kScenario},
@@ -168,6 +181,9 @@ int main(int argc, char** argv) {
                          {"histogram", required_argument, nullptr, kHistogram},
                          {"msaa", required_argument, nullptr, kMsaa},
                          {"display", required_argument, nullptr, kDisplay},
+                         {"source", required_argument, nullptr, kSource},
+                         {"dds-config", required_argument, nullptr, kDdsConfig},
+                         {"dds-domain", required_argument, nullptr, kDdsDomain},
                          {"quiet", no_argument, nullptr, 'q'},
                          {"version", no_argument, nullptr, kVersionOpt},
                          {"help", no_argument, nullptr, 'h'},
@@ -278,6 +294,21 @@ int main(int argc, char** argv) {
           return bad(std::string("--display wants headless or x11, not '") + optarg + "'");
         }
         break;
+      case kSource: {
+        const auto k = dds::parse_state_source_kind(optarg);
+        if (!k) return bad(std::string("--source wants shm or dds, not '") + optarg + "'");
+        source.kind = *k;
+        break;
+      }
+      case kDdsConfig:
+        source.dds_config = optarg;
+        break;
+      case kDdsDomain: {
+        const auto d = dds::parse_dds_domain(optarg);
+        if (!d) return bad(std::string("--dds-domain wants a domain id 0 … 230, not '") + optarg + "'");
+        source.dds_domain = *d;
+        break;
+      }
       case 'q':
         quiet = true;
         break;
@@ -297,6 +328,7 @@ int main(int argc, char** argv) {
   if (!live && (!telemetry_file || !out_dir))
     return bad("offline mode needs --telemetry and --out");
   if (live && telemetry_file) return bad("--live and --telemetry exclude each other");
+  if (!live && source.kind == dds::StateSourceKind::kDds) return bad("--source dds needs --live");
 
   driver::Scenario scen;
   visual::VisualDatabase db;
@@ -461,14 +493,18 @@ int main(int argc, char** argv) {
   }
 
   // Live mode.
-  std::optional<shm::Segment> seg;
+  std::unique_ptr<dds::VehicleStateSource> src;
   try {
-    seg.emplace(nonrt::attach_core(instance, wait_s, !quiet));
+    source.instance = instance;
+    source.wait_s = wait_s;
+    src = dds::make_state_source(source, !quiet);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "drivesim-visual: %s\n", e.what());
     return 1;
   }
+  if (!quiet) std::fprintf(stderr, "drivesim-visual: vehicle state from %s\n", src->describe().c_str());
   visual::LiveOptions lo;
+  if (source.kind == dds::StateSourceKind::kDds) lo.first_state_wait_s = wait_s;  // no segment to wait for
   lo.fps = fps;
   lo.duration_s = duration_s;
   lo.predict = predict_on;
@@ -502,7 +538,7 @@ int main(int argc, char** argv) {
                    1e3 * f.state_age_s, 1e3 * f.lead_s, 1e3 * f.render_s);
     }
   };
-  const visual::LiveSummary sum = visual::render_live(*renderer, *seg, lo);
+  const visual::LiveSummary sum = visual::render_live(*renderer, *src, lo);
   render_hist = sum.render_ms;
   age_hist = sum.age_at_display_ms;
   std::printf(

@@ -43,7 +43,7 @@ double state_stamp_s(const shm::Segment& core, const shm::VehicleState& s) noexc
 const char* live_end_name(LiveEnd e) noexcept {
   switch (e) {
     case LiveEnd::kCoreStopped:
-      return "the core stopped";
+      return "the core stopped (or its state stopped arriving)";
     case LiveEnd::kDuration:
       return "duration reached";
     case LiveEnd::kSignalled:
@@ -55,21 +55,25 @@ const char* live_end_name(LiveEnd e) noexcept {
 }
 
 LiveSummary render_live(Renderer& r, const shm::Segment& core, const LiveOptions& o) {
-  const auto& cs = core.as<shm::CoreSegment>();
+  dds::ShmStateSource src(core);
+  return render_live(r, src, o);
+}
+
+LiveSummary render_live(Renderer& r, dds::VehicleStateSource& src, const LiveOptions& o) {
   const double period = 1.0 / std::clamp(o.fps, 1.0, 1000.0);
   const double display_latency = o.display_latency_s >= 0 ? o.display_latency_s : period;
   DelayEstimator delay(display_latency);
   LiveSummary sum;
 
-  shm::VehicleState vs{};
+  dds::StateSample ss;
   const double wait_until = monotonic_s() + std::max(0.0, o.first_state_wait_s);
-  shm::ReadStatus rs = cs.vehicle_state.load(vs);
-  while (rs == shm::ReadStatus::kNeverWritten && nonrt::core_running(core) && !stopped(o.stop) &&
+  shm::ReadStatus rs = src.latest(ss);
+  while (rs != shm::ReadStatus::kOk && src.alive() && !stopped(o.stop) &&
          monotonic_s() < wait_until) {
     sleep_until(monotonic_s() + 0.002, o.stop);
-    rs = cs.vehicle_state.load(vs);
+    rs = src.latest(ss);
   }
-  if (rs == shm::ReadStatus::kNeverWritten) {
+  if (rs != shm::ReadStatus::kOk) {
     sum.end = stopped(o.stop) ? LiveEnd::kSignalled : LiveEnd::kNoState;
     return sum;
   }
@@ -87,7 +91,7 @@ LiveSummary render_live(Renderer& r, const shm::Segment& core, const LiveOptions
       sum.end = LiveEnd::kDuration;
       break;
     }
-    if (!nonrt::core_running(core)) {
+    if (!src.alive()) {
       sum.end = LiveEnd::kCoreStopped;
       break;
     }
@@ -97,7 +101,7 @@ LiveSummary render_live(Renderer& r, const shm::Segment& core, const LiveOptions
       ++sum.late_frames;
       next = monotonic_s() + period;
     }
-    switch (cs.vehicle_state.load(vs)) {
+    switch (src.latest(ss)) {
       case shm::ReadStatus::kOk:
         break;
       case shm::ReadStatus::kBusy:
@@ -106,12 +110,13 @@ LiveSummary render_live(Renderer& r, const shm::Segment& core, const LiveOptions
       case shm::ReadStatus::kNeverWritten:
         continue;
     }
+    const shm::VehicleState& vs = ss.state;
     if (vs.tick == last_tick) ++sum.repeated_states;
     last_tick = vs.tick;
     LiveFrame f;
     f.state = vs;
     const double t0 = monotonic_s();
-    f.state_age_s = std::max(0.0, t0 - state_stamp_s(core, vs));
+    f.state_age_s = std::max(0.0, t0 - ss.stamp_s);
     f.lead_s = o.predict ? delay.delay_s(f.state_age_s) : 0.0;
     f.drawn = o.predict ? predict(pose_of(vs), motion_of(vs), f.lead_s) : pose_of(vs);
     const Image& img = r.render(f.drawn, 1e-9 * static_cast<double>(vs.sim_time_ns));
@@ -120,7 +125,7 @@ LiveSummary render_live(Renderer& r, const shm::Segment& core, const LiveOptions
     f.display_time_s = t1 + display_latency;
     delay.add_render_time(f.render_s);
     sum.render_ms.add(1e3 * f.render_s);
-    sum.age_at_display_ms.add(1e3 * (f.display_time_s - state_stamp_s(core, vs)));
+    sum.age_at_display_ms.add(1e3 * (f.display_time_s - ss.stamp_s));
     lead_sum += f.lead_s;
     ++sum.frames;
     if (o.on_frame) o.on_frame(f, img);

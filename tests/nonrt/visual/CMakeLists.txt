@@ -51,3 +51,20 @@ target_compile_definitions(nonrt_visual_x11_test PRIVATE
   DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(nonrt_visual_x11_test drivesim-visual drivesim)
 gtest_discover_tests(nonrt_visual_x11_test TEST_PREFIX "visual." DISCOVERY_TIMEOUT 30)
+
+# Live mode over DDS (--source dds): a real drivesim-core, drivesim-driver and drivesim-bridge,
+# the renderer subscribing on lo and from a second network namespace across a veth pair (skipped,
+# 77, where namespaces cannot be made). UDP only (loopback-noshm.xml): no iox-roudi needed.
+if(TARGET drivesim_dds AND TARGET drivesim-bridge)
+  add_executable(nonrt_visual_dds_test dds_process_test.cpp)
+  target_include_directories(nonrt_visual_dds_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support
+                             ${PROJECT_SOURCE_DIR}/tests/shm/dds)
+  target_link_libraries(nonrt_visual_dds_test PRIVATE GTest::gtest_main)
+  target_compile_definitions(nonrt_visual_dds_test PRIVATE
+    DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
+    DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(nonrt_visual_dds_test drivesim-visual drivesim-core drivesim-driver
+                   drivesim-bridge)
+  gtest_discover_tests(nonrt_visual_dds_test TEST_PREFIX "visual." DISCOVERY_TIMEOUT 30
+                       PROPERTIES RUN_SERIAL TRUE SKIP_RETURN_CODE 77 TIMEOUT 180)
+endif()

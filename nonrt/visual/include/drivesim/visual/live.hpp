@@ -1,15 +1,18 @@
 #pragma once
-// Live rendering from a running core's vehicle-state seqlock (shared memory), paced at the
+// Live rendering from a running core's vehicle state (its seqlock in shared memory, or the
+// VehicleState DDS topic: drivesim/dds/state_source.hpp), paced at the
 // display rate by absolute CLOCK_MONOTONIC sleeps, with transport-delay compensation: each frame
 // draws the pose predicted for its display time from the latest state's velocities and
 // accelerations (pose.hpp), the lead being the state's age + the smoothed render time + the
-// display latency. The core is never slowed: the seqlock read is wait-free for the writer.
+// display latency. The core is never slowed: the seqlock read is wait-free for the writer, and
+// DDS samples come from drivesim-bridge, never from the core's thread.
 // Not rt-safe (GL, the per-frame callback); the loop itself allocates nothing per frame.
 
 #include <atomic>
 #include <cstdint>
 #include <functional>
 
+#include "drivesim/dds/state_source.hpp"
 #include "drivesim/shm/segment.hpp"
 #include "drivesim/visual/histogram.hpp"
 #include "drivesim/visual/renderer.hpp"
@@ -55,6 +58,10 @@ struct LiveSummary {
 double state_stamp_s(const shm::Segment& core, const shm::VehicleState& s) noexcept;
 double monotonic_s() noexcept;
 
+// Until the source is no longer alive (the core stopped, or no DDS sample within its timeout),
+// the duration, or *stop.
+LiveSummary render_live(Renderer& r, dds::VehicleStateSource& src, const LiveOptions& o);
+// The same from an attached core segment.
 LiveSummary render_live(Renderer& r, const shm::Segment& core, const LiveOptions& o);
 
 }  // namespace drivesim::visual
