@@ -23,7 +23,8 @@ target_link_libraries(drivesim_audio PUBLIC drivesim_audio_synth drivesim_config
 # Live mode: a peer of the core that reads its vehicle-state seqlock (shared memory).
 add_library(drivesim_audio_live STATIC src/live.cpp)
 target_include_directories(drivesim_audio_live PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(drivesim_audio_live PUBLIC drivesim_audio drivesim_nonrt_common)
+target_link_libraries(drivesim_audio_live PUBLIC drivesim_audio drivesim_nonrt_common
+                      drivesim_state_source)
 
 add_executable(drivesim-audio app/audio_main.cpp)
 target_link_libraries(drivesim-audio PRIVATE drivesim_audio_live drivesim_config drivesim_driver

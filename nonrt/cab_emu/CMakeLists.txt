@@ -13,7 +13,8 @@ target_link_libraries(drivesim_cab_emu PUBLIC drivesim_protocol drivesim_shm dri
 
 add_executable(drivesim-cab-emu app/cab_emu_main.cpp)
 target_link_libraries(drivesim-cab-emu PRIVATE drivesim_cab_emu drivesim_cab drivesim_driver
-                      drivesim_serial drivesim_nonrt_common drivesim_rt drivesim_version)
+                      drivesim_serial drivesim_nonrt_common drivesim_rt drivesim_version
+                      drivesim_state_source)
 
 include(GNUInstallDirs)
 install(TARGETS drivesim-cab-emu RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -37,7 +37,8 @@ using namespace drivesim;
 
 constexpr const char* kUsage =
     R"(usage: drivesim-audio --telemetry FILE.csv (--out FILE.wav | --alsa DEVICE) [options]
-       drivesim-audio --live [--instance NAME] (--out FILE.wav | --alsa DEVICE) [--duration S]
+       drivesim-audio --live [--source shm|dds] [--instance NAME] (--out FILE.wav | --alsa DEVICE)
+                      [--duration S]
                       [options]
 
 The audio system: synthesises engine (firing-order harmonics shaped by load, cycle-to-cycle
@@ -55,7 +56,8 @@ as does `drivesim record --csv FILE`; the other columns in it are ignored. Colum
             of throttle), environment_level [0..1]
 A run whose first row lies within one row interval after 0 is rendered from t = 0.
 
-Live mode (--live): attaches to the running drivesim-core's shared memory (instance NAME),
+Live mode (--live): attaches to the running drivesim-core's shared memory (instance NAME), or
+with --source dds subscribes to the drivesim_VehicleState topic drivesim-bridge publishes,
 reads its latest vehicle state once per block (a seqlock read: the core is never blocked or
 slowed) and renders that block. The audio clock sets the pace: the blocking ALSA writes, or
 for a WAV file alone one CLOCK_MONOTONIC absolute sleep per block (the file's length follows
@@ -67,7 +69,14 @@ selects); the single-track model publishes no engine speed, so there is no engin
 options:
   -t, --telemetry FILE     offline: the run to render (CSV as above)
       --live               live: render the running core's vehicle state
-      --instance NAME      live: the core's instance (default: default)
+      --source shm|dds     live: the core's seqlock in shared memory (default), or the DDS
+                           topic from drivesim-bridge (another machine, or a second network
+                           namespace); over DDS the core counts as stopped when its RigStatus
+                           says so or no state arrived for 1 s
+      --instance NAME      live, shm: the core's instance (default: default)
+      --dds-config FILE    live, dds: Cyclone DDS configuration (default: config/dds/loopback.xml,
+                           shared memory through iox-roudi; loopback-noshm.xml: UDP only)
+      --dds-domain N       live, dds: DDS domain id 0 … 230 (default: 0)
       --wait S             live: wait up to S seconds for the core to appear and publish its
                            first state (default: 10)
   -d, --duration S         live: stop after S seconds of audio (default: when the core stops)
@@ -160,12 +169,18 @@ int main(int argc, char** argv) {
     kLive,
     kInstance,
     kWait,
+    kSource,
+    kDdsConfig,
+    kDdsDomain,
     kVersionOpt
   };
   static const option longopts[] = {{"telemetry", required_argument, nullptr, 't'},
                                     {"live", no_argument, nullptr, kLive},
                                     {"instance", required_argument, nullptr, kInstance},
                                     {"wait", required_argument, nullptr, kWait},
+                                    {"source", required_argument, nullptr, kSource},
+                                    {"dds-config", required_argument, nullptr, kDdsConfig},
+                                    {"dds-domain", required_argument, nullptr, kDdsDomain},
                                     {"duration", required_argument, nullptr, 'd'},
                                     {"out", required_argument, nullptr, 'o'},
                                     {"wav-format", required_argument, nullptr, kWavFormat},
@@ -186,6 +201,8 @@ int main(int argc, char** argv) {
   std::optional<std::string> alsa_device, instance;
   std::optional<double> wait_s, duration_s;
   bool live = false;
+  dds::StateSourceChoice source;
+  bool source_given = false;
   audio::WavOptions wav;
   audio::AlsaOptions alsa;
   std::optional<std::uint64_t> seed;
@@ -211,6 +228,24 @@ int main(int argc, char** argv) {
       case kWait:
         wait_s = number("--wait", optarg, 0, 3600);
         break;
+      case kSource: {
+        const auto k = dds::parse_state_source_kind(optarg);
+        if (!k) usage_error(std::string("--source: '") + optarg + "' is not shm or dds");
+        source.kind = *k;
+        source_given = true;
+        break;
+      }
+      case kDdsConfig:
+        source.dds_config = optarg;
+        source_given = true;
+        break;
+      case kDdsDomain: {
+        const auto d = dds::parse_dds_domain(optarg);
+        if (!d) usage_error(std::string("--dds-domain: '") + optarg + "' is not a domain id 0 … 230");
+        source.dds_domain = *d;
+        source_given = true;
+        break;
+      }
       case 'd':
         duration_s = number("--duration", optarg, 0.001, 1e6);
         break;
@@ -282,10 +317,11 @@ int main(int argc, char** argv) {
     usage_error(live ? "--live and --telemetry exclude each other"
                      : "give --telemetry FILE.csv (a recorded run) or --live (a running core)");
   }
-  if (!live && (instance || wait_s || duration_s)) {
-    usage_error(std::string(instance ? "--instance"
-                            : wait_s ? "--wait"
-                                     : "--duration") +
+  if (!live && (instance || wait_s || duration_s || source_given)) {
+    usage_error(std::string(instance       ? "--instance"
+                            : wait_s       ? "--wait"
+                            : duration_s   ? "--duration"
+                                           : "--source/--dds-config/--dds-domain") +
                 " is for --live");
   }
   if (!out && !alsa_device) usage_error("nothing to do: give --out FILE.wav and/or --alsa DEVICE");
@@ -310,16 +346,18 @@ int main(int argc, char** argv) {
   // Live: the core first, so that without one no empty WAV file is left behind.
   const std::string inst = instance.value_or("default");
   const double wait = wait_s.value_or(10.0);
-  std::optional<shm::Segment> seg;
+  std::unique_ptr<dds::VehicleStateSource> src;
   if (live) {
+    source.instance = inst;
+    source.wait_s = wait;
     try {
-      seg.emplace(nonrt::attach_core(inst, wait, !quiet));
+      src = dds::make_state_source(source, !quiet);
     } catch (const std::exception& e) {
       std::cerr << "drivesim-audio: " << e.what() << "\n";
       return 1;
     }
-    if (!nonrt::core_running(*seg)) {
-      std::cerr << "drivesim-audio: the core of instance '" << inst << "' (" << seg->name()
+    if (!src->alive()) {
+      std::cerr << "drivesim-audio: the core of instance '" << inst << "' (" << src->describe()
                 << ") is not running\n";
       return 1;
     }
@@ -350,8 +388,11 @@ int main(int argc, char** argv) {
   if (!quiet) {
     std::cerr << "drivesim-audio: config " << cfg_path.string() << "\n";
     if (live) {
-      std::cerr << "drivesim-audio: live from instance '" << inst << "' (" << seg->name()
-                << "), core pid " << seg->as<shm::CoreSegment>().header.writer_pid << ", paced by "
+      std::cerr << "drivesim-audio: live from " << src->describe();
+      if (auto* shm_src = dynamic_cast<dds::ShmStateSource*>(src.get()))
+        std::cerr << ", instance '" << inst << "', core pid "
+                  << shm_src->segment().as<shm::CoreSegment>().header.writer_pid;
+      std::cerr << ", paced by "
                 << (alsa_sink ? "the ALSA device" : "CLOCK_MONOTONIC") << ", block " << block_ms
                 << " ms\n";
     } else {
@@ -406,14 +447,17 @@ int main(int argc, char** argv) {
     }
     audio::LiveSummary ls;
     try {
-      ls = audio::render_live(model, *seg, sinks, lo);
+      ls = audio::render_live(model, *src, sinks, lo);
       for (auto* s : sinks) s->close();
     } catch (const std::exception& e) {
       std::cerr << "drivesim-audio: " << e.what() << "\n";
       return 1;
     }
     print_summary(ls.audio, the_seed, true);
-    std::printf("live          instance '%s', ended: %s, %.3f s wall clock\n", inst.c_str(),
+    std::printf("live          %s '%s', ended: %s, %.3f s wall clock\n",
+                source.kind == dds::StateSourceKind::kDds ? "dds domain" : "instance",
+                source.kind == dds::StateSourceKind::kDds ? std::to_string(source.dds_domain).c_str()
+                                                          : inst.c_str(),
                 audio::live_end_name(ls.end), ls.wall_s);
     std::printf(
         "core ticks    %llu .. %llu; %llu blocks, %llu with a new state, %llu busy reads,"

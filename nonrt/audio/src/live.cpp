@@ -55,7 +55,7 @@ AudioInputs inputs_from_state(const shm::VehicleState& v, double environment_lev
 const char* live_end_name(LiveEnd e) noexcept {
   switch (e) {
     case LiveEnd::kCoreStopped:
-      return "the core stopped";
+      return "the core stopped (or its state stopped arriving)";
     case LiveEnd::kDuration:
       return "duration reached";
     case LiveEnd::kSignalled:
@@ -66,7 +66,13 @@ const char* live_end_name(LiveEnd e) noexcept {
 
 LiveSummary render_live(const AudioModel& model, const shm::Segment& core,
                         std::span<AudioSink* const> sinks, const LiveOptions& o) {
-  const auto& cs = core.as<shm::CoreSegment>();
+  dds::ShmStateSource src(core);
+  return render_live(model, src, sinks, o);
+}
+
+LiveSummary render_live(const AudioModel& model, dds::VehicleStateSource& src,
+                        std::span<AudioSink* const> sinks, const LiveOptions& o) {
+  dds::StateSample ss;
   const double block_ms = std::clamp(o.block_ms, 0.1, 100.0);
   const auto block = static_cast<std::size_t>(std::lround(block_ms * kSampleRateHz / 1000.0));
   const auto block_ns =
@@ -79,15 +85,15 @@ LiveSummary render_live(const AudioModel& model, const shm::Segment& core,
   LiveSummary sum;
 
   // Wait for the first published state, so the sound starts with the core's loop.
-  shm::VehicleState vs{};
-  shm::ReadStatus rs = cs.vehicle_state.load(vs);
+  shm::ReadStatus rs = src.latest(ss);
   const std::int64_t wait_until =
       now_ns() + static_cast<std::int64_t>(std::max(0.0, o.first_state_wait_s) * 1e9);
-  while (rs == shm::ReadStatus::kNeverWritten && nonrt::core_running(core) && !stopped(o.stop) &&
+  while (rs == shm::ReadStatus::kNeverWritten && src.alive() && !stopped(o.stop) &&
          now_ns() < wait_until) {
     sleep_until(now_ns() + 2'000'000, o.stop);
-    rs = cs.vehicle_state.load(vs);
+    rs = src.latest(ss);
   }
+  const shm::VehicleState& vs = ss.state;
   bool have_state = rs == shm::ReadStatus::kOk;
   AudioInputs in = have_state ? inputs_from_state(vs, o.environment_level)
                               : inputs_from_state(shm::VehicleState{}, o.environment_level);
@@ -111,7 +117,7 @@ LiveSummary render_live(const AudioModel& model, const shm::Segment& core,
       sum.end = LiveEnd::kDuration;
       break;
     }
-    if (!nonrt::core_running(core)) {
+    if (!src.alive()) {
       sum.end = LiveEnd::kCoreStopped;
       break;
     }
@@ -137,7 +143,7 @@ LiveSummary render_live(const AudioModel& model, const shm::Segment& core,
       }
     }
     // The latest state: a read that gives up (writer mid-store) keeps the previous inputs.
-    switch (cs.vehicle_state.load(vs)) {
+    switch (src.latest(ss)) {
       case shm::ReadStatus::kOk:
         in = inputs_from_state(vs, o.environment_level);
         if (!have_state) sum.first_tick = vs.tick;

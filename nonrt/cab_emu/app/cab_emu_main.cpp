@@ -25,6 +25,7 @@
 #include "drivesim/config/rig.hpp"
 #include "drivesim/driver/scenario.hpp"
 #include "drivesim/driver/virtual_driver.hpp"
+#include "drivesim/dds/state_source.hpp"
 #include "drivesim/nonrt/core_attach.hpp"
 #include "drivesim/rt/clock.hpp"
 #include "drivesim/serial/cab_link.hpp"
@@ -43,8 +44,9 @@ status_hz), models the encoders (the calibration of CAB_FILE inverted: one count
 seeded noise), the steering motor and the wheel's inertia and friction under the commanded
 torque, and the driver's hands, and takes the driver from SCENARIO's [driver]: the script
 (kind = "script"), or the closed-loop virtual driver (kind = "virtual"), which needs the vehicle
-state: with --instance it reads it from that core's vehicle-state seqlock in shared memory, so it
-must run on the same machine as drivesim-core.
+state: with --instance it reads it from that core's vehicle-state seqlock in shared memory (the
+same machine as drivesim-core), with --source dds from the drivesim_VehicleState topic that
+drivesim-bridge publishes (any machine on the DDS network).
 
 By default it creates a pseudo-terminal and prints the path of its slave end on stdout (one
 line); drivesim-cab opens that path with the termios backend. Killing the emulator is the cable
@@ -58,8 +60,16 @@ options:
       --port PATH       use this serial port instead of a pty (a real cable to a host)
       --backend NAME    termios (default) | libserialport, for --port
       --baud N          line rate for --port (default: CAB_FILE's [link] baud)
-      --instance NAME   read the vehicle state from this core (needed for kind = "virtual")
+      --instance NAME   read the vehicle state from this core (needed for kind = "virtual",
+                        unless --source dds)
       --wait S          wait up to S seconds for that core (default: 10)
+      --source shm|dds  where the vehicle state comes from: shm (default, with --instance) or
+                        dds (the bridge's topic; the core counts as stopped when its RigStatus
+                        says so or no state arrived for 1 s)
+      --dds-config FILE --source dds: Cyclone DDS configuration (default:
+                        config/dds/loopback.xml, shared memory through iox-roudi;
+                        loopback-noshm.xml: UDP only)
+      --dds-domain N    --source dds: DDS domain id 0 … 230 (default: 0)
       --start-at S      start the script S seconds in (default: 0)
       --duration S      stop after S seconds (default: the scenario's duration_s)
       --loop            start the scenario again when it ends, until signalled
@@ -118,6 +128,9 @@ int main(int argc, char** argv) {
     kSeed,
     kHandsOff,
     kGarbage,
+    kSource,
+    kDdsConfig,
+    kDdsDomain,
     kVersionOpt
   };
   static const option longopts[] = {{"link", required_argument, nullptr, kLink},
@@ -133,6 +146,9 @@ int main(int argc, char** argv) {
                                     {"seed", required_argument, nullptr, kSeed},
                                     {"hands-off", no_argument, nullptr, kHandsOff},
                                     {"garbage-every", required_argument, nullptr, kGarbage},
+                                    {"source", required_argument, nullptr, kSource},
+                                    {"dds-config", required_argument, nullptr, kDdsConfig},
+                                    {"dds-domain", required_argument, nullptr, kDdsDomain},
                                     {"verbose", no_argument, nullptr, 'v'},
                                     {"quiet", no_argument, nullptr, 'q'},
                                     {"help", no_argument, nullptr, 'h'},
@@ -145,6 +161,8 @@ int main(int argc, char** argv) {
   std::optional<std::uint64_t> seed;
   std::uint64_t garbage_every = 0;
   bool loop = false, hands_on = true, verbose = false, quiet = false;
+  dds::StateSourceChoice source;
+  bool dds_option = false;
   opterr = 0;
   int c;
   while ((c = getopt_long(argc, argv, ":vqh", longopts, nullptr)) != -1) {
@@ -181,6 +199,23 @@ int main(int argc, char** argv) {
       case kWait:
         wait_s = parse_number("--wait", optarg, 0);
         break;
+      case kSource: {
+        const auto k = dds::parse_state_source_kind(optarg);
+        if (!k) usage_error(std::string("--source: '") + optarg + "' is not shm or dds");
+        source.kind = *k;
+        break;
+      }
+      case kDdsConfig:
+        source.dds_config = optarg;
+        dds_option = true;
+        break;
+      case kDdsDomain: {
+        const auto d = dds::parse_dds_domain(optarg);
+        if (!d) usage_error(std::string("--dds-domain: '") + optarg + "' is not a domain id 0 … 230");
+        source.dds_domain = *d;
+        dds_option = true;
+        break;
+      }
       case kStartAt:
         start_at = parse_number("--start-at", optarg, 0);
         break;
@@ -252,22 +287,30 @@ int main(int argc, char** argv) {
   es.noise.steering_counts *= noise_scale;
   es.noise.pedal_counts *= noise_scale;
   if (seed) es.noise.seed = *seed;
-  if (sc.closed_loop() && !instance)
+  const bool use_dds = source.kind == dds::StateSourceKind::kDds;
+  if (dds_option && !use_dds) usage_error("--dds-config and --dds-domain are for --source dds");
+  if (use_dds && instance) usage_error("--instance names a core's segment: not with --source dds");
+  if (sc.closed_loop() && !instance && !use_dds)
     usage_error("scenario '" + sc.name +
                 "' has a virtual (closed-loop) driver: it needs the vehicle "
-                "state, --instance NAME of the core on this machine");
+                "state, --instance NAME of the core on this machine or --source dds");
   if (duration_s == 0) duration_s = sc.duration_s - start_at;
   if (duration_s <= 0 && !loop) usage_error("--start-at is past the scenario's end");
 
-  std::optional<shm::Segment> seg;
-  if (instance) {
+  std::unique_ptr<dds::VehicleStateSource> state_src;  // the vehicle state, when there is one
+  if (instance || use_dds) {
+    source.instance = instance.value_or("default");
+    source.wait_s = wait_s;
     try {
-      seg.emplace(nonrt::attach_core(*instance, wait_s, !quiet));
-    } catch (const shm::SegmentError& e) {
+      state_src = dds::make_state_source(source, !quiet);
+    } catch (const std::exception& e) {
       std::cerr << "drivesim-cab-emu: " << e.what() << "\n";
       return 1;
     }
+    if (!quiet) std::cerr << "drivesim-cab-emu: vehicle state from " << state_src->describe() << "\n";
   }
+  dds::StateSample state;  // the newest read; kept while a read is busy
+  std::uint64_t state_reads = 0;  // reads that gave a state
 
   // The port: a new pty (the default), or a given one.
   std::unique_ptr<serial::Port> port;
@@ -365,9 +408,8 @@ int main(int argc, char** argv) {
         break;
       }
     }
-    shm::VehicleState vs{};
-    if (seg) seg->as<shm::CoreSegment>().vehicle_state.load(vs);
-    const shm::DriverInput want = drv.sample(start_at + t, driver::observe(vs));
+    if (state_src && state_src->latest(state) == shm::ReadStatus::kOk) ++state_reads;
+    const shm::DriverInput want = drv.sample(start_at + t, driver::observe(state.state));
     const protocol::CabInputs in =
         fw.cycle(want, hands_on, now, static_cast<double>(now - last) * 1e-9);
     last = now;
@@ -407,7 +449,7 @@ int main(int argc, char** argv) {
                 << " (speed " << h.instruments.speed_mps_x100 / 100.0 << " m/s, lamps 0x"
                 << std::hex << h.instruments.lamps << std::dec << ")\n";
     }
-    if (seg && cycles % 100 == 0 && sc.closed_loop() && !nonrt::core_running(*seg)) {
+    if (state_src && cycles % 100 == 0 && sc.closed_loop() && !state_src->alive()) {
       std::cerr << "drivesim-cab-emu: the core stopped; exiting\n";
       break;
     }
@@ -425,6 +467,10 @@ int main(int argc, char** argv) {
               << " torque and " << fw.host().instrument_frames << " instrument frames received, "
               << link.rx_counters().framing_errors + link.rx_counters().crc_errors
               << " bad frame(s)\n";
+  if (!quiet && state_src)
+    std::cerr << "drivesim-cab-emu: vehicle state: " << state_reads << " reads with a state, newest tick "
+              << state.state.tick << ", its age at the end " << 1e3 * (dds::monotonic_now_s() - state.stamp_s)
+              << " ms\n";
   if (!quiet && garbage_bursts > 0)
     std::cerr << "drivesim-cab-emu: " << garbage_bursts << " garbage burst(s) injected\n";
   if (!quiet && fw.host().torque_frames > 0)

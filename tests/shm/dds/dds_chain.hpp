@@ -46,6 +46,13 @@ struct DdsChainRun {
   }
 };
 
+// What a test adds to the chain's script.
+struct DdsChainExtras {
+  std::string core_args;   // more options for drivesim-core (e.g. --scenario FILE)
+  std::string after_core;  // shell lines run right after the core started (background them)
+  std::string at_end;      // shell lines run after the core, bridge and peer have been waited for
+};
+
 class DdsChain {
  public:
   DdsChain(std::string bin, std::string src, const std::string& tag)
@@ -80,7 +87,7 @@ class DdsChain {
   // `bridge_config`: the bridge's configuration when it differs from the peer's (netns).
   DdsChainRun run(const std::string& peer, int subscribers, double seconds,
                   const std::string& scenario = "", const std::string& bridge_config = "",
-                  int timeout_s = 150) {
+                  const DdsChainExtras& extras = {}, int timeout_s = 150) {
     const std::string bcfg = bridge_config.empty() ? config_ : bridge_config;
     const std::string dom = " --dds-domain " + std::to_string(domain_);
     std::string cmd = "cd " + dir_.string() + "\n";
@@ -91,15 +98,18 @@ class DdsChain {
     cmd += "w=0; while ! grep -q 'subscribers matched' bridge.log 2>/dev/null && [ $w -lt 300 ]; "
            "do sleep 0.1; w=$((w+1)); done\n";
     cmd += bin_ + "/drivesim-core --config " + src_ + "/config/rig.toml --instance " + instance_ +
-           " --duration " + std::to_string(seconds) + " > core.log 2>&1 & C=$!\n";
+           " --duration " + std::to_string(seconds) + " " + extras.core_args +
+           " > core.log 2>&1 & C=$!\n";
+    cmd += extras.after_core + "\n";
     if (!scenario.empty()) {
       cmd += bin_ + "/drivesim-driver -q --instance " + instance_ + " " + scenario +
              " > driver.log 2>&1 &\n";
     }
     cmd += "wait $C; echo core=$?; wait $B; echo bridge=$?; wait $P; echo peer=$?\n";
+    cmd += extras.at_end + "\n";
     std::ofstream(dir_ / "run.sh") << cmd;
     DdsChainRun run;
-    run.r = sh("sh " + (dir_ / "run.sh").string(), timeout_s);
+    run.r = sh("bash " + (dir_ / "run.sh").string(), timeout_s);
     run.peer_out = slurp(dir_ / "peer.out");
     run.peer_err = slurp(dir_ / "peer.err");
     run.bridge = slurp(dir_ / "bridge.log");

@@ -2,7 +2,8 @@
 // Live rendering from a running drivesim-core (not rt-safe: drives I/O and sleeps; the core is
 // never touched beyond reading its vehicle-state seqlock slot, which never blocks the writer).
 //
-// Once per block the renderer reads the latest VehicleState from the core's segment, turns it
+// Once per block the renderer reads the latest VehicleState from its source (the core's seqlock,
+// or the VehicleState DDS topic: drivesim/dds/state_source.hpp), turns it
 // into AudioInputs (inputs_from_state) and renders the block into the sinks. The pace comes
 // from the audio clock: a blocking ALSA write returns once the device has room, so the loop
 // runs at the device's rate. Without a device (WAV only) each block waits for its own deadline
@@ -13,7 +14,8 @@
 // the device buffer plus two blocks, re-anchored to the device each time a write blocks (so
 // the device's clock, not CLOCK_MONOTONIC, paces a real card and drift between them never
 // causes a sleep).
-// The loop ends when the core stops (its run state is kStopped or its writer died), at the
+// The loop ends when the source is no longer alive (the core's run state is kStopped or its
+// writer died; over DDS also when no sample arrived within the source's timeout), at the
 // requested duration, or when the stop flag is set (SIGINT/SIGTERM in the program).
 
 #include <atomic>
@@ -25,6 +27,7 @@
 #include "drivesim/audio/offline.hpp"
 #include "drivesim/audio/sink.hpp"
 #include "drivesim/audio/synth.hpp"
+#include "drivesim/dds/state_source.hpp"
 #include "drivesim/shm/messages.hpp"
 #include "drivesim/shm/segment.hpp"
 
@@ -75,6 +78,9 @@ struct LiveSummary {
 // Renders the running core's sound until it stops (see above). `core` is the attached segment
 // (nonrt::attach_core). Throws std::runtime_error when a sink fails (its error() text).
 LiveSummary render_live(const AudioModel& model, const shm::Segment& core,
+                        std::span<AudioSink* const> sinks, const LiveOptions& options);
+// The same from any vehicle-state source (shm or DDS).
+LiveSummary render_live(const AudioModel& model, dds::VehicleStateSource& src,
                         std::span<AudioSink* const> sinks, const LiveOptions& options);
 
 }  // namespace drivesim::audio
