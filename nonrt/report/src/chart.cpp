@@ -111,9 +111,8 @@ void PathDecimator::add(double x, double y) {
 }
 
 const char* palette(std::size_t i) {
-  static constexpr const char* kColours[] = {"#4e79a7", "#e15759", "#59a14f", "#f28e2b",
-                                             "#b07aa1", "#76b7b2", "#edc948", "#9c755f",
-                                             "#ff9da7", "#bab0ac"};
+  static constexpr const char* kColours[] = {"#4e79a7", "#e15759", "#59a14f", "#f28e2b", "#b07aa1",
+                                             "#76b7b2", "#edc948", "#9c755f", "#ff9da7", "#bab0ac"};
   return kColours[i % 10];
 }
 
@@ -122,11 +121,20 @@ std::string html_escape(const std::string& s) {
   o.reserve(s.size());
   for (char c : s) {
     switch (c) {
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '&': o += "&amp;"; break;
-      case '"': o += "&quot;"; break;
-      default: o += c;
+      case '<':
+        o += "&lt;";
+        break;
+      case '>':
+        o += "&gt;";
+        break;
+      case '&':
+        o += "&amp;";
+        break;
+      case '"':
+        o += "&quot;";
+        break;
+      default:
+        o += c;
     }
   }
   return o;
@@ -137,9 +145,14 @@ std::string render_chart(const Chart& c, const std::string& id) {
   if (legend.empty()) {
     for (const auto& s : c.series)
       if (!s.label.empty()) legend.push_back({s.label, s.colour, s.dashed});
+    if (legend.size() == 1) legend.clear();  // one curve: the title and the axis say it
   }
+  // Room for named categories on the y axis.
+  std::size_t longest = 0;
+  for (const auto& n : c.y_categories) longest = std::max(longest, n.size());
+  const double W = c.width_px, kRight = 14, kBottom = 42;
+  const double kLeft = std::max(64.0, 30 + 6.6 * static_cast<double>(longest));
   // Legend rows under the title, wrapped to the width.
-  const double W = c.width_px, kLeft = 64, kRight = 14, kBottom = 42;
   std::vector<std::vector<std::pair<double, const LegendItem*>>> rows(1);
   double lx = kLeft;
   for (const auto& l : legend) {
@@ -151,7 +164,8 @@ std::string render_chart(const Chart& c, const std::string& id) {
     rows.back().push_back({lx, &l});
     lx += w;
   }
-  const double top = 26 + (legend.empty() ? 0.0 : 16.0 * static_cast<double>(rows.size())) + 6;
+  // One legend row is always reserved, so charts side by side line up.
+  const double top = 26 + 16.0 * static_cast<double>(rows.size()) + 6;
   const double H = c.height_px + top + kBottom;
   const double x0 = kLeft, x1 = W - kRight, y0 = top, y1 = top + c.height_px;
 
@@ -273,11 +287,15 @@ std::string render_chart(const Chart& c, const std::string& id) {
          f1(s.width_px) + "\" stroke-linejoin=\"round\"" +
          (s.dashed ? " stroke-dasharray=\"5 3\"" : "") + "/>";
   }
+  double last_label_x = -1e9, label_dy = 0;
   for (const auto& m : c.markers) {
+    // Labels of markers close together are stacked, not overprinted.
+    label_dy = std::abs(X(m.x) - last_label_x) < 90 ? label_dy + 14 : 0;
+    last_label_x = X(m.x);
     o += "<line x1=\"" + f1(X(m.x)) + "\" y1=\"" + f1(y0) + "\" x2=\"" + f1(X(m.x)) + "\" y2=\"" +
          f1(y1) + "\" stroke=\"" + m.colour + "\" stroke-width=\"1.2\" stroke-dasharray=\"4 3\"/>";
-    o += "<text x=\"" + f1(X(m.x) + 4) + "\" y=\"" + f1(y0 + 12) + "\" class=\"mk\" fill=\"" +
-         m.colour + "\">" + html_escape(m.label) + "</text>";
+    o += "<text x=\"" + f1(X(m.x) + 4) + "\" y=\"" + f1(y0 + 12 + label_dy) +
+         "\" class=\"mk\" fill=\"" + m.colour + "\">" + html_escape(m.label) + "</text>";
   }
   o += "</g><rect x=\"" + f1(x0) + "\" y=\"" + f1(y0) + "\" width=\"" + f1(x1 - x0) +
        "\" height=\"" + f1(y1 - y0) + "\" class=\"frame\"/></svg>\n";

@@ -5,9 +5,11 @@
 #include "drivesim/report/summary.hpp"
 
 #include <getopt.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <cerrno>
 #include <charconv>
 #include <chrono>
@@ -21,8 +23,8 @@
 #include <sstream>
 #include <stdexcept>
 #include <string_view>
-#include <unistd.h>
 
+#include "drivesim/config/rig.hpp"
 #include "drivesim/driver/scenario.hpp"
 #include "drivesim/latency/report.hpp"
 #include "drivesim/motion/cueing_metrics.hpp"
@@ -58,14 +60,15 @@ options:
   --title TEXT          the page's title (default "Run summary: SCENARIO")
   --scenario FILE       the scenario (for its name and road) when run.json/the recording lack it
   --homing-trace FILE   the DAQ's trace (default: DIR/homing_trace.csv or DIR/daq-trace.csv)
+  --rig FILE            the rig file, for the vehicle's name (default: DIR/rig.toml if there)
   --participant TEXT    --notes TEXT   shown on the page (default: the recording's)
   -q, --quiet           print nothing but errors
 )";
 
 const char* kStateNames[] = {"HOLD", "HOMING", "PARKED", "RESUMING", "RUN", "FAULT"};
-const char* kSupervisorCause[] = {"",          "e-stop",        "feedback lost",
-                                  "non-finite value", "IK failure", "limit breach",
-                                  "heartbeat stalled"};
+const char* kSupervisorCause[] = {
+    "",           "e-stop",       "feedback lost",    "non-finite value",
+    "IK failure", "limit breach", "heartbeat stalled"};
 
 std::string fmt(const char* f, double v) {
   char b[64];
@@ -103,8 +106,9 @@ std::string fault_text(std::uint64_t bits) {
   if (bits & 8) parts.push_back("core work stopped");
   const std::uint64_t cause = (bits >> 8) & 0xff;
   if (cause) {
-    parts.push_back("motion supervisor: " + std::string(cause < 7 ? kSupervisorCause[cause]
-                                                                  : "cause " + std::to_string(cause)));
+    parts.push_back("motion supervisor: " + std::string(cause < 7
+                                                            ? kSupervisorCause[cause]
+                                                            : "cause " + std::to_string(cause)));
   }
   std::string o;
   for (const auto& p : parts) o += (o.empty() ? "" : ", ") + p;
@@ -135,9 +139,15 @@ class CsvStream {
         start = i + 1;
       }
     }
+    // A wanted name may list older spellings after '|' (the first found is taken).
     for (const auto& w : wanted) {
-      const auto it = std::find(names_.begin(), names_.end(), w);
-      idx_.push_back(it == names_.end() ? -1 : static_cast<int>(it - names_.begin()));
+      int found = -1;
+      for (std::size_t a = 0, b; found < 0 && a <= w.size(); a = b + 1) {
+        b = std::min(w.find('|', a), w.size());
+        const auto it = std::find(names_.begin(), names_.end(), w.substr(a, b - a));
+        if (it != names_.end()) found = static_cast<int>(it - names_.begin());
+      }
+      idx_.push_back(found);
     }
     col_of_.assign(names_.size(), -1);
     for (std::size_t k = 0; k < idx_.size(); ++k)
@@ -202,17 +212,61 @@ class CsvStream {
 // ---- the telemetry, reduced ---------------------------------------------------------------------
 
 enum Col : std::size_t {
-  kT, kX, kY, kSpeed, kSteer, kTorque, kThrottle, kBrake, kAx, kAy, kAz, kPfx, kPfy, kPfz,
-  kPx, kPy, kPz, kProll, kPpitch, kPyaw, kCmd1, kMeas1 = kCmd1 + 6, kFault = kMeas1 + 6, kState,
-  kDaq, kGap, kWake, kCompute, kOverruns, kDistance, kCols
+  kT,
+  kX,
+  kY,
+  kSpeed,
+  kSteer,
+  kTorque,
+  kThrottle,
+  kBrake,
+  kAx,
+  kAy,
+  kAz,
+  kPfx,
+  kPfy,
+  kPfz,
+  kPx,
+  kPy,
+  kPz,
+  kProll,
+  kPpitch,
+  kPyaw,
+  kCmd1,
+  kMeas1 = kCmd1 + 6,
+  kFault = kMeas1 + 6,
+  kState,
+  kDaq,
+  kGap,
+  kWake,
+  kCompute,
+  kOverruns,
+  kDistance,
+  kCols
 };
 
 std::vector<std::string> telemetry_wanted() {
-  std::vector<std::string> w = {"t_s",          "x_m",          "y_m",          "speed_mps",
-                                "steer_wheel_rad", "steering_torque_nm", "throttle", "brake",
-                                "ax_mps2",      "ay_mps2",      "az_mps2",      "plat_fx_mps2",
-                                "plat_fy_mps2", "plat_fz_mps2", "plat_x_m",     "plat_y_m",
-                                "plat_z_m",     "plat_roll_rad", "plat_pitch_rad", "plat_yaw_rad"};
+  // Older CSVs (before layout 2) said sim_time_s and steering_wheel_angle_rad.
+  std::vector<std::string> w = {"t_s|sim_time_s",
+                                "x_m",
+                                "y_m",
+                                "speed_mps",
+                                "steer_wheel_rad|steering_wheel_angle_rad",
+                                "steering_torque_nm",
+                                "throttle",
+                                "brake",
+                                "ax_mps2",
+                                "ay_mps2",
+                                "az_mps2",
+                                "plat_fx_mps2",
+                                "plat_fy_mps2",
+                                "plat_fz_mps2",
+                                "plat_x_m",
+                                "plat_y_m",
+                                "plat_z_m",
+                                "plat_roll_rad",
+                                "plat_pitch_rad",
+                                "plat_yaw_rad"};
   for (int i = 1; i <= 6; ++i) w.push_back("len_cmd_" + std::to_string(i) + "_m");
   for (int i = 1; i <= 6; ++i) w.push_back("len_meas_" + std::to_string(i) + "_m");
   for (const char* n : {"fault", "motion_state", "daq_engaged", "gap_before", "wake_latency_us",
@@ -228,8 +282,8 @@ struct Telemetry {
   PathDecimator path;
   Envelope speed, steer, torque, throttle, brake, ax, ay, pfx, pfy, px, py, pz, proll, ppitch, pyaw,
       state{600}, wake;
-  std::array<Envelope, 6> cmd{Envelope(250), Envelope(250), Envelope(250), Envelope(250),
-                              Envelope(250), Envelope(250)};
+  std::array<Envelope, 6> cmd{Envelope(250), Envelope(250), Envelope(250),
+                              Envelope(250), Envelope(250), Envelope(250)};
   std::array<Envelope, 6> meas{cmd}, err{cmd};
   double max_speed = 0, max_ay = 0, max_ax = 0, sum_e2 = 0, max_e = 0, distance = NAN;
   std::size_t n_e = 0, gaps = 0, daq_rows = 0;
@@ -316,7 +370,8 @@ Telemetry read_telemetry(const fs::path& csv) {
   CsvStream in(csv, telemetry_wanted());
   Telemetry T;
   for (std::size_t k = 0; k < kCols; ++k) T.has.push_back(in.has(k));
-  if (!T.has[kT]) throw std::runtime_error(csv.string() + ": no 't_s' column in the header");
+  if (!T.has[kT])
+    throw std::runtime_error(csv.string() + ": no 't_s' (or 'sim_time_s') column in the header");
   bool cue = true;
   for (std::size_t k : {kAx, kAy, kAz, kPfx, kPfy, kPfz, kPx, kPy, kPz, kProll, kPpitch, kPyaw})
     cue = cue && T.has[k];
@@ -464,8 +519,17 @@ void take_metadata(const recorder::Recording& rec, RunInfo& r) {
       if (r.date.empty()) r.date = get("start_time_utc");
       if (r.scenario_file.empty()) r.scenario_file = get("scenario_file");
       if (r.scenario_toml.empty()) r.scenario_toml = get("scenario_toml");
-      if (r.vehicle.empty() && !get("vehicle_file").empty())
-        r.vehicle = fs::path(get("vehicle_file")).stem().string();
+      if (r.vehicle.empty() && !get("vehicle_file").empty()) {
+        // The vehicle's [vehicle] name when the file is still there, else the file's name.
+        const fs::path vf = get("vehicle_file");
+        r.vehicle = vf.filename().string();
+        try {
+          std::string name;
+          const std::string model = config::vehicle_model_of(vf, &name);
+          if (!name.empty()) r.vehicle = name + " (" + model + ")";
+        } catch (const std::exception&) {
+        }
+      }
       const std::string src = get("source");
       if (r.source.empty() && !src.empty())
         r.source = src == "live" ? "live run (drivesim-recorder)" : src + " run";
@@ -548,8 +612,8 @@ Chart chart(std::string title, std::string x_label, std::string y_label,
   return c;
 }
 
-ChartSeries series_of(const Envelope& e, std::string label, std::string colour,
-                      bool dashed = false, bool step = false) {
+ChartSeries series_of(const Envelope& e, std::string label, std::string colour, bool dashed = false,
+                      bool step = false) {
   ChartSeries s{std::move(label), std::move(colour), {}, {}, dashed, step};
   e.points(s.x, s.y);
   return s;
@@ -561,10 +625,14 @@ std::string rel_link(const fs::path& target, const fs::path& page) {
   if (ec || r.empty()) r = fs::absolute(target);
   std::string o;
   for (char c : r.generic_string()) {
-    if (c == ' ') o += "%20";
-    else if (c == '#') o += "%23";
-    else if (c == '?') o += "%3F";
-    else o += c;
+    if (c == ' ')
+      o += "%20";
+    else if (c == '#')
+      o += "%23";
+    else if (c == '?')
+      o += "%3F";
+    else
+      o += c;
   }
   return html_escape(o);
 }
@@ -609,7 +677,8 @@ void add_road(Chart& c, const road::Road& rd, const PathDecimator& path) {
     for (double off : {g.left_m, g.right_m}) {
       ChartSeries gs{first ? "ISO 3888 gates" : "", "#f28e2b", {}, {}, false, false, 2.2};
       first = false;
-      for (double s = g.s_start_m; s <= g.s_end_m + 1e-9; s += std::max((g.s_end_m - g.s_start_m) / 8, 0.1)) {
+      for (double s = g.s_start_m; s <= g.s_end_m + 1e-9;
+           s += std::max((g.s_end_m - g.s_start_m) / 8, 0.1)) {
         const auto p = rd.pose_at(s, off);
         gs.x.push_back(p.x_m), gs.y.push_back(p.y_m);
       }
@@ -656,27 +725,31 @@ Summary build_summary(const SummaryOptions& o) {
   if (!fs::exists(csv) && fs::exists(mcap_file)) {
     char tmpl[] = "/tmp/drivesim-summary-XXXXXX";
     const int fd = mkstemp(tmpl);
-    if (fd < 0) throw std::runtime_error(std::string("cannot create a temporary file: ") + std::strerror(errno));
+    if (fd < 0)
+      throw std::runtime_error(std::string("cannot create a temporary file: ") +
+                               std::strerror(errno));
     ::close(fd);
     tmp_csv = tmpl;
     recorder::Recording rec;
     try {
       nonrt::TelemetryCsv w(*tmp_csv);
-      rec = recorder::read_recording(mcap_file, [&](const recorder::Recording::Tick& t) {
-        w.write(t.sample, t.gap_before);
-      });
+      rec = recorder::read_recording(
+          mcap_file, [&](const recorder::Recording::Tick& t) { w.write(t.sample, t.gap_before); });
       w.flush();
     } catch (const std::exception& e) {
       fs::remove(*tmp_csv, ec);
       throw std::runtime_error(mcap_file.string() + ": " + e.what());
     }
     take_metadata(rec, info);
-    if (!rec.error.empty()) recording_note = "damaged after " + std::to_string(rec.ticks) + " ticks: " + rec.error;
-    else if (!rec.complete) recording_note = "not closed properly: " + rec.incomplete_reason;
+    if (!rec.error.empty())
+      recording_note = "damaged after " + std::to_string(rec.ticks) + " ticks: " + rec.error;
+    else if (!rec.complete)
+      recording_note = "not closed properly: " + rec.incomplete_reason;
     csv = *tmp_csv;
     S.telemetry_source = mcap_file.string();
   } else if (!fs::exists(csv)) {
-    throw std::runtime_error(o.dir.string() + ": no telemetry.csv and no recording.mcap: nothing to summarise");
+    throw std::runtime_error(o.dir.string() +
+                             ": no telemetry.csv and no recording.mcap: nothing to summarise");
   } else {
     S.telemetry_source = csv.string();
   }
@@ -692,8 +765,23 @@ Summary build_summary(const SummaryOptions& o) {
   if (!o.participant.empty()) info.participant = o.participant;
   if (!o.notes.empty()) info.notes = o.notes;
   if (info.date.empty()) {
-    const std::string ft = file_time_utc(fs::exists(o.dir / "telemetry.csv") ? o.dir / "telemetry.csv" : mcap_file);
+    const std::string ft =
+        file_time_utc(fs::exists(o.dir / "telemetry.csv") ? o.dir / "telemetry.csv" : mcap_file);
     if (!ft.empty()) info.date = ft + " (file time)";
+  }
+  // The vehicle of a live run: from the rig file (demo folders hold the run's rig.toml).
+  if (info.vehicle.empty()) {
+    const fs::path rig = o.rig ? *o.rig : o.dir / "rig.toml";
+    if (o.rig || fs::exists(rig)) {
+      try {
+        const config::RigConfig rc = config::load_rig(rig);
+        info.vehicle =
+            rc.vehicle_name + " (" + rc.vehicle_model + ", from " + rig.filename().string() + ")";
+      } catch (const std::exception& e) {
+        if (o.rig) throw std::runtime_error(std::string("--rig: ") + e.what());
+        info.vehicle = std::string("not known: ") + e.what();
+      }
+    }
   }
   if (info.source.empty()) info.source = T.wake_nonzero ? "live run (drivesim record)" : "run";
 
@@ -704,7 +792,8 @@ Summary build_summary(const SummaryOptions& o) {
     if (o.scenario) {
       scenario = driver::load_scenario(*o.scenario);
     } else if (!info.scenario_toml.empty()) {
-      scenario = driver::parse_scenario(info.scenario_toml, info.scenario_file + " (in the recording)");
+      scenario =
+          driver::parse_scenario(info.scenario_toml, info.scenario_file + " (in the recording)");
     } else if (!info.scenario_file.empty() && fs::exists(info.scenario_file)) {
       scenario = driver::load_scenario(info.scenario_file);
     }
@@ -775,7 +864,9 @@ Summary build_summary(const SummaryOptions& o) {
   } else if (T.wake_nonzero && !T.wake_us.empty()) {
     std::vector<float> w = T.wake_us;
     auto q = [&](double f) {
-      const std::size_t k = std::min(w.size() - 1, static_cast<std::size_t>(std::ceil(f * static_cast<double>(w.size()))) - (f > 0 ? 1 : 0));
+      const std::size_t k = std::min(
+          w.size() - 1,
+          static_cast<std::size_t>(std::ceil(f * static_cast<double>(w.size()))) - (f > 0 ? 1 : 0));
       std::nth_element(w.begin(), w.begin() + static_cast<long>(k), w.end());
       return static_cast<double>(w[k]);
     };
@@ -797,29 +888,39 @@ Summary build_summary(const SummaryOptions& o) {
   }
   if (serious) {
     result_class = "bad";
-    parts.push_back("Faults: " + fault_text(T.fault_bits) + fmt(" (first at t = %.3f s)", T.first_fault_t));
+    parts.push_back("faults: " + fault_text(T.fault_bits) +
+                    fmt(" (first at t = %.3f s)", T.first_fault_t));
   } else if (T.fault_bits & 1) {
     parts.push_back(fmt("input timeout at t = %.3f s (safe inputs took over)", T.first_fault_t));
   }
   if (!info.motion_fault.empty() && info.motion_fault != "none" && !serious) {
     result_class = "bad";
-    parts.push_back("motion fault " + info.motion_fault + fmt(" at t = %.3f s", info.motion_fault_t));
+    parts.push_back("motion fault " + info.motion_fault +
+                    fmt(" at t = %.3f s", info.motion_fault_t));
   }
   if (!daq && !serious && (info.motion_fault.empty() || info.motion_fault == "none"))
     result = "Completed";
   for (const auto& p : parts) result += (result.empty() ? "" : "; ") + p;
-  if (std::isfinite(T.final_state)) result += "; final supervisor state " + state_name(T.final_state);
+  if (!result.empty())
+    result[0] = static_cast<char>(std::toupper(static_cast<unsigned char>(result[0])));
+  if (std::isfinite(T.final_state))
+    result += "; final supervisor state " + state_name(T.final_state);
   if (!info.ended.empty()) result += "; recording " + info.ended;
 
   // ---- the page ----
   Page P(S);
-  const std::string scen = info.scenario_name.empty() ? (info.scenario_file.empty() ? "" : fs::path(info.scenario_file).stem().string()) : info.scenario_name;
-  const std::string title = !o.title.empty() ? o.title : "Run summary" + (scen.empty() ? std::string() : ": " + scen);
+  const std::string scen =
+      info.scenario_name.empty()
+          ? (info.scenario_file.empty() ? "" : fs::path(info.scenario_file).stem().string())
+          : info.scenario_name;
+  const std::string title =
+      !o.title.empty() ? o.title : "Run summary" + (scen.empty() ? std::string() : ": " + scen);
   std::string& B = P.body();
-  B += "<header><h1>" + html_escape(title) + "</h1>\n<p class=\"result " + result_class + "\" id=\"result\">" +
-       html_escape(result) + "</p>\n<table class=\"meta\">";
+  B += "<header><h1>" + html_escape(title) + "</h1>\n<p class=\"result " + result_class +
+       "\" id=\"result\">" + html_escape(result) + "</p>\n<table class=\"meta\">";
   auto meta = [&](const std::string& k, const std::string& v) {
-    B += "<tr><th>" + html_escape(k) + "</th><td>" + html_escape(v.empty() ? "not recorded" : v) + "</td></tr>";
+    B += "<tr><th>" + html_escape(k) + "</th><td>" + html_escape(v.empty() ? "not recorded" : v) +
+         "</td></tr>";
   };
   meta("Scenario", scen + (info.scenario_file.empty() ? "" : "  (" + info.scenario_file + ")"));
   meta("Vehicle", info.vehicle);
@@ -828,9 +929,11 @@ Summary build_summary(const SummaryOptions& o) {
   meta("Run", info.source);
   meta("Software", info.software);
   meta("Date", info.date);
-  meta("Duration", fmt("%.3f s", duration) + fmt(" simulated (t = %.3f", T.t_first) + fmt(" … %.3f s), ", T.t_last) +
-                       std::to_string(T.rows) + " rows" +
-                       (std::isfinite(info.realtime_factor) ? fmt(", %.1f× real time", info.realtime_factor) : ""));
+  meta("Duration",
+       fmt("%.3f s", duration) + fmt(" simulated (t = %.3f", T.t_first) +
+           fmt(" … %.3f s), ", T.t_last) + std::to_string(T.rows) + " rows" +
+           (std::isfinite(info.realtime_factor) ? fmt(", %.1f× real time", info.realtime_factor)
+                                                : ""));
   meta("Telemetry", S.telemetry_source + (recording_note.empty() ? "" : " — " + recording_note));
   B += "</table></header>\n";
 
@@ -842,10 +945,11 @@ Summary build_summary(const SummaryOptions& o) {
     const auto it = F.find(key);
     if (it == F.end()) return;
     B += "<div class=\"card\" data-key=\"" + std::string(key) + "\"><div class=\"v\">" +
-         fmt(f, it->second * scale) + "</div><div class=\"k\">" + html_escape(label) + extra + "</div></div>";
+         fmt(f, it->second * scale) + "</div><div class=\"k\">" + html_escape(label) + extra +
+         "</div></div>";
   };
   card("duration_s", "duration", "%.2f s");
-  card("max_speed_mps", "max speed", "%.2f m/s",  1, fmt(" (%.1f km/h)", T.max_speed * 3.6));
+  card("max_speed_mps", "max speed", "%.2f m/s", 1, fmt(" (%.1f km/h)", T.max_speed * 3.6));
   card("distance_m", "distance travelled", "%.1f m");
   card("max_abs_ay_head_mps2", "max |lateral specific force| at the head", "%.2f m/s²");
   card("max_abs_ax_head_mps2", "max |longitudinal specific force| at the head", "%.2f m/s²");
@@ -864,18 +968,23 @@ Summary build_summary(const SummaryOptions& o) {
   card("ticks_lost", "ticks lost in gaps", "%.0f");
   card("overruns", "missed deadlines (overruns)", "%.0f");
   B += "</div>\n";
-  if (!latency_source.empty()) B += "<p class=\"note\">Latency from " + html_escape(latency_source) + ".</p>";
-  if (T.cueing) B += "<p class=\"note\">Cueing figures: vehicle vs platform specific force at the head (gravity included), over every row (rt/motion cueing_metrics, as drivesim cueing-report).</p>";
+  if (!latency_source.empty())
+    B += "<p class=\"note\">Latency from " + html_escape(latency_source) + ".</p>";
+  if (T.cueing)
+    B +=
+        "<p class=\"note\">Cueing figures: vehicle vs platform specific force at the head (gravity "
+        "included), over every row (rt/motion cueing_metrics, as drivesim cueing-report).</p>";
   P.close_section();
 
   auto missing_cols = [&](std::initializer_list<std::size_t> cols) {
     const auto names = telemetry_wanted();
     std::string m;
     for (std::size_t c : cols)
-      if (!T.has[c]) m += (m.empty() ? "" : ", ") + names[c];
+      if (!T.has[c]) m += (m.empty() ? "" : ", ") + names[c].substr(0, names[c].find('|'));
     return m;
   };
-  auto need = [&](const std::string& id, std::initializer_list<std::size_t> cols, const std::string& what) {
+  auto need = [&](const std::string& id, std::initializer_list<std::size_t> cols,
+                  const std::string& what) {
     const std::string m = missing_cols(cols);
     if (m.empty()) return true;
     P.omit(id, what + ": the telemetry has no column " + m);
@@ -902,24 +1011,42 @@ Summary build_summary(const SummaryOptions& o) {
     double xl = INFINITY, xh = -INFINITY, yl = INFINITY, yh = -INFINITY;
     for (const auto& s : c.series)
       for (std::size_t i = 0; i < s.x.size(); ++i)
-        xl = std::min(xl, s.x[i]), xh = std::max(xh, s.x[i]), yl = std::min(yl, s.y[i]), yh = std::max(yh, s.y[i]);
-    const double aspect = (yh - yl) / std::max(xh - xl, 1e-9), panel = c.height_px / (c.width_px - 80);
+        xl = std::min(xl, s.x[i]), xh = std::max(xh, s.x[i]), yl = std::min(yl, s.y[i]),
+        yh = std::max(yh, s.y[i]);
+    const double aspect = (yh - yl) / std::max(xh - xl, 1e-9),
+                 panel = c.height_px / (c.width_px - 80);
     c.equal_aspect = aspect > 0.25 * panel || !std::isfinite(aspect);
     if (!c.equal_aspect) c.title += " — Y scale stretched";
     P.chart(c);
-    if (!scenario) B += "<p class=\"note\">No road drawn: " + html_escape(scenario_note.empty() ? "no scenario file known (run.json, the recording or --scenario)" : scenario_note) + ".</p>";
-    else if (scenario->road.flat_plane()) B += "<p class=\"note\">The scenario has no road (flat ground plane).</p>";
+    if (!scenario)
+      B += "<p class=\"note\">No road drawn: " +
+           html_escape(scenario_note.empty()
+                           ? "no scenario file known (run.json, the recording or --scenario)"
+                           : scenario_note) +
+           ".</p>";
+    else if (scenario->road.flat_plane())
+      B += "<p class=\"note\">The scenario has no road (flat ground plane).</p>";
     P.close_section();
   }
   // Vehicle: speed, steering, pedals.
-  if (need("vehicle", {kSpeed}, "Speed")) {
+  if (!T.has[kSpeed] && !T.has[kSteer] && !T.has[kTorque] && !T.has[kThrottle] && !T.has[kBrake]) {
+    P.omit("vehicle",
+           "Vehicle: the telemetry has no column speed_mps, steer_wheel_rad, steering_torque_nm, "
+           "throttle or brake");
+  } else {
     P.open_section("vehicle", "Vehicle");
     B += "<div class=\"grid2\">";
-    P.chart(chart("Speed", "t [s]", "speed [km/h]", {series_of(T.speed, "speed", palette(0))}));
+    if (T.has[kSpeed])
+      P.chart(chart("Speed", "t [s]", "speed [km/h]", {series_of(T.speed, "speed", palette(0))}));
     if (T.has[kSteer] || T.has[kTorque]) {
-      Chart st = chart("Steering wheel", "t [s]", T.has[kSteer] ? "angle [deg], torque [N·m]" : "torque [N·m]");
-      if (T.has[kSteer]) st.series.push_back(series_of(T.steer, "angle [deg] (+ left)", palette(0)));
-      if (T.has[kTorque]) st.series.push_back(series_of(T.torque, "torque command [N·m] (+ left)", palette(1)));
+      Chart st = chart("Steering wheel", "t [s]",
+                       T.has[kSteer] && T.has[kTorque] ? "angle [deg], torque [N·m]"
+                       : T.has[kSteer]                 ? "angle [deg] (+ left)"
+                                                       : "torque [N·m] (+ left)");
+      if (T.has[kSteer])
+        st.series.push_back(series_of(T.steer, "angle [deg] (+ left)", palette(0)));
+      if (T.has[kTorque])
+        st.series.push_back(series_of(T.torque, "torque command [N·m] (+ left)", palette(1)));
       P.chart(st);
     }
     if (T.has[kThrottle] || T.has[kBrake]) {
@@ -929,7 +1056,7 @@ Summary build_summary(const SummaryOptions& o) {
       P.chart(pd);
     }
     B += "</div>";
-    const std::string m = missing_cols({kSteer, kTorque, kThrottle, kBrake});
+    const std::string m = missing_cols({kSpeed, kSteer, kTorque, kThrottle, kBrake});
     if (!m.empty()) B += "<p class=\"note\">Not in the telemetry: " + html_escape(m) + ".</p>";
     P.close_section();
   }
@@ -937,10 +1064,12 @@ Summary build_summary(const SummaryOptions& o) {
   if (need("cueing", {kAx, kAy, kPfx, kPfy}, "Specific force, head vs platform")) {
     P.open_section("cueing", "Specific force at the head: vehicle vs platform");
     B += "<div class=\"grid2\">";
-    P.chart(chart("Lateral (y, + left)", "t [s]", "specific force [m/s²]",
-             {series_of(T.ay, "vehicle", palette(0)), series_of(T.pfy, "platform", palette(1))}));
-    P.chart(chart("Longitudinal (x, + forward)", "t [s]", "specific force [m/s²]",
-             {series_of(T.ax, "vehicle", palette(0)), series_of(T.pfx, "platform", palette(1))}));
+    P.chart(
+        chart("Lateral (y, + left)", "t [s]", "specific force [m/s²]",
+              {series_of(T.ay, "vehicle", palette(0)), series_of(T.pfy, "platform", palette(1))}));
+    P.chart(
+        chart("Longitudinal (x, + forward)", "t [s]", "specific force [m/s²]",
+              {series_of(T.ax, "vehicle", palette(0)), series_of(T.pfx, "platform", palette(1))}));
     B += "</div>";
     P.close_section();
   }
@@ -948,16 +1077,17 @@ Summary build_summary(const SummaryOptions& o) {
     P.open_section("pose", "Platform pose (from neutral)");
     B += "<div class=\"grid2\">";
     P.chart(chart("Translation", "t [s]", "position [mm]",
-             {series_of(T.px, "surge x", palette(0)), series_of(T.py, "sway y", palette(1)),
-              series_of(T.pz, "heave z", palette(2))}));
+                  {series_of(T.px, "surge x", palette(0)), series_of(T.py, "sway y", palette(1)),
+                   series_of(T.pz, "heave z", palette(2))}));
     P.chart(chart("Rotation", "t [s]", "angle [deg]",
-             {series_of(T.proll, "roll", palette(0)), series_of(T.ppitch, "pitch", palette(1)),
-              series_of(T.pyaw, "yaw", palette(2))}));
+                  {series_of(T.proll, "roll", palette(0)), series_of(T.ppitch, "pitch", palette(1)),
+                   series_of(T.pyaw, "yaw", palette(2))}));
     B += "</div>";
     P.close_section();
   }
-  if (need("struts", {kCmd1, kCmd1 + 1, kCmd1 + 2, kCmd1 + 3, kCmd1 + 4, kCmd1 + 5, kMeas1, kMeas1 + 1,
-                      kMeas1 + 2, kMeas1 + 3, kMeas1 + 4, kMeas1 + 5},
+  if (need("struts",
+           {kCmd1, kCmd1 + 1, kCmd1 + 2, kCmd1 + 3, kCmd1 + 4, kCmd1 + 5, kMeas1, kMeas1 + 1,
+            kMeas1 + 2, kMeas1 + 3, kMeas1 + 4, kMeas1 + 5},
            "Strut lengths")) {
     P.open_section("struts", "Strut lengths: commanded vs measured");
     Chart L = chart("Strut lengths", "t [s]", "length [m]");
@@ -992,7 +1122,8 @@ Summary build_summary(const SummaryOptions& o) {
   // Latency.
   if (hist && !hist->series.empty()) {
     P.open_section("latency", "Loop latency");
-    Chart c = chart("Latency histogram (" + hist_file.filename().string() + ")", "latency [µs]", "ticks (log)");
+    Chart c = chart("Latency histogram (" + hist_file.filename().string() + ")", "latency [µs]",
+                    "ticks (log)");
     c.log_y = true;
     c.width_px = kFullWidth;
     std::size_t hi = 0;
@@ -1001,19 +1132,27 @@ Summary build_summary(const SummaryOptions& o) {
         if (s.bins[i]) hi = std::max(hi, i + 1);
     for (std::size_t k = 0; k < hist->series.size(); ++k) {
       const auto& s = hist->series[k];
-      ChartSeries cs{s.name.empty() ? "series " + std::to_string(k) : s.name, palette(k), {}, {}, false, true};
-      for (std::size_t i = 0; i <= std::min(hi, s.bins.size()); ++i) {
+      ChartSeries cs{
+          s.name.empty() ? "series " + std::to_string(k) : s.name, palette(k), {}, {}, false, true};
+      // A few empty bins beyond the highest so the last step is seen to fall.
+      const std::size_t last = hi + std::max<std::size_t>(2, hi / 20);
+      for (std::size_t i = 0; i <= last; ++i) {
         cs.x.push_back(static_cast<double>(i));
         cs.y.push_back(i < s.bins.size() ? static_cast<double>(s.bins[i]) : 0.0);
       }
       c.series.push_back(std::move(cs));
     }
-    if (F.count("latency_p99_us")) c.markers.push_back({F["latency_p99_us"], fmt("p99 %.0f µs", F["latency_p99_us"]), "#555555"});
+    if (F.count("latency_p99_us"))
+      c.markers.push_back(
+          {F["latency_p99_us"], fmt("p99 %.0f µs", F["latency_p99_us"]), "#555555"});
     if (F.count("latency_max_us") && F["latency_max_us"] <= static_cast<double>(hi))
-      c.markers.push_back({F["latency_max_us"], fmt("max %.0f µs", F["latency_max_us"]), "#c62828"});
+      c.markers.push_back(
+          {F["latency_max_us"], fmt("max %.0f µs", F["latency_max_us"]), "#c62828"});
     P.chart(c);
     B += "<p class=\"note\">1 µs bins; p99 and max of the wake-up latency marked. ";
-    if (fs::exists(o.dir / "latency.svg")) B += "The latency report's own figure: <a href=\"" + rel_link(o.dir / "latency.svg", out) + "\">latency.svg</a>.";
+    if (fs::exists(o.dir / "latency.svg"))
+      B += "The latency report's own figure: <a href=\"" + rel_link(o.dir / "latency.svg", out) +
+           "\">latency.svg</a>.";
     B += "</p>";
     P.close_section();
   } else if (T.wake_nonzero) {
@@ -1023,11 +1162,14 @@ Summary build_summary(const SummaryOptions& o) {
     c.width_px = kFullWidth;
     c.height_px = 180;
     P.chart(c);
-    B += "<p class=\"note\">No latency.hist in the folder: from the telemetry's wake_latency_us.</p>";
+    B += "<p class=\"note\">No latency.hist in the folder: from the telemetry's "
+         "wake_latency_us.</p>";
     P.close_section();
   } else {
-    P.omit("latency", info.offline || !T.has[kWake] ? "Latency: no latency.hist, and the run is in stepped time (no wake-up latency)"
-                                                     : "Latency: no latency.hist and no wake-up latency in the telemetry");
+    P.omit("latency",
+           info.offline || !T.has[kWake]
+               ? "Latency: no latency.hist, and the run is in stepped time (no wake-up latency)"
+               : "Latency: no latency.hist and no wake-up latency in the telemetry");
   }
   // Homing trace.
   if (homing) {
@@ -1043,7 +1185,8 @@ Summary build_summary(const SummaryOptions& o) {
       if (std::isfinite(h.t_takeover)) c->markers.push_back({h.t_takeover, "take-over", "#c62828"});
       if (std::isfinite(h.t_park)) c->markers.push_back({h.t_park, "parked", "#2e7d32"});
     }
-    Chart St = chart("drivesim-daq state", "t [s]", "state", {series_of(h.state, "state", palette(0), false, true)});
+    Chart St = chart("drivesim-daq state", "t [s]", "state",
+                     {series_of(h.state, "state", palette(0), false, true)});
     St.y_categories = {"waiting", "relay", "homing", "parked"};
     St.width_px = kFullWidth;
     St.height_px = 110;
@@ -1053,8 +1196,8 @@ Summary build_summary(const SummaryOptions& o) {
     P.chart(L);
     P.chart(V);
     P.chart(St);
-    B += "</div><p class=\"note\">From " + html_escape(h.file.string()) + " (drivesim-daq --trace), " +
-         std::to_string(h.rows) + " cycles shown";
+    B += "</div><p class=\"note\">From " + html_escape(h.file.string()) +
+         " (drivesim-daq --trace), " + std::to_string(h.rows) + " cycles shown";
     if (std::isfinite(h.t_takeover)) {
       F["homing_takeover_t_s"] = h.t_takeover;
       B += fmt("; take-over at t = %.3f s", h.t_takeover);
@@ -1069,7 +1212,9 @@ Summary build_summary(const SummaryOptions& o) {
     B += fmt("; largest valve step between cycles %.4f", h.max_valve_step) + ".</p>";
     P.close_section();
   } else {
-    P.omit("homing", "Homing trace: no homing_trace.csv or daq-trace.csv in the folder (drivesim-daq --trace)");
+    P.omit(
+        "homing",
+        "Homing trace: no homing_trace.csv or daq-trace.csv in the folder (drivesim-daq --trace)");
   }
   // Frames and sound.
   std::optional<fs::path> video;
@@ -1081,15 +1226,19 @@ Summary build_summary(const SummaryOptions& o) {
     for (std::size_t k = 0; k < n; ++k) {
       const std::size_t i = n == 1 ? 0 : k * (frames.size() - 1) / (n - 1);
       const std::string l = rel_link(frames[i], out);
-      B += "<figure><a href=\"" + l + "\"><img src=\"" + l + "\" alt=\"" + html_escape(frames[i].filename().string()) +
-           "\" loading=\"lazy\"/></a><figcaption>" + html_escape(frames[i].filename().string()) + "</figcaption></figure>";
+      B += "<figure><a href=\"" + l + "\"><img src=\"" + l + "\" alt=\"" +
+           html_escape(frames[i].filename().string()) + "\" loading=\"lazy\"/></a><figcaption>" +
+           html_escape(frames[i].filename().string()) + "</figcaption></figure>";
     }
     B += "</div><p class=\"note\">" + std::to_string(frames.size()) + " frames";
-    if (video) B += "; video: <a href=\"" + rel_link(*video, out) + "\">" + html_escape(video->filename().string()) + "</a>";
+    if (video)
+      B += "; video: <a href=\"" + rel_link(*video, out) + "\">" +
+           html_escape(video->filename().string()) + "</a>";
     B += ".</p>";
     P.close_section();
   } else {
-    P.omit("frames", "Driver's view: no frame_*.png (visual/, frames/) and no .mp4 (drivesim-visual)");
+    P.omit("frames",
+           "Driver's view: no frame_*.png (visual/, frames/) and no .mp4 (drivesim-visual)");
   }
   std::vector<fs::path> wavs;
   for (const auto& e : fs::directory_iterator(o.dir, ec))
@@ -1100,7 +1249,8 @@ Summary build_summary(const SummaryOptions& o) {
     for (const auto& w : wavs) {
       const std::string l = rel_link(w, out);
       B += "<p><a href=\"" + l + "\">" + html_escape(w.filename().string()) + "</a> (" +
-           size_text(fs::file_size(w, ec)) + ")<br/><audio controls=\"controls\" preload=\"none\" src=\"" + l + "\"></audio></p>";
+           size_text(fs::file_size(w, ec)) +
+           ")<br/><audio controls=\"controls\" preload=\"none\" src=\"" + l + "\"></audio></p>";
     }
     P.close_section();
   } else {
@@ -1121,16 +1271,18 @@ Summary build_summary(const SummaryOptions& o) {
   for (const auto& e : entries) {
     if (fs::absolute(e.path()) == fs::absolute(out)) continue;
     const std::string name = e.path().filename().string() + (e.is_directory() ? "/" : "");
-    B += "<tr><td><a href=\"" + rel_link(e.path(), out) + "\">" + html_escape(name) + "</a></td><td>" +
-         (e.is_directory() ? std::string("folder") : size_text(e.file_size(ec))) + "</td></tr>";
+    B += "<tr><td><a href=\"" + rel_link(e.path(), out) + "\">" + html_escape(name) +
+         "</a></td><td>" + (e.is_directory() ? std::string("folder") : size_text(e.file_size(ec))) +
+         "</td></tr>";
   }
   B += "</table>";
   P.close_section();
 
-  std::string html = "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"/>"
-                     "<meta name=\"generator\" content=\"drivesim " + std::string(kVersion) +
-                     " summary\"/><title>" + html_escape(title) + "</title><style>" + kCss +
-                     "</style></head>\n<body><main>\n";
+  std::string html =
+      "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"/>"
+      "<meta name=\"generator\" content=\"drivesim " +
+      std::string(kVersion) + " summary\"/><title>" + html_escape(title) + "</title><style>" +
+      kCss + "</style></head>\n<body><main>\n";
   html += P.body();
   html += "<footer>Generated by drivesim " + std::string(kVersion) + " (drivesim summary) on " +
           utc_string(std::time(nullptr)) + " from " + html_escape(fs::absolute(o.dir).string()) +
@@ -1140,11 +1292,12 @@ Summary build_summary(const SummaryOptions& o) {
 }
 
 int summary_main(int argc, char** argv) {
-  enum { kOut = 256, kTitle, kScenario, kTrace, kParticipant, kNotes };
+  enum { kOut = 256, kTitle, kScenario, kTrace, kParticipant, kNotes, kRig };
   static const option longopts[] = {{"out", required_argument, nullptr, kOut},
                                     {"title", required_argument, nullptr, kTitle},
                                     {"scenario", required_argument, nullptr, kScenario},
                                     {"homing-trace", required_argument, nullptr, kTrace},
+                                    {"rig", required_argument, nullptr, kRig},
                                     {"participant", required_argument, nullptr, kParticipant},
                                     {"notes", required_argument, nullptr, kNotes},
                                     {"quiet", no_argument, nullptr, 'q'},
@@ -1161,16 +1314,37 @@ int summary_main(int argc, char** argv) {
   };
   while ((c = getopt_long(argc, argv, ":hq", longopts, nullptr)) != -1) {
     switch (c) {
-      case kOut: o.out = optarg; break;
-      case kTitle: o.title = optarg; break;
-      case kScenario: o.scenario = optarg; break;
-      case kTrace: o.homing_trace = optarg; break;
-      case kParticipant: o.participant = optarg; break;
-      case kNotes: o.notes = optarg; break;
-      case 'q': quiet = true; break;
-      case 'h': std::cout << kUsage; return 0;
-      case ':': return usage(std::string("option ") + argv[optind - 1] + " needs a value");
-      default: return usage(std::string("unknown option ") + argv[optind - 1]);
+      case kOut:
+        o.out = optarg;
+        break;
+      case kTitle:
+        o.title = optarg;
+        break;
+      case kScenario:
+        o.scenario = optarg;
+        break;
+      case kTrace:
+        o.homing_trace = optarg;
+        break;
+      case kRig:
+        o.rig = optarg;
+        break;
+      case kParticipant:
+        o.participant = optarg;
+        break;
+      case kNotes:
+        o.notes = optarg;
+        break;
+      case 'q':
+        quiet = true;
+        break;
+      case 'h':
+        std::cout << kUsage;
+        return 0;
+      case ':':
+        return usage(std::string("option ") + argv[optind - 1] + " needs a value");
+      default:
+        return usage(std::string("unknown option ") + argv[optind - 1]);
     }
   }
   if (optind != argc - 1) return usage("expected exactly one run folder DIR");
@@ -1183,8 +1357,8 @@ int summary_main(int argc, char** argv) {
     f.close();
     if (!f) throw std::runtime_error(out.string() + ": cannot write: " + std::strerror(errno));
     if (!quiet) {
-      std::cout << "summary: " << out.string() << " (" << s.html.size() / 1024 << " kB, "
-                << s.rows << " telemetry rows from " << s.telemetry_source << ")\n";
+      std::cout << "summary: " << out.string() << " (" << s.html.size() / 1024 << " kB, " << s.rows
+                << " telemetry rows from " << s.telemetry_source << ")\n";
       std::cout << "sections:";
       for (const auto& id : s.sections) std::cout << " " << id;
       std::cout << "\n";

@@ -3,6 +3,8 @@
 // audio; a 10-minute 1 kHz run), the figures recomputed here from the CSV, the sections present
 // or omitted with their notes, the page's well-formedness and size, and bad input.
 
+#include "drivesim/report/summary.hpp"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -21,7 +23,6 @@
 
 #include "drivesim/latency/report.hpp"
 #include "drivesim/report/chart.hpp"
-#include "drivesim/report/summary.hpp"
 
 namespace fs = std::filesystem;
 using drivesim::report::build_summary;
@@ -40,8 +41,8 @@ SummaryOptions opts(const fs::path& dir) {
 }
 
 fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() /
-                     ("drivesim-report-test-" + std::to_string(getpid()) + "-" + name);
+  const fs::path d =
+      fs::temp_directory_path() / ("drivesim-report-test-" + std::to_string(getpid()) + "-" + name);
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
@@ -209,11 +210,13 @@ TEST_F(OfflineRun, FiguresMatchTheCsvAndSectionsArePresentOrNoted) {
   const auto& fp = c["plat_fy_mps2"];
   double e2 = 0, mv = 0, mp = 0;
   const double n = static_cast<double>(fv.size());
-  for (std::size_t k = 0; k < fv.size(); ++k) e2 += (fp[k] - fv[k]) * (fp[k] - fv[k]), mv += fv[k], mp += fp[k];
+  for (std::size_t k = 0; k < fv.size(); ++k)
+    e2 += (fp[k] - fv[k]) * (fp[k] - fv[k]), mv += fv[k], mp += fp[k];
   mv /= n, mp /= n;
   double sxy = 0, sxx = 0, syy = 0;
   for (std::size_t k = 0; k < fv.size(); ++k) {
-    sxy += (fv[k] - mv) * (fp[k] - mp), sxx += (fv[k] - mv) * (fv[k] - mv), syy += (fp[k] - mp) * (fp[k] - mp);
+    sxy += (fv[k] - mv) * (fp[k] - mp), sxx += (fv[k] - mv) * (fv[k] - mv),
+        syy += (fp[k] - mp) * (fp[k] - mp);
   }
   EXPECT_NEAR(F.at("cueing_rmse_y_mps2"), std::sqrt(e2 / n), 1e-9);
   EXPECT_NEAR(F.at("cueing_corr_y"), sxy / std::sqrt(sxx * syy), 1e-9);
@@ -226,7 +229,8 @@ TEST_F(OfflineRun, FiguresMatchTheCsvAndSectionsArePresentOrNoted) {
   EXPECT_NE(s.html.find("ISO 3888-1 double lane change"), std::string::npos);
   EXPECT_NE(s.html.find("class=\"result ok\""), std::string::npos);
   EXPECT_NE(s.html.find("Completed"), std::string::npos);
-  for (const char* id : {"figures", "path", "vehicle", "cueing", "pose", "struts", "supervisor", "files"})
+  for (const char* id :
+       {"figures", "path", "vehicle", "cueing", "pose", "struts", "supervisor", "files"})
     EXPECT_TRUE(has_section(s, id)) << id;
   for (const char* id : {"latency", "homing", "frames", "audio"}) {
     EXPECT_FALSE(has_section(s, id)) << id;
@@ -315,8 +319,8 @@ void write_takeover_run(const fs::path& d) {
     const int state = ts < 0.5 ? 1 : ts < 2.5 ? 4 : 5;
     const std::uint64_t gap = k == 1200 ? 7 : 0;
     t << ts << "," << 10 * ts << "," << 0.1 * ts * ts << "," << 10 + std::sin(ts) << ","
-      << 0.2 * std::sin(3 * ts) << ",0.3,0," << 0.5 * std::cos(ts) << "," << std::sin(2 * ts)
-      << "," << fault << "," << state << "," << (daq ? 1 : 0) << "," << gap << "," << (30 + k % 17)
+      << 0.2 * std::sin(3 * ts) << ",0.3,0," << 0.5 * std::cos(ts) << "," << std::sin(2 * ts) << ","
+      << fault << "," << state << "," << (daq ? 1 : 0) << "," << gap << "," << (30 + k % 17)
       << ",0";
     for (int i = 1; i <= 6; ++i) t << "," << 1.78 + 0.01 * std::sin(ts + i);
     for (int i = 1; i <= 6; ++i) t << "," << 1.78 + 0.01 * std::sin(ts + i) + 0.0005 * (k % 3 - 1);
@@ -333,8 +337,10 @@ void write_takeover_run(const fs::path& d) {
     h << ts << "," << state;
     for (int i = 1; i <= 6; ++i) h << "," << 1.78 + 0.05 * std::exp(-(std::max(ts, 2.0) - 2.0));
     for (int i = 1; i <= 6; ++i) {
-      if (k % 500 == 0) h << ",nan";  // a cycle that sent nothing
-      else h << "," << (state == 2 ? -0.05 * std::exp(-(ts - 2.0105)) : 0.001 * i);
+      if (k % 500 == 0)
+        h << ",nan";  // a cycle that sent nothing
+      else
+        h << "," << (state == 2 ? -0.05 * std::exp(-(ts - 2.0105)) : 0.001 * i);
     }
     h << "," << (k % 500 == 0 ? 0 : 1) << "\n";
   }
@@ -345,8 +351,10 @@ void write_takeover_run(const fs::path& d) {
   snap.period_ns = 1000000;
   snap.has_overruns = true;
   snap.overruns = 3;
-  drivesim::latency::HistogramSeries w{"wake-up latency", std::vector<std::uint64_t>(200), 0, 0, 0, 0, 0};
-  drivesim::latency::HistogramSeries c{"compute time", std::vector<std::uint64_t>(200), 0, 0, 0, 0, 0};
+  drivesim::latency::HistogramSeries w{
+      "wake-up latency", std::vector<std::uint64_t>(200), 0, 0, 0, 0, 0};
+  drivesim::latency::HistogramSeries c{
+      "compute time", std::vector<std::uint64_t>(200), 0, 0, 0, 0, 0};
   for (int k = 0; k < 5000; ++k) {
     ++w.bins[static_cast<std::size_t>(20 + k % 40)];
     ++c.bins[static_cast<std::size_t>(100 + k % 20)];
@@ -374,8 +382,10 @@ TEST(SyntheticRun, TakeoverHomingTraceLatencyFramesAndSound) {
   const auto& F = s.figures;
   // The result line says both what the DAQ did and the latched fault.
   EXPECT_NE(s.html.find("class=\"result bad\""), std::string::npos);
-  EXPECT_NE(s.html.find("Parked by the DAQ: its watchdog took over at t = 2.011 s"), std::string::npos);
-  EXPECT_NE(s.html.find("motion supervisor: feedback lost (first at t = 2.500 s)"), std::string::npos);
+  EXPECT_NE(s.html.find("Parked by the DAQ: its watchdog took over at t = 2.011 s"),
+            std::string::npos);
+  EXPECT_NE(s.html.find("motion supervisor: feedback lost (first at t = 2.500 s)"),
+            std::string::npos);
   EXPECT_NE(s.html.find("final supervisor state FAULT"), std::string::npos);
   // The homing trace: the take-over instant (first cycle in homing), the time to park.
   ASSERT_TRUE(has_section(s, "homing"));
@@ -418,7 +428,8 @@ TEST(SyntheticRun, TakeoverHomingTraceLatencyFramesAndSound) {
             std::string::npos);
   if (const char* keep = std::getenv("DRIVESIM_REPORT_KEEP")) {
     std::ofstream(fs::path(keep) / "takeover-summary.html") << s.html;
-    fs::copy(d, fs::path(keep) / "takeover", fs::copy_options::recursive | fs::copy_options::overwrite_existing);
+    fs::copy(d, fs::path(keep) / "takeover",
+             fs::copy_options::recursive | fs::copy_options::overwrite_existing);
   }
   fs::remove_all(d);
 }
@@ -466,7 +477,8 @@ TEST(Envelope, KeepsEveryPeakInBoundedPoints) {
   EXPECT_DOUBLE_EQ(*std::max_element(y.begin(), y.end()), 9.0);
   EXPECT_DOUBLE_EQ(*std::min_element(y.begin(), y.end()), -7.0);
   // The spike keeps its time, and the points stay in time order.
-  EXPECT_DOUBLE_EQ(x[static_cast<std::size_t>(std::max_element(y.begin(), y.end()) - y.begin())], 123.457);
+  EXPECT_DOUBLE_EQ(x[static_cast<std::size_t>(std::max_element(y.begin(), y.end()) - y.begin())],
+                   123.457);
   EXPECT_TRUE(std::is_sorted(x.begin(), x.end()));
   // A short signal is drawn sample by sample.
   drivesim::report::Envelope s(300);
@@ -475,7 +487,8 @@ TEST(Envelope, KeepsEveryPeakInBoundedPoints) {
   EXPECT_EQ(x.size(), 100u);
 }
 
-// ---- bad input ------------------------------------------------------------------------------------
+// ---- bad input
+// ------------------------------------------------------------------------------------
 
 std::string error_of(const SummaryOptions& o) {
   try {
@@ -493,14 +506,15 @@ TEST(BadInput, ErrorsNameTheFileLineAndColumn) {
 
   std::ofstream(d / "telemetry.csv") << "t_s,speed_mps\n0.001,1\n0.002,x1\n";
   std::string e = error_of(opts(d));
-  EXPECT_NE(e.find((d / "telemetry.csv").string() + ":3:7: column 'speed_mps': 'x1' is not a number"),
-            std::string::npos)
+  EXPECT_NE(
+      e.find((d / "telemetry.csv").string() + ":3:7: column 'speed_mps': 'x1' is not a number"),
+      std::string::npos)
       << e;
   std::ofstream(d / "telemetry.csv") << "t_s,speed_mps\n0.001,1\n0.002\n";
   e = error_of(opts(d));
   EXPECT_NE(e.find("telemetry.csv:3: 1 cells, the header has 2"), std::string::npos) << e;
   std::ofstream(d / "telemetry.csv") << "speed_mps\n1\n";
-  EXPECT_NE(error_of(opts(d)).find("no 't_s' column"), std::string::npos);
+  EXPECT_NE(error_of(opts(d)).find("no 't_s' (or 'sim_time_s') column"), std::string::npos);
   std::ofstream(d / "telemetry.csv") << "t_s,speed_mps\n";
   EXPECT_NE(error_of(opts(d)).find("no data rows"), std::string::npos);
 
@@ -538,7 +552,8 @@ TEST(BadInput, CommandLineExitCodes) {
   const fs::path d = fresh_dir("cli");
   std::ofstream(d / "telemetry.csv") << "t_s,speed_mps\n0.001,1\n0.002,nope\n";
   EXPECT_EQ(run(cli + " summary " + d.string(), &out), 1);
-  EXPECT_NE(out.find("drivesim summary: " + (d / "telemetry.csv").string() + ":3:"), std::string::npos)
+  EXPECT_NE(out.find("drivesim summary: " + (d / "telemetry.csv").string() + ":3:"),
+            std::string::npos)
       << out;
   EXPECT_FALSE(fs::exists(d / "summary.html"));
   fs::remove_all(d);

@@ -68,7 +68,7 @@ struct Chart {
   std::string title, x_label, y_label;
   std::vector<ChartSeries> series;
   std::vector<ChartMarker> markers;
-  std::vector<LegendItem> legend;  // empty: one entry per labelled series
+  std::vector<LegendItem> legend;         // empty: one entry per labelled series
   std::vector<std::string> y_categories;  // y = 0, 1, … named (a state axis)
   bool equal_aspect = false;              // same scale on both axes (a path in the plane)
   bool log_y = false;                     // decades; values ≤ 0 sit on the floor

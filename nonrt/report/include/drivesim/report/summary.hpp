@@ -17,6 +17,7 @@ struct SummaryOptions {
   std::optional<std::filesystem::path> out;           // default DIR/summary.html
   std::optional<std::filesystem::path> scenario;      // overrides run.json / the recording's
   std::optional<std::filesystem::path> homing_trace;  // default: found in DIR
+  std::optional<std::filesystem::path> rig;           // for the vehicle; default DIR/rig.toml
   std::string title;                                  // default: "Run summary: <scenario>"
   std::string participant, notes;                     // override the recording's
 };
@@ -27,7 +28,7 @@ using Figures = std::map<std::string, double>;
 struct Summary {
   std::string html;
   Figures figures;
-  std::vector<std::string> sections;  // ids of the sections on the page, in order
+  std::vector<std::string> sections;           // ids of the sections on the page, in order
   std::map<std::string, std::string> omitted;  // section id → what was missing
   std::string telemetry_source;                // the file the telemetry came from
   std::size_t rows = 0;                        // telemetry rows read
