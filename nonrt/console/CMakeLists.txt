@@ -18,10 +18,10 @@ if(NOT TARGET civetweb::civetweb)
                         INTERFACE_INCLUDE_DIRECTORIES ${CIVETWEB_INCLUDE_DIR})
 endif()
 
-add_library(drivesim_console STATIC src/protocol.cpp src/shm_source.cpp src/operator_mailbox.cpp
-            src/scenarios.cpp src/run_controller.cpp src/server.cpp)
+add_library(drivesim_console STATIC src/protocol.cpp src/shm_source.cpp src/dds_source.cpp
+            src/operator_mailbox.cpp src/scenarios.cpp src/run_controller.cpp src/server.cpp)
 target_include_directories(drivesim_console PUBLIC include)
-target_link_libraries(drivesim_console PUBLIC drivesim_nonrt_common drivesim_driver drivesim_shm
+target_link_libraries(drivesim_console PUBLIC drivesim_nonrt_common drivesim_state_source drivesim_driver drivesim_shm
                       drivesim_version nlohmann_json::nlohmann_json civetweb::civetweb Threads::Threads)
 
 # The page, served from the build tree: the sources copied beside node_modules/ (npm ci).

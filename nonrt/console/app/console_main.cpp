@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 #include <optional>
 #include <string>
 
@@ -18,7 +19,9 @@
 #include "drivesim/console/protocol.hpp"
 #include "drivesim/console/run_controller.hpp"
 #include "drivesim/console/server.hpp"
+#include "drivesim/console/dds_source.hpp"
 #include "drivesim/console/shm_source.hpp"
+#include "drivesim/dds/state_source.hpp"
 #include "drivesim/version.hpp"
 
 namespace {
@@ -39,6 +42,15 @@ options:
       --token FILE|VALUE  the token the controls need (the first line of FILE, or VALUE; at
                           least 12 characters). Optional on loopback; when given, required there too
       --instance NAME     the rig's instance (default: default)
+      --source shm|dds    where status, plots, histograms and events come from: shm (default)
+                          reads the core's segment on this machine; dds subscribes to the topics
+                          drivesim-bridge publishes (RigStatus, VehicleState, MotionState with
+                          the platform's pose, LatencyStats, ExperimentEvent), from any machine
+                          on the DDS network. Runs and the e-stop act on this machine either way
+      --dds-config FILE   --source dds: Cyclone DDS configuration (default:
+                          config/dds/loopback.xml, shared memory through iox-roudi;
+                          loopback-noshm.xml: UDP only)
+      --dds-domain N      --source dds: DDS domain id 0 … 230 (default: 0)
       --scenarios DIR     the scenarios to offer (default: the shipped config/scenarios)
       --runs DIR          where runs are written, RUNS/<yyyymmdd-HHMMSS>-<scenario>/ (default: runs)
       --rig FILE          the rig file a run's core uses (default: $DRIVESIM_CONFIG, else the
@@ -69,7 +81,20 @@ fs::path self_dir() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  enum { kListen = 256, kToken, kInstance, kScenarios, kRuns, kRig, kRigSet, kWeb, kVersionOpt };
+  enum {
+    kListen = 256,
+    kToken,
+    kInstance,
+    kScenarios,
+    kRuns,
+    kRig,
+    kRigSet,
+    kWeb,
+    kSource,
+    kDdsConfig,
+    kDdsDomain,
+    kVersionOpt
+  };
   static const option longopts[] = {{"listen", required_argument, nullptr, kListen},
                                     {"token", required_argument, nullptr, kToken},
                                     {"instance", required_argument, nullptr, kInstance},
@@ -78,6 +103,9 @@ int main(int argc, char** argv) {
                                     {"rig", required_argument, nullptr, kRig},
                                     {"web", required_argument, nullptr, kWeb},
                                     {"rig-set", required_argument, nullptr, kRigSet},
+                                    {"source", required_argument, nullptr, kSource},
+                                    {"dds-config", required_argument, nullptr, kDdsConfig},
+                                    {"dds-domain", required_argument, nullptr, kDdsDomain},
                                     {"quiet", no_argument, nullptr, 'q'},
                                     {"help", no_argument, nullptr, 'h'},
                                     {"version", no_argument, nullptr, kVersionOpt},
@@ -91,6 +119,8 @@ int main(int argc, char** argv) {
   bool quiet = false;
   std::string rig_set;
   bool web_given = false;
+  bool use_dds = false, dds_option = false;
+  console::DdsSourceOptions dds_opt;
   opterr = 0;
   int c;
   while ((c = getopt_long(argc, argv, ":qh", longopts, nullptr)) != -1) {
@@ -123,6 +153,23 @@ int main(int argc, char** argv) {
         if (rig_set != "full" && rig_set != "simple")
           usage_error("--rig-set: '" + rig_set + "' is not full or simple");
         break;
+      case kSource: {
+        const auto k = dds::parse_state_source_kind(optarg);
+        if (!k) usage_error(std::string("--source: '") + optarg + "' is not shm or dds");
+        use_dds = *k == dds::StateSourceKind::kDds;
+        break;
+      }
+      case kDdsConfig:
+        dds_opt.participant.config = optarg;
+        dds_option = true;
+        break;
+      case kDdsDomain: {
+        const auto d = dds::parse_dds_domain(optarg);
+        if (!d) usage_error(std::string("--dds-domain: '") + optarg + "' is not a domain id 0 … 230");
+        dds_opt.participant.domain = *d;
+        dds_option = true;
+        break;
+      }
       case 'q':
         quiet = true;
         break;
@@ -139,6 +186,7 @@ int main(int argc, char** argv) {
     }
   }
   if (optind < argc) usage_error(std::string("unexpected argument '") + argv[optind] + "'");
+  if (dds_option && !use_dds) usage_error("--dds-config and --dds-domain are for --source dds");
 
   console::ConsoleConfig cfg;
   std::error_code ec;
@@ -187,11 +235,17 @@ int main(int argc, char** argv) {
   try {
     console::OperatorMailbox mailbox(instance);
     console::ShmSource source(instance);
+    std::unique_ptr<console::DdsSource> dds_source;
+    if (use_dds) dds_source = std::make_unique<console::DdsSource>(dds_opt);
+    console::DataSource& data = dds_source ? static_cast<console::DataSource&>(*dds_source)
+                                           : static_cast<console::DataSource&>(source);
     console::ProcessRunController runner(
         {bin_dir, fs::absolute(rig_file),
          rig_set == "full" ? console::RigSet::kFull : console::RigSet::kSimple,
          fs::absolute(config_dir), fs::absolute(runs), instance, 3.0});
-    console::Console server(cfg, source, runner, mailbox);
+    console::Console server(cfg, data, source, runner, mailbox);
+    if (dds_source && !quiet)
+      std::printf("drivesim-console: data from %s\n", dds_source->describe().c_str());
     std::printf(
         "drivesim-console: listening on http://%s:%d/ (instance '%s', operator mailbox %s, %s rig "
         "set, runs in %s)\n",

@@ -227,15 +227,20 @@ nlohmann::json to_json(const PlotSample& s) {
                    {"vehicle_status", s.vehicle_status}};
   if (s.have_struts) j["strut_setpoint_m"] = s.strut_setpoint_m;
   if (s.have_measured) j["strut_measured_m"] = s.strut_measured_m;
+  if (s.have_pose) j["platform_pose"] = s.platform_pose;
   return j;
 }
 
 nlohmann::json to_json(const HistogramSnapshot& h) {
   nlohmann::json bins = nlohmann::json::array();
   for (const auto& [us, n] : h.bins) bins.push_back({us, n});
-  return {{"name", h.name},     {"count", h.count},   {"overflow", h.overflow},
-          {"min_us", h.min_us}, {"max_us", h.max_us}, {"mean_us", h.mean_us},
-          {"bins", bins}};
+  nlohmann::json j{{"name", h.name},     {"count", h.count},   {"overflow", h.overflow},
+                   {"min_us", h.min_us}, {"max_us", h.max_us}, {"mean_us", h.mean_us},
+                   {"bins", bins}};
+  if (h.p50_us) j["p50_us"] = *h.p50_us;
+  if (h.p99_us) j["p99_us"] = *h.p99_us;
+  if (h.p999_us) j["p999_us"] = *h.p999_us;
+  return j;
 }
 
 }  // namespace drivesim::console

@@ -80,10 +80,11 @@ struct Console::InputHold {
   bool refused_logged = false;
 };
 
-Console::Console(ConsoleConfig cfg, ShmSource& source, RunController& runs,
+Console::Console(ConsoleConfig cfg, DataSource& source, ShmSource& local, RunController& runs,
                  OperatorMailbox& mailbox)
     : cfg_(std::move(cfg)),
       source_(source),
+      local_(local),
       runs_(runs),
       mailbox_(mailbox),
       hold_(std::make_unique<InputHold>()) {
@@ -307,9 +308,11 @@ json Console::execute(const std::string& text, const std::string& header_token) 
 
 void Console::hold_estop_input() {
   InputHold& h = *hold_;
-  shm::CoreSegment* seg = source_.core();
+  // With the DDS source nothing else keeps the local segment attached.
+  if (static_cast<const void*>(&local_) != static_cast<const void*>(&source_)) local_.refresh_core();
+  shm::CoreSegment* seg = local_.core();
   if (!seg) return;
-  if (h.producer && h.generation != source_.core_generation()) {
+  if (h.producer && h.generation != local_.core_generation()) {
     h.producer.reset();  // the old core's segment: nothing to release there any more
     h.seg = nullptr;
   }
@@ -328,7 +331,7 @@ void Console::hold_estop_input() {
     }
     h.producer.emplace(seg->driver_input);
     h.seg = seg;
-    h.generation = source_.core_generation();
+    h.generation = local_.core_generation();
     log_event("info", "the console holds the e-stop on the driver-input ring");
   }
   shm::DriverInput in{};
@@ -345,7 +348,7 @@ void Console::release_estop_input() {
   h.refused_logged = false;
   if (!h.producer) return;
   h.producer.reset();
-  if (h.seg && h.generation == source_.core_generation())
+  if (h.seg && h.generation == local_.core_generation())
     h.seg->driver_input.release_producer(static_cast<std::int32_t>(::getpid()));
   h.seg = nullptr;
 }
@@ -371,6 +374,7 @@ void Console::publisher() {
       mailbox_.heartbeat();
       json procs = json::array();
       for (const auto& p : source_.processes()) procs.push_back(to_json(p));
+      for (const auto& e : source_.events()) log_event(e.level, e.text);
       json run;
       std::string run_state;
       {

@@ -117,7 +117,11 @@ function onPlot(s) {
   note.hidden = false;
   note.textContent = s.strut_setpoint_m
     ? `Struts 1–6 (blue, red, green, orange, purple, teal): setpoints solid${s.strut_measured_m ? ', measured by the DAQ dashed' : ''}.` +
-      ` Platform ${['HOLD', 'HOMING', 'PARKED', 'RESUMING', 'RUN', 'FAULT'][s.motion_state] ?? '?'}.`
+      ` Platform ${['HOLD', 'HOMING', 'PARKED', 'RESUMING', 'RUN', 'FAULT'][s.motion_state] ?? '?'}` +
+      (s.platform_pose
+        ? ` at x ${(s.platform_pose[0] * 1e3).toFixed(0)} y ${(s.platform_pose[1] * 1e3).toFixed(0)} z ${(s.platform_pose[2] * 1e3).toFixed(0)} mm,` +
+          ` roll ${(s.platform_pose[3] * 180 / Math.PI).toFixed(2)}° pitch ${(s.platform_pose[4] * 180 / Math.PI).toFixed(2)}° yaw ${(s.platform_pose[5] * 180 / Math.PI).toFixed(2)}°.`
+        : '.')
     : 'No strut lengths from this core: with the in-process simulated rig it publishes them only in the telemetry ' +
       'ring, which the console leaves to the recorder; a run with the DAQ link (--rig-set full) shows them.';
 }
@@ -127,6 +131,7 @@ function onHistograms(m) {
     const el = $(h.name === 'wake_latency' ? 'hist-wake-stats' : 'hist-compute-stats');
     el.textContent = h.count
       ? `${h.count.toLocaleString('en-US')} ticks · min ${h.min_us.toFixed(1)} µs · mean ${h.mean_us.toFixed(1)} µs · max ${h.max_us.toFixed(1)} µs` +
+        (h.p99_us !== undefined ? ` · p50 ${h.p50_us.toFixed(0)} · p99 ${h.p99_us.toFixed(0)} · p99.9 ${h.p999_us.toFixed(0)} µs (figures from DDS, no bins)` : '') +
         (h.overflow ? ` · ${h.overflow} ≥ 10 ms` : '')
       : 'no samples yet';
   }

@@ -47,3 +47,17 @@ foreach(t drivesim-rig-sim drivesim-daq drivesim-cab-emu drivesim-cab)
     add_dependencies(nonrt_console_browser_js ${t})
   endif()
 endforeach()
+
+# --source dds: the console beside drivesim-bridge and a live core, on the bridge's topics alone
+# (UDP on lo, loopback-noshm.xml: no iox-roudi needed).
+if(TARGET drivesim-bridge)
+  add_executable(nonrt_console_dds_test dds_process_test.cpp)
+  target_include_directories(nonrt_console_dds_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+  target_link_libraries(nonrt_console_dds_test PRIVATE drivesim_console GTest::gtest_main)
+  target_compile_definitions(nonrt_console_dds_test PRIVATE
+    DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
+    DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(nonrt_console_dds_test drivesim-console drivesim-core drivesim-bridge)
+  gtest_discover_tests(nonrt_console_dds_test TEST_PREFIX "console." DISCOVERY_TIMEOUT 30
+                       PROPERTIES RUN_SERIAL TRUE SKIP_RETURN_CODE 77 TIMEOUT 180)
+endif()

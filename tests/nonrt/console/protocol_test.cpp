@@ -190,6 +190,30 @@ TEST(ConsoleJson, SamplesStatusAndHistograms) {
   EXPECT_EQ(hj["bins"][1][1], 2);
 }
 
+// What only the DDS source has: the platform's pose, percentiles without bins.
+TEST(ConsoleJson, PoseAndPercentilesOnlyWhenTheSourceHasThem) {
+  PlotSample s;
+  EXPECT_FALSE(to_json(s).contains("platform_pose"));
+  s.have_pose = true;
+  s.platform_pose[2] = -0.05;
+  s.platform_pose[5] = 0.01;
+  const auto j = to_json(s);
+  ASSERT_EQ(j["platform_pose"].size(), 6u);
+  EXPECT_DOUBLE_EQ(j["platform_pose"][2].get<double>(), -0.05);
+  EXPECT_DOUBLE_EQ(j["platform_pose"][5].get<double>(), 0.01);
+  HistogramSnapshot h;
+  h.name = "wake_latency";
+  EXPECT_FALSE(to_json(h).contains("p99_us"));
+  h.count = 10;
+  h.p50_us = 12;
+  h.p99_us = 40;
+  h.p999_us = 95;
+  const auto hj = to_json(h);
+  EXPECT_DOUBLE_EQ(hj["p99_us"].get<double>(), 40.0);
+  EXPECT_DOUBLE_EQ(hj["p999_us"].get<double>(), 95.0);
+  EXPECT_TRUE(hj["bins"].empty());
+}
+
 TEST(ConsoleScenarios, NamesFromTheFilesAndBrokenFilesListedWithTheirError) {
   const auto list = list_scenarios(fs::path(DRIVESIM_SOURCE_DIR) / "config/scenarios");
   const ScenarioEntry* demo = find_scenario(list, "demo.toml");

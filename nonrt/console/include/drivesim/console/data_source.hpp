@@ -1,7 +1,8 @@
 #pragma once
 // Where the console's numbers come from, behind one small interface so that the shared-memory
-// source used today and a DDS source (next step, see docs/console.md) are interchangeable. A
-// source is polled by the console's publisher thread only: no method needs to be thread-safe.
+// source and the DDS source (the topics drivesim-bridge publishes; docs/console.md) are
+// interchangeable. A source is polled by the console's publisher thread only: no method needs to
+// be thread-safe.
 
 #include <cstdint>
 #include <optional>
@@ -39,6 +40,8 @@ struct PlotSample {
   double strut_measured_m[6] = {};      // strut lengths the DAQ measured [m]
   int motion_state = -1;                // supervisor state (motion::MotionState), -1 unknown
   std::uint32_t vehicle_status = 0;     // shm::kState* bits
+  bool have_pose = false;               // the platform's pose is known (DDS: MotionState)
+  double platform_pose[6] = {};         // from neutral: x, y, z [m], roll, pitch, yaw [rad]
 };
 
 // A timing histogram, reduced to its non-empty 1 µs bins.
@@ -48,6 +51,14 @@ struct HistogramSnapshot {
   std::uint64_t overflow = 0;
   double min_us = 0, max_us = 0, mean_us = 0;
   std::vector<std::pair<std::uint32_t, std::uint64_t>> bins;  // (bin [µs], count), ascending
+  // Percentiles when the source has them but not the bins (DDS: LatencyStats) [µs].
+  std::optional<double> p50_us, p99_us, p999_us;
+};
+
+// Something that happened, for the console's event log.
+struct SourceEvent {
+  std::string level;  // "info", "warn", "alarm"
+  std::string text;
 };
 
 class DataSource {
@@ -60,6 +71,8 @@ class DataSource {
   virtual std::optional<PlotSample> sample() = 0;
   // The core's timing histograms, empty when there is no core (1 Hz).
   virtual std::vector<HistogramSnapshot> histograms() = 0;
+  // What happened since the call before (10 Hz); the shm source has no event stream.
+  virtual std::vector<SourceEvent> events() { return {}; }
 };
 
 }  // namespace drivesim::console

@@ -46,8 +46,12 @@ struct ConsoleConfig {
 
 class Console {
  public:
-  // Starts serving; throws std::runtime_error when civetweb cannot listen.
-  Console(ConsoleConfig cfg, ShmSource& source, RunController& runs, OperatorMailbox& mailbox);
+  // Starts serving; throws std::runtime_error when civetweb cannot listen. `data` gives the
+  // status, plots, histograms and events (the shm or the DDS source); `local` is this machine's
+  // core segment, which the e-stop's hold of the driver-input ring needs (with the shm source
+  // the same object as `data`).
+  Console(ConsoleConfig cfg, DataSource& data, ShmSource& local, RunController& runs,
+          OperatorMailbox& mailbox);
   ~Console();
   Console(const Console&) = delete;
   Console& operator=(const Console&) = delete;
@@ -77,7 +81,8 @@ class Console {
   void release_estop_input();  // publisher thread
 
   ConsoleConfig cfg_;
-  ShmSource& source_;
+  DataSource& source_;
+  ShmSource& local_;
   RunController& runs_;
   OperatorMailbox& mailbox_;
   mg_context* ctx_ = nullptr;

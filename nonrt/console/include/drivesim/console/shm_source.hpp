@@ -40,9 +40,10 @@ class ShmSource final : public DataSource {
   shm::CoreSegment* core() noexcept;
   // Changes whenever a new core segment replaced the one before (pointers into it go stale).
   std::int64_t core_generation() const noexcept { return core_created_ns_; }
+  // Attaches to the instance's (newest) core segment; processes() does it too.
+  void refresh_core();
 
  private:
-  void refresh_core();
   // Seconds since `value` last changed for `key` (none until it has been seen to change once,
   // unless it was already non-zero: then since first seen).
   std::optional<double> age(const std::string& key, std::uint64_t value);
