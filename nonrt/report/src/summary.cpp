@@ -506,8 +506,8 @@ void read_run_json(const fs::path& p, RunInfo& r) {
   r.source = "offline batch run (drivesim offline, stepped time)";
 }
 
-void take_metadata(const recorder::Recording& rec, RunInfo& r) {
-  for (const auto& m : rec.metadata) {
+void take_metadata(const std::vector<recorder::mcap::Metadata>& metadata, RunInfo& r) {
+  for (const auto& m : metadata) {
     auto get = [&](const char* k) {
       const auto it = m.metadata.find(k);
       return it == m.metadata.end() ? std::string() : it->second;
@@ -740,7 +740,7 @@ Summary build_summary(const SummaryOptions& o) {
       fs::remove(*tmp_csv, ec);
       throw std::runtime_error(mcap_file.string() + ": " + e.what());
     }
-    take_metadata(rec, info);
+    take_metadata(rec.metadata, info);
     if (!rec.error.empty())
       recording_note = "damaged after " + std::to_string(rec.ticks) + " ticks: " + rec.error;
     else if (!rec.complete)
@@ -752,6 +752,19 @@ Summary build_summary(const SummaryOptions& o) {
                              ": no telemetry.csv and no recording.mcap: nothing to summarise");
   } else {
     S.telemetry_source = csv.string();
+    // A live run recorded both ways: what ran (participant, notes, start time, scenario) is in
+    // the recording's metadata. Only the container is walked (no message is decoded).
+    if (fs::exists(mcap_file)) {
+      try {
+        recorder::mcap::Reader r(mcap_file);
+        recorder::mcap::Reader::Progress progress;
+        const std::string err = r.read([](const recorder::mcap::MessageView&) {}, progress);
+        take_metadata(r.metadata(), info);
+        if (!err.empty()) recording_note = "recording.mcap damaged: " + err;
+      } catch (const std::exception& e) {
+        recording_note = std::string("recording.mcap not read: ") + e.what();
+      }
+    }
   }
   Telemetry T;
   try {

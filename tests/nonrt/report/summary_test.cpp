@@ -228,6 +228,8 @@ TEST_F(OfflineRun, FiguresMatchTheCsvAndSectionsArePresentOrNoted) {
   // The page: what ran and the result, every telemetry section; the rest noted, not invented.
   EXPECT_NE(s.html.find("ISO 3888-1 double lane change"), std::string::npos);
   EXPECT_NE(s.html.find("class=\"result ok\""), std::string::npos);
+  // The recording beside the CSV gives what ran (its metadata; the data comes from the CSV).
+  EXPECT_NE(s.html.find("recording completed"), std::string::npos);
   EXPECT_NE(s.html.find("Completed"), std::string::npos);
   for (const char* id :
        {"figures", "path", "vehicle", "cueing", "pose", "struts", "supervisor", "files"})
