@@ -6,7 +6,8 @@ target_link_libraries(nonrt_report_test PRIVATE drivesim_report drivesim_latency
                       GTest::gtest_main)
 target_compile_definitions(nonrt_report_test PRIVATE
   DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
-  DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+  DRIVESIM_TEST_OUTPUT_DIR="${CMAKE_BINARY_DIR}/test-output/report")
 add_dependencies(nonrt_report_test drivesim)
 gtest_discover_tests(nonrt_report_test DISCOVERY_TIMEOUT 30 PROPERTIES SKIP_RETURN_CODE 77)
 

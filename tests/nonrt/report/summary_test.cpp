@@ -489,6 +489,52 @@ TEST(Envelope, KeepsEveryPeakInBoundedPoints) {
   EXPECT_EQ(x.size(), 100u);
 }
 
+// ---- a look at the pages
+
+// The offline run's page and the take-over page rendered by Debian's Chromium into
+// BUILD/test-output/report/ (HTML and PNG, printed) for a person to look at; checked here only in
+// that the browser renders them at the asked size.
+TEST_F(OfflineRun, RenderedByChromiumForALook) {
+  if (run("command -v chromium >/dev/null") != 0) {
+    std::cout << "chromium is not installed (apt-get install chromium): nothing rendered\n";
+    std::exit(77);
+  }
+  const fs::path out = DRIVESIM_TEST_OUTPUT_DIR;
+  fs::create_directories(out);
+  const fs::path synth = out / "takeover";
+  fs::remove_all(synth);
+  fs::create_directories(synth);
+  write_takeover_run(synth);
+  SummaryOptions o = opts(dir_);
+  o.out = out / "offline-summary.html";  // links into the run folder from there
+  std::ofstream(*o.out) << build_summary(o).html;
+  std::ofstream(synth / "summary.html") << build_summary(opts(synth)).html;
+  const std::pair<fs::path, fs::path> pages[] = {
+      {out / "offline-summary.html", out / "offline-summary.png"},
+      {synth / "summary.html", out / "takeover-summary.png"}};
+  for (const auto& [page, png] : pages) {
+    const fs::path profile = fresh_dir("chromium-profile");
+    std::string log;
+    const int st =
+        run("timeout 120 chromium --headless --no-sandbox --disable-gpu "
+            "--disable-background-networking --no-first-run --hide-scrollbars "
+            "--user-data-dir=" +
+                profile.string() + " --window-size=1200,3000 " + "--screenshot=" + png.string() +
+                " file://" + page.string(),
+            &log);
+    fs::remove_all(profile);
+    ASSERT_EQ(st, 0) << log;
+    std::ifstream in(png, std::ios::binary);
+    unsigned char h[24] = {};
+    in.read(reinterpret_cast<char*>(h), sizeof h);
+    ASSERT_EQ(std::string(reinterpret_cast<char*>(h) + 1, 3), "PNG");
+    const unsigned width = (unsigned{h[16]} << 24) | (unsigned{h[17]} << 16) |
+                           (unsigned{h[18]} << 8) | unsigned{h[19]};
+    EXPECT_EQ(width, 1200u);
+    std::cout << "[ look ] " << page.string() << " -> " << png.string() << "\n";
+  }
+}
+
 // ---- bad input
 // ------------------------------------------------------------------------------------
 
