@@ -876,10 +876,10 @@ Summary build_summary(const SummaryOptions& o) {
                      std::to_string(hist->series[0].count) + " ticks";
   } else if (T.wake_nonzero && !T.wake_us.empty()) {
     std::vector<float> w = T.wake_us;
+    // The value of rank ⌈q·N⌉ (1-based); the 1e-9 keeps 0.99·5000 from rounding up a rank.
     auto q = [&](double f) {
-      const std::size_t k = std::min(
-          w.size() - 1,
-          static_cast<std::size_t>(std::ceil(f * static_cast<double>(w.size()))) - (f > 0 ? 1 : 0));
+      const double rank = std::max(1.0, std::ceil(f * static_cast<double>(w.size()) - 1e-9));
+      const std::size_t k = std::min(w.size() - 1, static_cast<std::size_t>(rank) - 1);
       std::nth_element(w.begin(), w.begin() + static_cast<long>(k), w.end());
       return static_cast<double>(w[k]);
     };

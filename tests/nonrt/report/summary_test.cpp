@@ -422,6 +422,22 @@ TEST(SyntheticRun, TakeoverHomingTraceLatencyFramesAndSound) {
   EXPECT_NE(s.html.find("steering_torque_nm"), std::string::npos) << "noted in the vehicle section";
   EXPECT_EQ(F.count("cueing_rmse_y_mps2"), 0u) << "no cueing figure invented";
   expect_well_formed(s, d);
+  // Without the histogram the latency comes from the telemetry's wake_latency_us (order
+  // statistics: the value of rank ⌈q·N⌉), re-plotted over time.
+  {
+    const fs::path hist = d / "latency.hist";
+    fs::rename(hist, d / "latency.hist.away");
+    std::vector<double> w;
+    for (int k = 1; k <= 5000; ++k) w.push_back(30 + k % 17);
+    std::sort(w.begin(), w.end());
+    const Summary nh = build_summary(opts(d));
+    EXPECT_DOUBLE_EQ(nh.figures.at("latency_p50_us"), w[2500 - 1]);
+    EXPECT_DOUBLE_EQ(nh.figures.at("latency_p99_us"), w[4950 - 1]);
+    EXPECT_DOUBLE_EQ(nh.figures.at("latency_max_us"), w.back());
+    EXPECT_TRUE(has_section(nh, "latency"));
+    EXPECT_NE(nh.html.find("from the telemetry's wake_latency_us"), std::string::npos);
+    fs::rename(d / "latency.hist.away", hist);
+  }
   // A page written elsewhere links back into the folder.
   SummaryOptions o = opts(d);
   o.out = d.parent_path() / ("elsewhere-" + std::to_string(getpid()) + ".html");
