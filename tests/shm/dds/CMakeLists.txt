@@ -12,6 +12,14 @@ target_link_libraries(dds_idl_test PRIVATE drivesim_bridge drivesim_dds iceoryx_
 target_compile_definitions(dds_idl_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 gtest_discover_tests(dds_idl_test TEST_PREFIX "dds." DISCOVERY_TIMEOUT 30)
 
+# drivesim_state_source (the peers' vehicle state over shm or DDS) in one process: UDP on lo.
+add_executable(dds_state_source_test state_source_test.cpp)
+target_link_libraries(dds_state_source_test PRIVATE drivesim_state_source drivesim_bridge
+                      GTest::gtest_main)
+target_compile_definitions(dds_state_source_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
+gtest_discover_tests(dds_state_source_test TEST_PREFIX "dds." DISCOVERY_TIMEOUT 30
+                     PROPERTIES RUN_SERIAL TRUE)
+
 # drivesim-core, drivesim-bridge and its --echo subscribers as processes (wall-clock time,
 # sockets, namespaces, iox-roudi: run alone). Skipped (77) with a message where a test cannot
 # run: no iox-roudi for shared memory, no permission for network namespaces.
