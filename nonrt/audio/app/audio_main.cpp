@@ -241,7 +241,8 @@ int main(int argc, char** argv) {
         break;
       case kDdsDomain: {
         const auto d = dds::parse_dds_domain(optarg);
-        if (!d) usage_error(std::string("--dds-domain: '") + optarg + "' is not a domain id 0 … 230");
+        if (!d)
+          usage_error(std::string("--dds-domain: '") + optarg + "' is not a domain id 0 … 230");
         source.dds_domain = *d;
         source_given = true;
         break;
@@ -296,7 +297,9 @@ int main(int argc, char** argv) {
       case kEnvironment:
         environment = number("--environment", optarg, 0, 1);
         break;
-      case kScenario: scenario_file = optarg; break;
+      case kScenario:
+        scenario_file = optarg;
+        break;
       case 'q':
         quiet = true;
         break;
@@ -318,16 +321,17 @@ int main(int argc, char** argv) {
                      : "give --telemetry FILE.csv (a recorded run) or --live (a running core)");
   }
   if (!live && (instance || wait_s || duration_s || source_given)) {
-    usage_error(std::string(instance       ? "--instance"
-                            : wait_s       ? "--wait"
-                            : duration_s   ? "--duration"
-                                           : "--source/--dds-config/--dds-domain") +
+    usage_error(std::string(instance     ? "--instance"
+                            : wait_s     ? "--wait"
+                            : duration_s ? "--duration"
+                                         : "--source/--dds-config/--dds-domain") +
                 " is for --live");
   }
   if (!out && !alsa_device) usage_error("nothing to do: give --out FILE.wav and/or --alsa DEVICE");
 
   // ---- configure (may allocate, may fail with exit 2) ------------------------------------
-  const fs::path cfg_path = config_file ? *config_file : config::find_shipped_file("config/audio/sedan.toml");
+  const fs::path cfg_path =
+      config_file ? *config_file : config::find_shipped_file("config/audio/sedan.toml");
   audio::AudioModel model;
   audio::Telemetry run;
   try {
@@ -336,7 +340,8 @@ int main(int argc, char** argv) {
     // The scenario's environment sound, unless --environment says otherwise.
     if (!scenario_file.empty()) {
       const driver::Scenario sc = driver::load_scenario(scenario_file);
-      if (!environment && sc.environment.ambience_level) environment = *sc.environment.ambience_level;
+      if (!environment && sc.environment.ambience_level)
+        environment = *sc.environment.ambience_level;
     }
   } catch (const std::exception& e) {
     std::cerr << "drivesim-audio: " << e.what() << "\n";
@@ -392,9 +397,8 @@ int main(int argc, char** argv) {
       if (auto* shm_src = dynamic_cast<dds::ShmStateSource*>(src.get()))
         std::cerr << ", instance '" << inst << "', core pid "
                   << shm_src->segment().as<shm::CoreSegment>().header.writer_pid;
-      std::cerr << ", paced by "
-                << (alsa_sink ? "the ALSA device" : "CLOCK_MONOTONIC") << ", block " << block_ms
-                << " ms\n";
+      std::cerr << ", paced by " << (alsa_sink ? "the ALSA device" : "CLOCK_MONOTONIC")
+                << ", block " << block_ms << " ms\n";
     } else {
       std::cerr << "drivesim-audio: run " << run.file.string() << ": " << run.rows.size()
                 << " rows, " << run.duration_s() << " s\n";
@@ -456,8 +460,9 @@ int main(int argc, char** argv) {
     print_summary(ls.audio, the_seed, true);
     std::printf("live          %s '%s', ended: %s, %.3f s wall clock\n",
                 source.kind == dds::StateSourceKind::kDds ? "dds domain" : "instance",
-                source.kind == dds::StateSourceKind::kDds ? std::to_string(source.dds_domain).c_str()
-                                                          : inst.c_str(),
+                source.kind == dds::StateSourceKind::kDds
+                    ? std::to_string(source.dds_domain).c_str()
+                    : inst.c_str(),
                 audio::live_end_name(ls.end), ls.wall_s);
     std::printf(
         "core ticks    %llu .. %llu; %llu blocks, %llu with a new state, %llu busy reads,"

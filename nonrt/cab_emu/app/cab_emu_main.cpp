@@ -23,9 +23,9 @@
 #include "drivesim/cab_emu/round_trip.hpp"
 #include "drivesim/config/reader.hpp"
 #include "drivesim/config/rig.hpp"
+#include "drivesim/dds/state_source.hpp"
 #include "drivesim/driver/scenario.hpp"
 #include "drivesim/driver/virtual_driver.hpp"
-#include "drivesim/dds/state_source.hpp"
 #include "drivesim/nonrt/core_attach.hpp"
 #include "drivesim/rt/clock.hpp"
 #include "drivesim/serial/cab_link.hpp"
@@ -211,7 +211,8 @@ int main(int argc, char** argv) {
         break;
       case kDdsDomain: {
         const auto d = dds::parse_dds_domain(optarg);
-        if (!d) usage_error(std::string("--dds-domain: '") + optarg + "' is not a domain id 0 … 230");
+        if (!d)
+          usage_error(std::string("--dds-domain: '") + optarg + "' is not a domain id 0 … 230");
         source.dds_domain = *d;
         dds_option = true;
         break;
@@ -307,9 +308,10 @@ int main(int argc, char** argv) {
       std::cerr << "drivesim-cab-emu: " << e.what() << "\n";
       return 1;
     }
-    if (!quiet) std::cerr << "drivesim-cab-emu: vehicle state from " << state_src->describe() << "\n";
+    if (!quiet)
+      std::cerr << "drivesim-cab-emu: vehicle state from " << state_src->describe() << "\n";
   }
-  dds::StateSample state;  // the newest read; kept while a read is busy
+  dds::StateSample state;         // the newest read; kept while a read is busy
   std::uint64_t state_reads = 0;  // reads that gave a state
 
   // The port: a new pty (the default), or a given one.
@@ -468,9 +470,9 @@ int main(int argc, char** argv) {
               << link.rx_counters().framing_errors + link.rx_counters().crc_errors
               << " bad frame(s)\n";
   if (!quiet && state_src)
-    std::cerr << "drivesim-cab-emu: vehicle state: " << state_reads << " reads with a state, newest tick "
-              << state.state.tick << ", its age at the end " << 1e3 * (dds::monotonic_now_s() - state.stamp_s)
-              << " ms\n";
+    std::cerr << "drivesim-cab-emu: vehicle state: " << state_reads
+              << " reads with a state, newest tick " << state.state.tick << ", its age at the end "
+              << 1e3 * (dds::monotonic_now_s() - state.stamp_s) << " ms\n";
   if (!quiet && garbage_bursts > 0)
     std::cerr << "drivesim-cab-emu: " << garbage_bursts << " garbage burst(s) injected\n";
   if (!quiet && fw.host().torque_frames > 0)

@@ -15,11 +15,11 @@
 #include <string>
 
 #include "drivesim/config/rig.hpp"
+#include "drivesim/console/dds_source.hpp"
 #include "drivesim/console/operator_mailbox.hpp"
 #include "drivesim/console/protocol.hpp"
 #include "drivesim/console/run_controller.hpp"
 #include "drivesim/console/server.hpp"
-#include "drivesim/console/dds_source.hpp"
 #include "drivesim/console/shm_source.hpp"
 #include "drivesim/dds/state_source.hpp"
 #include "drivesim/version.hpp"
@@ -165,7 +165,8 @@ int main(int argc, char** argv) {
         break;
       case kDdsDomain: {
         const auto d = dds::parse_dds_domain(optarg);
-        if (!d) usage_error(std::string("--dds-domain: '") + optarg + "' is not a domain id 0 … 230");
+        if (!d)
+          usage_error(std::string("--dds-domain: '") + optarg + "' is not a domain id 0 … 230");
         dds_opt.participant.domain = *d;
         dds_option = true;
         break;

@@ -29,9 +29,7 @@ std::size_t take_newest(dds::Reader<T>& r, std::optional<T>& newest) {
   return n;
 }
 
-std::string bounded(const char* s, std::size_t cap) {
-  return std::string(s, strnlen(s, cap));
-}
+std::string bounded(const char* s, std::size_t cap) { return std::string(s, strnlen(s, cap)); }
 
 }  // namespace
 
@@ -156,11 +154,10 @@ std::vector<ProcessStatus> DdsSource::processes() {
     bridge.counters = {{"vehicle_samples", static_cast<double>(vs_samples_)},
                        {"motion_samples", static_cast<double>(ms_samples_)},
                        {"events", static_cast<double>(events_seen_)},
-                       {"writers_matched", static_cast<double>(status_.matched_writers() +
-                                                               vehicle_.matched_writers() +
-                                                               motion_.matched_writers() +
-                                                               latency_.matched_writers() +
-                                                               events_.matched_writers())}};
+                       {"writers_matched",
+                        static_cast<double>(status_.matched_writers() + vehicle_.matched_writers() +
+                                            motion_.matched_writers() + latency_.matched_writers() +
+                                            events_.matched_writers())}};
     if (rig_) {
       bridge.counters.emplace_back("bridge_gaps", static_cast<double>(rig_->bridge_gaps));
       bridge.counters.emplace_back("bridge_lost", static_cast<double>(rig_->bridge_lost));

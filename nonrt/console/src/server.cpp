@@ -309,7 +309,8 @@ json Console::execute(const std::string& text, const std::string& header_token) 
 void Console::hold_estop_input() {
   InputHold& h = *hold_;
   // With the DDS source nothing else keeps the local segment attached.
-  if (static_cast<const void*>(&local_) != static_cast<const void*>(&source_)) local_.refresh_core();
+  if (static_cast<const void*>(&local_) != static_cast<const void*>(&source_))
+    local_.refresh_core();
   shm::CoreSegment* seg = local_.core();
   if (!seg) return;
   if (h.producer && h.generation != local_.core_generation()) {

@@ -305,7 +305,8 @@ int main(int argc, char** argv) {
         break;
       case kDdsDomain: {
         const auto d = dds::parse_dds_domain(optarg);
-        if (!d) return bad(std::string("--dds-domain wants a domain id 0 … 230, not '") + optarg + "'");
+        if (!d)
+          return bad(std::string("--dds-domain wants a domain id 0 … 230, not '") + optarg + "'");
         source.dds_domain = *d;
         break;
       }
@@ -502,9 +503,11 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "drivesim-visual: %s\n", e.what());
     return 1;
   }
-  if (!quiet) std::fprintf(stderr, "drivesim-visual: vehicle state from %s\n", src->describe().c_str());
+  if (!quiet)
+    std::fprintf(stderr, "drivesim-visual: vehicle state from %s\n", src->describe().c_str());
   visual::LiveOptions lo;
-  if (source.kind == dds::StateSourceKind::kDds) lo.first_state_wait_s = wait_s;  // no segment to wait for
+  if (source.kind == dds::StateSourceKind::kDds)
+    lo.first_state_wait_s = wait_s;  // no segment to wait for
   lo.fps = fps;
   lo.duration_s = duration_s;
   lo.predict = predict_on;

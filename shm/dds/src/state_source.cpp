@@ -116,8 +116,8 @@ bool DdsStateSource::alive() {
 }
 
 std::string DdsStateSource::describe() const {
-  return "DDS topic drivesim_VehicleState, domain " + std::to_string(participant_.domain()) +
-         ", " + participant_.config().file.string() +
+  return "DDS topic drivesim_VehicleState, domain " + std::to_string(participant_.domain()) + ", " +
+         participant_.config().file.string() +
          (participant_.config().shared_memory ? " (shared memory through iox-roudi)" : " (UDP)");
 }
 
@@ -125,6 +125,17 @@ std::optional<StateSourceKind> parse_state_source_kind(const std::string& s) noe
   if (s == "shm") return StateSourceKind::kShm;
   if (s == "dds") return StateSourceKind::kDds;
   return std::nullopt;
+}
+
+std::optional<std::uint32_t> parse_dds_domain(const std::string& s) noexcept {
+  if (s.empty() || s.size() > 3) return std::nullopt;
+  std::uint32_t v = 0;
+  for (const char ch : s) {
+    if (ch < '0' || ch > '9') return std::nullopt;
+    v = v * 10 + static_cast<std::uint32_t>(ch - '0');
+  }
+  if (v > 230) return std::nullopt;
+  return v;
 }
 
 std::unique_ptr<VehicleStateSource> make_state_source(const StateSourceChoice& c, bool verbose) {

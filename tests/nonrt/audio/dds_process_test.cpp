@@ -40,8 +40,9 @@ TEST(AudioDdsProcess, RendersAWavFromTheVehicleStateTopic) {
   EXPECT_NE(run.peer_out.find("ended: the core stopped"), std::string::npos) << all;
   EXPECT_EQ(run.peer_out.find("no engine sound"), std::string::npos) << all;
   std::smatch m;
-  ASSERT_TRUE(std::regex_search(run.peer_out, m,
-                                std::regex(R"(core ticks    (\d+) \.\. (\d+); (\d+) blocks, (\d+) with a new state)")))
+  ASSERT_TRUE(std::regex_search(
+      run.peer_out, m,
+      std::regex(R"(core ticks    (\d+) \.\. (\d+); (\d+) blocks, (\d+) with a new state)")))
       << all;
   const auto first = std::stoull(m[1]), last = std::stoull(m[2]), fresh = std::stoull(m[4]);
   EXPECT_GT(last, first + 1000) << all;  // the core ran 4 s at 1 kHz: thousands of ticks seen

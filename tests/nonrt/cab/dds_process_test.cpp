@@ -57,8 +57,9 @@ TEST(CabDdsProcess, VirtualDriverDrivesFromTheVehicleStateTopic) {
   DdsChainExtras x;
   x.core_args = "--scenario " + sc;
   // The host side once the core's segment and the emulator's pty exist; the recorder's tap.
-  x.after_core = "w=0; while { [ ! -e /dev/shm/drivesim." + chain.instance() + ".core ] || [ ! -e " +
-                 d + "/cab.pty ]; } && [ $w -lt 200 ]; do sleep 0.05; w=$((w+1)); done\n" + kBin +
+  x.after_core = "w=0; while { [ ! -e /dev/shm/drivesim." + chain.instance() +
+                 ".core ] || [ ! -e " + d +
+                 "/cab.pty ]; } && [ $w -lt 200 ]; do sleep 0.05; w=$((w+1)); done\n" + kBin +
                  "/drivesim-cab -q --instance " + chain.instance() + " --port " + d +
                  "/cab.pty --backend termios " + kCab + " > cab.log 2>&1 & H=$!\n" + kBin +
                  "/drivesim record -q --instance " + chain.instance() + " --csv " + d +
@@ -66,9 +67,8 @@ TEST(CabDdsProcess, VirtualDriverDrivesFromTheVehicleStateTopic) {
   x.at_end = "wait $H; echo cab=$?; wait $R; echo rec=$?";
   // Two readers (VehicleState, RigStatus).
   const DdsChainRun run = chain.run(emu, 2, 5, "", "", x);
-  const std::string all =
-      run.all() + "\n--- cab:\n" + slurp(chain.dir() / "cab.log") + "\n--- rec:\n" +
-      slurp(chain.dir() / "rec.log");
+  const std::string all = run.all() + "\n--- cab:\n" + slurp(chain.dir() / "cab.log") +
+                          "\n--- rec:\n" + slurp(chain.dir() / "rec.log");
   ASSERT_EQ(run.status("core"), 0) << all;
   ASSERT_EQ(run.status("bridge"), 0) << all;
   ASSERT_EQ(run.status("peer"), 0) << all;
@@ -80,8 +80,8 @@ TEST(CabDdsProcess, VirtualDriverDrivesFromTheVehicleStateTopic) {
   EXPECT_NE(run.peer_err.find("the core stopped; exiting"), std::string::npos) << all;
   // The virtual driver saw the core's state through the topic, thousands of ticks of it.
   std::smatch m;
-  ASSERT_TRUE(std::regex_search(run.peer_err, m,
-                                std::regex(R"(vehicle state: (\d+) reads with a state, newest tick (\d+))")))
+  ASSERT_TRUE(std::regex_search(
+      run.peer_err, m, std::regex(R"(vehicle state: (\d+) reads with a state, newest tick (\d+))")))
       << all;
   const auto reads = std::stoull(m[1]), newest = std::stoull(m[2]);
   EXPECT_GT(reads, 1000u) << all;
@@ -96,9 +96,10 @@ TEST(CabDdsProcess, VirtualDriverDrivesFromTheVehicleStateTopic) {
   // then ease off by seeing the speed rise, which it sees through the topic alone.
   EXPECT_GT(pressed, throttle.size() / 4) << all;
   EXPECT_GT(speed.back(), 3.0) << all;
-  std::printf("[ figures ] %zu ticks recorded, throttle pressed in %zu, final speed %.2f m/s; "
-              "%llu state reads, newest tick %llu\n",
-              speed.size(), pressed, speed.back(), reads, newest);
+  std::printf(
+      "[ figures ] %zu ticks recorded, throttle pressed in %zu, final speed %.2f m/s; "
+      "%llu state reads, newest tick %llu\n",
+      speed.size(), pressed, speed.back(), reads, newest);
 }
 
 }  // namespace

@@ -128,8 +128,8 @@ Seen tally(WsLog& log) {
     if (type == "histograms") {
       ++s.hists;
       for (const auto& h : m["histograms"])
-        s.percentiles += h["name"] == "wake_latency" && h.contains("p99_us") &&
-                         h["count"].get<double>() > 0;
+        s.percentiles +=
+            h["name"] == "wake_latency" && h.contains("p99_us") && h["count"].get<double>() > 0;
     }
     if (type != "status") continue;
     ++s.statuses;
@@ -189,8 +189,7 @@ TEST(ConsoleDdsProcess, WebSocketShowsTheCoreAliveThroughTheBridgesTopics) {
     for (int i = 0; i < 200; ++i) {
       sleep_ms(100);
       s = tally(log);
-      if (s.alive >= 2 && s.last > s.first && s.poses > 0 && s.percentiles > 0 &&
-          s.core_events > 0)
+      if (s.alive >= 2 && s.last > s.first && s.poses > 0 && s.percentiles > 0 && s.core_events > 0)
         break;
     }
     const int core_rc = core.stop();
@@ -222,7 +221,8 @@ TEST(ConsoleDdsProcess, WebSocketShowsTheCoreAliveThroughTheBridgesTopics) {
   EXPECT_GT(s.stopped, 0u) << logs;
   EXPECT_GT(s.stop_events, 0u) << logs;
   fs::remove("/dev/shm/drivesim." + instance + ".core");
-  for (const char* x : {".core", ".operator"}) fs::remove("/dev/shm/drivesim." + instance + "x" + x);
+  for (const char* x : {".core", ".operator"})
+    fs::remove("/dev/shm/drivesim." + instance + "x" + x);
   fs::remove_all(dir);
 }
 

@@ -76,16 +76,18 @@ void expect_followed_the_car(const DdsChainRun& run, const fs::path& frames) {
   EXPECT_GT(p.back().tick, p.front().tick) << all;
   EXPECT_GT(p.back().x_m - p.front().x_m, 0.5) << all;
   // The age of a state from the topic: from the bridge's write time, on this host's clock.
-  ASSERT_TRUE(std::regex_search(run.peer_out, m,
-                                std::regex(R"(state age at display \[ms\]: n \d+  min (-?[0-9.]+)  avg (-?[0-9.]+))")))
+  ASSERT_TRUE(std::regex_search(
+      run.peer_out, m,
+      std::regex(R"(state age at display \[ms\]: n \d+  min (-?[0-9.]+)  avg (-?[0-9.]+))")))
       << all;
   const double min_ms = std::stod(m[1]), avg_ms = std::stod(m[2]);
   EXPECT_GE(min_ms, 0.0) << all;
   EXPECT_LT(avg_ms, 10000.0) << all;
-  std::printf("[ figures ] %llu frames; car x %.1f → %.1f m over ticks %llu → %llu; state age at "
-              "display min %.1f avg %.1f ms\n%s",
-              frames_drawn, p.front().x_m, p.back().x_m, p.front().tick, p.back().tick, min_ms,
-              avg_ms, run.peer_out.c_str());
+  std::printf(
+      "[ figures ] %llu frames; car x %.1f → %.1f m over ticks %llu → %llu; state age at "
+      "display min %.1f avg %.1f ms\n%s",
+      frames_drawn, p.front().x_m, p.back().x_m, p.front().tick, p.back().tick, min_ms, avg_ms,
+      run.peer_out.c_str());
 }
 
 std::string visual_cmd(const std::string& prefix, const std::string& dds_options,
@@ -110,8 +112,8 @@ TEST(VisualDdsProcess, RendersFromASecondNetworkNamespace) {
   VethNamespace ns(kSrc, chain.dir());
   const fs::path frames = chain.dir() / "frames";
   const DdsChainRun run =
-      chain.run(visual_cmd(ns.exec_prefix(), chain.peer_dds_options(ns.ns_config()), frames), 2,
-                6, kScenario, ns.root_config());
+      chain.run(visual_cmd(ns.exec_prefix(), chain.peer_dds_options(ns.ns_config()), frames), 2, 6,
+                kScenario, ns.root_config());
   expect_followed_the_car(run, frames);
   EXPECT_NE(run.peer_err.find(ns.ns_config()), std::string::npos) << run.all();
 }

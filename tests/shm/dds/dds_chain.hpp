@@ -29,12 +29,12 @@ namespace drivesim::test {
 }
 
 struct DdsChainRun {
-  Result r;                // the script's own lines: core=N bridge=N peer=N
-  std::string peer_out;    // the peer's stdout
-  std::string peer_err;    // the peer's stderr
-  std::string bridge;      // the bridge's log
-  std::string core;        // the core's log
-  std::string driver;      // the driver's log ("" without one)
+  Result r;                  // the script's own lines: core=N bridge=N peer=N
+  std::string peer_out;      // the peer's stdout
+  std::string peer_err;      // the peer's stderr
+  std::string bridge;        // the bridge's log
+  std::string core;          // the core's log
+  std::string driver;        // the driver's log ("" without one)
   std::string all() const {  // everything, for failure messages
     return r.out + "\n--- peer stdout:\n" + peer_out + "\n--- peer stderr:\n" + peer_err +
            "\n--- bridge:\n" + bridge + "\n--- core:\n" + core + "\n--- driver:\n" + driver;
@@ -95,8 +95,9 @@ class DdsChain {
     cmd += bin_ + "/drivesim-bridge --instance " + instance_ + " --dds-config " + bcfg + dom +
            " --wait 30 --wait-subscribers " + std::to_string(subscribers) +
            " > bridge.log 2>&1 & B=$!\n";
-    cmd += "w=0; while ! grep -q 'subscribers matched' bridge.log 2>/dev/null && [ $w -lt 300 ]; "
-           "do sleep 0.1; w=$((w+1)); done\n";
+    cmd +=
+        "w=0; while ! grep -q 'subscribers matched' bridge.log 2>/dev/null && [ $w -lt 300 ]; "
+        "do sleep 0.1; w=$((w+1)); done\n";
     cmd += bin_ + "/drivesim-core --config " + src_ + "/config/rig.toml --instance " + instance_ +
            " --duration " + std::to_string(seconds) + " " + extras.core_args +
            " > core.log 2>&1 & C=$!\n";
@@ -144,13 +145,12 @@ class VethNamespace {
     const std::string net = "10.202." + std::to_string(::getpid() % 250) + ".";
     root_addr_ = net + "1";
     ns_addr_ = net + "2";
-    std::ofstream(dir / "veth.sh") << "set -e\nip link add " + v0_ + " type veth peer name " + v1_ +
-                                          "\nip link set " + v1_ + " netns " + ns_ +
-                                          "\nip addr add " + root_addr_ + "/24 dev " + v0_ +
-                                          "\nip link set " + v0_ + " up\nip -n " + ns_ +
-                                          " addr add " + ns_addr_ + "/24 dev " + v1_ +
-                                          "\nip -n " + ns_ + " link set " + v1_ + " up\nip -n " +
-                                          ns_ + " link set lo up\n";
+    std::ofstream(dir / "veth.sh")
+        << "set -e\nip link add " + v0_ + " type veth peer name " + v1_ + "\nip link set " + v1_ +
+               " netns " + ns_ + "\nip addr add " + root_addr_ + "/24 dev " + v0_ +
+               "\nip link set " + v0_ + " up\nip -n " + ns_ + " addr add " + ns_addr_ + "/24 dev " +
+               v1_ + "\nip -n " + ns_ + " link set " + v1_ + " up\nip -n " + ns_ +
+               " link set lo up\n";
     const Result setup = sh("sh " + (dir / "veth.sh").string(), 20);
     if (setup.status != 0) {
       cleanup();

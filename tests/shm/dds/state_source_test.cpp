@@ -4,6 +4,8 @@
 // stamp on CLOCK_MONOTONIC, and when the source counts as alive. No timing is asserted beyond
 // "within the timeout" bounds that are seconds wide.
 
+#include "drivesim/dds/state_source.hpp"
+
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -13,7 +15,6 @@
 #include <thread>
 
 #include "drivesim/bridge/bridge.hpp"
-#include "drivesim/dds/state_source.hpp"
 
 namespace {
 
@@ -146,7 +147,8 @@ TEST(StateSource, DdsSourceGivesTheNewestSampleAndItsLiveness) {
   ASSERT_TRUE(eventually([&] { return src.matched_writers() > 0; }, 30));
   step();
 
-  ASSERT_TRUE(eventually([&] { return src.latest(ss) == shm::ReadStatus::kOk && ss.state.tick == 5; }, 30))
+  ASSERT_TRUE(
+      eventually([&] { return src.latest(ss) == shm::ReadStatus::kOk && ss.state.tick == 5; }, 30))
       << "newest tick " << ss.state.tick;
   EXPECT_DOUBLE_EQ(ss.state.x_m, 5.0);
   const double age = dds::monotonic_now_s() - ss.stamp_s;
@@ -159,7 +161,8 @@ TEST(StateSource, DdsSourceGivesTheNewestSampleAndItsLiveness) {
   EXPECT_EQ(ss.state.tick, 5u);
   // A fresh sample: alive again.
   step();
-  ASSERT_TRUE(eventually([&] { return src.latest(ss) == shm::ReadStatus::kOk && ss.state.tick == 6; }));
+  ASSERT_TRUE(
+      eventually([&] { return src.latest(ss) == shm::ReadStatus::kOk && ss.state.tick == 6; }));
   // (alive unless this thread was held off for the whole timeout since tick 6 arrived)
   // The bridge says the core stopped: not alive at once, whatever the samples' age.
   step();

@@ -108,6 +108,8 @@ class DdsStateSource final : public VehicleStateSource {
 enum class StateSourceKind { kShm, kDds };
 // "shm" / "dds"; none for anything else.
 std::optional<StateSourceKind> parse_state_source_kind(const std::string& s) noexcept;
+// A DDS domain id 0 … 230 (the default port mapping's range); none for anything else.
+std::optional<std::uint32_t> parse_dds_domain(const std::string& s) noexcept;
 
 // The peers' common command-line choice (--source, --instance, --wait, --dds-config,
 // --dds-domain) made into a source. Throws shm::SegmentError or DdsError with the reason.
