@@ -7,7 +7,8 @@ target_link_libraries(drivesim_daq_bridge PUBLIC drivesim_protocol drivesim_shm 
 
 add_executable(drivesim-daq app/daq_main.cpp)
 target_link_libraries(drivesim-daq PRIVATE drivesim_daq_bridge drivesim_can drivesim_nonrt_common
-                      drivesim_motion_system drivesim_config drivesim_rt drivesim_version)
+                      drivesim_motion_system drivesim_config drivesim_rt drivesim_notify
+                      drivesim_version)
 
 include(GNUInstallDirs)
 install(TARGETS drivesim-daq RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

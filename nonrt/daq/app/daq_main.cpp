@@ -28,9 +28,11 @@
 #include "drivesim/daq/bridge.hpp"
 #include "drivesim/daq/status_segment.hpp"
 #include "drivesim/daq/takeover.hpp"
+#include "drivesim/launch/notify.hpp"
 #include "drivesim/motion/motion_chain.hpp"
 #include "drivesim/nonrt/core_attach.hpp"
 #include "drivesim/rt/clock.hpp"
+#include "drivesim/shm/operator_link.hpp"
 #include "drivesim/version.hpp"
 
 namespace {
@@ -59,7 +61,10 @@ simulated bus to drivesim-rig-sim), and every 1 ms (absolute CLOCK_MONOTONIC sle
     own position loop on the feedback (motion::DaqFailsafe), parks at neutral and holds there
     until the operator's --resume, carried out once the core ticks again with its setpoints
     near the parked lengths and its valve commands near the bridge's (no jolt); a core that
-    stopped: the bridge parks, then exits;
+    stopped: the bridge parks, then exits (with --stay it holds the park and waits for the
+    next core, which it hands the platform back to on the operator's resume);
+  * follows the console's operator mailbox (/drivesim.<instance>.operator) when a console runs:
+    its RESUME is the same as --resume;
   * sends Control enable while the DAQ reports itself disabled (every 100 ms);
   * waits up to 0.7 ms for the DAQ's answer and publishes an ActuatorFeedback (seq + 1) for each
     complete fresh position sample (both Position frames of one DAQ counter): lengths, forces
@@ -89,6 +94,10 @@ options:
       --clear-faults      at start, if the DAQ reports a latched fault or its watchdog hold,
                           send Control clear faults (then enable): after the servo DAQ's own
                           watchdog closed its valves (a bridge that died)
+      --stay              when the core stops (or dies), park and hold the platform and wait
+                          for the next core (its restart under drivesim launch or systemd)
+                          instead of exiting; the platform is handed to it only on the
+                          operator's resume
       --trace FILE        write every cycle as CSV: t_s, state (0 waiting, 1 relay, 2 homing,
                           3 parked), len_1_m … len_6_m (the newest feedback), valve_1 … valve_6
                           and sent (1: a pair went out this cycle); buffered stdio from the
@@ -260,7 +269,8 @@ int main(int argc, char** argv) {
     kResume,
     kSafeHome,
     kStatus,
-    kTrace
+    kTrace,
+    kStay
   };
   static const option longopts[] = {{"config", required_argument, nullptr, 'c'},
                                     {"instance", required_argument, nullptr, kInstance},
@@ -273,6 +283,7 @@ int main(int argc, char** argv) {
                                     {"safe-home", no_argument, nullptr, kSafeHome},
                                     {"status", no_argument, nullptr, kStatus},
                                     {"trace", required_argument, nullptr, kTrace},
+                                    {"stay", no_argument, nullptr, kStay},
                                     {"quiet", no_argument, nullptr, 'q'},
                                     {"help", no_argument, nullptr, 'h'},
                                     {"version", no_argument, nullptr, kVersionOpt},
@@ -283,7 +294,7 @@ int main(int argc, char** argv) {
   std::optional<double> duration_s;
   int rt_priority = 0;
   std::int64_t phase_ns = 300'000;
-  bool clear_faults = false, quiet = false;
+  bool clear_faults = false, quiet = false, stay = false;
   std::optional<daq::DaqRequest> one_shot_request;  // kNone: --status
   std::optional<std::string> trace_path;
   opterr = 0;
@@ -324,6 +335,9 @@ int main(int argc, char** argv) {
         one_shot_request = r;
         break;
       }
+      case kStay:
+        stay = true;
+        break;
       case kTrace:
         trace_path = optarg;
         break;
@@ -393,7 +407,7 @@ int main(int argc, char** argv) {
     std::cerr << "drivesim-daq: " << e.what() << "\n";
     return 1;
   }
-  shm::CoreSegment& core = seg->as<shm::CoreSegment>();
+  shm::CoreSegment* core = &seg->as<shm::CoreSegment>();  // re-pointed when a new core comes (--stay)
   // Our own segment: status for the console, the operator's mailbox.
   std::optional<shm::Segment> own;
   try {
@@ -485,6 +499,9 @@ int main(int argc, char** argv) {
   std::uint64_t stepped_fb_seq = 0;
   std::uint8_t stepped_counter = 0;
   std::uint64_t handled_request = ds.mailbox.request.load() >> 8;
+  shm::OperatorLink oplink(instance);
+  oplink.refresh();
+  shm::OperatorPoller oppoll(start);  // a console's commands from before this bridge: not ours
   // Figures of the drill: strut speed at the take-over, the fastest since, the hand-back step.
   daq::TakeoverReason last_reason = daq::TakeoverReason::kNone;
   double takeover_speed = 0, homing_peak_speed = 0, hand_back_step = -1;
@@ -504,7 +521,7 @@ int main(int argc, char** argv) {
     if ((tk.state() == daq::HostState::kHoming || tk.state() == daq::HostState::kParked) &&
         !tk.resume_pending())
       fb.status |= shm::kDaqWatchdogEngaged;
-    core.actuator_feedback.store(fb);
+    core->actuator_feedback.store(fb);
     const std::uint8_t counter = fba.taken_counter();
     const auto steps = static_cast<std::uint8_t>(counter - last_counter);
     sample_dt_s = 1e-9 * static_cast<double>(kPeriod) * (steps == 0 ? 1 : steps);
@@ -534,6 +551,9 @@ int main(int argc, char** argv) {
     return s;
   };
 
+  // Under a service manager: READY now, WATCHDOG=1 only while the loop's cycles advance.
+  notify::WatchdogPinger pinger([&ds] { return ds.status.cycles.load(std::memory_order_relaxed); });
+  notify::ready("instance " + instance);
   while (!g_stop.load()) {
     next += kPeriod;
     std::int64_t now = rt::monotonic_ns();
@@ -543,8 +563,8 @@ int main(int argc, char** argv) {
       aligned = false;
     }
     // Onto the core's grid (its first deadline and period, once it publishes them).
-    const std::int64_t core_start = core.status.start_time_ns.load(std::memory_order_relaxed);
-    const std::int64_t core_period = core.status.period_ns.load(std::memory_order_relaxed);
+    const std::int64_t core_start = core->status.start_time_ns.load(std::memory_order_relaxed);
+    const std::int64_t core_period = core->status.period_ns.load(std::memory_order_relaxed);
     if (!aligned && core_start > 0 && core_period == kPeriod) {
       const std::int64_t k = (now - core_start - phase_ns) / kPeriod + 1;
       next = core_start + k * kPeriod + phase_ns;
@@ -581,13 +601,50 @@ int main(int argc, char** argv) {
     }
     // (Without feedback for a second it cannot park: the DAQ's own watchdog closes the valves.)
     const bool no_feedback = last_fb.seq == 0 || now - last_fb.time_ns > 1'000'000'000;
-    if (core_gone &&
+    if (core_gone && !stay &&
         (tk.state() == daq::HostState::kWaiting || tk.state() == daq::HostState::kParked ||
          no_feedback || now - core_gone_ns > kCoreGoneParkLimit))
       break;
+    // --stay: the next core (a restart), once it runs. Syscalls, every 100 cycles, only while
+    // the core is gone and the bridge holds the platform itself.
+    if (stay && core_gone && cycles % 100 == 50) {
+      try {
+        shm::Segment next_core = nonrt::attach_core(instance, 0.0, false);
+        const shm::SegmentHeader& a = seg->header();
+        const shm::SegmentHeader& b = next_core.header();
+        if ((a.writer_pid != b.writer_pid || a.creation_time_ns != b.creation_time_ns) &&
+            nonrt::core_running(next_core)) {
+          seg = std::move(next_core);
+          core = &seg->as<shm::CoreSegment>();
+          core_gone = false;
+          aligned = false;
+          std::printf("drivesim-daq: %.3f s: a new core (pid %d) runs; %s\n", t_of(now),
+                      static_cast<int>(b.writer_pid),
+                      tk.state() == daq::HostState::kWaiting
+                          ? "relaying it"
+                          : "holding the platform until the operator's resume");
+        }
+      } catch (const std::exception&) {  // not there yet
+      }
+    }
+    // The console's operator mailbox: followed when a console runs (a syscall every 200 cycles).
+    if (cycles % 200 == 100 && oplink.refresh())
+      std::printf("drivesim-daq: %.3f s: following the operator's mailbox %s\n", t_of(now),
+                  oplink.name().c_str());
 
     // The operator's mailbox.
     bool resume_req = false, safe_home_req = false;
+    if (shm::OperatorCommand oc; oppoll.poll(oplink, oc) &&
+                                 oc.kind == shm::OperatorCommandKind::kResume) {
+      // The console's RESUME; its SAFE HOME and E-STOP are the core's to carry out (a core that
+      // cannot is taken over by the watchdog anyway).
+      const bool holding =
+          tk.state() == daq::HostState::kHoming || tk.state() == daq::HostState::kParked;
+      resume_req = holding;
+      ++requests;
+      std::printf("drivesim-daq: %.3f s: operator resume (console)%s\n", t_of(now),
+                  holding ? "" : " (nothing to do)");
+    }
     {
       const std::uint64_t r = ds.mailbox.request.load(std::memory_order_acquire);
       if ((r >> 8) != handled_request) {
@@ -616,7 +673,7 @@ int main(int argc, char** argv) {
     daq::TakeoverInput in;
     in.time_s = 1e-9 * static_cast<double>(now);
     in.have_command =
-        core.actuator_command.load(in.command, 8) == shm::ReadStatus::kOk && in.command.seq > 0;
+        core->actuator_command.load(in.command, 8) == shm::ReadStatus::kOk && in.command.seq > 0;
     in.feedback_fresh = last_fb.seq > 0 && now - last_fb.time_ns <= pd::kFeedbackTimeoutNs;
     in.new_sample = last_fb.seq != stepped_fb_seq;
     // The time between the sample stepped on now and the last one, from the DAQ's counter.
@@ -650,7 +707,7 @@ int main(int argc, char** argv) {
         ++commands_sent;
         // From the core's deadline of that tick (its sim time is deadline − first deadline +
         // period) to the frames handed to the bus.
-        const std::int64_t cs = core.status.start_time_ns.load(std::memory_order_relaxed);
+        const std::int64_t cs = core->status.start_time_ns.load(std::memory_order_relaxed);
         if (cs > 0) tick_to_bus.add(sent_ns - (cs + in.command.time_ns - kPeriod));
         // End to end: the first valve frames carrying a new input, from its arrival.
         const std::int64_t stamp = in.command.input_time_ns;
@@ -804,6 +861,7 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
   }
   if (trace) std::fclose(trace);
+  notify::stopping();
 
   // ---- summary ---------------------------------------------------------------------------------
   fba.update_counter_totals();

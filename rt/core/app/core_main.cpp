@@ -54,6 +54,9 @@ options:
       --priority N         override the thread table's SCHED_FIFO priority (1-99)
       --cpu N              override the thread table's CPU (-1: not pinned)
       --period-us N        override the thread table's period [µs]
+      --rig simulated|daq  override [motion] rig: the hydraulic rig simulated in this process,
+                           or the actuators behind drivesim-daq (real or drivesim-rig-sim)
+      --feedback-timeout-ms N  override [motion] feedback_timeout_ms (the DAQ link; 1-1000)
       --histogram-out FILE write the latency histograms at exit (cyclictest format; read it
                            with `drivesim latency-report FILE`)
       --stepped            batch run: virtual time (no sleeping, as fast as the CPU allows,
@@ -83,6 +86,8 @@ struct Options {
   bool require_rt = false;
   std::optional<int> priority, cpu;
   std::optional<long> period_us;
+  std::optional<bool> rig_through_daq;
+  std::optional<long> feedback_timeout_ms;
   std::optional<fs::path> histogram_out;
   bool stepped = false;
   std::optional<fs::path> scenario;
@@ -111,12 +116,14 @@ long parse_long(const char* s, const char* opt, long lo, long hi) {
 
 Options parse_args(int argc, char** argv) {
   enum { kInstance = 256, kRequireRt, kPriority, kCpu, kPeriod, kHistOut, kStepped, kScenario,
-         kCsv, kCheck, kVersionOpt, kFault };
+         kCsv, kCheck, kVersionOpt, kFault, kRig, kFeedbackTimeout };
   static const option longopts[] = {
       {"config", required_argument, nullptr, 'c'},  {"instance", required_argument, nullptr, kInstance},
       {"duration", required_argument, nullptr, 'd'}, {"require-rt", no_argument, nullptr, kRequireRt},
       {"priority", required_argument, nullptr, kPriority}, {"cpu", required_argument, nullptr, kCpu},
       {"period-us", required_argument, nullptr, kPeriod},
+      {"rig", required_argument, nullptr, kRig},
+      {"feedback-timeout-ms", required_argument, nullptr, kFeedbackTimeout},
       {"histogram-out", required_argument, nullptr, kHistOut},
       {"stepped", no_argument, nullptr, kStepped}, {"scenario", required_argument, nullptr, kScenario},
       {"telemetry-csv", required_argument, nullptr, kCsv}, {"check", no_argument, nullptr, kCheck},
@@ -147,6 +154,17 @@ Options parse_args(int argc, char** argv) {
       case kPriority: o.priority = static_cast<int>(parse_long(optarg, "--priority", 1, 99)); break;
       case kCpu: o.cpu = static_cast<int>(parse_long(optarg, "--cpu", -1, 1023)); break;
       case kPeriod: o.period_us = parse_long(optarg, "--period-us", 100, 100000); break;
+      case kRig:
+        if (std::strcmp(optarg, "simulated") == 0)
+          o.rig_through_daq = false;
+        else if (std::strcmp(optarg, "daq") == 0)
+          o.rig_through_daq = true;
+        else
+          usage_error(std::string("--rig: '") + optarg + "' is not simulated or daq");
+        break;
+      case kFeedbackTimeout:
+        o.feedback_timeout_ms = parse_long(optarg, "--feedback-timeout-ms", 1, 1000);
+        break;
       case kHistOut: o.histogram_out = optarg; break;
       case kStepped: o.stepped = true; break;
       case kScenario: o.scenario = optarg; break;
@@ -226,6 +244,8 @@ int run(const Options& opt) {
   if (opt.priority) cfg.core_thread.priority = *opt.priority;
   if (opt.cpu) cfg.core_thread.cpu = *opt.cpu;
   if (opt.period_us) cfg.core_thread.period_ns = *opt.period_us * 1000;
+  if (opt.rig_through_daq) cfg.rig_through_daq = *opt.rig_through_daq;
+  if (opt.feedback_timeout_ms) cfg.feedback_timeout_ns = *opt.feedback_timeout_ms * 1000000;
   if (opt.require_rt) cfg.rt.require_rt = true;
 
   // The scenario gives the road and the start state (and the driver in batch runs).
@@ -260,7 +280,15 @@ int run(const Options& opt) {
               << core::to_string(model.vehicle.kind) << ", predicted understeer gradient "
               << vehicle::understeer_gradient(model.vehicle.single_track) * 9.80665 * 180.0 / M_PI
               << " deg/g\n  motion platform: "
-              << (model.motion ? cfg.platform_file.string() : std::string("none")) << "\n"
+              << (model.motion ? cfg.platform_file.string() : std::string("none"))
+              << (model.motion ? (cfg.rig_through_daq
+                                      ? ", actuators behind drivesim-daq (feedback timeout " +
+                                            std::to_string(cfg.feedback_timeout_ns / 1000000) +
+                                            " ms)"
+                                      : std::string(", rig simulated in this process"))
+                               : std::string())
+              << "\n  control loading: ±" << model.vehicle.control_loading.max_torque_nm
+              << " N·m, " << model.vehicle.control_loading.slew_nm_per_s << " N·m/s\n"
               << "  scenario: " << (scenario ? scenario->name : std::string("none"))
               << "\n  configuration ok\n";
     return 0;

@@ -157,7 +157,12 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
         Eigen::Vector3d(vs.roll_rate_radps, vs.pitch_rate_radps, vs.yaw_rate_radps);
     in.core_heartbeat = ++data_.heartbeat;
     in.estop = data_.estop_latched;
-    in.feedback_ok = link_ok && !(f.kind == FaultInjection::Kind::kFeedbackLoss &&
+    // While drivesim-daq holds the platform itself (its watchdog took over) the feedback is not
+    // the chain's to close a loop on: HOLD, valves closed, PIDs idle. The bridge clears the bit
+    // when the operator's RESUME is pending; the chain then re-homes from the measured lengths
+    // with fresh PIDs, so its commands meet the bridge's at the park and the hand-back is smooth.
+    const bool daq_holds = link && (data_.feedback.status & shm::kDaqWatchdogEngaged) != 0;
+    in.feedback_ok = link_ok && !daq_holds && !(f.kind == FaultInjection::Kind::kFeedbackLoss &&
                                   t_s >= f.time_s && t_s < f.time_s + f.feedback_loss_s);
     in.measured_length_m = meas;
     in.measured_force_n = force;

@@ -50,8 +50,8 @@ struct ControlLoadingSpec {
   std::vector<double> centring_nm_per_rad{1.0, 1.2, 1.5, 2.0, 2.5, 3.0};
   double friction_smoothing_radps = 0.1;  // friction = F·tanh(ω / this) [rad/s]
   double tyre_torque_gain = 1.0;          // scale on the tyres' torque through the rack [-]
-  double max_torque_nm = 10.0;            // |command| never exceeds this [N·m]
-  double slew_nm_per_s = 300.0;           // |d command/dt| never exceeds this [N·m/s]
+  double max_torque_nm = 8.0;             // |command| never exceeds this [N·m]
+  double slew_nm_per_s = 200.0;           // |d command/dt| never exceeds this [N·m/s]
   double fault_ramp_nm_per_s = 20.0;      // ramp to zero on non-finite input [N·m/s], ≤ slew
 };
 

@@ -43,8 +43,8 @@ struct ControlLoadingModel {
   std::array<double, kMaxBreakpoints> centring_nm_per_rad{};  // [N·m/rad]
   double friction_smoothing_radps = 0.1;                      // ω_s [rad/s]
   double tyre_torque_gain = 1.0;                              // g [-]
-  double max_torque_nm = 10.0;                                // [N·m]
-  double slew_nm_per_s = 300.0;                               // [N·m/s]
+  double max_torque_nm = 8.0;                                 // [N·m]
+  double slew_nm_per_s = 200.0;                               // [N·m/s]
   double fault_ramp_nm_per_s = 20.0;                          // [N·m/s]
 };
 
