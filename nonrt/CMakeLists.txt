@@ -25,5 +25,5 @@ add_executable(drivesim cli/main.cpp cli/record.cpp cli/status.cpp cli/plot.cpp 
                cli/offline.cpp)
 target_link_libraries(drivesim PRIVATE drivesim_latency drivesim_nonrt_common drivesim_config
                       drivesim_studies drivesim_motion_cli drivesim_lumped16 drivesim_multibody14
-                      drivesim_batch drivesim_mcap drivesim_launch
+                      drivesim_batch drivesim_mcap drivesim_launch drivesim_report
                       drivesim_version)

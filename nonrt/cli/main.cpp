@@ -10,6 +10,7 @@
 #include "drivesim/motion_cli/cueing_report_cmd.hpp"
 #include "drivesim/motion_cli/kinematics_cmd.hpp"
 #include "drivesim/recorder/export.hpp"
+#include "drivesim/report/summary.hpp"
 #include "drivesim/studies/integrators_study.hpp"
 #include "drivesim/version.hpp"
 
@@ -26,6 +27,8 @@ commands:
                      the sd_notify READY/watchdog protocol, restart policies)
   record             record a running core's telemetry to CSV
   export             convert a recording (DIR/recording.mcap) to CSV: export DIR --csv
+  summary            a one-page HTML summary of a run folder (key figures and plots):
+                     summary DIR
   status             show a running core's state and counters
   plot               draw a telemetry CSV as an SVG figure (path, speed, steering, pedals)
   integrators-study  the seed paper's integration-method study: error, phase lag, stability
@@ -64,6 +67,7 @@ int main(int argc, char** argv) {
   if (cmd == "offline") return drivesim::cli::offline_main(argc - 1, argv + 1);
   if (cmd == "launch") return drivesim::launch::launch_main(argc - 1, argv + 1);
   if (cmd == "record") return drivesim::cli::record_main(argc - 1, argv + 1);
+  if (cmd == "summary") return drivesim::report::summary_main(argc - 1, argv + 1);
   if (cmd == "export") return drivesim::recorder::export_main(argc - 1, argv + 1);
   if (cmd == "status") return drivesim::cli::status_main(argc - 1, argv + 1);
   if (cmd == "plot") return drivesim::cli::plot_main(argc - 1, argv + 1);
