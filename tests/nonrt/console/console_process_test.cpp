@@ -312,7 +312,10 @@ TEST_P(ConsoleRun, StartsWritesItsFolderTakesTheEstopAndStops) {
     if (!latched) sleep_ms(50);
   }
   EXPECT_TRUE(latched);
-  EXPECT_EQ(cs.driver_input.producer_pid(), con.pid);  // the console holds the e-stop input
+  // The console holds the e-stop input. The core may latch from the mailbox before the console's
+  // publisher (50 Hz) has claimed the ring: wait for the claim, bounded.
+  for (int i = 0; i < 100 && cs.driver_input.producer_pid() != con.pid; ++i) sleep_ms(20);
+  EXPECT_EQ(cs.driver_input.producer_pid(), con.pid);
   // The operator mailbox has it too, for the core and the DAQ to read.
   auto op = drivesim::shm::Segment::open(
       drivesim::shm::operator_segment_name(instance_), drivesim::shm::kOperatorMagic,

@@ -54,12 +54,13 @@ gtest_discover_tests(nonrt_visual_x11_test TEST_PREFIX "visual." DISCOVERY_TIMEO
 
 # Live mode over DDS (--source dds): a real drivesim-core, drivesim-driver and drivesim-bridge,
 # the renderer subscribing on lo and from a second network namespace across a veth pair (skipped,
-# 77, where namespaces cannot be made). UDP only (loopback-noshm.xml): no iox-roudi needed.
+# 77, where namespaces cannot be made), over UDP (loopback-noshm.xml) and through shared memory
+# (loopback.xml; skipped, 77, without iox-roudi).
 if(TARGET drivesim_dds AND TARGET drivesim-bridge)
   add_executable(nonrt_visual_dds_test dds_process_test.cpp)
   target_include_directories(nonrt_visual_dds_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support
                              ${PROJECT_SOURCE_DIR}/tests/shm/dds)
-  target_link_libraries(nonrt_visual_dds_test PRIVATE GTest::gtest_main)
+  target_link_libraries(nonrt_visual_dds_test PRIVATE drivesim_dds GTest::gtest_main)
   target_compile_definitions(nonrt_visual_dds_test PRIVATE
     DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}"
     DRIVESIM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "dds_chain.hpp"
+#include "drivesim/dds/dds.hpp"
 
 namespace fs = std::filesystem;
 
@@ -103,6 +104,22 @@ TEST(VisualDdsProcess, RendersTheBridgesTopicsUntilTheCoreStops) {
   const DdsChainRun run =
       chain.run(visual_cmd("", chain.peer_dds_options(), frames), 2, 6, kScenario);
   expect_followed_the_car(run, frames);
+}
+
+// The same through iceoryx shared memory (config/dds/loopback.xml): skipped (77) when iox-roudi
+// is not running (scripts/test starts it).
+TEST(VisualDdsProcess, RendersTheBridgesTopicsThroughSharedMemory) {
+  std::string why;
+  if (!drivesim::dds::roudi_running(&why))
+    drivesim::test::skip_test("iox-roudi is not running (" + why +
+                              "; scripts/test starts it: iox-roudi -c config/iceoryx/roudi.toml)");
+  DdsChain chain(kBin, kSrc, "visshm");
+  chain.set_config(kSrc + "/config/dds/loopback.xml");
+  const fs::path frames = chain.dir() / "frames";
+  const DdsChainRun run =
+      chain.run(visual_cmd("", chain.peer_dds_options(), frames), 2, 6, kScenario);
+  expect_followed_the_car(run, frames);
+  EXPECT_NE(run.peer_err.find("(shared memory through iox-roudi)"), std::string::npos) << run.all();
 }
 
 // The renderer in a second network namespace (its own network stack, reached only through the

@@ -75,6 +75,8 @@ class DdsChain {
   const std::string& instance() const { return instance_; }
   int domain() const { return domain_; }
   const std::string& config() const { return config_; }
+  // Another configuration for the bridge and the peer (e.g. loopback.xml, shared memory).
+  void set_config(const std::string& file) { config_ = file; }
   // The options a peer needs to subscribe to this chain (its own config file when given).
   std::string peer_dds_options(const std::string& config = "") const {
     return "--source dds --dds-config " + (config.empty() ? config_ : config) + " --dds-domain " +
