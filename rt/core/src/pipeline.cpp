@@ -128,10 +128,17 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
   const bool link = model_.rig_link == CoreModel::RigLink::kDaq;
   motion::ActuatorArray meas{}, force{};
   bool link_ok = true;
+  bool fresh = true;        // a new measurement this tick (always, in-process)
+  double fresh_dt_s = 0.0;  // since the previous new one (0: the tick's dt)
+  if (link) fresh = false;
   if (link) {
     // The bridge's newest sample; fresh when its sequence moved within the timeout.
     shm::ActuatorFeedback fb{};
     if (seg_.actuator_feedback.load(fb, 4) == shm::ReadStatus::kOk && fb.seq != data_.feedback.seq) {
+      fresh_dt_s = data_.feedback.seq > 0 && fb.time_ns > data_.feedback.time_ns
+                       ? 1e-9 * static_cast<double>(fb.time_ns - data_.feedback.time_ns)
+                       : 0.0;
+      fresh = true;
       data_.feedback = fb;
       data_.feedback_sim_ns = data_.sim_ns;
     }
@@ -166,6 +173,8 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
                                   t_s >= f.time_s && t_s < f.time_s + f.feedback_loss_s);
     in.measured_length_m = meas;
     in.measured_force_n = force;
+    in.measurement_fresh = fresh;
+    in.measurement_dt_s = fresh_dt_s;
     // The start-up park is followed by a RESUME; after a fault in motion the operator decides.
     // Before the first run two latches are the power-up itself, not faults: feedback missing
     // (the DAQ link coming up after the core) and a limit breach (the rig rests on its end stops).

@@ -128,13 +128,15 @@ void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput
   if (ik_failed) ++s.ik_failures;
 
   // 3. Feedback: rates by difference, pose by forward kinematics from the last one.
-  if (s.have_measurement) {
-    fill_rates(in.measured_length_m, s.last_measured_m, dt_s, s.measured_rate_mps);
-  } else {
+  if (!s.have_measurement) {
     s.measured_rate_mps.fill(0.0);
-  }
-  s.last_measured_m = in.measured_length_m;
-  s.have_measurement = true;
+    s.last_measured_m = in.measured_length_m;
+    s.have_measurement = true;
+  } else if (in.measurement_fresh) {
+    const double mdt = in.measurement_dt_s > 0 ? in.measurement_dt_s : dt_s;
+    fill_rates(in.measured_length_m, s.last_measured_m, mdt, s.measured_rate_mps);
+    s.last_measured_m = in.measured_length_m;
+  }  // a stale sample: the rates of the last new one stand
   StrutLengths meas;
   for (int i = 0; i < kActuatorCount; ++i) meas[i] = in.measured_length_m[i];
   const FkResult fk = in.feedback_ok ? forward_kinematics(m.kinematics, meas, s.measured_pose, m.fk)

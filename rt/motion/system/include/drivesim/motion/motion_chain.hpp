@@ -85,6 +85,12 @@ struct MotionChainInput {
   bool feedback_ok = true;           // every strut's feedback fresh and plausible
   ActuatorArray measured_length_m{};
   ActuatorArray measured_force_n{};  // p_a·A_a − p_b·A_b from the pressure transducers [N]
+  // A measurement link that can deliver late or skip ticks (the servo-DAQ bus): whether
+  // measured_length_m is a new sample this tick, and the time since the previous new one [s]
+  // (0: the step's dt). Rates are taken between new samples over their own interval, so a
+  // late sample after a few stale ticks is not read as a jump.
+  bool measurement_fresh = true;
+  double measurement_dt_s = 0;
   bool resume_request = false;       // operator RESUME
   bool park_request = false;         // operator PARK
 };
