@@ -392,18 +392,6 @@ void ProcessRunController::poll() {
   if (changed) write_run_json();
 }
 
-pid_t ProcessRunController::stop_input_producer() {
-  if (!run_) return 0;
-  for (auto& c : run_->children) {
-    if ((c.name == "drivesim-driver" || c.name == "drivesim-cab") && c.running) {
-      const pid_t pid = c.pid;
-      end_child(c);
-      return pid;
-    }
-  }
-  return 0;
-}
-
 void ProcessRunController::record_event(const nlohmann::json& event) {
   if (!run_) return;
   run_json_["events"].push_back(event);

@@ -20,12 +20,6 @@ using nlohmann::json;
 // Text that is not UTF-8 (a file's or a process's name) is replaced, never thrown on.
 std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
 
-std::int64_t mono_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
-}
-
 int http_trampoline(mg_connection* c, void* self) {
   return static_cast<Console*>(self)->on_http(c);
 }
@@ -72,22 +66,13 @@ bool same_origin(const mg_connection* c, bool loopback) {
 
 }  // namespace
 
-struct Console::InputHold {
-  std::int64_t generation = 0;
-  shm::CoreSegment* seg = nullptr;
-  std::optional<shm::RingProducer<shm::DriverInput, 256>> producer;
-  std::uint64_t seq = 0;
-  bool refused_logged = false;
-};
-
 Console::Console(ConsoleConfig cfg, DataSource& source, ShmSource& local, RunController& runs,
                  OperatorMailbox& mailbox)
     : cfg_(std::move(cfg)),
       source_(source),
       local_(local),
       runs_(runs),
-      mailbox_(mailbox),
-      hold_(std::make_unique<InputHold>()) {
+      mailbox_(mailbox) {
   mg_init_library(MG_FEATURES_WEBSOCKET);
   const std::string ports = cfg_.listen.civetweb_ports();
   const std::string root = cfg_.web_root.string();
@@ -122,7 +107,6 @@ Console::~Console() {
   stop_ = true;
   if (publisher_.joinable()) publisher_.join();
   mg_stop(ctx_);
-  release_estop_input();
 }
 
 bool Console::plots_available() const {
@@ -243,7 +227,6 @@ json Console::execute(const std::string& text, const std::string& header_token) 
         RunRequest r{s->file, s->path, s->name, s->duration_s, c.participant, c.notes};
         const RunInfo info = runs_.start(r);
         estop_latched_ = false;
-        want_input_hold_ = false;
         out["message"] = "run " + info.id + " started";
         out["run"] = info.id;
         log_event("info", "run " + info.id + " started: '" + s->name + "', participant " +
@@ -253,7 +236,6 @@ json Console::execute(const std::string& text, const std::string& header_token) 
       case CommandKind::kStop: {
         const auto r = runs_.current();
         if (!r || r->state != "running") throw RunError("no run is going");
-        want_input_hold_ = false;
         runs_.stop();
         out["message"] = "run " + r->id + " stopped";
         log_event("info", "run " + r->id + " stopped by the operator");
@@ -262,17 +244,10 @@ json Console::execute(const std::string& text, const std::string& header_token) 
       case CommandKind::kEstop: {
         const auto seq = operator_cmd(shm::OperatorCommandKind::kEstop);
         estop_latched_ = true;
-        // Until the core reads the mailbox: the e-stop flag on the driver-input path, held like
-        // the cab's button. The run's own virtual driver makes way for it; another producer
-        // (a cab) is left alone (see hold_estop_input()).
-        const pid_t driver = runs_.stop_input_producer();
-        want_input_hold_ = true;
+        // The core reads the mailbox every tick and latches the e-stop (safe inputs, the
+        // platform parks); the cab's own e-stop button stays on the driver-input path.
         out["message"] = "e-stop sent (operator command #" + std::to_string(seq) + ")";
-        log_event("alarm",
-                  "E-STOP by the operator (operator command #" + std::to_string(seq) + ")" +
-                      (driver ? "; the run's driver-input producer (pid " + std::to_string(driver) +
-                                    ") ended, the console holds the e-stop input"
-                              : ""));
+        log_event("alarm", "E-STOP by the operator (operator command #" + std::to_string(seq) + ")");
         break;
       }
       case CommandKind::kSafeHome: {
@@ -289,7 +264,6 @@ json Console::execute(const std::string& text, const std::string& header_token) 
         const auto seq = operator_cmd(resume ? shm::OperatorCommandKind::kResume
                                              : shm::OperatorCommandKind::kClear);
         estop_latched_ = false;
-        want_input_hold_ = false;
         const std::string daq = resume ? via_daq("resume") : "";
         out["message"] =
             std::string(resume ? "resume" : "clear") + " sent (#" + std::to_string(seq) + ")" + daq;
@@ -306,54 +280,6 @@ json Console::execute(const std::string& text, const std::string& header_token) 
   return out;
 }
 
-void Console::hold_estop_input() {
-  InputHold& h = *hold_;
-  // With the DDS source nothing else keeps the local segment attached.
-  if (static_cast<const void*>(&local_) != static_cast<const void*>(&source_))
-    local_.refresh_core();
-  shm::CoreSegment* seg = local_.core();
-  if (!seg) return;
-  if (h.producer && h.generation != local_.core_generation()) {
-    h.producer.reset();  // the old core's segment: nothing to release there any more
-    h.seg = nullptr;
-  }
-  if (!h.producer) {
-    const auto pid = static_cast<std::int32_t>(::getpid());
-    if (!seg->driver_input.try_claim_producer(pid)) {
-      if (!h.refused_logged) {
-        h.refused_logged = true;
-        log_event(
-            "warn",
-            "the driver-input ring belongs to pid " +
-                std::to_string(seg->driver_input.producer_pid()) +
-                " (not this run's driver): the e-stop goes through the operator mailbox only");
-      }
-      return;
-    }
-    h.producer.emplace(seg->driver_input);
-    h.seg = seg;
-    h.generation = local_.core_generation();
-    log_event("info", "the console holds the e-stop on the driver-input ring");
-  }
-  shm::DriverInput in{};
-  in.seq = ++h.seq;
-  in.source_time_ns = mono_ns();
-  in.brake = 1.0;
-  in.gear = shm::GearSelector::kDrive;
-  in.flags = shm::kInputEstop;
-  h.producer->push(in);
-}
-
-void Console::release_estop_input() {
-  InputHold& h = *hold_;
-  h.refused_logged = false;
-  if (!h.producer) return;
-  h.producer.reset();
-  if (h.seg && h.generation == local_.core_generation())
-    h.seg->driver_input.release_producer(static_cast<std::int32_t>(::getpid()));
-  h.seg = nullptr;
-}
-
 void Console::publisher() {
   using clock = std::chrono::steady_clock;
   auto next = clock::now();
@@ -361,10 +287,6 @@ void Console::publisher() {
   std::string last_run_state;
   while (!stop_) {
     next += std::chrono::milliseconds(20);  // 50 Hz
-    if (want_input_hold_)
-      hold_estop_input();
-    else
-      release_estop_input();
     if (auto s = source_.sample(); s && s->tick != last_tick) {
       last_tick = s->tick;
       json j = to_json(*s);
@@ -413,14 +335,12 @@ void Console::publisher() {
         if (st == "finished" || st == "failed")
           log_event(st == "failed" ? "warn" : "info",
                     "run " + run["id"].get<std::string>() + " " + st + " (its processes ended)");
-        want_input_hold_ = false;
       }
       last_run_state = run_state;
       json st{{"type", "status"},          {"time_utc", utc_iso8601_now()},
               {"instance", cfg_.instance}, {"source", source_.kind()},
               {"processes", procs},        {"run", run}};
       st["operator"] = last_operator_json_;
-      st["operator"]["input_hold"] = hold_->producer.has_value();
       const std::string text = dump(st);
       {
         std::lock_guard lk(state_m_);

@@ -297,7 +297,7 @@ TEST_P(ConsoleRun, StartsWritesItsFolderTakesTheEstopAndStops) {
                 .status,
             400);  // one run at a time
 
-  // The e-stop reaches today's core through the driver-input path: its state shows it latched.
+  // The e-stop reaches the core through the operator mailbox: its state shows it latched.
   drivesim::shm::Segment seg = drivesim::nonrt::attach_core(instance_, 10, false);
   auto& cs = seg.as<drivesim::shm::CoreSegment>();
   for (int i = 0; i < 100 && cs.status.inputs_received.load() == 0; ++i) sleep_ms(50);
@@ -312,10 +312,8 @@ TEST_P(ConsoleRun, StartsWritesItsFolderTakesTheEstopAndStops) {
     if (!latched) sleep_ms(50);
   }
   EXPECT_TRUE(latched);
-  // The console holds the e-stop input. The core may latch from the mailbox before the console's
-  // publisher (50 Hz) has claimed the ring: wait for the claim, bounded.
-  for (int i = 0; i < 100 && cs.driver_input.producer_pid() != con.pid; ++i) sleep_ms(20);
-  EXPECT_EQ(cs.driver_input.producer_pid(), con.pid);
+  // The run's own input producer keeps the driver-input ring: the console does not take it.
+  EXPECT_NE(cs.driver_input.producer_pid(), con.pid);
   // The operator mailbox has it too, for the core and the DAQ to read.
   auto op = drivesim::shm::Segment::open(
       drivesim::shm::operator_segment_name(instance_), drivesim::shm::kOperatorMagic,

@@ -62,9 +62,6 @@ class RunController {
   // Reaps ended processes; a run whose processes have all ended becomes finished or failed.
   virtual void poll() = 0;
   virtual std::optional<RunInfo> current() const = 0;
-  // Ends the run's own driver-input producer (if it has one) so that the console can hold the
-  // e-stop on the driver-input ring; returns its pid, or 0 when the run has none running.
-  virtual pid_t stop_input_producer() = 0;
   // Asks the run's servo-DAQ bridge to home and park the platform (safe_home) or to hand it
   // back to the core (resume). A message saying what was done; throws RunError when the run
   // has no bridge or it refused.
@@ -93,7 +90,6 @@ class ProcessRunController final : public RunController {
   void stop() override;
   void poll() override;
   std::optional<RunInfo> current() const override { return run_; }
-  pid_t stop_input_producer() override;
   std::string daq_command(const std::string& what) override;
   void record_event(const nlohmann::json& event) override;
 

@@ -77,8 +77,6 @@ class Console {
   void broadcast(const std::string& text);
   void send_to(mg_connection* conn, const std::string& text);
   nlohmann::json run_json() const;
-  void hold_estop_input();     // publisher thread
-  void release_estop_input();  // publisher thread
 
   ConsoleConfig cfg_;
   DataSource& source_;
@@ -93,7 +91,6 @@ class Console {
 
   mutable std::mutex control_m_;  // the run controller, the mailbox, the e-stop state
   bool estop_latched_ = false;    // as the console last commanded it
-  std::atomic<bool> want_input_hold_{false};
   std::string last_operator_;  // "estop #3 at …"
 
   mutable std::mutex state_m_;  // last_status_, events_
@@ -104,8 +101,6 @@ class Console {
   // driver-input ring.
   nlohmann::json last_run_;
   nlohmann::json last_operator_json_ = nlohmann::json::object();
-  struct InputHold;
-  std::unique_ptr<InputHold> hold_;
 
   std::atomic<bool> stop_{false};
   std::thread publisher_;
