@@ -338,7 +338,14 @@ TEST_F(CabProcess, ACoreThatStallsGetsTheTorqueRampedToZeroUntilItIsBack) {
   for (std::string line; std::getline(el, line);) {
     const auto at = line.find(", motor ");
     if (at == std::string::npos || line.find("(host timeout)") != std::string::npos) continue;
-    const double nm = std::abs(std::stod(line.substr(at + 8)));
+    const std::string num = line.substr(at + 8);
+    char* end = nullptr;
+    const double v = std::strtod(num.c_str(), &end);
+    if (end == num.c_str()) {
+      ADD_FAILURE() << "no motor torque in the emulator's line: " << line;
+      continue;
+    }
+    const double nm = std::abs(v);
     // At zero: the command ramped to 0 and the motor's lag decayed (≈ 1e-70 N·m a second on).
     if (phase == 0 && nm < 1e-6)
       phase = 1;
