@@ -25,37 +25,7 @@ std::string label(double v, double step) {
   return b;
 }
 
-std::string esc(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    switch (c) {
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '&': o += "&amp;"; break;
-      case '"': o += "&quot;"; break;
-      default: o += c;
-    }
-  }
-  return o;
-}
 
-struct Range {
-  double lo = std::numeric_limits<double>::infinity();
-  double hi = -std::numeric_limits<double>::infinity();
-  void add(double v) {
-    if (!std::isfinite(v)) return;
-    lo = std::min(lo, v);
-    hi = std::max(hi, v);
-  }
-  void finish() {
-    if (!(lo <= hi)) lo = 0, hi = 1;
-    if (hi - lo < 1e-12) {
-      const double pad = std::max(std::abs(lo) * 0.05, 0.5);
-      lo -= pad;
-      hi += pad;
-    }
-  }
-};
 
 }  // namespace
 
@@ -80,14 +50,14 @@ std::string render_figure(const std::string& title, const std::vector<PlotPanel>
   o += "<svg xmlns=\"http://www.w3.org/2000/svg\" version=\"1.1\" width=\"" + num(width_px) +
        "\" height=\"" + num(total_h) + "\" viewBox=\"0 0 " + num(width_px) + " " + num(total_h) +
        "\" font-family=\"DejaVu Sans, Helvetica, Arial, sans-serif\" font-size=\"11\">\n";
-  o += "<title>" + esc(title) + "</title>\n<rect width=\"100%\" height=\"100%\" fill=\"#ffffff\"/>\n";
+  o += "<title>" + markup_escape(title) + "</title>\n<rect width=\"100%\" height=\"100%\" fill=\"#ffffff\"/>\n";
   o += "<text x=\"" + num(width_px / 2) + "\" y=\"24\" text-anchor=\"middle\" font-size=\"15\" "
-       "font-weight=\"bold\">" + esc(title) + "</text>\n";
+       "font-weight=\"bold\">" + markup_escape(title) + "</text>\n";
 
   double top = kTop + 20;
   for (const auto& p : panels) {
     const double x0 = kLeft, x1 = width_px - kRight, y0 = top, y1 = top + p.height_px;
-    Range rx, ry;
+    AxisRange rx, ry;
     for (const auto& s : p.series) {
       for (double v : s.x) rx.add(v);
       for (double v : s.y) ry.add(v);
@@ -112,7 +82,7 @@ std::string render_figure(const std::string& title, const std::vector<PlotPanel>
     auto Y = [&](double v) { return y1 - (y1 - y0) * (v - ry.lo) / (ry.hi - ry.lo); };
 
     o += "<text x=\"" + num(x0) + "\" y=\"" + num(y0 - 8) + "\" font-size=\"13\" font-weight=\"bold\">" +
-         esc(p.title) + "</text>\n";
+         markup_escape(p.title) + "</text>\n";
     // Legend on the title line, right-aligned.
     double lx = x1;
     for (std::size_t j = p.series.size(); j-- > 0;) {
@@ -120,7 +90,7 @@ std::string render_figure(const std::string& title, const std::vector<PlotPanel>
       lx -= 12 + 6.5 * static_cast<double>(l.size()) + 22;
       o += "<line x1=\"" + num(lx) + "\" y1=\"" + num(y0 - 12) + "\" x2=\"" + num(lx + 18) +
            "\" y2=\"" + num(y0 - 12) + "\" stroke=\"" + kColours[j % 8] + "\" stroke-width=\"2\"/>\n";
-      o += "<text x=\"" + num(lx + 22) + "\" y=\"" + num(y0 - 8) + "\">" + esc(l) + "</text>\n";
+      o += "<text x=\"" + num(lx + 22) + "\" y=\"" + num(y0 - 8) + "\">" + markup_escape(l) + "</text>\n";
     }
     // Grid and tick labels.
     const double xs = nice_tick_step(rx.hi - rx.lo, 10), ys = nice_tick_step(ry.hi - ry.lo, 5);
@@ -143,9 +113,9 @@ std::string render_figure(const std::string& title, const std::vector<PlotPanel>
     }
     o += "</g>\n";
     o += "<text x=\"" + num((x0 + x1) / 2) + "\" y=\"" + num(y1 + 30) + "\" text-anchor=\"middle\">" +
-         esc(p.x_label) + "</text>\n";
+         markup_escape(p.x_label) + "</text>\n";
     o += "<text transform=\"translate(" + num(16) + "," + num((y0 + y1) / 2) +
-         ") rotate(-90)\" text-anchor=\"middle\">" + esc(p.y_label) + "</text>\n";
+         ") rotate(-90)\" text-anchor=\"middle\">" + markup_escape(p.y_label) + "</text>\n";
     // Series, clipped to the panel.
     // (Appended, not "c" + …: GCC 12 warns falsely, -Wrestrict, on literal + temporary string.)
     const std::string top_text = num(top);
@@ -170,13 +140,28 @@ std::string render_figure(const std::string& title, const std::vector<PlotPanel>
       }
       if (d.empty()) continue;
       o += "<path clip-path=\"url(#" + clip + ")\" d=\"" + d + "\" fill=\"none\" stroke=\"" +
-           kColours[j % 8] + "\" stroke-width=\"1.5\"><title>" + esc(s.label) + "</title></path>\n";
+           kColours[j % 8] + "\" stroke-width=\"1.5\"><title>" + markup_escape(s.label) + "</title></path>\n";
     }
     o += "<rect x=\"" + num(x0) + "\" y=\"" + num(y0) + "\" width=\"" + num(x1 - x0) + "\" height=\"" +
          num(y1 - y0) + "\" fill=\"none\" stroke=\"#000000\"/>\n";
     top = y1 + kPanelGap;
   }
   o += "</svg>\n";
+  return o;
+}
+
+std::string markup_escape(const std::string& s) {
+  std::string o;
+  o.reserve(s.size());
+  for (char c : s) {
+    switch (c) {
+      case '<': o += "&lt;"; break;
+      case '>': o += "&gt;"; break;
+      case '&': o += "&amp;"; break;
+      case '"': o += "&quot;"; break;
+      default: o += c;
+    }
+  }
   return o;
 }
 

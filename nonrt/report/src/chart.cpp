@@ -25,23 +25,6 @@ std::string tick_label(double v, double step) {
   return b;
 }
 
-struct Range {
-  double lo = std::numeric_limits<double>::infinity();
-  double hi = -std::numeric_limits<double>::infinity();
-  void add(double v) {
-    if (!std::isfinite(v)) return;
-    lo = std::min(lo, v);
-    hi = std::max(hi, v);
-  }
-  void finish() {
-    if (!(lo <= hi)) lo = 0, hi = 1;
-    if (hi - lo < 1e-12) {
-      const double pad = std::max(std::abs(lo) * 0.05, 0.5);
-      lo -= pad;
-      hi += pad;
-    }
-  }
-};
 
 }  // namespace
 
@@ -116,29 +99,7 @@ const char* palette(std::size_t i) {
   return kColours[i % 10];
 }
 
-std::string html_escape(const std::string& s) {
-  std::string o;
-  o.reserve(s.size());
-  for (char c : s) {
-    switch (c) {
-      case '<':
-        o += "&lt;";
-        break;
-      case '>':
-        o += "&gt;";
-        break;
-      case '&':
-        o += "&amp;";
-        break;
-      case '"':
-        o += "&quot;";
-        break;
-      default:
-        o += c;
-    }
-  }
-  return o;
-}
+std::string html_escape(const std::string& s) { return nonrt::markup_escape(s); }
 
 std::string render_chart(const Chart& c, const std::string& id) {
   std::vector<LegendItem> legend = c.legend;
@@ -169,7 +130,7 @@ std::string render_chart(const Chart& c, const std::string& id) {
   const double H = c.height_px + top + kBottom;
   const double x0 = kLeft, x1 = W - kRight, y0 = top, y1 = top + c.height_px;
 
-  Range rx, ry;
+  nonrt::AxisRange rx, ry;
   for (const auto& s : c.series) {
     for (double v : s.x) rx.add(v);
     for (double v : s.y) ry.add(c.log_y ? (v > 0 ? std::log10(v) : std::nan("")) : v);
