@@ -172,17 +172,7 @@ std::optional<PlotSample> DdsSource::sample() {
   poll();
   if (!vs_) return std::nullopt;
   const shm::VehicleState vs = dds::from_dds(*vs_);
-  PlotSample s;
-  s.t_s = 1e-9 * static_cast<double>(vs.sim_time_ns);
-  s.tick = vs.tick;
-  s.speed_mps = vs.vx_mps;
-  s.steering_wheel_angle_rad = vs.steering_wheel_angle_rad;
-  s.road_wheel_angle_rad = vs.road_wheel_angle_rad;
-  s.ay_mps2 = vs.ay_mps2;
-  s.head_fy_mps2 = vs.head_fy_mps2;
-  s.throttle = vs.throttle;
-  s.brake = vs.brake;
-  s.vehicle_status = vs.status;
+  PlotSample s = plot_sample_of(vs);
   if (ms_) {
     const shm::MotionState ms = dds::from_dds(*ms_);
     s.motion_state = ms.supervisor_state;

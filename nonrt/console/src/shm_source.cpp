@@ -239,17 +239,7 @@ std::optional<PlotSample> ShmSource::sample() {
   auto& seg = core_->as<shm::CoreSegment>();
   shm::VehicleState vs{};
   if (seg.vehicle_state.load(vs) != shm::ReadStatus::kOk) return std::nullopt;
-  PlotSample s;
-  s.t_s = 1e-9 * static_cast<double>(vs.sim_time_ns);
-  s.tick = vs.tick;
-  s.speed_mps = vs.vx_mps;
-  s.steering_wheel_angle_rad = vs.steering_wheel_angle_rad;
-  s.road_wheel_angle_rad = vs.road_wheel_angle_rad;
-  s.ay_mps2 = vs.ay_mps2;
-  s.head_fy_mps2 = vs.head_fy_mps2;
-  s.throttle = vs.throttle;
-  s.brake = vs.brake;
-  s.vehicle_status = vs.status;
+  PlotSample s = plot_sample_of(vs);
   shm::ActuatorCommand cmd{};
   if (seg.actuator_command.load(cmd) == shm::ReadStatus::kOk) {
     s.have_struts = true;

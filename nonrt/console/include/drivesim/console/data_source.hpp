@@ -10,6 +10,8 @@
 #include <utility>
 #include <vector>
 
+#include "drivesim/shm/messages.hpp"
+
 namespace drivesim::console {
 
 // One process of the rig as a source sees it.
@@ -43,6 +45,22 @@ struct PlotSample {
   bool have_pose = false;               // the platform's pose is known (DDS: MotionState)
   double platform_pose[6] = {};         // from neutral: x, y, z [m], roll, pitch, yaw [rad]
 };
+
+// The vehicle part of a sample, whichever source the state came from.
+inline PlotSample plot_sample_of(const shm::VehicleState& vs) {
+  PlotSample s;
+  s.t_s = 1e-9 * static_cast<double>(vs.sim_time_ns);
+  s.tick = vs.tick;
+  s.speed_mps = vs.vx_mps;
+  s.steering_wheel_angle_rad = vs.steering_wheel_angle_rad;
+  s.road_wheel_angle_rad = vs.road_wheel_angle_rad;
+  s.ay_mps2 = vs.ay_mps2;
+  s.head_fy_mps2 = vs.head_fy_mps2;
+  s.throttle = vs.throttle;
+  s.brake = vs.brake;
+  s.vehicle_status = vs.status;
+  return s;
+}
 
 // A timing histogram, reduced to its non-empty 1 µs bins.
 struct HistogramSnapshot {
