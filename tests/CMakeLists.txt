@@ -56,6 +56,15 @@ target_compile_definitions(integration_core_test PRIVATE
 add_dependencies(integration_core_test drivesim-core drivesim-driver drivesim)
 gtest_discover_tests(integration_core_test DISCOVERY_TIMEOUT 30 PROPERTIES RUN_SERIAL TRUE)
 
+# The whole rig in simulation as scripts/demo and scripts/fault-drill run it (every process,
+# under drivesim launch), on this build tree: about a minute each, so one at a time.
+foreach(script demo fault-drill)
+  add_test(NAME rig.${script}
+    COMMAND ${CMAKE_COMMAND} -E env DRIVESIM_BUILD_DIR=${CMAKE_BINARY_DIR}
+            bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/rig_script_test.sh ${script} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(rig.${script} PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE TIMEOUT 600)
+endforeach()
+
 # Whole-pipeline batch runs on the shipped rig: validation of the vehicle models against the
 # reference manoeuvres, the motion chain on every scenario, injected faults.
 add_executable(rt_core_batch_test rt/core/batch_test.cpp rt/core/daq_link_test.cpp
