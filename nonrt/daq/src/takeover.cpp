@@ -199,7 +199,9 @@ void Takeover::step(const TakeoverInput& in, TakeoverOutput& out) noexcept {
     const motion::ActuatorArray zero{};
     const motion::DaqFailsafeOutput fo =
         motion::step(force_, fs_, in.time_s, last_seq_, zero, in.length_m, in.force_n, dt);
-    last_valve_ = fo.valve_command;
+    for (int i = 0; i < motion::kActuatorCount; ++i)
+      last_valve_[i] += std::clamp(fo.valve_command[i] - last_valve_[i], -p_.valve_step_max,
+                                   p_.valve_step_max);
     if (fo.parked && state_ == HostState::kHoming) {
       // Parked; again after a re-plan (feedback was lost) only counts once per take-over.
       state_ = HostState::kParked;

@@ -58,6 +58,9 @@ struct TakeoverParams {
   double resume_tolerance_m = 0.002;    // core setpoints vs the parked lengths, each strut [m]
   double resume_valve_tolerance = 0.1;  // core valve commands vs the bridge's, each strut [-]
   double resume_wait_s = 30;            // a resume waits this long for the conditions [s]
+  // The bridge's own valve commands (taken over) move at most this much per step [-]: after a
+  // short feedback gap, when the valves were closed, the loop opens them again without a step.
+  double valve_step_max = 0.05;
 };
 
 struct TakeoverInput {
