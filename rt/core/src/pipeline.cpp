@@ -135,9 +135,14 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
     // The bridge's newest sample; fresh when its sequence moved within the timeout.
     shm::ActuatorFeedback fb{};
     if (seg_.actuator_feedback.load(fb, 4) == shm::ReadStatus::kOk && fb.seq != data_.feedback.seq) {
-      fresh_dt_s = data_.feedback.seq > 0 && fb.time_ns > data_.feedback.time_ns
-                       ? 1e-9 * static_cast<double>(fb.time_ns - data_.feedback.time_ns)
-                       : 0.0;
+      // The interval the two samples span: the larger of their arrival times' difference (two
+      // samples in one tick: the bridge published a late one and the next together) and the
+      // ticks between them (two samples that arrived close together after a gap).
+      if (data_.feedback.seq > 0) {
+        const double arrival_s = 1e-9 * static_cast<double>(fb.time_ns - data_.feedback.time_ns);
+        const double ticks_s = 1e-9 * static_cast<double>(data_.sim_ns - data_.feedback_sim_ns);
+        fresh_dt_s = std::max(arrival_s, ticks_s);
+      }
       fresh = true;
       data_.feedback = fb;
       data_.feedback_sim_ns = data_.sim_ns;

@@ -270,6 +270,39 @@ TEST(MotionChain, CoreStallTheDaqTakesOverAndParks) {
   EXPECT_LT(worst_jump, 0.05);  // no bang of the valves at the take-over (bumpless)
 }
 
+// A measurement link that delivers late (the servo-DAQ bus): samples that arrive every fifth
+// tick, each over its own interval, give the struts' true speed, not five ticks of motion over
+// one tick (a false speed-limit breach), and the stale ticks between keep the last rate.
+TEST(MotionChain, MeasuredRatesSpanTheSamplesOwnInterval) {
+  const MotionChainModel& m = model();
+  MotionChainState chain;
+  reset(m, chain, WashoutInput{}, m.neutral_lengths_m);
+  MotionChainOutput out;
+  const double v = 0.6;  // [m/s], below the supervisor's 0.8 m/s limit
+  ActuatorArray delivered = m.neutral_lengths_m;
+  double t_delivered = 0, peak = 0;
+  for (int k = 1; k <= 60; ++k) {
+    const double t = k * kDt;
+    MotionChainInput in;
+    in.time_s = t;
+    in.core_heartbeat = static_cast<std::uint64_t>(k);
+    in.measurement_fresh = k % 5 == 0;
+    if (in.measurement_fresh) {
+      for (int i = 0; i < kActuatorCount; ++i) delivered[i] = m.neutral_lengths_m[i] + v * t;
+      in.measurement_dt_s = t - t_delivered;
+      t_delivered = t;
+    }
+    in.measured_length_m = delivered;
+    step(m, chain, in, kDt, out);
+    if (k >= 10) {
+      peak = std::max(peak, chain.measured_rate_mps[0]);
+      EXPECT_NEAR(chain.measured_rate_mps[0], v, 1e-9) << "tick " << k;
+    }
+  }
+  std::printf("samples every 5 ticks at %.2f m/s: measured rate peak %.3f m/s\n", v, peak);
+  EXPECT_NE(out.supervisor.latched_cause, FaultCause::kLimitBreach);
+}
+
 TEST(MotionChain, NoHeapAllocationInTheSteps) {
   SimRig rig;
   ASSERT_TRUE(rig.run_until(MotionState::kRun, 20.0, true));

@@ -88,7 +88,8 @@ struct MotionChainInput {
   // A measurement link that can deliver late or skip ticks (the servo-DAQ bus): whether
   // measured_length_m is a new sample this tick, and the time since the previous new one [s]
   // (0: the step's dt). Rates are taken between new samples over their own interval, so a
-  // late sample after a few stale ticks is not read as a jump.
+  // late sample after a few stale ticks, or two samples that arrive together, are not read as
+  // a jump.
   bool measurement_fresh = true;
   double measurement_dt_s = 0;
   bool resume_request = false;       // operator RESUME
