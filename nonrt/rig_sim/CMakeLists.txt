@@ -5,7 +5,7 @@ target_include_directories(drivesim_rig_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/i
 target_link_libraries(drivesim_rig_sim PUBLIC drivesim_protocol drivesim_motion_system)
 
 add_executable(drivesim-rig-sim app/rig_sim_main.cpp)
-target_link_libraries(drivesim-rig-sim PRIVATE drivesim_rig_sim drivesim_can drivesim_config drivesim_rt
+target_link_libraries(drivesim-rig-sim PRIVATE drivesim_nonrt_common drivesim_rig_sim drivesim_can drivesim_config drivesim_rt
                       drivesim_version)
 
 include(GNUInstallDirs)

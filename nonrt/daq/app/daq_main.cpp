@@ -30,6 +30,7 @@
 #include "drivesim/daq/takeover.hpp"
 #include "drivesim/launch/notify.hpp"
 #include "drivesim/motion/motion_chain.hpp"
+#include "drivesim/nonrt/cli_number.hpp"
 #include "drivesim/nonrt/core_attach.hpp"
 #include "drivesim/rt/clock.hpp"
 #include "drivesim/shm/operator_link.hpp"
@@ -126,15 +127,8 @@ extern "C" void on_signal(int) { g_stop.store(true); }
 }
 
 double number(const char* opt, const char* s, double lo, double hi) {
-  char* end = nullptr;
-  errno = 0;
-  const double v = std::strtod(s, &end);
-  if (end == s || *end || errno || !std::isfinite(v) || v < lo || v > hi) {
-    char b[64];
-    std::snprintf(b, sizeof b, "%g .. %g", lo, hi);
-    usage_error(std::string(opt) + ": '" + s + "' is not a number in " + b);
-  }
-  return v;
+  if (const auto v = nonrt::parse_number(s, lo, hi)) return *v;
+  usage_error(std::string(opt) + ": '" + s + "' is not a number in " + nonrt::range_text(lo, hi));
 }
 
 timespec to_ts(std::int64_t ns) {
@@ -407,7 +401,8 @@ int main(int argc, char** argv) {
     std::cerr << "drivesim-daq: " << e.what() << "\n";
     return 1;
   }
-  shm::CoreSegment* core = &seg->as<shm::CoreSegment>();  // re-pointed when a new core comes (--stay)
+  shm::CoreSegment* core =
+      &seg->as<shm::CoreSegment>();  // re-pointed when a new core comes (--stay)
   // Our own segment: status for the console, the operator's mailbox.
   std::optional<shm::Segment> own;
   try {
@@ -634,8 +629,8 @@ int main(int argc, char** argv) {
 
     // The operator's mailbox.
     bool resume_req = false, safe_home_req = false;
-    if (shm::OperatorCommand oc; oppoll.poll(oplink, oc) &&
-                                 oc.kind == shm::OperatorCommandKind::kResume) {
+    if (shm::OperatorCommand oc;
+        oppoll.poll(oplink, oc) && oc.kind == shm::OperatorCommandKind::kResume) {
       // The console's RESUME; its SAFE HOME and E-STOP are the core's to carry out (a core that
       // cannot is taken over by the watchdog anyway).
       const bool holding =

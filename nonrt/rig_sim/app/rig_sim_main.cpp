@@ -26,6 +26,7 @@
 #include "drivesim/config/reader.hpp"
 #include "drivesim/config/rig.hpp"
 #include "drivesim/motion/motion_chain.hpp"
+#include "drivesim/nonrt/cli_number.hpp"
 #include "drivesim/rig_sim/sim_daq.hpp"
 #include "drivesim/rt/clock.hpp"
 #include "drivesim/version.hpp"
@@ -90,15 +91,8 @@ extern "C" void on_signal(int) { g_stop.store(true); }
 }
 
 double number(const char* opt, const char* s, double lo, double hi) {
-  char* end = nullptr;
-  errno = 0;
-  const double v = std::strtod(s, &end);
-  if (end == s || *end || errno || !std::isfinite(v) || v < lo || v > hi) {
-    char b[64];
-    std::snprintf(b, sizeof b, "%g .. %g", lo, hi);
-    usage_error(std::string(opt) + ": '" + s + "' is not a number in " + b);
-  }
-  return v;
+  if (const auto v = nonrt::parse_number(s, lo, hi)) return *v;
+  usage_error(std::string(opt) + ": '" + s + "' is not a number in " + nonrt::range_text(lo, hi));
 }
 
 const char* state_name(pd::DaqState s) {
