@@ -307,11 +307,20 @@ DrillFigures drill_figures(const Rec& tr, double t_until) {
   while (k_end + 1 < tr.rows.size() && tr.rows[k_end + 1][t] < t_until &&
          tr.rows[k_end + 1][st] >= 2)
     ++k_end;
+  // A cycle with the valves closed (feedback lost: every strut's command exactly 0, the enable
+  // flag off) is the deliberate closure DaqTakeover's tests assert, not a step of the homing
+  // loop; the change per cycle is taken between driven cycles.
+  const auto closed = [&](std::size_t row) {
+    for (int i = 1; i <= 6; ++i)
+      if (valve(row, i) != 0.0) return false;
+    return true;
+  };
   for (std::size_t j = f.k_takeover; j <= k_end; ++j) {
     for (int i = 1; i <= 6; ++i) {
       f.lmin = std::min(f.lmin, len(j, i));
       f.lmax = std::max(f.lmax, len(j, i));
-      if (j > f.k_takeover && j <= f.k_park && tr.rows[j][sent] == 1 && tr.rows[j - 1][sent] == 1)
+      if (j > f.k_takeover && j <= f.k_park && tr.rows[j][sent] == 1 && tr.rows[j - 1][sent] == 1 &&
+          !closed(j) && !closed(j - 1))
         f.max_valve_change = std::max(f.max_valve_change, std::abs(valve(j, i) - valve(j - 1, i)));
       // Over 50 ms of the bridge's clock: a stalled cycle's catch-up (several cycles at once,
       // the feedback behind) does not look like speed.
