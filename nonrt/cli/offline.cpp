@@ -173,6 +173,11 @@ options:
       --no-motion       the vehicle only (no washout, platform or rig; plat_* columns are 0)
       --mcap            also write DIR/recording.mcap: every tick (whatever --decimate says),
                         the run's metadata and files (docs/recording.md)
+      --threads N       1: every tick's work on one thread; 2: the motion half of each tick
+                        (washout, PIDs, the simulated rig) on a second thread, overlapped with
+                        the next ticks' vehicle. Same output bit for bit. (default: 2 when the
+                        motion chain runs and the machine has two or more CPUs, else 1; the
+                        CSV/MCAP writing has its own thread either way)
   -q, --quiet           no progress, only the summary line and errors
   -h, --help            this text
 
@@ -188,6 +193,7 @@ struct Options {
   bool motion = true;
   bool mcap = false;
   bool quiet = false;
+  int threads = 0;  // 0: chosen (see --help)
 };
 
 std::atomic<bool> g_stop{false};
@@ -213,7 +219,7 @@ std::string num(double v) {
 }  // namespace
 
 int offline_main(int argc, char** argv) {
-  enum { kVehicle = 256, kDecimate, kFault, kNoMotion, kMcap };
+  enum { kVehicle = 256, kDecimate, kFault, kNoMotion, kMcap, kThreads };
   static const option longopts[] = {{"config", required_argument, nullptr, 'c'},
                                     {"scenario", required_argument, nullptr, 's'},
                                     {"vehicle", required_argument, nullptr, kVehicle},
@@ -223,6 +229,7 @@ int offline_main(int argc, char** argv) {
                                     {"fault", required_argument, nullptr, kFault},
                                     {"no-motion", no_argument, nullptr, kNoMotion},
                                     {"mcap", no_argument, nullptr, kMcap},
+                                    {"threads", required_argument, nullptr, kThreads},
                                     {"quiet", no_argument, nullptr, 'q'},
                                     {"help", no_argument, nullptr, 'h'},
                                     {nullptr, 0, nullptr, 0}};
@@ -262,6 +269,15 @@ int offline_main(int argc, char** argv) {
         break;
       case kNoMotion: o.motion = false; break;
       case kMcap: o.mcap = true; break;
+      case kThreads:
+        if (std::strcmp(optarg, "1") == 0) {
+          o.threads = 1;
+        } else if (std::strcmp(optarg, "2") == 0) {
+          o.threads = 2;
+        } else {
+          return usage_error("offline", std::string("--threads: '") + optarg + "' is not 1 or 2");
+        }
+        break;
       case 'q': o.quiet = true; break;
       case 'h': std::cout << kUsage; return 0;
       case ':':
@@ -336,6 +352,9 @@ int offline_main(int argc, char** argv) {
       mcap = recorder::open_offline_recording(*o.out, info);
     }
     AsyncSampleWriter writer(csv, static_cast<std::uint64_t>(o.decimate), mcap.get());
+    // Overlapping the motion half pays only with a core for it (and nothing to overlap without).
+    const int threads =
+        !model.motion ? 1 : o.threads ? o.threads : (std::thread::hardware_concurrency() >= 2 ? 2 : 1);
     double last_t = -1;
     const bool show_progress = !o.quiet && ::isatty(STDERR_FILENO);
     const auto wall0 = std::chrono::steady_clock::now();
@@ -347,7 +366,8 @@ int offline_main(int argc, char** argv) {
           if (show_progress && std::fmod(t, 10.0) < 0.5) {
             std::fprintf(stderr, "\rdrivesim offline: %.0f / %.0f s", t, duration);
           }
-        });
+        },
+        threads == 2);
     if (show_progress && last_t >= 0) std::fputc('\n', stderr);
     writer.finish();
     csv.flush();
@@ -376,6 +396,7 @@ int offline_main(int argc, char** argv) {
        << "  \"ticks\": " << r.ticks << ",\n"
        << "  \"rows\": " << csv.rows() << ",\n"
        << "  \"decimate\": " << o.decimate << ",\n"
+       << "  \"threads\": " << threads << ",\n"
        << "  \"wall_s\": " << num(r.wall_s) << ",\n"
        << "  \"realtime_factor\": " << num(r.realtime_factor()) << ",\n"
        << "  \"vehicle_model_faults\": " << d.model_faults << ",\n"
@@ -391,10 +412,11 @@ int offline_main(int argc, char** argv) {
       return 1;
     }
     std::printf(
-        "drivesim offline: %s on %s (%s%s): %.1f s simulated in %.2f s, %.0f× real time; %llu "
-        "rows → %s; motion %s%s%s\n",
+        "drivesim offline: %s on %s (%s%s): %.1f s simulated in %.2f s, %.0f× real time%s; "
+        "%llu rows → %s; motion %s%s%s\n",
         scenario.name.c_str(), model.vehicle.name.c_str(), core::to_string(model.vehicle.kind),
         model.motion ? " + motion" : "", r.sim_s, r.wall_s, r.realtime_factor(),
+        threads == 2 ? " (motion on a second thread)" : "",
         static_cast<unsigned long long>(csv.rows()), csv_path.c_str(), motion_state.c_str(),
         so.latched_cause != motion::FaultCause::kNone ? (", fault " + fault_name).c_str() : "",
         d.daq_out.engaged ? ", parked by the DAQ's watchdog" : "");

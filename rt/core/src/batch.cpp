@@ -2,7 +2,12 @@
 
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
 #include <memory>
+#include <mutex>
+#include <thread>
+#include <vector>
 
 #include "drivesim/driver/virtual_driver.hpp"
 #include "drivesim/rt/clock.hpp"
@@ -31,10 +36,100 @@ CoreModel build_core_model(const config::RigConfig& rig, const driver::Scenario*
   return m;
 }
 
+namespace {
+
+// Runs motion halves on its own thread, in submission order. Handoffs travel in blocks so the
+// lock is taken once per block, not per tick; a bounded pool of blocks keeps the motion thread
+// at most kBlocks·kBlock ticks behind (fewer than the telemetry ring holds, so the calling
+// thread's draining never loses a sample).
+class MotionWorker {
+ public:
+  explicit MotionWorker(CorePipeline& pipe) : pipe_(pipe) {
+    for (auto& b : pool_) {
+      b.reserve(kBlock);
+      free_.push_back(&b);
+    }
+    fill_ = take_free();
+    thread_ = std::thread([this] { run(); });
+  }
+  ~MotionWorker() { finish(); }
+  MotionWorker(const MotionWorker&) = delete;
+  MotionWorker& operator=(const MotionWorker&) = delete;
+
+  void submit(const TickHandoff& h) {
+    fill_->push_back(h);
+    if (fill_->size() == kBlock) {
+      hand_over(fill_);
+      fill_ = take_free();
+    }
+  }
+  // Runs what is left and joins the thread.
+  void finish() {
+    if (!thread_.joinable()) return;
+    if (!fill_->empty()) hand_over(fill_);
+    {
+      std::lock_guard lk(mu_);
+      done_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+  }
+
+ private:
+  static constexpr std::size_t kBlock = 256, kBlocks = 4;
+  using Block = std::vector<TickHandoff>;
+
+  Block* take_free() {
+    std::unique_lock lk(mu_);
+    cv_.wait(lk, [&] { return !free_.empty(); });
+    Block* b = free_.back();
+    free_.pop_back();
+    return b;
+  }
+  void hand_over(Block* b) {
+    {
+      std::lock_guard lk(mu_);
+      full_.push_back(b);
+    }
+    cv_.notify_all();
+  }
+  void run() {
+    for (;;) {
+      Block* b = nullptr;
+      {
+        std::unique_lock lk(mu_);
+        cv_.wait(lk, [&] { return !full_.empty() || done_; });
+        if (full_.empty()) return;  // done and drained
+        b = full_.front();
+        full_.pop_front();
+      }
+      for (const TickHandoff& h : *b) pipe_.motion_half(h);
+      b->clear();
+      {
+        std::lock_guard lk(mu_);
+        free_.push_back(b);
+      }
+      cv_.notify_all();
+    }
+  }
+
+  CorePipeline& pipe_;
+  Block pool_[kBlocks];
+  Block* fill_ = nullptr;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::vector<Block*> free_;
+  std::deque<Block*> full_;
+  bool done_ = false;
+  std::thread thread_;
+};
+
+}  // namespace
+
 BatchResult run_batch(CorePipeline& pipe, shm::CoreSegment& seg, const driver::Scenario& sc,
                       double duration_s, const std::atomic<bool>& stop,
                       const std::function<void(const shm::TelemetrySample&, std::uint64_t)>& sink,
-                      const std::function<void(double sim_s)>& progress) {
+                      const std::function<void(double sim_s)>& progress, bool overlap_motion) {
   const std::int64_t period_ns = pipe.model().period_ns;
   const auto ticks = static_cast<std::uint64_t>(
       std::llround(duration_s * 1e9 / static_cast<double>(period_ns)));
@@ -50,6 +145,15 @@ BatchResult run_batch(CorePipeline& pipe, shm::CoreSegment& seg, const driver::S
   std::uint64_t seq = 0, last_lost = 0;
   rt::SteppedClock clock(0);
   rt::LoopSinks sinks{&seg.wake_latency, &seg.compute_time, &seg.status.ticks, &seg.status.overruns};
+  std::unique_ptr<MotionWorker> worker;
+  if (overlap_motion) worker = std::make_unique<MotionWorker>(pipe);
+  const auto drain = [&] {
+    shm::TelemetrySample s;
+    while (tel_ring.pop(s)) {
+      sink(s, tel_ring.lost() - last_lost);
+      last_lost = tel_ring.lost();
+    }
+  };
   const auto t0 = std::chrono::steady_clock::now();
   const rt::LoopStats st = rt::run_loop(
       clock, period_ns, 0, ticks, stop, sinks, [&](const shm::TickTiming& t) noexcept {
@@ -63,17 +167,23 @@ BatchResult run_batch(CorePipeline& pipe, shm::CoreSegment& seg, const driver::S
           drv_ring.push(in);
           next_input_ns += driver_period_ns;
         }
-        pipe.tick(t);
-        shm::TelemetrySample s;
-        while (tel_ring.pop(s)) {
-          sink(s, tel_ring.lost() - last_lost);
-          last_lost = tel_ring.lost();
+        if (worker) {
+          TickHandoff h;
+          pipe.vehicle_half(t, h);
+          worker->submit(h);
+        } else {
+          pipe.tick(t);
         }
+        drain();
         if (progress && t.scheduled_ns >= next_progress_ns) {
           progress(static_cast<double>(t.scheduled_ns) * 1e-9);
           next_progress_ns += 1000000000;
         }
       });
+  if (worker) {
+    worker->finish();
+    drain();
+  }
   BatchResult r;
   r.ticks = st.ticks;
   r.sim_s = static_cast<double>(st.ticks) * static_cast<double>(period_ns) * 1e-9;

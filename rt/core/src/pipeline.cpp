@@ -122,8 +122,10 @@ void CorePipeline::init_vehicle(double x_m, double y_m, double yaw_rad, double s
   fill_state(model_.vehicle, data_.vehicle, data_.last_state);
 }
 
-void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState& vs,
-                               bool work) noexcept {
+void CorePipeline::motion_tick(const TickHandoff& h) noexcept {
+  const double t_s = h.t_s, dt_s = h.dt_s;
+  const shm::VehicleState& vs = h.state;
+  const bool work = h.work;
   const motion::MotionChainModel& m = *model_.motion;
   const bool link = model_.rig_link == CoreModel::RigLink::kDaq;
   motion::ActuatorArray meas{}, force{};
@@ -140,15 +142,15 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
       // ticks between them (two samples that arrived close together after a gap).
       if (data_.feedback.seq > 0) {
         const double arrival_s = 1e-9 * static_cast<double>(fb.time_ns - data_.feedback.time_ns);
-        const double ticks_s = 1e-9 * static_cast<double>(data_.sim_ns - data_.feedback_sim_ns);
+        const double ticks_s = 1e-9 * static_cast<double>(h.sim_ns - data_.feedback_sim_ns);
         fresh_dt_s = std::max(arrival_s, ticks_s);
       }
       fresh = true;
       data_.feedback = fb;
-      data_.feedback_sim_ns = data_.sim_ns;
+      data_.feedback_sim_ns = h.sim_ns;
     }
     link_ok = data_.feedback.seq > 0 &&
-              data_.sim_ns - data_.feedback_sim_ns <= model_.feedback_timeout_ns;
+              h.sim_ns - data_.feedback_sim_ns <= model_.feedback_timeout_ns;
     if (!link_ok) ++data_.feedback_timeouts;
     for (int i = 0; i < motion::kActuatorCount; ++i) {
       meas[i] = data_.feedback.length_m[i];
@@ -168,7 +170,7 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
     in.cue.angular_rate_radps =
         Eigen::Vector3d(vs.roll_rate_radps, vs.pitch_rate_radps, vs.yaw_rate_radps);
     in.core_heartbeat = ++data_.heartbeat;
-    in.estop = data_.estop_latched;
+    in.estop = h.estop_latched;
     // While drivesim-daq holds the platform itself (its watchdog took over) the feedback is not
     // the chain's to close a loop on: HOLD, valves closed, PIDs idle. The bridge clears the bit
     // when the operator's RESUME is pending; the chain then re-homes from the measured lengths
@@ -211,7 +213,7 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
     if (work) {
       shm::ActuatorCommand cmd{};
       cmd.seq = data_.heartbeat;
-      cmd.time_ns = data_.sim_ns;
+      cmd.time_ns = h.sim_ns;
       const bool closed = data_.motion_out.supervisor.valves_closed;
       for (int i = 0; i < motion::kActuatorCount; ++i)
         cmd.valve[i] = closed ? 0.0 : data_.motion_out.valve_command[i];
@@ -219,7 +221,7 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
       // For the bridge: the stamp of the input this tick used (end-to-end latency), what the
       // PIDs track and the supervisor's state (its hand-back of a parked platform, and a fault
       // in motion, which makes the bridge take over).
-      cmd.input_time_ns = data_.have_input ? data_.input.source_time_ns : 0;
+      cmd.input_time_ns = h.input_time_ns;
       const motion::SupervisorOutput& so = data_.motion_out.supervisor;
       for (int i = 0; i < motion::kActuatorCount; ++i)
         cmd.setpoint_m[i] = data_.motion_out.setpoint_m[i];
@@ -245,6 +247,12 @@ void CorePipeline::motion_tick(double t_s, double dt_s, const shm::VehicleState&
 }
 
 void CorePipeline::tick(const shm::TickTiming& timing) noexcept {
+  TickHandoff h;
+  vehicle_half(timing, h);
+  motion_half(h);
+}
+
+void CorePipeline::vehicle_half(const shm::TickTiming& timing, TickHandoff& h) noexcept {
   // Simulated time follows the deadline grid, so after skipped deadlines the model takes one
   // longer step (bounded) and stays in step with the wall clock without bursting.
   const std::int64_t sim_ns = timing.scheduled_ns - data_.start_ns + model_.period_ns;
@@ -255,17 +263,20 @@ void CorePipeline::tick(const shm::TickTiming& timing) noexcept {
   const double t_s = static_cast<double>(sim_ns) * 1e-9;
   const double dt_s = static_cast<double>(dt_ns) * 1e-9;
   const FaultInjection& f = model_.fault;
+  h.timing = timing;
+  h.sim_ns = sim_ns;
+  h.t_s = t_s;
+  h.dt_s = dt_s;
 
   if (f.kind == FaultInjection::Kind::kCoreStall && t_s >= f.time_s) data_.stalled = true;
-  shm::TelemetrySample sample{};
   if (data_.stalled) {
     // Injected: the core's work has stopped (no input, no vehicle, no chain, no heartbeat). The
     // DAQ's side keeps running; the record continues so the run shows what the DAQ did.
-    if (model_.motion) motion_tick(t_s, dt_s, data_.last_state, false);
-    sample.state = data_.last_state;
-    sample.state.status |= shm::kStateStalled;
-    sample.state.sim_time_ns = sim_ns;
-    sample.input = data_.input;
+    h.work = false;
+    h.state = data_.last_state;
+    h.state.status |= shm::kStateStalled;
+    h.state.sim_time_ns = sim_ns;
+    h.input = data_.input;
   } else {
     // Drain the input ring, keep the newest.
     shm::DriverInput in{};
@@ -324,11 +335,26 @@ void CorePipeline::tick(const shm::TickTiming& timing) noexcept {
     }
     seg_.vehicle_state.store(out);
     data_.last_state = out;
-    if (model_.motion) motion_tick(t_s, dt_s, out, true);
-    sample.state = out;
-    sample.input = used;
+    h.work = true;
+    h.estop_latched = data_.estop_latched;
+    h.input_time_ns = data_.have_input ? data_.input.source_time_ns : 0;
+    h.state = out;
+    h.input = used;
   }
+  ++data_.tick;
 
+  auto& st = seg_.status;
+  st.input_timeouts.store(data_.input_timeouts, std::memory_order_relaxed);
+  st.inputs_received.store(data_.inputs_received, std::memory_order_relaxed);
+  st.inputs_lost.store(input_.lost(), std::memory_order_relaxed);
+  st.model_faults.store(data_.model_faults, std::memory_order_relaxed);
+}
+
+void CorePipeline::motion_half(const TickHandoff& h) noexcept {
+  if (model_.motion) motion_tick(h);
+  shm::TelemetrySample sample{};
+  sample.state = h.state;
+  sample.input = h.input;
   shm::MotionState& ms = sample.motion;
   if (model_.motion) {
     const motion::MotionChainOutput& mo = data_.motion_out;
@@ -348,17 +374,10 @@ void CorePipeline::tick(const shm::TickTiming& timing) noexcept {
     ms.active_faults = mo.supervisor.active_faults;
     ms.present = 1;
   }
-  sample.timing = timing;
+  sample.timing = h.timing;
   if (!telemetry_.push(sample)) ++data_.telemetry_dropped;
-
-  auto& st = seg_.status;
-  st.input_timeouts.store(data_.input_timeouts, std::memory_order_relaxed);
-  st.inputs_received.store(data_.inputs_received, std::memory_order_relaxed);
-  st.inputs_lost.store(input_.lost(), std::memory_order_relaxed);
-  st.model_faults.store(data_.model_faults, std::memory_order_relaxed);
-  st.telemetry_dropped.store(data_.telemetry_dropped, std::memory_order_relaxed);
-  if (!data_.stalled) shm::bump_heartbeat(seg_.header);
-  ++data_.tick;
+  seg_.status.telemetry_dropped.store(data_.telemetry_dropped, std::memory_order_relaxed);
+  if (h.work) shm::bump_heartbeat(seg_.header);
 }
 
 }  // namespace drivesim::core

@@ -40,6 +40,7 @@ struct RunSpec {
   bool motion = true;
   core::FaultInjection fault{};
   double duration_s = 0;  // 0: the scenario's
+  bool overlap_motion = false;  // run_batch's: motion halves on a second thread
 };
 
 BatchRun run(const RunSpec& spec) {
@@ -62,7 +63,8 @@ BatchRun run(const RunSpec& spec) {
                              [&](const shm::TelemetrySample& t, std::uint64_t gap) {
                                EXPECT_EQ(gap, 0u);
                                r.s.push_back(t);
-                             });
+                             },
+                             {}, spec.overlap_motion);
   if (r.model.motion) {
     for (int i = 0; i < 6; ++i)
       r.neutral_max_error_m =
@@ -386,6 +388,38 @@ TEST(MotionBatch, BatchRunsAreDeterministic) {
       ++differ;
   }
   EXPECT_EQ(differ, 0u);
+}
+
+// The motion halves on a second thread (drivesim offline's default on two cores) give the same
+// samples in the same order as the plain ticks, with and without an injected fault — the stall
+// and the e-stop are where the two halves' hand-off carries more than the state.
+TEST(MotionBatch, OverlappedMotionHalvesGiveTheSameRunBitForBit) {
+  const core::FaultInjection none{};
+  core::FaultInjection stall{}, estop{};
+  stall.kind = core::FaultInjection::Kind::kCoreStall;
+  stall.time_s = 6;
+  estop.kind = core::FaultInjection::Kind::kEstop;
+  estop.time_s = 6;
+  for (const core::FaultInjection& f : {none, stall, estop}) {
+    RunSpec spec{"iso3888-1-double-lane-change.toml", "acura_tsx_lumped16.toml", true, f, 10};
+    const BatchRun a = run(spec);
+    spec.overlap_motion = true;
+    const BatchRun b = run(spec);
+    ASSERT_EQ(a.s.size(), b.s.size()) << core::to_string(f.kind);
+    ASSERT_EQ(a.s.size(), 10000u);
+    std::size_t differ = 0;
+    for (std::size_t k = 0; k < a.s.size(); ++k) {
+      if (std::memcmp(&a.s[k].state, &b.s[k].state, sizeof(shm::VehicleState)) != 0 ||
+          std::memcmp(&a.s[k].motion, &b.s[k].motion, sizeof(shm::MotionState)) != 0 ||
+          std::memcmp(&a.s[k].input, &b.s[k].input, sizeof(shm::DriverInput)) != 0)
+        ++differ;
+    }
+    EXPECT_EQ(differ, 0u) << core::to_string(f.kind);
+    // The fault did what it does (so the comparison covered it): parked at the end.
+    if (f.kind != core::FaultInjection::Kind::kNone) {
+      EXPECT_NE(b.s.back().motion.homing, 0) << core::to_string(f.kind);
+    }
+  }
 }
 
 }  // namespace

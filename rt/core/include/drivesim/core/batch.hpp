@@ -36,10 +36,17 @@ struct BatchResult {
 
 // Runs `duration_s` of the scenario on a pipeline bound to `seg` (the car is placed at the
 // scenario's start first). `sink` gets every telemetry sample with the ticks lost before it;
-// `progress` (may be empty) is called about once per simulated second.
+// `progress` (may be empty) is called about once per simulated second; both on the calling
+// thread.
+//
+// `overlap_motion`: run each tick's motion half (chain, DAQ side, rig) on a second thread while
+// the calling thread goes on with the next ticks' vehicle halves (CorePipeline::vehicle_half).
+// The samples are bit-identical to a run without it, in the same order; only the wall time
+// changes (on two free cores, about the larger of the two halves instead of their sum).
 BatchResult run_batch(CorePipeline& pipe, shm::CoreSegment& seg, const driver::Scenario& sc,
                       double duration_s, const std::atomic<bool>& stop,
                       const std::function<void(const shm::TelemetrySample&, std::uint64_t)>& sink,
-                      const std::function<void(double sim_s)>& progress = {});
+                      const std::function<void(double sim_s)>& progress = {},
+                      bool overlap_motion = false);
 
 }  // namespace drivesim::core

@@ -95,6 +95,18 @@ struct CoreData {
   shm::VehicleState last_state{};    // published last tick
 };
 
+// What the vehicle half of a tick hands to its motion half (see CorePipeline::vehicle_half).
+struct TickHandoff {
+  shm::TickTiming timing{};
+  std::int64_t sim_ns = 0;       // simulated time at the end of the tick [ns]
+  double t_s = 0, dt_s = 0;      // the same [s], and the step [s]
+  bool work = true;              // false: the core's work is stalled (fault injection)
+  bool estop_latched = false;
+  std::int64_t input_time_ns = 0;   // the used input's source stamp (0: none yet)
+  shm::VehicleState state{};     // published this tick (the cue for the chain)
+  shm::DriverInput input{};      // the input the tick used
+};
+
 class CorePipeline {
  public:
   // Binds to an initialised, ready segment and claims the consumer end of the input ring and
@@ -106,7 +118,17 @@ class CorePipeline {
                     shm::GearSelector gear);
   // The loop's first deadline, from which simulated time counts (rt-safe).
   void begin(std::int64_t start_ns) noexcept { data_.start_ns = start_ns; }
-  void tick(const shm::TickTiming& timing) noexcept;  // rt-safe
+  void tick(const shm::TickTiming& timing) noexcept;  // rt-safe: the two halves below in turn
+
+  // One tick in two halves, so a batch run can overlap them on two threads (rt-safe both). The
+  // vehicle half drains the input ring, supervises it, steps the vehicle and publishes its state;
+  // the motion half runs the chain, the DAQ's side and the rig on that state and pushes the
+  // telemetry sample. Nothing of the motion half feeds back into the vehicle half, so motion
+  // halves may run behind on another thread (in order, each once) and the run stays bit-identical
+  // to tick(). The halves touch disjoint parts of data(); while they overlap, operator_command()
+  // (which touches both) must not be called.
+  void vehicle_half(const shm::TickTiming& timing, TickHandoff& out) noexcept;
+  void motion_half(const TickHandoff& h) noexcept;
   // A command from the console's mailbox, acted on from the next tick (rt-safe): ESTOP latches
   // the e-stop (safe vehicle inputs, the platform parks); SAFE HOME parks the platform without a
   // fault; RESUME clears the e-stop latch and hands the parked platform back to the washout
@@ -117,7 +139,7 @@ class CorePipeline {
   const CoreModel& model() const noexcept { return model_; }
 
  private:
-  void motion_tick(double t_s, double dt_s, const shm::VehicleState& vs, bool work) noexcept;
+  void motion_tick(const TickHandoff& h) noexcept;
 
   CoreModel model_;
   CoreData data_;
