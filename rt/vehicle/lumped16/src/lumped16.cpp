@@ -43,153 +43,164 @@ struct Held {
 
 // Per-corner quantities at a state point.
 struct CornerKin {
-  Eigen::Vector3d attach_e;  // attachment (wheel centre at static) in earth [m]
-  Eigen::Vector3d attach_v;  // its velocity, earth [m/s]
-  Eigen::Vector3d wheel_e;   // wheel centre, earth [m]
-  double tyre_deflection_m;  // along the road normal [m]
-  double tyre_rate_mps;      // its rate [m/s]
+  Eigen::Vector3d attach_r;  // attachment (wheel centre at static) from the CG, earth [m]
+  double travel_m;           // suspension compression (wheel up relative to the body) [m]
+  double travel_rate_mps;    // its rate [m/s]
   double normal_load_n;      // >= 0 [N]
 };
+using Corners = std::array<CornerKin, kCorners>;
 
 CornerKin corner(const Lumped16Model& m, const Lumped16Vector& x, const Eigen::Matrix3d& R,
                  const Eigen::Vector3d& v_e, const Eigen::Vector3d& w_e, const RoadPlane& rp,
                  int i) noexcept {
   CornerKin k;
-  const Eigen::Vector3d pos = x.segment<3>(kLX);
-  const Eigen::Vector3d r = R * m.d.attach_body[i];
-  k.attach_e = pos + r;
-  k.attach_v = v_e + w_e.cross(r);
+  const Eigen::Vector3d& r = k.attach_r = R * m.d.attach_body[i];
+  // The attachment's earth position and velocity (v_e + w_e × r), component by component.
+  const double ax = x(kLX) + r.x(), ay = x(kLY) + r.y(), az = x(kLZ) + r.z();
+  const double avx = v_e.x() + (w_e.y() * r.z() - w_e.z() * r.y());
+  const double avy = v_e.y() + (w_e.z() * r.x() - w_e.x() * r.z());
+  const double avz = v_e.z() + (w_e.x() * r.y() - w_e.y() * r.x());
   const double zw = x(kLWheelZ + i);
   const double vzw = x(kLWheelVz + i);
-  k.wheel_e = Eigen::Vector3d(k.attach_e.x(), k.attach_e.y(), zw);
-  const double zr = rp.height(k.wheel_e.x(), k.wheel_e.y());
-  const double zr_rate = rp.dzdx * k.attach_v.x() + rp.dzdy * k.attach_v.y();
+  k.travel_m = zw - az;
+  k.travel_rate_mps = vzw - avz;
+  // Tyre deflection along the road normal under the wheel centre.
+  const double zr = rp.height(ax, ay);
+  const double zr_rate = rp.dzdx * avx + rp.dzdy * avy;
   const double nz = rp.n.z();
-  k.tyre_deflection_m = m.tire.dim.unloaded_radius_m - (zw - zr) * nz;
-  k.tyre_rate_mps = -(vzw - zr_rate) * nz;
+  const double defl = m.tire.dim.unloaded_radius_m - (zw - zr) * nz;
+  const double defl_rate = -(vzw - zr_rate) * nz;
   double fz = 0.0;
-  if (k.tyre_deflection_m > 0.0) {
-    fz = m.tire.dim.vertical_stiffness_n_per_m * k.tyre_deflection_m +
-         m.tyre_vertical_damping_n_s_per_m * k.tyre_rate_mps;
+  if (defl > 0.0) {
+    fz = m.tire.dim.vertical_stiffness_n_per_m * defl +
+         m.tyre_vertical_damping_n_s_per_m * defl_rate;
   }
   k.normal_load_n = std::max(0.0, fz);
   return k;
 }
 
+void corners(const Lumped16Model& m, const Lumped16Vector& x, const Eigen::Matrix3d& R,
+             const Held& h, Corners& k) noexcept {
+  const Eigen::Vector3d v_e = R * x.segment<3>(kLVx);
+  const Eigen::Vector3d w_e = R * x.segment<3>(kLP);
+  for (int i = 0; i < kCorners; ++i) k[i] = corner(m, x, R, v_e, w_e, h.road[i], i);
+}
+
 // Suspension force per corner, earth vertical: pushes the body up and the wheel down (> 0 in
 // compression; spring preload, damper, bump/rebound stops and the anti-roll bar) [N].
-std::array<double, kCorners> suspension_forces(const Lumped16Model& m, const Lumped16Vector& x,
-                                               const std::array<CornerKin, kCorners>& k) noexcept {
-  std::array<double, kCorners> travel{};  // compression (wheel up relative to body) [m]
+std::array<double, kCorners> suspension_forces(const Lumped16Model& m, const Corners& k) noexcept {
   std::array<double, kCorners> f{};
   for (int i = 0; i < kCorners; ++i) {
     const Lumped16Axle& a = axle(m, i);
-    travel[i] = x(kLWheelZ + i) - k[i].attach_e.z();
-    const double rate = x(kLWheelVz + i) - k[i].attach_v.z();
-    double fi =
-        m.d.spring_preload_n[i] + a.wheel_rate_n_per_m * travel[i] + a.damping_n_s_per_m * rate;
-    if (travel[i] > a.bump_clearance_m) {
-      fi += a.bump_stiffness_n_per_m * (travel[i] - a.bump_clearance_m);
+    const double travel = k[i].travel_m;
+    double fi = m.d.spring_preload_n[i] + a.wheel_rate_n_per_m * travel +
+                a.damping_n_s_per_m * k[i].travel_rate_mps;
+    if (travel > a.bump_clearance_m) {
+      fi += a.bump_stiffness_n_per_m * (travel - a.bump_clearance_m);
     }
-    if (travel[i] < -a.rebound_clearance_m) {
-      fi += a.rebound_stiffness_n_per_m * (travel[i] + a.rebound_clearance_m);
+    if (travel < -a.rebound_clearance_m) {
+      fi += a.rebound_stiffness_n_per_m * (travel + a.rebound_clearance_m);
     }
     f[i] = fi;
   }
   // Anti-roll bars: force on the left corner k·(s_L − s_R), the opposite on the right.
   for (int ax = 0; ax < 2; ++ax) {
     const int l = 2 * ax, r = 2 * ax + 1;
-    const double farb = axle(m, l).anti_roll_n_per_m * (travel[l] - travel[r]);
+    const double farb = axle(m, l).anti_roll_n_per_m * (k[l].travel_m - k[r].travel_m);
     f[l] += farb;
     f[r] -= farb;
   }
   return f;
 }
 
-// R = Rz(yaw)·Ry(pitch)·Rx(roll) from the angles' sines and cosines.
-Eigen::Matrix3d zyx_rotation(double sp, double cp, double st, double ct, double sy,
-                             double cy) noexcept {
+// The attitude's rotation R = Rz(yaw)·Ry(pitch)·Rx(roll) and the roll and pitch sines and
+// cosines the Euler rates need: one sincos per angle.
+struct Attitude {
   Eigen::Matrix3d R;
-  R << cy * ct, cy * st * sp - sy * cp, cy * st * cp + sy * sp,  //
-      sy * ct, sy * st * sp + cy * cp, sy * st * cp - cy * sp,   //
+  double sp = 0, cp = 1;  // roll
+  double st = 0, ct = 1;  // pitch
+};
+
+Attitude attitude(const Lumped16Vector& x) noexcept {
+  Attitude a;
+  double sy = 0, cy = 1;
+  ::sincos(x(kLRoll), &a.sp, &a.cp);
+  ::sincos(x(kLPitch), &a.st, &a.ct);
+  ::sincos(x(kLYaw), &sy, &cy);
+  const double sp = a.sp, cp = a.cp, st = a.st, ct = a.ct;
+  a.R << cy * ct, cy * st * sp - sy * cp, cy * st * cp + sy * sp,  //
+      sy * ct, sy * st * sp + cy * cp, sy * st * cp - cy * sp,     //
       -st, ct * sp, ct * cp;
-  return R;
+  return a;
 }
 
 // Unit wheel heading in the road plane and the in-plane lateral direction (earth).
 void tyre_axes(const Eigen::Matrix3d& R, double steer_cos, double steer_sin,
                const Eigen::Vector3d& n, Eigen::Vector3d& tx, Eigen::Vector3d& ty) noexcept {
-  const Eigen::Vector3d h = R * Eigen::Vector3d(steer_cos, steer_sin, 0.0);
-  Eigen::Vector3d t = h - h.dot(n) * n;
+  // R·(cos, sin, 0): two columns, not the whole product.
+  const Eigen::Vector3d hd = R.col(0) * steer_cos + R.col(1) * steer_sin;
+  const Eigen::Vector3d t = hd - hd.dot(n) * n;
   const double len = t.norm();
   tx = len > 1e-9 ? Eigen::Vector3d(t / len) : Eigen::Vector3d(1, 0, 0);
   ty = n.cross(tx);
 }
 
-struct Derivative {
-  Lumped16Vector dx;
-  std::array<double, kCorners> fz{};
-};
-
-Derivative derivative(const Lumped16Model& m, const Lumped16Vector& x, const Held& h) noexcept {
-  Derivative out;
-  Lumped16Vector& dx = out.dx;
-  // The attitude's sines and cosines once per evaluation: the rotation and the Euler rates.
-  const double sp = std::sin(x(kLRoll)), cp = std::cos(x(kLRoll));
-  const double st = std::sin(x(kLPitch)), ct = std::cos(x(kLPitch));
-  const Eigen::Matrix3d R = zyx_rotation(sp, cp, st, ct, std::sin(x(kLYaw)), std::cos(x(kLYaw)));
+// The ODE's derivative at x, whose attitude and corners the caller has evaluated (the first
+// stage reuses the step's own corner evaluation at x_n).
+void derivative(const Lumped16Model& m, const Lumped16Vector& x, const Held& h, const Attitude& at,
+                const Corners& k, Lumped16Vector& dx) noexcept {
+  const Eigen::Matrix3d& R = at.R;
   const Eigen::Vector3d v_b = x.segment<3>(kLVx);
   const Eigen::Vector3d w_b = x.segment<3>(kLP);
-  const Eigen::Vector3d v_e = R * v_b;
-  const Eigen::Vector3d w_e = R * w_b;
-
-  std::array<CornerKin, kCorners> k;
-  for (int i = 0; i < kCorners; ++i) k[i] = corner(m, x, R, v_e, w_e, h.road[i], i);
-  const std::array<double, kCorners> fs = suspension_forces(m, x, k);
+  const std::array<double, kCorners> fs = suspension_forces(m, k);
 
   const double ms = m.d.sprung_mass_kg;
-  Eigen::Vector3d f_h = Eigen::Vector3d::Zero();  // horizontal forces on the car, earth [N]
+  double f_hx = 0.0, f_hy = 0.0;                  // horizontal forces on the car, earth [N]
   double f_z_body = -ms * kG;                     // vertical force on the sprung mass [N]
   Eigen::Vector3d mom = Eigen::Vector3d::Zero();  // moment about the sprung CG, earth [N·m]
-  std::array<Eigen::Vector3d, kCorners> fh;       // horizontal tyre forces, earth [N]
+  std::array<double, kCorners> fhx{}, fhy{};      // horizontal tyre forces, earth [N]
   for (int i = 0; i < kCorners; ++i) {
+    const Eigen::Vector3d& n = h.road[i].n;
     Eigen::Vector3d tx, ty;
-    tyre_axes(R, h.steer_cos[i], h.steer_sin[i], h.road[i].n, tx, ty);
+    tyre_axes(R, h.steer_cos[i], h.steer_sin[i], n, tx, ty);
     const double fz = k[i].normal_load_n;
-    out.fz[i] = fz;
     // Only a loaded tyre transmits horizontal force.
     const double scale = fz > 0.0 ? 1.0 : 0.0;
-    const Eigen::Vector3d ft = fz * h.road[i].n + scale * (h.fx_n[i] * tx + h.fy_n[i] * ty);
+    const Eigen::Vector3d ft = fz * n + scale * (h.fx_n[i] * tx + h.fy_n[i] * ty);
     // Unsprung mass: vertical component of the tyre force, suspension, gravity.
     const double mu_i = axle(m, i).unsprung_mass_kg;
     dx(kLWheelZ + i) = x(kLWheelVz + i);
     dx(kLWheelVz + i) = (ft.z() - fs[i]) / mu_i - kG;
-    // Body: the horizontal part enters at the roll-centre point, the suspension at the corner.
-    fh[i] = Eigen::Vector3d(ft.x(), ft.y(), 0.0);
-    f_h += fh[i];
+    // Body: the horizontal part enters at the roll-centre point, the suspension at the corner
+    // (r × (0, 0, fs) with r the attachment from the CG).
+    fhx[i] = ft.x();
+    fhy[i] = ft.y();
+    f_hx += ft.x();
+    f_hy += ft.y();
     f_z_body += fs[i];
-    mom += (k[i].attach_e - x.segment<3>(kLX)).cross(Eigen::Vector3d(0.0, 0.0, fs[i]));
-    mom += scale * h.mz_nm[i] * h.road[i].n;
+    mom.x() += k[i].attach_r.y() * fs[i];
+    mom.y() -= k[i].attach_r.x() * fs[i];
+    mom += (scale * h.mz_nm[i]) * n;
   }
-  // Aerodynamic drag at the CG along the body x.
+  // Aerodynamic drag at the CG along the body x (R·(−drag, 0, 0)).
   const double drag = 0.5 * m.air_density_kg_per_m3 * m.drag_area_m2 * v_b.x() * std::abs(v_b.x());
-  const Eigen::Vector3d f_drag = R * Eigen::Vector3d(-drag, 0.0, 0.0);
-  f_h += Eigen::Vector3d(f_drag.x(), f_drag.y(), 0.0);
-  f_z_body += f_drag.z();
+  f_hx -= drag * R(0, 0);
+  f_hy -= drag * R(1, 0);
+  f_z_body -= drag * R(2, 0);
 
   // Translation: the unsprung masses move horizontally with the body (whole mass), vertically
   // the sprung mass alone.
-  const Eigen::Vector3d a_e(f_h.x() / m.mass_kg, f_h.y() / m.mass_kg, f_z_body / ms);
+  const Eigen::Vector3d a_e(f_hx / m.mass_kg, f_hy / m.mass_kg, f_z_body / ms);
   // Each corner's links pass to the body what its unsprung mass does not need for its own
   // horizontal acceleration, at the roll-centre point: the body's roll and pitch moments then
   // come from the sprung mass's inertia (the unsprung masses' own share is dropped, not
   // transferred through the suspension).
-  const Eigen::Vector3d a_h(a_e.x(), a_e.y(), 0.0);
   for (int i = 0; i < kCorners; ++i) {
-    const Eigen::Vector3d f_link = fh[i] - axle(m, i).unsprung_mass_kg * a_h;
+    const double mu_i = axle(m, i).unsprung_mass_kg;
+    const Eigen::Vector3d f_link(fhx[i] - mu_i * a_e.x(), fhy[i] - mu_i * a_e.y(), 0.0);
     mom += (R * m.d.force_point_body[i]).cross(f_link);
   }
-  dx.segment<3>(kLX) = v_e;
+  dx.segment<3>(kLX) = R * v_b;
   dx.segment<3>(kLVx) = R.transpose() * a_e - w_b.cross(v_b);
 
   // Rotation (body frame, principal axes).
@@ -199,12 +210,22 @@ Derivative derivative(const Lumped16Model& m, const Lumped16Vector& x, const Hel
   dx.segment<3>(kLP) = (mb - w_b.cross(Iw)).cwiseQuotient(I);
 
   // Euler-angle rates (Z-Y-X).
-  const double tt = st / ct;
+  const double sp = at.sp, cp = at.cp, ct = at.ct, tt = at.st / at.ct;
   const double p = w_b.x(), q = w_b.y(), r = w_b.z();
   dx(kLRoll) = p + (q * sp + r * cp) * tt;
   dx(kLPitch) = q * cp - r * sp;
   dx(kLYaw) = (q * sp + r * cp) / ct;
-  return out;
+}
+
+// The derivative at a state the integrator chose (RK stages): attitude and corners first.
+Lumped16Vector derivative_at(const Lumped16Model& m, const Lumped16Vector& x,
+                             const Held& h) noexcept {
+  const Attitude at = attitude(x);
+  Corners k;
+  corners(m, x, at.R, h, k);
+  Lumped16Vector dx;
+  derivative(m, x, h, at, k, dx);
+  return dx;
 }
 
 // Compliance + roll steer of the front and rear axle [rad] (see lumped16.hpp): kingpin moments
@@ -244,10 +265,7 @@ RoadPlane plane_at(const road::Road& road, double x, double y, road::RoadHint& h
 
 }  // namespace
 
-Eigen::Matrix3d body_to_earth(const Lumped16Vector& x) noexcept {
-  return zyx_rotation(std::sin(x(kLRoll)), std::cos(x(kLRoll)), std::sin(x(kLPitch)),
-                      std::cos(x(kLPitch)), std::sin(x(kLYaw)), std::cos(x(kLYaw)));
-}
+Eigen::Matrix3d body_to_earth(const Lumped16Vector& x) noexcept { return attitude(x).R; }
 
 void derive_lumped16(Lumped16Model& m) {
   Lumped16Model::Derived& d = m.d;
@@ -416,7 +434,8 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
   n.rack_travel_m += follow * (rack_cmd - n.rack_travel_m);
   n.rack_travel_m = std::clamp(n.rack_travel_m, -sp.rack_travel_max_m, sp.rack_travel_max_m);
   const SteeringKinematics kin = steering_kinematics(sp, n.rack_travel_m / sp.rack_per_rad_m);
-  const Eigen::Matrix3d R = body_to_earth(n.x);
+  const Attitude at0 = attitude(n.x);
+  const Eigen::Matrix3d& R = at0.R;
   // Compliance and roll steer from the last tick's tyre outputs and this tick's suspension roll.
   std::array<double, kCorners> travel{};  // suspension compression [m]
   for (int i = 0; i < kCorners; ++i) {
@@ -428,21 +447,18 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
   h.steer_rad = {kin.left_angle_rad + delta_c[0], kin.right_angle_rad + delta_c[0], delta_c[1],
                  delta_c[1]};
   for (int i = 0; i < kCorners; ++i) {  // held over the step: once, not in every RK4 stage
-    h.steer_cos[i] = std::cos(h.steer_rad[i]);
-    h.steer_sin[i] = std::sin(h.steer_rad[i]);
+    ::sincos(h.steer_rad[i], &h.steer_sin[i], &h.steer_cos[i]);
   }
 
-  // 2. Road planes and the corner kinematics at the tick start.
+  // 2. Road planes and the corner kinematics at the tick start (also the first stage's).
   const Eigen::Vector3d v_b = n.x.segment<3>(kLVx);
   const Eigen::Vector3d w_b = n.x.segment<3>(kLP);
-  const Eigen::Vector3d v_e = R * v_b;
-  const Eigen::Vector3d w_e = R * w_b;
-  std::array<double, kCorners> fz{};
   for (int i = 0; i < kCorners; ++i) {
     const Eigen::Vector3d a = n.x.segment<3>(kLX) + R * m.d.attach_body[i];
     h.road[i] = plane_at(road, a.x(), a.y(), n.hint[i]);
-    fz[i] = corner(m, n.x, R, v_e, w_e, h.road[i], i).normal_load_n;
   }
+  Corners ck;
+  corners(m, n.x, R, h, ck);
 
   // 3. Brakes and driveline.
   const BrakeOutputs br = brake_capacity(m.powertrain.brakes, std::clamp(in.brake, 0.0, 1.0));
@@ -461,7 +477,7 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
     const Eigen::Vector3d vc = v_b + w_b.cross(pc);
     const double c = h.steer_cos[i], sn = h.steer_sin[i];
     WheelInput wi;
-    wi.fz_n = fz[i];
+    wi.fz_n = ck[i].normal_load_n;
     wi.vx_mps = c * vc.x() + sn * vc.y();
     wi.vy_mps = -sn * vc.x() + c * vc.y();
     wi.brake_torque_capacity_nm = br.capacity_nm[i];
@@ -480,11 +496,14 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
     h.mz_nm[i] = wo.mz_nm;
   }
 
-  // 5. Sprung and unsprung masses with the file's integrator, the tyre forces held.
-  const Lumped16Vector x0 = n.x;
+  // 5. Sprung and unsprung masses with the file's integrator, the tyre forces held. The first
+  // stage, f(x_n), reuses the corners of step 2 (the same state, road planes and attitude).
+  Lumped16Vector f0;
+  derivative(m, n.x, h, at0, ck, f0);
+  const Eigen::Vector3d w0 = n.x.segment<3>(kLP), v0 = n.x.segment<3>(kLVx);
   const Lumped16Vector slope = integrate_slope<kLumped16OdeSize>(
-      m.integrator, n.integrator, n.x, dt_s,
-      [&](const Lumped16Vector& x) { return derivative(m, x, h).dx; });
+      m.integrator, n.integrator, n.x, dt_s, f0,
+      [&](const Lumped16Vector& x) { return derivative_at(m, x, h); });
   if (!n.x.allFinite() || std::abs(n.x(kLVx)) > m.max_speed_mps) {
     ++s.non_finite_steps;
     return StepStatus::kNonFinite;
@@ -496,12 +515,16 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
   }
 
   // Outputs: accelerations from the step's slope (CG acceleration = dv/dt + w × v).
-  const Eigen::Vector3d w_mid = 0.5 * (x0.segment<3>(kLP) + n.x.segment<3>(kLP));
-  const Eigen::Vector3d v_mid = 0.5 * (x0.segment<3>(kLVx) + n.x.segment<3>(kLVx));
+  const Eigen::Vector3d w_mid = 0.5 * (w0 + n.x.segment<3>(kLP));
+  const Eigen::Vector3d v_mid = 0.5 * (v0 + n.x.segment<3>(kLVx));
   n.accel_body_mps2 = slope.segment<3>(kLVx) + w_mid.cross(v_mid);
   n.angular_accel_body_radps2 = slope.segment<3>(kLP);
-  const Derivative dn = derivative(m, n.x, h);
-  n.wheel_load_n = dn.fz;
+  // Loads at the end of the step: the corners only, not a whole derivative.
+  {
+    Corners ke;
+    corners(m, n.x, attitude(n.x).R, h, ke);
+    for (int i = 0; i < kCorners; ++i) n.wheel_load_n[i] = ke[i].normal_load_n;
+  }
   n.road_wheel_angle_rad = h.steer_rad;
   n.engine_speed_radps = dout.engine_speed_radps;
   n.gear = dout.gear;

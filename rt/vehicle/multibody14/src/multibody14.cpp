@@ -35,61 +35,64 @@ struct RoadPlane {
   }
 };
 
-// What the ODE holds over a step.
+// What the ODE holds over a step, and the per-tick constants of its derivative (hoisted out of
+// the integrator's stages).
 struct Held {
   std::array<RoadPlane, kCorners> road{};
-  std::array<Eigen::Vector3d, kCorners> heading_b{};  // wheel heading (cos, sin of steer, 0), body
-  std::array<double, kCorners> steer_rad{};           // total steer to the body, + left [rad]
-  std::array<double, kCorners> fx_n{};                // wheel frame [N]
-  std::array<double, kCorners> fy_n{};                // wheel frame, with camber thrust [N]
-  std::array<double, kCorners> mz_nm{};               // about the road normal [N·m]
-  std::array<double, kCorners> drive_fx_n{};          // part of fx from the (inboard) drive [N]
-  std::array<double, kCorners> compliance_target_rad{};  // quasi-static compliance steer [rad]
-  double compliance_rate_1ps = 0;                        // 1/tau [1/s]
+  std::array<double, kCorners> steer_cos{}, steer_sin{};  // wheel heading in the body x-y plane
+  std::array<double, kCorners> steer_rad{};               // total steer to the body, + left [rad]
+  std::array<double, kCorners> fx_n{};                    // wheel frame [N]
+  std::array<double, kCorners> fy_n{};                    // wheel frame, with camber thrust [N]
+  std::array<double, kCorners> mz_nm{};                   // about the road normal [N·m]
+  std::array<double, kCorners> drive_fx_n{};              // part of fx from the (inboard) drive [N]
+  std::array<double, kCorners> compliance_target_rad{};   // quasi-static compliance steer [rad]
+  double compliance_rate_1ps = 0;                         // 1/tau [1/s]
 };
+
+// The attitude's rotation and the sines/cosines the Euler rates need: one sincos per angle.
+struct Attitude {
+  Eigen::Matrix3d R;      // body to earth
+  double sf = 0, cf = 1;  // roll
+  double st = 0, ct = 1;  // pitch
+};
+
+Attitude attitude(const Multibody14Vector& x) noexcept {
+  Attitude a;
+  double sp = 0, cp = 1;
+  ::sincos(x(kMRoll), &a.sf, &a.cf);
+  ::sincos(x(kMPitch), &a.st, &a.ct);
+  ::sincos(x(kMYaw), &sp, &cp);
+  const double sf = a.sf, cf = a.cf, st = a.st, ct = a.ct;
+  // Rz(yaw)·Ry(pitch)·Rx(roll).
+  a.R << cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf,  //
+      sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf,     //
+      -st, ct * sf, ct * cf;
+  return a;
+}
 
 // Per-corner geometry at a state point.
 struct CornerKin {
-  double travel_m = 0;           // + bump [m]
-  double travel_rate_mps = 0;    // [m/s]
-  Eigen::Vector3d contact_b;     // contact point, body [m]
-  Eigen::Vector3d path_b;        // d(contact)/ds horizontal part, body [-]
-  double drive_path_dx = 0;      // d(wheel centre x)/ds − d(contact x)/ds [-]
-  Eigen::Vector3d wheel_b;       // wheel centre, body [m]
-  Eigen::Vector3d wheel_path_b;  // d(wheel centre)/ds horizontal part, body [-]
-  Eigen::Vector3d attach_e;      // body point of the design wheel centre, earth [m]
-  Eigen::Vector3d attach_v;      // its velocity, earth [m/s]
-  double normal_load_n = 0;      // >= 0 [N]
-  KinematicTable::Row kin{};     // the table interpolated at the travel
+  double travel_m;            // + bump [m]
+  double travel_rate_mps;     // [m/s]
+  Eigen::Vector3d contact_b;  // contact point, body [m]
+  Eigen::Vector3d contact_r;  // contact point from the CG, earth (R·contact_b) [m]
+  Eigen::Vector3d attach_r;   // design wheel centre from the CG, earth (R·attach_body) [m]
+  double normal_load_n;       // >= 0 [N]
+  KinematicTable::Row kin;    // the table interpolated at the travel
 };
 
-CornerKin corner(const Multibody14Model& m, const Multibody14Vector& x, const Eigen::Matrix3d& R,
-                 const Eigen::Vector3d& v_e, const Eigen::Vector3d& w_e, const RoadPlane& rp,
-                 int i) noexcept {
-  CornerKin k;
-  const Eigen::Vector3d pos = x.segment<3>(kMX);
-  const Eigen::Vector3d r = R * m.d.attach_body[i];
-  k.attach_e = pos + r;
-  k.attach_v = v_e + w_e.cross(r);
+// Tyre normal load from the wheel-centre height over the road under the contact point (rc: the
+// contact point from the CG, earth), along the road normal, with the tyre's damping.
+double normal_load(const Multibody14Model& m, const Multibody14Vector& x,
+                   const Eigen::Vector3d& v_e, const Eigen::Vector3d& w_e, const RoadPlane& rp,
+                   const Eigen::Vector3d& rc, int i) noexcept {
   const double zw = x(kMWheelZ + i);
   const double vzw = x(kMWheelVz + i);
-  k.travel_m = zw - k.attach_e.z();
-  k.travel_rate_mps = vzw - k.attach_v.z();
-  k.kin = table(m, i).row_at(k.travel_m);
-  const KinematicTable::Row& t = k.kin;
-  const double sg = side(i);
-  const double s = k.travel_m;
-  k.contact_b = m.d.contact_body[i] + Eigen::Vector3d(t[kKinCDx], sg * t[kKinCDy], s);
-  k.path_b = Eigen::Vector3d(t[kKinDCxDs], sg * t[kKinDCyDs], 0.0);
-  k.drive_path_dx = t[kKinDWxDs] - k.path_b.x();
-  k.wheel_b = m.d.attach_body[i] + Eigen::Vector3d(t[kKinWcDx], sg * t[kKinWcDy], s);
-  k.wheel_path_b = Eigen::Vector3d(t[kKinDWxDs], sg * t[kKinDWyDs], 0.0);
-  // Tyre deflection along the road normal, from the wheel-centre height over the road under the
-  // contact point.
-  const Eigen::Vector3d ce = pos + R * k.contact_b;
-  const double zr = rp.height(ce.x(), ce.y());
-  const Eigen::Vector3d cv = v_e + w_e.cross(R * k.contact_b);
-  const double zr_rate = rp.dzdx * cv.x() + rp.dzdy * cv.y();
+  const double zr = rp.height(x(kMX) + rc.x(), x(kMY) + rc.y());
+  // The contact point's horizontal velocity v_e + w_e × rc.
+  const double cvx = v_e.x() + (w_e.y() * rc.z() - w_e.z() * rc.y());
+  const double cvy = v_e.y() + (w_e.z() * rc.x() - w_e.x() * rc.z());
+  const double zr_rate = rp.dzdx * cvx + rp.dzdy * cvy;
   const double nz = rp.n.z();
   const double defl = m.tire.dim.unloaded_radius_m - (zw - zr) * nz;
   const double defl_rate = -(vzw - zr_rate) * nz;
@@ -98,14 +101,59 @@ CornerKin corner(const Multibody14Model& m, const Multibody14Vector& x, const Ei
     fz = m.tire.dim.vertical_stiffness_n_per_m * defl +
          m.tyre_vertical_damping_n_s_per_m * defl_rate;
   }
-  k.normal_load_n = std::max(0.0, fz);
-  return k;
+  return std::max(0.0, fz);
+}
+
+// Fills k (every member) for corner i at a state point.
+void corner(const Multibody14Model& m, const Multibody14Vector& x, const Eigen::Matrix3d& R,
+            const Eigen::Vector3d& v_e, const Eigen::Vector3d& w_e, const RoadPlane& rp, int i,
+            CornerKin& k) noexcept {
+  const Eigen::Vector3d& r = k.attach_r = R * m.d.attach_body[i];
+  // Only the vertical parts of the attachment's position and velocity set the travel.
+  const double attach_z = x(kMZ) + r.z();
+  const double attach_vz = v_e.z() + (w_e.x() * r.y() - w_e.y() * r.x());
+  k.travel_m = x(kMWheelZ + i) - attach_z;
+  k.travel_rate_mps = x(kMWheelVz + i) - attach_vz;
+  k.kin = table(m, i).row_at(k.travel_m);
+  const KinematicTable::Row& t = k.kin;
+  k.contact_b = m.d.contact_body[i] + Eigen::Vector3d(t[kKinCDx], side(i) * t[kKinCDy], k.travel_m);
+  k.contact_r = R * k.contact_b;
+  k.normal_load_n = normal_load(m, x, v_e, w_e, rp, k.contact_r, i);
+}
+
+using Corners = std::array<CornerKin, kCorners>;
+
+// The four corners at a state point (v_e, w_e: body velocity and rate in earth axes).
+void corners(const Multibody14Model& m, const Multibody14Vector& x, const Eigen::Matrix3d& R,
+             const Held& h, Corners& k) noexcept {
+  const Eigen::Vector3d v_e = R * x.segment<3>(kMVx);
+  const Eigen::Vector3d w_e = R * x.segment<3>(kMP);
+  for (int i = 0; i < kCorners; ++i) corner(m, x, R, v_e, w_e, h.road[i], i, k[i]);
+}
+
+// Only the travels and normal loads at a state point (the step's outputs): two table fields
+// instead of a whole row, the same arithmetic as corner().
+void loads_and_travels(const Multibody14Model& m, const Multibody14Vector& x, const Held& h,
+                       std::array<double, kCorners>& fz,
+                       std::array<double, kCorners>& travel) noexcept {
+  const Eigen::Matrix3d R = attitude(x).R;
+  const Eigen::Vector3d v_e = R * x.segment<3>(kMVx);
+  const Eigen::Vector3d w_e = R * x.segment<3>(kMP);
+  for (int i = 0; i < kCorners; ++i) {
+    const Eigen::Vector3d r = R * m.d.attach_body[i];
+    const double s = x(kMWheelZ + i) - (x(kMZ) + r.z());
+    const KinematicTable& t = table(m, i);
+    const Eigen::Vector3d cb =
+        m.d.contact_body[i] + Eigen::Vector3d(t.at(kKinCDx, s), side(i) * t.at(kKinCDy, s), s);
+    travel[i] = s;
+    fz[i] = normal_load(m, x, v_e, w_e, h.road[i], R * cb, i);
+  }
 }
 
 // Generalised suspension force per corner on the travel coordinate (> 0 pushes the body up and
 // the wheel down): spring (preload + rate, through its motion ratio), damper, stops, bar [N].
 std::array<double, kCorners> suspension_forces(const Multibody14Model& m,
-                                               const std::array<CornerKin, kCorners>& k) noexcept {
+                                               const Corners& k) noexcept {
   std::array<double, kCorners> f{};
   std::array<double, kCorners> bar{};  // bar link displacement [m]
   std::array<double, kCorners> bar_mr{};
@@ -133,98 +181,105 @@ std::array<double, kCorners> suspension_forces(const Multibody14Model& m,
   return f;
 }
 
+// R·(bx, by, 0): a body vector in the x-y plane to earth (two columns, not the whole product).
+inline Eigen::Vector3d rotate_xy(const Eigen::Matrix3d& R, double bx, double by) noexcept {
+  return R.col(0) * bx + R.col(1) * by;
+}
+// Its earth-horizontal part only, (x, y) [same units].
+inline void rotate_xy_horizontal(const Eigen::Matrix3d& R, double bx, double by, double& ex,
+                                 double& ey) noexcept {
+  ex = R(0, 0) * bx + R(0, 1) * by;
+  ey = R(1, 0) * bx + R(1, 1) * by;
+}
+
 // Unit wheel heading in the road plane and the in-plane lateral direction (earth).
-void tyre_axes(const Eigen::Matrix3d& R, const Eigen::Vector3d& heading_b, const Eigen::Vector3d& n,
-               Eigen::Vector3d& tx, Eigen::Vector3d& ty) noexcept {
-  const Eigen::Vector3d h = R * heading_b;
-  Eigen::Vector3d t = h - h.dot(n) * n;
+void tyre_axes(const Eigen::Matrix3d& R, double steer_cos, double steer_sin,
+               const Eigen::Vector3d& n, Eigen::Vector3d& tx, Eigen::Vector3d& ty) noexcept {
+  const Eigen::Vector3d hd = rotate_xy(R, steer_cos, steer_sin);
+  const Eigen::Vector3d t = hd - hd.dot(n) * n;
   const double len = t.norm();
   tx = len > 1e-9 ? Eigen::Vector3d(t / len) : Eigen::Vector3d(1, 0, 0);
   ty = n.cross(tx);
 }
 
-struct Derivative {
-  Multibody14Vector dx;
-  std::array<double, kCorners> fz{};
-  std::array<double, kCorners> travel{};
-};
-
-Derivative derivative(const Multibody14Model& m, const Multibody14Vector& x,
-                      const Held& h) noexcept {
-  Derivative out;
-  Multibody14Vector& dx = out.dx;
-  const Eigen::Matrix3d R = body_to_earth(x);
-  const Eigen::Vector3d pos = x.segment<3>(kMX);
+// The ODE's derivative at x, whose attitude `at` and corners `k` the caller has evaluated (the
+// first stage reuses the step's own corner evaluation at x_n).
+void derivative(const Multibody14Model& m, const Multibody14Vector& x, const Held& h,
+                const Attitude& at, const Corners& k, Multibody14Vector& dx) noexcept {
+  const Eigen::Matrix3d& R = at.R;
   const Eigen::Vector3d v_b = x.segment<3>(kMVx);
   const Eigen::Vector3d w_b = x.segment<3>(kMP);
-  const Eigen::Vector3d v_e = R * v_b;
-  const Eigen::Vector3d w_e = R * w_b;
-
-  std::array<CornerKin, kCorners> k;
-  for (int i = 0; i < kCorners; ++i) k[i] = corner(m, x, R, v_e, w_e, h.road[i], i);
   const std::array<double, kCorners> fs = suspension_forces(m, k);
 
   const double ms = m.d.sprung_mass_kg;
-  Eigen::Vector3d f_h = Eigen::Vector3d::Zero();  // horizontal forces on the car, earth [N]
+  double f_hx = 0.0, f_hy = 0.0;                  // horizontal forces on the car, earth [N]
   double f_z_body = -ms * kG;                     // vertical force on the sprung mass [N]
   Eigen::Vector3d mom = Eigen::Vector3d::Zero();  // moment about the sprung CG, earth [N·m]
   std::array<Eigen::Vector3d, kCorners> fh;       // horizontal tyre forces, earth [N]
-  std::array<Eigen::Vector3d, kCorners> rc;       // contact points from the CG, earth [m]
   std::array<double, kCorners> q_tyre{};          // the tyre force's work on the travel [N]
   for (int i = 0; i < kCorners; ++i) {
+    const KinematicTable::Row& t = k[i].kin;
+    const double sg = side(i);
+    const Eigen::Vector3d& n = h.road[i].n;
     Eigen::Vector3d tx, ty;
-    tyre_axes(R, h.heading_b[i], h.road[i].n, tx, ty);
+    tyre_axes(R, h.steer_cos[i], h.steer_sin[i], n, tx, ty);
     const double fz = k[i].normal_load_n;
-    out.fz[i] = fz;
-    out.travel[i] = k[i].travel_m;
     const double scale = fz > 0.0 ? 1.0 : 0.0;  // only a loaded tyre transmits horizontal force
-    const Eigen::Vector3d ft = fz * h.road[i].n + scale * (h.fx_n[i] * tx + h.fy_n[i] * ty);
+    const Eigen::Vector3d ft = fz * n + scale * (h.fx_n[i] * tx + h.fy_n[i] * ty);
     // Virtual work of the tyre force on the travel: its vertical part plus the horizontal part
     // along the contact point's path (the jacking force of the linkage).
-    const Eigen::Vector3d path_e = R * k[i].path_b;
+    double path_ex, path_ey;  // only the horizontal part of the path meets the horizontal force
+    rotate_xy_horizontal(R, t[kKinDCxDs], sg * t[kKinDCyDs], path_ex, path_ey);
     // An outboard brake reacts on the carrier: the contact force works on the contact point's
     // path. The drive torque comes through the half-shaft (reacted by the body): that part of
     // Fx works on the wheel centre's path (anti-squat / anti-lift from the geometry).
-    const Eigen::Vector3d drive_path_e = R * Eigen::Vector3d(k[i].drive_path_dx, 0.0, 0.0);
-    const double jack =
-        ft.x() * path_e.x() + ft.y() * path_e.y() + scale * h.drive_fx_n[i] * tx.dot(drive_path_e);
+    const double drive_path_dx = t[kKinDWxDs] - t[kKinDCxDs];
+    const double jack = ft.x() * path_ex + ft.y() * path_ey +
+                        scale * h.drive_fx_n[i] * drive_path_dx * tx.dot(R.col(0));
     q_tyre[i] = ft.z() + jack;
     fh[i] = Eigen::Vector3d(ft.x(), ft.y(), -jack);  // to the body at the contact point
-    rc[i] = R * k[i].contact_b;
-    f_h.x() += ft.x();
-    f_h.y() += ft.y();
+    f_hx += ft.x();
+    f_hy += ft.y();
     f_z_body += fs[i] - jack;
-    const Eigen::Vector3d r_spring = k[i].attach_e - pos;
-    mom += r_spring.cross(Eigen::Vector3d(0.0, 0.0, fs[i]));
-    mom += scale * h.mz_nm[i] * h.road[i].n;
+    // The spring's vertical force at the design wheel centre: r × (0, 0, fs).
+    const Eigen::Vector3d& r_spring = k[i].attach_r;
+    mom.x() += r_spring.y() * fs[i];
+    mom.y() -= r_spring.x() * fs[i];
+    mom += (scale * h.mz_nm[i]) * n;
   }
   // Aerodynamic drag at the CG along the body x.
   const double drag = 0.5 * m.air_density_kg_per_m3 * m.drag_area_m2 * v_b.x() * std::abs(v_b.x());
-  const Eigen::Vector3d f_drag = R * Eigen::Vector3d(-drag, 0.0, 0.0);
-  f_h.x() += f_drag.x();
-  f_h.y() += f_drag.y();
-  f_z_body += f_drag.z();
+  f_hx -= drag * R(0, 0);
+  f_hy -= drag * R(1, 0);
+  f_z_body -= drag * R(2, 0);
 
   // Translation: horizontally the unsprung masses move with the body (whole mass), vertically
   // the sprung mass alone.
-  const Eigen::Vector3d a_h(f_h.x() / m.mass_kg, f_h.y() / m.mass_kg, 0.0);
+  const double a_hx = f_hx / m.mass_kg, a_hy = f_hy / m.mass_kg;
   // The links pass the tyre force to the body at the contact point, less its work on the
   // travel (the jacking reaction). Each carrier's own horizontal inertia −m_u·a_h acts at its
   // wheel centre: the body takes it there, less its work on the travel along the wheel
   // centre's path (so the whole car's load transfer is m·a·h/L with the unsprung masses at
   // their own heights).
   for (int i = 0; i < kCorners; ++i) {
+    const KinematicTable::Row& t = k[i].kin;
+    const double sg = side(i);
     const double mu_i = axle(m, i).unsprung_mass_kg;
-    const Eigen::Vector3d inertia = -mu_i * a_h;
-    const double q_inertia = inertia.dot(R * k[i].wheel_path_b);
+    const double in_x = -mu_i * a_hx, in_y = -mu_i * a_hy;
+    double wp_ex, wp_ey;  // the wheel centre's path, horizontal part, earth
+    rotate_xy_horizontal(R, t[kKinDWxDs], sg * t[kKinDWyDs], wp_ex, wp_ey);
+    const double q_inertia = in_x * wp_ex + in_y * wp_ey;
     dx(kMWheelZ + i) = x(kMWheelVz + i);
     dx(kMWheelVz + i) = (q_tyre[i] + q_inertia - fs[i]) / mu_i - kG;
     f_z_body -= q_inertia;
-    mom += rc[i].cross(fh[i]);
-    mom += (R * k[i].wheel_b).cross(inertia - Eigen::Vector3d(0.0, 0.0, q_inertia));
+    mom += k[i].contact_r.cross(fh[i]);
+    // Wheel centre from the CG, earth: the design attachment plus the table's shift.
+    const Eigen::Vector3d wheel_r =
+        k[i].attach_r + R * Eigen::Vector3d(t[kKinWcDx], sg * t[kKinWcDy], k[i].travel_m);
+    mom += wheel_r.cross(Eigen::Vector3d(in_x, in_y, -q_inertia));
   }
-  const Eigen::Vector3d a_e(a_h.x(), a_h.y(), f_z_body / ms);
-  dx.segment<3>(kMX) = v_e;
+  const Eigen::Vector3d a_e(a_hx, a_hy, f_z_body / ms);
+  dx.segment<3>(kMX) = R * v_b;
   dx.segment<3>(kMVx) = R.transpose() * a_e - w_b.cross(v_b);
 
   const Eigen::Vector3d I(m.roll_inertia_kgm2, m.pitch_inertia_kgm2, m.yaw_inertia_kgm2);
@@ -232,9 +287,8 @@ Derivative derivative(const Multibody14Model& m, const Multibody14Vector& x,
   const Eigen::Vector3d Iw = I.cwiseProduct(w_b);
   dx.segment<3>(kMP) = (mb - w_b.cross(Iw)).cwiseQuotient(I);
 
-  // Euler-angle rates (Z-Y-X).
-  const double phi = x(kMRoll), th = x(kMPitch);
-  const double sp = std::sin(phi), cp = std::cos(phi), ct = std::cos(th), tt = std::tan(th);
+  // Euler-angle rates (Z-Y-X), from the attitude's sines and cosines.
+  const double sp = at.sf, cp = at.cf, ct = at.ct, tt = at.st / at.ct;
   const double p = w_b.x(), q = w_b.y(), r = w_b.z();
   dx(kMRoll) = p + (q * sp + r * cp) * tt;
   dx(kMPitch) = q * cp - r * sp;
@@ -245,7 +299,17 @@ Derivative derivative(const Multibody14Model& m, const Multibody14Vector& x,
     dx(kMCompliance + i) =
         h.compliance_rate_1ps * (h.compliance_target_rad[i] - x(kMCompliance + i));
   }
-  return out;
+}
+
+// The derivative at a state the integrator chose (RK stages): attitude and corners first.
+Multibody14Vector derivative_at(const Multibody14Model& m, const Multibody14Vector& x,
+                                const Held& h) noexcept {
+  const Attitude at = attitude(x);
+  Corners k;
+  corners(m, x, at.R, h, k);
+  Multibody14Vector dx;
+  derivative(m, x, h, at, k, dx);
+  return dx;
 }
 
 RoadPlane plane_at(const road::Road& road, double x, double y, road::RoadHint& hint) noexcept {
@@ -272,17 +336,7 @@ double derivative_at_zero(const KinematicTable& t, int field) noexcept {
 
 }  // namespace
 
-Eigen::Matrix3d body_to_earth(const Multibody14Vector& x) noexcept {
-  // Rz(yaw)·Ry(pitch)·Rx(roll), written out (three sin/cos pairs instead of three AngleAxis).
-  const double sf = std::sin(x(kMRoll)), cf = std::cos(x(kMRoll));
-  const double st = std::sin(x(kMPitch)), ct = std::cos(x(kMPitch));
-  const double sp = std::sin(x(kMYaw)), cp = std::cos(x(kMYaw));
-  Eigen::Matrix3d R;
-  R << cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf,  //
-      sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf,   //
-      -st, ct * sf, ct * cf;
-  return R;
-}
+Eigen::Matrix3d body_to_earth(const Multibody14Vector& x) noexcept { return attitude(x).R; }
 
 bool derive_multibody14(Multibody14Model& m, int* failed_axle) {
   Multibody14Model::Derived& d = m.d;
@@ -498,31 +552,35 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
   // 2. Corner geometry, road planes and normal loads at the tick start.
   Held h;
   h.compliance_rate_1ps = 1.0 / std::max(1e-4, m.compliance_time_constant_s);
-  const Eigen::Matrix3d R = body_to_earth(n.x);
+  const Attitude at0 = attitude(n.x);
+  const Eigen::Matrix3d& R = at0.R;
   const Eigen::Vector3d v_b = n.x.segment<3>(kMVx);
   const Eigen::Vector3d w_b = n.x.segment<3>(kMP);
   const Eigen::Vector3d v_e = R * v_b;
   const Eigen::Vector3d w_e = R * w_b;
   const Eigen::Vector3d y_e = R.col(1);
-  std::array<CornerKin, kCorners> ck;
+  Corners ck;
   std::array<double, kCorners> camber_road{};
+  double lean = 0.0;  // the body's lean over the road normal [rad]
   for (int i = 0; i < kCorners; ++i) {
     // The road under the contact point at the current travel.
-    const double s_guess = n.x(kMWheelZ + i) - (n.x.segment<3>(kMX) + R * m.d.attach_body[i]).z();
+    const double s_guess = n.x(kMWheelZ + i) - (n.x(kMZ) + R.row(2).dot(m.d.attach_body[i]));
     const KinematicTable& t = table(m, i);
     const Eigen::Vector3d cb =
         m.d.contact_body[i] +
         Eigen::Vector3d(t.at(kKinCDx, s_guess), side(i) * t.at(kKinCDy, s_guess), s_guess);
     const Eigen::Vector3d ce = n.x.segment<3>(kMX) + R * cb;
     h.road[i] = plane_at(road, ce.x(), ce.y(), n.hint[i]);
-    ck[i] = corner(m, n.x, R, v_e, w_e, h.road[i], i);
-    const double travel = ck[i].travel_m;
+    corner(m, n.x, R, v_e, w_e, h.road[i], i, ck[i]);
+    const KinematicTable::Row& row = ck[i].kin;  // the table at this travel
     // Steer: rack + bump/roll steer (toe-in steers the left wheel right) + compliance.
-    h.steer_rad[i] = rack_steer[i] - side(i) * t.at(kKinToeIn, travel) + n.x(kMCompliance + i);
+    h.steer_rad[i] = rack_steer[i] - side(i) * row[kKinToeIn] + n.x(kMCompliance + i);
     // Camber to the road: the body's lean (its y axis against the road normal) adds to the
-    // right wheel's camber and subtracts from the left's.
-    const double lean = std::asin(std::clamp(y_e.dot(h.road[i].n), -1.0, 1.0));
-    camber_road[i] = t.at(kKinCamber, travel) - side(i) * lean;
+    // right wheel's camber and subtracts from the left's. The same normal as the last corner's
+    // (a plane road) gives the same lean: the asin is taken again only for a new normal.
+    const Eigen::Vector3d& nrm = h.road[i].n;
+    if (i == 0 || nrm != h.road[i - 1].n) lean = std::asin(std::clamp(y_e.dot(nrm), -1.0, 1.0));
+    camber_road[i] = row[kKinCamber] - side(i) * lean;
   }
 
   // 3. Compliance steer targets from the last tick's tyre forces (kingpin moments, wheel frame).
@@ -551,10 +609,13 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
       std::clamp(std::abs(v_b.x()) / std::max(1e-3, m.camber_thrust_fade_mps), 0.0, 1.0);
   for (int i = 0; i < kCorners; ++i) {
     // Contact-point velocity in the body frame, with the linkage's scrub along its path.
-    const Eigen::Vector3d vc =
-        v_b + w_b.cross(ck[i].contact_b) + ck[i].path_b * ck[i].travel_rate_mps;
-    const double c = std::cos(h.steer_rad[i]), sn = std::sin(h.steer_rad[i]);
-    h.heading_b[i] = Eigen::Vector3d(c, sn, 0.0);
+    const KinematicTable::Row& row = ck[i].kin;
+    const Eigen::Vector3d path_b(row[kKinDCxDs], side(i) * row[kKinDCyDs], 0.0);
+    const Eigen::Vector3d vc = v_b + w_b.cross(ck[i].contact_b) + path_b * ck[i].travel_rate_mps;
+    double sn = 0, c = 1;
+    ::sincos(h.steer_rad[i], &sn, &c);  // held over the step: once, not in every stage
+    h.steer_cos[i] = c;
+    h.steer_sin[i] = sn;
     WheelInput wi;
     wi.fz_n = ck[i].normal_load_n;
     wi.vx_mps = c * vc.x() + sn * vc.y();
@@ -581,11 +642,14 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
     h.mz_nm[i] = wo.mz_nm;
   }
 
-  // 5. Body and wheel hop with the configured integrator, the tyre forces held.
-  const Multibody14Vector x0 = n.x;
+  // 5. Body and wheel hop with the configured integrator, the tyre forces held. The first stage,
+  // f(x_n), reuses the corners of step 2 (the same state, road planes and attitude).
+  Multibody14Vector f0;
+  derivative(m, n.x, h, at0, ck, f0);
+  const Eigen::Vector3d w0 = n.x.segment<3>(kMP), v0 = n.x.segment<3>(kMVx);
   const Multibody14Vector slope = integrate_slope<kMultibody14OdeSize>(
-      m.integrator, n.integrator, n.x, dt_s,
-      [&](const Multibody14Vector& x) { return derivative(m, x, h).dx; });
+      m.integrator, n.integrator, n.x, dt_s, f0,
+      [&](const Multibody14Vector& x) { return derivative_at(m, x, h); });
   if (!n.x.allFinite() || std::abs(n.x(kMVx)) > m.max_speed_mps) {
     ++s.non_finite_steps;
     return StepStatus::kNonFinite;
@@ -595,13 +659,12 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
     n.integrator.rebase(n.x);
   }
 
-  const Eigen::Vector3d w_mid = 0.5 * (x0.segment<3>(kMP) + n.x.segment<3>(kMP));
-  const Eigen::Vector3d v_mid = 0.5 * (x0.segment<3>(kMVx) + n.x.segment<3>(kMVx));
+  const Eigen::Vector3d w_mid = 0.5 * (w0 + n.x.segment<3>(kMP));
+  const Eigen::Vector3d v_mid = 0.5 * (v0 + n.x.segment<3>(kMVx));
   n.accel_body_mps2 = slope.segment<3>(kMVx) + w_mid.cross(v_mid);
   n.angular_accel_body_radps2 = slope.segment<3>(kMP);
-  const Derivative dn = derivative(m, n.x, h);
-  n.wheel_load_n = dn.fz;
-  n.suspension_travel_m = dn.travel;
+  // Loads and travels at the end of the step: not a whole derivative evaluation.
+  loads_and_travels(m, n.x, h, n.wheel_load_n, n.suspension_travel_m);
   n.camber_to_road_rad = camber_road;
   n.road_wheel_angle_rad = h.steer_rad;
   n.engine_speed_radps = dout.engine_speed_radps;

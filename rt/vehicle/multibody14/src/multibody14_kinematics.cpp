@@ -233,29 +233,6 @@ bool build(const Mech& mech, KinematicTable& t) noexcept {
 
 }  // namespace
 
-double KinematicTable::at(int field, double s_m) const noexcept {
-  double u = (s_m - s_min_m) / ds_m;
-  u = std::clamp(u, 0.0, static_cast<double>(kRows - 1) - 1e-9);
-  const int i = static_cast<int>(u);
-  const double f = u - i;
-  const auto& a = row[static_cast<std::size_t>(i)];
-  const auto& b = row[static_cast<std::size_t>(i + 1)];
-  return a[static_cast<std::size_t>(field)] +
-         f * (b[static_cast<std::size_t>(field)] - a[static_cast<std::size_t>(field)]);
-}
-
-KinematicTable::Row KinematicTable::row_at(double s_m) const noexcept {
-  double u = (s_m - s_min_m) / ds_m;
-  u = std::clamp(u, 0.0, static_cast<double>(kRows - 1) - 1e-9);
-  const int i = static_cast<int>(u);
-  const double f = u - i;
-  const Row& a = row[static_cast<std::size_t>(i)];
-  const Row& b = row[static_cast<std::size_t>(i + 1)];
-  Row r;
-  for (std::size_t k = 0; k < r.size(); ++k) r[k] = a[k] + f * (b[k] - a[k]);
-  return r;
-}
-
 bool build_macpherson_table(const MacPhersonPoints& p, double static_camber_rad,
                             double static_toe_in_rad, double loaded_radius_m,
                             KinematicTable& t) noexcept {

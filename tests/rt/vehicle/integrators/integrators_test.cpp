@@ -312,6 +312,49 @@ TEST(Integrators, SlopeIsTheStepsIncrement) {
   }
 }
 
+// The overload that takes f(x_n) from the caller (a model that has already evaluated its
+// kinematics at x_n): the same steps bit for bit, and f is never called at x_n itself.
+TEST(Integrators, ACallerSuppliedFirstStageGivesTheSameStepsWithOneEvaluationLess) {
+  for (Integrator m : kAllIntegrators) {
+    IntegratorState<2> sa, sb;
+    V2 xa(1.0, 0.0), xb(1.0, 0.0);
+    int calls_a = 0, calls_b = 0;
+    auto fa = [&](const V2& v) {
+      ++calls_a;
+      return V2(v[1], -v[0]);
+    };
+    V2 at_xn = V2::Constant(std::nan(""));
+    auto fb = [&](const V2& v) {
+      ++calls_b;
+      EXPECT_NE(v, at_xn) << name_of(m) << ": f evaluated at x_n";
+      return V2(v[1], -v[0]);
+    };
+    for (int i = 0; i < 8; ++i) {
+      if (i == 5) {  // a reset restarts both histories the same way
+        sa.reset();
+        sb.reset();
+      }
+      const V2 ka = integrate_slope(m, sa, xa, 0.05, fa);
+      at_xn = xb;
+      const V2 f_xn(xb[1], -xb[0]);
+      const V2 kb = integrate_slope(m, sb, xb, 0.05, f_xn, fb);
+      EXPECT_EQ(ka, kb) << name_of(m) << " step " << i;
+      EXPECT_EQ(xa, xb) << name_of(m) << " step " << i;
+    }
+    EXPECT_EQ(calls_b, calls_a - 8) << name_of(m);
+    // Field by field: IntegratorState<2> has tail padding (16-byte aligned vectors).
+    for (std::uint32_t j = 0; j < IntegratorState<2>::kCapacity; ++j) {
+      EXPECT_EQ(sa.f[j], sb.f[j]) << name_of(m);
+    }
+    EXPECT_EQ(sa.x_last, sb.x_last) << name_of(m);
+    EXPECT_EQ(sa.head, sb.head) << name_of(m);
+    EXPECT_EQ(sa.count, sb.count) << name_of(m);
+    EXPECT_EQ(sa.steps, sb.steps) << name_of(m);
+    EXPECT_EQ(sa.startup_steps, sb.startup_steps) << name_of(m);
+    EXPECT_EQ(sa.resets, sb.resets) << name_of(m);
+  }
+}
+
 TEST(Integrators, StateIsZeroInitialisedAndByteComparable) {
   IntegratorState<7> a, b;
   EXPECT_EQ(0, std::memcmp(&a, &b, sizeof a));

@@ -151,9 +151,14 @@ struct IntegratorState {
 // Advances x by dt [s] with `method` and returns the slope k of the step, x_{n+1} = x_n + dt·k
 // (RK4: (k1 + 2k2 + 2k3 + k4)/6), so the caller can report rates consistent with the step.
 // f: `Vector f(const Vector&)`, the derivative with the step's inputs held. rt-safe if f is.
+//
+// This overload takes f(x_n) from the caller (f_xn must equal f(x)): a model that has already
+// evaluated its kinematics at x_n for the step's inputs (tyre loads, road planes) then passes the
+// first stage without computing it twice. Every method evaluates f only at other points.
 template <int N, class F>
 Eigen::Matrix<double, N, 1> integrate_slope(Integrator method, IntegratorState<N>& hist,
                                             Eigen::Matrix<double, N, 1>& x, double dt,
+                                            const Eigen::Matrix<double, N, 1>& f_xn,
                                             F&& f) noexcept {
   using Vector = Eigen::Matrix<double, N, 1>;
   if (hist.count > 0) {
@@ -166,19 +171,19 @@ Eigen::Matrix<double, N, 1> integrate_slope(Integrator method, IntegratorState<N
     }
   }
   // f(x_n): the first stage of every method and the newest point of the AB history.
-  const Vector& xn = x;
-  const Vector f0 = f(xn);
   hist.head = (hist.head + 1) % IntegratorState<N>::kCapacity;
-  hist.f[hist.head] = f0;
+  hist.f[hist.head] = f_xn;
   if (hist.count < IntegratorState<N>::kCapacity) ++hist.count;
+  const Vector& f0 = hist.f[hist.head];
 
+  // The stages write into one scratch vector each; x_n stays in x until the update.
   auto rk4 = [&]() -> Vector {
-    const Vector x2 = xn + (0.5 * dt) * f0;
-    const Vector k2 = f(x2);
-    const Vector x3 = xn + (0.5 * dt) * k2;
-    const Vector k3 = f(x3);
-    const Vector x4 = xn + dt * k3;
-    const Vector k4 = f(x4);
+    Vector xs = x + (0.5 * dt) * f0;
+    const Vector k2 = f(xs);
+    xs = x + (0.5 * dt) * k2;
+    const Vector k3 = f(xs);
+    xs = x + dt * k3;
+    const Vector k4 = f(xs);
     return (f0 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0;
   };
 
@@ -189,7 +194,7 @@ Eigen::Matrix<double, N, 1> integrate_slope(Integrator method, IntegratorState<N
       slope = f0;
       break;
     case Integrator::kHeun: {
-      const Vector x2 = xn + dt * f0;
+      const Vector x2 = x + dt * f0;
       const Vector k2 = f(x2);
       slope = 0.5 * (f0 + k2);
       break;
@@ -205,8 +210,7 @@ Eigen::Matrix<double, N, 1> integrate_slope(Integrator method, IntegratorState<N
       } else if (method == Integrator::kAb3) {
         slope = (23.0 * f0 - 16.0 * hist.past(1) + 5.0 * hist.past(2)) / 12.0;
       } else {
-        slope = (55.0 * f0 - 59.0 * hist.past(1) + 37.0 * hist.past(2) - 9.0 * hist.past(3)) /
-                24.0;
+        slope = (55.0 * f0 - 59.0 * hist.past(1) + 37.0 * hist.past(2) - 9.0 * hist.past(3)) / 24.0;
       }
       break;
     case Integrator::kRk4:
@@ -214,11 +218,20 @@ Eigen::Matrix<double, N, 1> integrate_slope(Integrator method, IntegratorState<N
       slope = rk4();
       break;
   }
-  x = x + dt * slope;
+  x += dt * slope;
   hist.x_last = x;
   hist.dt_last_s = dt;
   ++hist.steps;
   return slope;
+}
+
+// The same, evaluating f(x_n) itself.
+template <int N, class F>
+Eigen::Matrix<double, N, 1> integrate_slope(Integrator method, IntegratorState<N>& hist,
+                                            Eigen::Matrix<double, N, 1>& x, double dt,
+                                            F&& f) noexcept {
+  const Eigen::Matrix<double, N, 1> f_xn = f(static_cast<const Eigen::Matrix<double, N, 1>&>(x));
+  return integrate_slope<N>(method, hist, x, dt, f_xn, static_cast<F&&>(f));
 }
 
 // Advances x by dt [s] with `method` (see integrate_slope). rt-safe if f is.

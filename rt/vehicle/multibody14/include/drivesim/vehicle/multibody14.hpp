@@ -78,9 +78,35 @@ struct KinematicTable {
   std::array<std::array<double, kKinFields>, kRows> row{};
   using Row = std::array<double, kKinFields>;
   // Linear interpolation of one field / of every field at travel s (clamped to the table)
-  // (rt-safe).
-  double at(int field, double s_m) const noexcept;
-  Row row_at(double s_m) const noexcept;
+  // (rt-safe). Inline: the step interpolates a row per corner and derivative evaluation, and
+  // row_at then writes straight into the caller's row.
+  double at(int field, double s_m) const noexcept {
+    const Interval iv = interval(s_m);
+    const auto fi = static_cast<std::size_t>(field);
+    const double a = row[iv.i][fi];
+    return a + iv.f * (row[iv.i + 1][fi] - a);
+  }
+  Row row_at(double s_m) const noexcept {
+    const Interval iv = interval(s_m);
+    const Row& a = row[iv.i];
+    const Row& b = row[iv.i + 1];
+    Row r;
+    for (std::size_t k = 0; k < r.size(); ++k) r[k] = a[k] + iv.f * (b[k] - a[k]);
+    return r;
+  }
+
+ private:
+  struct Interval {
+    std::size_t i;  // row below s
+    double f;       // fraction of the way to the next row [0, 1)
+  };
+  Interval interval(double s_m) const noexcept {
+    double u = (s_m - s_min_m) / ds_m;
+    u = u < 0.0 ? 0.0 : (u > kUMax ? kUMax : u);  // std::clamp, without <algorithm> here
+    const int i = static_cast<int>(u);
+    return {static_cast<std::size_t>(i), u - i};
+  }
+  static constexpr double kUMax = static_cast<double>(kRows - 1) - 1e-9;
 };
 
 using Point3 = Eigen::Vector3d;  // a hard point, design frame [m]
