@@ -46,6 +46,11 @@ target_compile_definitions(nonrt_driver_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIV
 target_include_directories(nonrt_driver_test PRIVATE support)
 gtest_discover_tests(nonrt_driver_test DISCOVERY_TIMEOUT 30)
 
+# The telemetry CSV's text (nonrt/common): the fast %.9g against to_chars, whole rows.
+add_executable(nonrt_common_csv_test nonrt/common/telemetry_csv_test.cpp)
+target_link_libraries(nonrt_common_csv_test PRIVATE drivesim_nonrt_common GTest::gtest_main)
+gtest_discover_tests(nonrt_common_csv_test DISCOVERY_TIMEOUT 30)
+
 # Whole processes: drivesim-core, drivesim-driver and drivesim record together.
 add_executable(integration_core_test integration/core_process_test.cpp)
 target_include_directories(integration_core_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)

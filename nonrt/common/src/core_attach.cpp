@@ -1,8 +1,22 @@
 #include "drivesim/nonrt/core_attach.hpp"
 
+#include <bit>
 #include <charconv>
 #include <cmath>
+#include <iterator>
+#include <limits>
+#include <memory>
 #include <vector>
+
+// Debian's libdragonbox-dev installs the header under a versioned directory; CMake's
+// dragonbox::dragonbox target puts that directory on the include path.
+#if __has_include(<dragonbox/dragonbox.h>)
+#include <dragonbox/dragonbox.h>
+#elif __has_include(<dragonbox-1.1.3/dragonbox/dragonbox.h>)
+#include <dragonbox-1.1.3/dragonbox/dragonbox.h>
+#else
+#error "Dragonbox not found: install Debian's libdragonbox-dev"
+#endif
 
 #include <cerrno>
 #include <cstring>
@@ -53,6 +67,140 @@ bool core_running(const shm::Segment& seg) {
 
 namespace {
 
+constexpr std::uint64_t kPow10[] = {1ULL,
+                                    10ULL,
+                                    100ULL,
+                                    1000ULL,
+                                    10000ULL,
+                                    100000ULL,
+                                    1000000ULL,
+                                    10000000ULL,
+                                    100000000ULL,
+                                    1000000000ULL,
+                                    10000000000ULL,
+                                    100000000000ULL,
+                                    1000000000000ULL,
+                                    10000000000000ULL,
+                                    100000000000000ULL,
+                                    1000000000000000ULL,
+                                    10000000000000000ULL,
+                                    100000000000000000ULL};
+
+// The number of decimal digits of u >= 1: log10 from the bit width (1233/4096 ~ log10 2), then
+// one comparison.
+int decimal_digits(std::uint64_t u) noexcept {
+  const int t = (static_cast<int>(std::bit_width(u)) * 1233) >> 12;
+  return t + (u >= kPow10[t] ? 1 : 0);
+}
+
+constexpr char kDigitPairs[] =
+    "00010203040506070809101112131415161718192021222324252627282930313233343536373839"
+    "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
+    "8081828384858687888990919293949596979899";
+
+// The n decimal digits of u < 10^9 into d[0, n), two at a time.
+void write_digits(char* d, std::uint32_t u, int n) noexcept {
+  while (u >= 100) {
+    n -= 2;
+    std::memcpy(d + n, kDigitPairs + 2 * (u % 100), 2);
+    u /= 100;
+  }
+  if (u >= 10) {
+    std::memcpy(d, kDigitPairs + 2 * u, 2);
+  } else {
+    d[0] = static_cast<char>('0' + u);
+  }
+}
+
+char* to_chars_g9(char* first, char* last, double v) noexcept {
+  return std::to_chars(first, last, v, std::chars_format::general, 9).ptr;
+}
+
+}  // namespace
+
+// Why rounding the shortest digits s (n of them, trailing zeros removed) gives the correctly
+// rounded 9 digits of the exact value v: s lies in v's rounding interval (within half an ulp).
+// If n <= 9, s is a 9-digit number that close to v, and 9-digit numbers are >= 1e-9 apart
+// relative to at most 2.2e-16 for the ulp of a normal double, so it is the nearest one. If n >= 10
+// and rounding s differed from rounding v, a 9-digit midpoint M (at most 10 digits) would lie
+// between v and s, inside the interval, and closer to v than s: Dragonbox would have returned M
+// (fewer digits, or as few and closer). So only s == M itself is undecided: then v is just above,
+// below or on M, and to_chars (exact) decides, half to even as printf.
+char* format_g9(char* first, char* last, double v) noexcept {
+  // Subnormals too: their ulp is no longer small against the 9-digit spacing (see above).
+  if (last - first < kG9MaxChars || !std::isfinite(v) ||
+      (v != 0 && std::fabs(v) < std::numeric_limits<double>::min())) {
+    return to_chars_g9(first, last, v);
+  }
+  char* p = first;
+  if (std::signbit(v)) *p++ = '-';
+  if (v == 0) {
+    *p++ = '0';
+    return p;
+  }
+  const auto d =
+      jkj::dragonbox::to_decimal(std::fabs(v), jkj::dragonbox::policy::trailing_zero::remove);
+  std::uint64_t sig = d.significand;  // v ~ sig * 10^e
+  int e = d.exponent;
+  int n = decimal_digits(sig);
+  if (n > 9) {
+    const std::uint64_t div = kPow10[n - 9], rem = sig % div, half = div / 2;
+    if (rem == half) return to_chars_g9(first, last, v);
+    sig /= div;
+    e += n - 9;
+    n = 9;
+    if (rem > half) ++sig;
+    if (sig == kPow10[9]) {  // 999999999|6 rounds up to 1000000000 = 100000000e1
+      sig = kPow10[8];
+      ++e;
+    }
+    while (sig % 10 == 0) {  // %g drops trailing zeros
+      sig /= 10;
+      ++e;
+      --n;
+    }
+  }
+  // From here on at most 1 + 23 bytes are touched (the sign, then fixed-size copies that the
+  // kG9MaxChars of room allow; p then moves by the real length).
+  char digits[24] = {};
+  write_digits(digits, static_cast<std::uint32_t>(sig), n);
+  const int x = e + n - 1;  // the exponent of the leading digit, as %g decides on it
+  if (x < -4 || x >= 9) {   // d.ddddddddde+XX
+    *p++ = digits[0];
+    if (n > 1) {
+      *p++ = '.';
+      std::memcpy(p, digits + 1, 8);
+      p += n - 1;
+    }
+    *p++ = 'e';
+    *p++ = x < 0 ? '-' : '+';
+    int ax = x < 0 ? -x : x;  // <= 308 for a normal double; at least two digits
+    if (ax >= 100) {
+      *p++ = static_cast<char>('0' + ax / 100);
+      ax %= 100;
+    }
+    std::memcpy(p, kDigitPairs + 2 * ax, 2);
+    return p + 2;
+  }
+  if (x < 0) {  // 0.000ddddddddd
+    std::memcpy(p, "0.000", 5);
+    p += 1 - x;
+    std::memcpy(p, digits, 9);
+    return p + n;
+  }
+  std::memcpy(p, digits, 9);
+  if (n <= x + 1) {  // an integer: the digits, then zeros up to the point
+    std::memcpy(p + n, "00000000", 8);
+    return p + x + 1;
+  }
+  p += x + 1;  // ddd.dddddd
+  *p++ = '.';
+  std::memcpy(p, digits + x + 1, 8);
+  return p + (n - x - 1);
+}
+
+namespace {
+
 // Every column once: its name and how it is read from a sample (and the gap before it). The
 // first columns are the batch-run contract (docs/telemetry.md); the rest are diagnostics.
 struct Column {
@@ -61,8 +209,26 @@ struct Column {
   bool integer;
 };
 
-#define COL(name, expr) {name, [](const shm::TelemetrySample& s, std::uint64_t g) -> double { (void)s; (void)g; return static_cast<double>(expr); }, false}
-#define ICOL(name, expr) {name, [](const shm::TelemetrySample& s, std::uint64_t g) -> double { (void)s; (void)g; return static_cast<double>(expr); }, true}
+#define COL(name, expr)                                                \
+  {                                                                    \
+    name,                                                              \
+        [](const shm::TelemetrySample& s, std::uint64_t g) -> double { \
+          (void)s;                                                     \
+          (void)g;                                                     \
+          return static_cast<double>(expr);                            \
+        },                                                             \
+        false                                                          \
+  }
+#define ICOL(name, expr)                                               \
+  {                                                                    \
+    name,                                                              \
+        [](const shm::TelemetrySample& s, std::uint64_t g) -> double { \
+          (void)s;                                                     \
+          (void)g;                                                     \
+          return static_cast<double>(expr);                            \
+        },                                                             \
+        true                                                           \
+  }
 
 constexpr double kRadpsToRpm = 60.0 / (2.0 * 3.14159265358979323846);
 
@@ -88,7 +254,7 @@ const Column kColumns[] = {
     COL("throttle", s.state.throttle),
     COL("brake", s.state.brake),
     ICOL("gear", s.state.gear),
-    COL("engine_rpm", s.state.engine_speed_radps * kRadpsToRpm),
+    COL("engine_rpm", s.state.engine_speed_radps* kRadpsToRpm),
     ICOL("fault", s.state.status | (static_cast<std::uint32_t>(s.motion.latched_fault) << 8)),
     COL("plat_x_m", s.motion.pose[0]),
     COL("plat_y_m", s.motion.pose[1]),
@@ -149,7 +315,37 @@ std::vector<std::string> telemetry_columns() {
   return names;
 }
 
-TelemetryCsv::TelemetryCsv(const std::filesystem::path& file) : path_(file) {
+std::vector<double> telemetry_values(const shm::TelemetrySample& s, std::uint64_t gap_before) {
+  std::vector<double> values;
+  for (const Column& c : kColumns) values.push_back(c.get(s, gap_before));
+  return values;
+}
+
+std::vector<bool> telemetry_integer_columns() {
+  std::vector<bool> integer;
+  for (const Column& c : kColumns) integer.push_back(c.integer);
+  return integer;
+}
+
+namespace {
+constexpr std::size_t kColumnCount = std::size(kColumns);
+// A row's longest text: every column at its widest, a separator each, the newline.
+constexpr std::size_t kMaxRowChars = kColumnCount * (static_cast<std::size_t>(kG9MaxChars) + 1) + 1;
+constexpr std::size_t kBufferChars = 64 * 1024;
+static_assert(kBufferChars > 4 * kMaxRowChars);
+}  // namespace
+
+// The text is kept in a fixed block so that a hit copies a constant size (no call to memcpy).
+struct TelemetryCsv::CachedText {
+  std::uint64_t bits = 0;
+  std::uint32_t size = 0;  // 0: nothing cached yet
+  char text[kG9MaxChars];
+};
+
+TelemetryCsv::TelemetryCsv(const std::filesystem::path& file)
+    : path_(file),
+      buf_(std::make_unique<char[]>(kBufferChars + kG9MaxChars)),
+      cache_(std::make_unique<CachedText[]>(kColumnCount)) {
   f_ = std::fopen(file.c_str(), "w");
   if (!f_) {
     throw std::runtime_error(file.string() + ": cannot write telemetry: " + std::strerror(errno));
@@ -164,24 +360,45 @@ TelemetryCsv::TelemetryCsv(const std::filesystem::path& file) : path_(file) {
 }
 
 TelemetryCsv::~TelemetryCsv() {
-  if (f_) std::fclose(f_);
+  if (f_) {
+    drain();
+    std::fclose(f_);
+  }
+}
+
+bool TelemetryCsv::drain() noexcept {
+  const std::size_t n = used_;
+  used_ = 0;
+  return n == 0 || std::fwrite(buf_.get(), 1, n, f_) == n;
 }
 
 void TelemetryCsv::write(const shm::TelemetrySample& s, std::uint64_t gap_before) {
-  char line[4096];
-  char* p = line;
-  char* const end = line + sizeof line;
-  bool first = true;
-  for (const Column& c : kColumns) {
-    if (!first) *p++ = ',';
-    first = false;
+  if (kBufferChars - used_ < kMaxRowChars && !drain()) {
+    throw std::runtime_error(path_.string() + ": write failed: " + std::strerror(errno));
+  }
+  char* p = buf_.get() + used_;
+  // The buffer has kG9MaxChars of slack past kBufferChars, so a cached text can be copied whole.
+  char* const end = buf_.get() + kBufferChars + kG9MaxChars;
+  for (std::size_t i = 0; i < kColumnCount; ++i) {
+    const Column& c = kColumns[i];
+    if (i > 0) *p++ = ',';
     const double v = c.get(s, gap_before);
-    const auto r = c.integer ? std::to_chars(p, end, static_cast<long long>(v))
-                             : std::to_chars(p, end, v, std::chars_format::general, 9);
-    p = r.ptr;
+    CachedText& cached = cache_[i];
+    const auto bits = std::bit_cast<std::uint64_t>(v);
+    if (cached.size != 0 && cached.bits == bits) {
+      std::memcpy(p, cached.text, sizeof cached.text);
+      p += cached.size;
+      continue;
+    }
+    char* const q =
+        c.integer ? std::to_chars(p, end, static_cast<long long>(v)).ptr : format_g9(p, end, v);
+    cached.bits = bits;
+    cached.size = static_cast<std::uint32_t>(q - p);
+    std::memcpy(cached.text, p, sizeof cached.text);  // whole block: within the buffer's slack
+    p = q;
   }
   *p++ = '\n';
-  std::fwrite(line, 1, static_cast<std::size_t>(p - line), f_);
+  used_ = static_cast<std::size_t>(p - buf_.get());
   ++rows_;
   if (gap_before > 0) {
     ++gaps_;
@@ -190,7 +407,7 @@ void TelemetryCsv::write(const shm::TelemetrySample& s, std::uint64_t gap_before
 }
 
 void TelemetryCsv::flush() {
-  if (std::fflush(f_) != 0) {
+  if (!drain() || std::fflush(f_) != 0) {
     throw std::runtime_error(path_.string() + ": write failed: " + std::strerror(errno));
   }
 }
