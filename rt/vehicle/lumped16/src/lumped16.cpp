@@ -425,7 +425,10 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
     ++s.non_finite_steps;
     return StepStatus::kNonFinite;
   }
-  Lumped16State n = s;  // work on a copy: the state is left unchanged on failure
+  // A refused step leaves the state unchanged: work in place on s (as n) and restore this copy
+  // on failure (one copy per step, not a working copy and a copy back).
+  const Lumped16State backup = s;
+  Lumped16State& n = s;
 
   // 1. Rack: first-order follow of the command (exact for a held command).
   const SteeringParams& sp = m.powertrain.steering;
@@ -488,6 +491,7 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
     }
     WheelOutput& wo = n.tyre[i];
     if (step_wheel(m.d.wheel[i], m.tire, n.wheel[i], wi, dt_s, wo) != WheelStatus::kOk) {
+      s = backup;
       ++s.non_finite_steps;
       return StepStatus::kNonFinite;
     }
@@ -505,6 +509,7 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
       m.integrator, n.integrator, n.x, dt_s, f0,
       [&](const Lumped16Vector& x) { return derivative_at(m, x, h); });
   if (!n.x.allFinite() || std::abs(n.x(kLVx)) > m.max_speed_mps) {
+    s = backup;
     ++s.non_finite_steps;
     return StepStatus::kNonFinite;
   }
@@ -529,7 +534,6 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
   n.engine_speed_radps = dout.engine_speed_radps;
   n.gear = dout.gear;
   n.time_s += dt_s;
-  s = n;
   return StepStatus::kOk;
 }
 

@@ -538,7 +538,10 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
     ++s.non_finite_steps;
     return StepStatus::kNonFinite;
   }
-  Multibody14State n = s;  // work on a copy: the state is left unchanged on failure
+  // A refused step leaves the state unchanged: work in place on s (as n) and restore this copy
+  // on failure (one copy per step, not a working copy and a copy back).
+  const Multibody14State backup = s;
+  Multibody14State& n = s;
 
   // 1. Rack and the steering linkage's road-wheel angles.
   const SteeringParams& sp = m.powertrain.steering;
@@ -628,6 +631,7 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
     }
     WheelOutput& wo = n.tyre[i];
     if (step_wheel(m.d.wheel[i], m.tire, n.wheel[i], wi, dt_s, wo) != WheelStatus::kOk) {
+      s = backup;
       ++s.non_finite_steps;
       return StepStatus::kNonFinite;
     }
@@ -651,6 +655,7 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
       m.integrator, n.integrator, n.x, dt_s, f0,
       [&](const Multibody14Vector& x) { return derivative_at(m, x, h); });
   if (!n.x.allFinite() || std::abs(n.x(kMVx)) > m.max_speed_mps) {
+    s = backup;
     ++s.non_finite_steps;
     return StepStatus::kNonFinite;
   }
@@ -670,7 +675,6 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
   n.engine_speed_radps = dout.engine_speed_radps;
   n.gear = dout.gear;
   n.time_s += dt_s;
-  s = n;
   return StepStatus::kOk;
 }
 

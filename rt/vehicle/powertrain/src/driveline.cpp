@@ -218,14 +218,19 @@ void step_driveline(const DrivelineParams& p, DrivelineState& s, const Driveline
   const bool crank_allowed = in.selector == Selector::P || in.selector == Selector::N;
   const EngineCommand cmd =
       engine_control(ep, s.engine, in.pedal, in.ignition, in.crank && crank_allowed, dt);
-  const auto net_torque = [&](double we) noexcept {
+  const auto net_torque_with = [&](double we, double t_engine) noexcept {
     const double wt = turbine_speed(we);
     const TorqueConverterOutput tc = torque_converter(p.converter, we, wt);
-    return engine_torque(ep, we, cmd.throttle, cmd.fuelled) + cmd.starter_torque_nm -
-           tc.pump_torque_nm - clutch_torque(we - wt);
+    return t_engine - tc.pump_torque_nm - clutch_torque(we - wt);
+  };
+  const auto net_torque = [&](double we) noexcept {
+    return net_torque_with(
+        we, engine_torque(ep, we, cmd.throttle, cmd.fuelled) + cmd.starter_torque_nm);
   };
   const double we0 = s.engine.speed_radps;
-  const double f0 = net_torque(we0);
+  // The engine's own torque at the step start: in the balance and in the outputs (once).
+  const double t_engine = engine_torque(ep, we0, cmd.throttle, cmd.fuelled) + cmd.starter_torque_nm;
+  const double f0 = net_torque_with(we0, t_engine);
   constexpr double kProbe = 0.01;  // finite-difference step in engine speed [rad/s]
   const double df = (net_torque(we0 + kProbe) - f0) / kProbe;
   // Linearly implicit in the damping part only: the converter and clutch stiffen the engine
@@ -238,7 +243,8 @@ void step_driveline(const DrivelineParams& p, DrivelineState& s, const Driveline
   const double wt1 = turbine_speed(we1);
   const TorqueConverterOutput tc = torque_converter(p.converter, we1, wt1);
   const double t_clutch = clutch_torque(we1 - wt1);
-  const double t_turbine = in_gear ? tc.turbine_torque_nm + t_clutch : 0.0;
+  const double turbine_total1 = tc.turbine_torque_nm + t_clutch;  // converter + lock-up at wt1
+  const double t_turbine = in_gear ? turbine_total1 : 0.0;
   const double eff = t_turbine >= 0.0 ? eta : 1.0 / eta;  // losses oppose the power flow
   const double t_case = factor * G * eff * t_turbine;
   out.left_wheel_torque_nm = 0.5 * t_case;
@@ -247,13 +253,12 @@ void step_driveline(const DrivelineParams& p, DrivelineState& s, const Driveline
     const auto turbine_total = [&](double wt) noexcept {
       return torque_converter(p.converter, we1, wt).turbine_torque_nm + clutch_torque(we1 - wt);
     };
-    const double dtt = (turbine_total(wt1 + kProbe) - turbine_total(wt1)) / kProbe;
+    const double dtt = (turbine_total(wt1 + kProbe) - turbine_total1) / kProbe;
     // T_wheel = ½·factor·G·η·T_t(ω_t), ω_t = e·G·(ω_l + ω_r)/2 + …  →  ∂T_l/∂ω_l:
     out.wheel_torque_slope_nms = 0.25 * factor * G * eff * dtt * e * G;
   }
   out.park_lock = s.park_engaged;
 
-  const double t_engine = engine_torque(ep, we0, cmd.throttle, cmd.fuelled) + cmd.starter_torque_nm;
   out.engine_torque_nm = (we0 == 0.0 && we1 == 0.0 && t_engine < 0.0) ? 0.0 : t_engine;
   out.engine_speed_radps = we1;
   out.throttle = cmd.throttle;
