@@ -3,12 +3,14 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace drivesim::motion {
 
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
 bool finite(double v) noexcept { return std::isfinite(v); }
 
@@ -26,41 +28,28 @@ inline Orifice orifice(double dp, double ptr2) noexcept {
   return {f, df};
 }
 
-// Derived constants, computed once per call (not per sub-step).
-struct Derived {
-  double area_a, area_b;
-  double k_valve;  // [m³/(s·√Pa)] per unit normalised spool
-  double ptr2;     // p_transition² [Pa²]
-  double tau;      // spool time constant [s]
-  double min_len;
-};
-
-inline Derived derive(const HydraulicActuatorParams& p) noexcept {
-  Derived d{};
-  d.area_a = cap_area_m2(p);
-  d.area_b = rod_area_m2(p);
-  d.k_valve = valve_flow_gain(p);
-  d.ptr2 = p.valve_laminar_transition_pa * p.valve_laminar_transition_pa;
-  d.tau = 1.0 / (2.0 * kPi * p.valve_bandwidth_hz);
-  d.min_len = p.min_length_m();
-  return d;
-}
-
 // Friction force resisting motion (positive when moving out) and its slope dF/dv ≥ 0 (the
 // Stribeck branch's negative slope is left out of the implicit damping: it only adds energy).
+// Beyond the model's saturation speeds the tanh is exactly ±1 and the Stribeck peak adds less
+// than a quarter ulp to the Coulomb level, so skipping the two calls there changes no bit.
 struct Friction {
   double force;
   double slope;
 };
-inline Friction friction(const HydraulicActuatorParams& p, double v) noexcept {
+inline Friction friction(const HydraulicActuatorParams& p, const ActuatorConstants& m,
+                         double v) noexcept {
   const double vs = p.friction_smoothing_m_per_s;
-  const double th = std::tanh(v / vs);
+  const bool saturated = std::abs(v) >= m.tanh_saturated_mps;
+  const double th = saturated ? std::copysign(1.0, v) : std::tanh(v / vs);
   const double vst = p.stribeck_velocity_m_per_s;
-  const double peak =
-      (p.static_friction_n - p.coulomb_friction_n) * std::exp(-(v * v) / (vst * vst));
+  const double v2 = v * v;
+  const double peak = v2 >= m.stribeck_negligible_m2ps2
+                          ? 0.0
+                          : (p.static_friction_n - p.coulomb_friction_n) * std::exp(-v2 / (vst * vst));
   const double level = p.coulomb_friction_n + peak;
   const double force = p.viscous_friction_n_s_per_m * v + level * th;
-  const double slope = p.viscous_friction_n_s_per_m + level * (1.0 - th * th) / vs;
+  const double slope =
+      p.viscous_friction_n_s_per_m + (saturated ? 0.0 : level * (1.0 - th * th) / vs);
   return {force, slope};
 }
 
@@ -154,7 +143,7 @@ ActuatorOutput actuator_output(const HydraulicActuatorParams& p,
   o.pressure_a_pa = s.pressure_a_pa;
   o.pressure_b_pa = s.pressure_b_pa;
   o.force_n = s.pressure_a_pa * cap_area_m2(p) - s.pressure_b_pa * rod_area_m2(p);
-  o.friction_force_n = friction(p, s.velocity_mps).force;
+  o.friction_force_n = friction(p, derive_actuator_constants(p), s.velocity_mps).force;
   o.end_stop_force_n = end_stop(p, s.length_m - p.min_length_m(), s.velocity_mps).force;
   o.spool = s.spool;
   return o;
@@ -172,8 +161,13 @@ HydraulicActuatorState actuator_rest_state(const HydraulicActuatorParams& p, dou
   return s;
 }
 
-ActuatorOutput actuator_step(const HydraulicActuatorParams& p, HydraulicActuatorState& s,
-                             double command, const ActuatorLoad& load, double dt_s) noexcept {
+namespace {
+
+// The step, shared by both entry points; Beta gives β(p) for the chamber pressures.
+template <class Beta>
+ActuatorOutput step_impl(const HydraulicActuatorParams& p, const ActuatorConstants& d,
+                         const Beta& beta, HydraulicActuatorState& s, double command,
+                         const ActuatorLoad& load, double dt_s) noexcept {
   ActuatorStatus status = ActuatorStatus::kOk;
   if (!(dt_s > 0.0) || !finite(dt_s)) {
     ActuatorOutput o = actuator_output(p, s);
@@ -192,13 +186,12 @@ ActuatorOutput actuator_step(const HydraulicActuatorParams& p, HydraulicActuator
     status = ActuatorStatus::kNonFiniteInput;
   }
 
-  const Derived d = derive(p);
   const double u = std::clamp(command, -1.0, 1.0);
   const double mass = p.rod_mass_kg + std::max(load_mass, 0.0);
   int n = static_cast<int>(std::ceil(dt_s / p.substep_s - 1e-9));
   n = std::clamp(n, 1, std::max(p.max_substeps, 1));
   const double h = dt_s / n;
-  const double spool_decay = std::exp(-h / d.tau);
+  const double spool_decay = std::exp(-h / d.spool_tau_s);
   const double ps = p.supply_pressure_pa;
   const double pt = p.tank_pressure_pa;
   const double cl = p.valve_leakage_m3_per_s_pa;
@@ -213,35 +206,41 @@ ActuatorOutput actuator_step(const HydraulicActuatorParams& p, HydraulicActuator
   for (int i = 0; i < n; ++i) {
     // Spool: first order, integrated exactly (a convex blend, so |xv| ≤ 1 always).
     xv = u + (xv - u) * spool_decay;
-    const double open_pos = xv > 0.0 ? d.k_valve * xv : 0.0;   // P→A and B→T
-    const double open_neg = xv < 0.0 ? -d.k_valve * xv : 0.0;  // P→B and A→T
+    const double open_pos = xv > 0.0 ? d.valve_gain * xv : 0.0;   // P→A and B→T
+    const double open_neg = xv < 0.0 ? -d.valve_gain * xv : 0.0;  // P→B and A→T
 
     // Chamber volumes at the current piston position (kept positive past the end stops).
-    const double x = len - d.min_len;
+    const double x = len - d.min_length_m;
     const double xc = std::clamp(x, 0.0, p.stroke_m);
-    const double va = p.dead_volume_a_m3 + d.area_a * xc;
-    const double vb = p.dead_volume_b_m3 + d.area_b * (p.stroke_m - xc);
+    const double va = p.dead_volume_a_m3 + d.area_a_m2 * xc;
+    const double vb = p.dead_volume_b_m3 + d.area_b_m2 * (p.stroke_m - xc);
 
+    // Only the two edges the spool opens carry orifice flow (the other two are multiplied by
+    // an opening of exactly 0), so only those two characteristics are evaluated.
+    Orifice a_edge{0.0, 0.0}, b_edge{0.0, 0.0};  // a: P→A or A→T; b: P→B or B→T
+    if (xv > 0.0) {
+      a_edge = orifice(ps - pa, d.transition2_pa2);
+      b_edge = orifice(pb - pt, d.transition2_pa2);
+    } else if (xv < 0.0) {
+      a_edge = orifice(pa - pt, d.transition2_pa2);
+      b_edge = orifice(ps - pb, d.transition2_pa2);
+    }
     // Chamber a: in from supply, out to tank, out across the piston.
     {
-      const Orifice in = orifice(ps - pa, d.ptr2);
-      const Orifice out = orifice(pa - pt, d.ptr2);
-      const double q =
-          open_pos * in.f - open_neg * out.f + cl * (ps - pa) - cl * (pa - pt) - ci * (pa - pb);
-      const double dq = -open_pos * in.df - open_neg * out.df - 2.0 * cl - ci;  // ∂q/∂p_a ≤ 0
-      const double g = effective_bulk_modulus_pa(p, pa) / va;
-      const double rate = g * (q - d.area_a * v);
+      const double q = (xv > 0.0 ? open_pos * a_edge.f : -(open_neg * a_edge.f)) +
+                       cl * (ps - pa) - cl * (pa - pt) - ci * (pa - pb);
+      const double dq = -(open_pos + open_neg) * a_edge.df - 2.0 * cl - ci;  // ∂q/∂p_a ≤ 0
+      const double g = beta(pa) / va;
+      const double rate = g * (q - d.area_a_m2 * v);
       pa += h * rate / (1.0 - h * g * dq);  // linearly implicit in its own pressure
     }
     // Chamber b: in from supply, out to tank, in across the piston.
     {
-      const Orifice in = orifice(ps - pb, d.ptr2);
-      const Orifice out = orifice(pb - pt, d.ptr2);
-      const double q =
-          open_neg * in.f - open_pos * out.f + cl * (ps - pb) - cl * (pb - pt) + ci * (pa - pb);
-      const double dq = -open_neg * in.df - open_pos * out.df - 2.0 * cl - ci;
-      const double g = effective_bulk_modulus_pa(p, pb) / vb;
-      const double rate = g * (q + d.area_b * v);
+      const double q = (xv < 0.0 ? open_neg * b_edge.f : -(open_pos * b_edge.f)) +
+                       cl * (ps - pb) - cl * (pb - pt) + ci * (pa - pb);
+      const double dq = -(open_pos + open_neg) * b_edge.df - 2.0 * cl - ci;
+      const double g = beta(pb) / vb;
+      const double rate = g * (q + d.area_b_m2 * v);
       pb += h * rate / (1.0 - h * g * dq);
     }
     pa = std::clamp(pa, 0.0, pmax);
@@ -249,9 +248,9 @@ ActuatorOutput actuator_step(const HydraulicActuatorParams& p, HydraulicActuator
 
     // Rod: forces at the new pressures, linearly implicit in the velocity (friction and
     // end-stop damping), then the position with the new velocity (symplectic Euler).
-    const Friction fr = friction(p, v);
+    const Friction fr = friction(p, d, v);
     const Stop st = end_stop(p, x, v);
-    const double force = pa * d.area_a - pb * d.area_b + load_force - fr.force + st.force;
+    const double force = pa * d.area_a_m2 - pb * d.area_b_m2 + load_force - fr.force + st.force;
     v += h * force / (mass + h * (fr.slope + st.damping));
     len += h * v;
     friction_force = fr.force;
@@ -275,12 +274,125 @@ ActuatorOutput actuator_step(const HydraulicActuatorParams& p, HydraulicActuator
   o.velocity_mps = v;
   o.pressure_a_pa = pa;
   o.pressure_b_pa = pb;
-  o.force_n = pa * d.area_a - pb * d.area_b;
+  o.force_n = pa * d.area_a_m2 - pb * d.area_b_m2;
   o.friction_force_n = friction_force;
   o.end_stop_force_n = stop_force;
   o.spool = xv;
   o.status = status;
   return o;
+}
+
+}  // namespace
+
+ActuatorOutput actuator_step(const HydraulicActuatorParams& p, HydraulicActuatorState& s,
+                             double command, const ActuatorLoad& load, double dt_s) noexcept {
+  const ActuatorConstants d = derive_actuator_constants(p);
+  const auto beta = [&p](double pr) noexcept { return effective_bulk_modulus_pa(p, pr); };
+  return step_impl(p, d, beta, s, command, load, dt_s);
+}
+
+ActuatorOutput actuator_step(const ActuatorModel& m, HydraulicActuatorState& s, double command,
+                             const ActuatorLoad& load, double dt_s) noexcept {
+  const auto beta = [&m](double pr) noexcept { return bulk_modulus_tabulated_pa(m, pr); };
+  return step_impl(m.params, m.k, beta, s, command, load, dt_s);
+}
+
+// ---- Derived model ----------------------------------------------------------------------------
+
+ActuatorConstants derive_actuator_constants(const HydraulicActuatorParams& p) noexcept {
+  ActuatorConstants d{};
+  d.area_a_m2 = cap_area_m2(p);
+  d.area_b_m2 = rod_area_m2(p);
+  d.valve_gain = valve_flow_gain(p);
+  d.transition2_pa2 = p.valve_laminar_transition_pa * p.valve_laminar_transition_pa;
+  d.spool_tau_s = 1.0 / (2.0 * kPi * p.valve_bandwidth_hz);
+  d.min_length_m = p.min_length_m();
+  // glibc's tanh returns exactly ±1 from |x| = 22 on (and rounds to it from ~19.1); the factor
+  // keeps v/v_s ≥ 22 after the division's rounding.
+  d.tanh_saturated_mps = 22.0 * (1.0 + 1e-12) * p.friction_smoothing_m_per_s;
+  if (!(d.tanh_saturated_mps > 0.0)) d.tanh_saturated_mps = kInf;  // never skip
+  // (p_static − p_coulomb)·exp(−v²/v_st²) < ulp(coulomb)/4 ⇒ coulomb + peak == coulomb.
+  const double c = p.coulomb_friction_n;
+  const double quarter_ulp = 0.25 * (std::nextafter(std::abs(c), kInf) - std::abs(c));
+  const double diff = std::abs(p.static_friction_n - c);
+  const double vst2 = p.stribeck_velocity_m_per_s * p.stribeck_velocity_m_per_s;
+  if (diff == 0.0) {
+    d.stribeck_negligible_m2ps2 = 0.0;
+  } else if (vst2 > 0.0 && std::isfinite(vst2)) {
+    // exp(−x) for x from 0 to ~745 is accurate to 1 ulp; 1 + 1e-9 and + 1 cover the roundings.
+    d.stribeck_negligible_m2ps2 = vst2 * (std::log(diff / quarter_ulp) * (1.0 + 1e-9) + 1.0);
+  } else {
+    d.stribeck_negligible_m2ps2 = kInf;  // never skip
+  }
+  if (!(d.stribeck_negligible_m2ps2 >= 0.0)) d.stribeck_negligible_m2ps2 = kInf;
+  return d;
+}
+
+namespace {
+
+// dβ/dp of the exact formula (effective_bulk_modulus_pa), for the Hermite table [-].
+double bulk_modulus_slope(const HydraulicActuatorParams& p, double p_pa) noexcept {
+  const double p0 = p.atmospheric_pressure_pa;
+  const double pabs = p_pa + p0;
+  const double a0 = p.entrained_air_fraction;
+  const double n = p.air_polytropic_index;
+  const double g = a0 * std::pow(p0 / pabs, 1.0 / n);
+  const double dg = -g / (n * pabs);
+  const double x = g / (1.0 - a0 + g);
+  const double dx = (1.0 - a0) / ((1.0 - a0 + g) * (1.0 - a0 + g)) * dg;
+  const double inv = (1.0 - x) / p.oil_bulk_modulus_pa + x / (n * pabs);
+  const double dinv = dx * (1.0 / (n * pabs) - 1.0 / p.oil_bulk_modulus_pa) - x / (n * pabs * pabs);
+  return -dinv / (inv * inv);
+}
+
+}  // namespace
+
+ActuatorModel make_actuator_model(const HydraulicActuatorParams& p) noexcept {
+  ActuatorModel m;
+  m.params = p;
+  m.k = derive_actuator_constants(p);
+  BulkModulusTable& t = m.bulk;
+  t.built = false;
+  const double p0 = p.atmospheric_pressure_pa;
+  const double pmax = p.relief_pressure_pa;
+  if (!(p.entrained_air_fraction > 0.0) || !(p0 > 0.0) || !(pmax > 0.0) || !std::isfinite(pmax))
+    return m;  // β is the oil's constant (or the parameters are odd): the exact formula
+  constexpr int n = BulkModulusTable::kIntervals;
+  t.p_max_pa = pmax;
+  t.p_atm_pa = p0;
+  t.w0 = std::sqrt(p0);
+  const double dw = (std::sqrt(pmax + p0) - t.w0) / n;
+  t.inv_dw = 1.0 / dw;
+  // Node i at w_i = w0 + i·dw, p_i = w_i² − p_atm; f(w) = β(p(w)), f'(w) = β'(p)·2w.
+  auto node = [&](int i, double& f, double& fw) {
+    const double w = i == n ? std::sqrt(pmax + p0) : t.w0 + i * dw;
+    const double pr = i == 0 ? 0.0 : (i == n ? pmax : w * w - p0);
+    f = effective_bulk_modulus_pa(p, pr);
+    fw = bulk_modulus_slope(p, pr) * 2.0 * w * dw;  // per unit of the local coordinate
+  };
+  double f0, d0;
+  node(0, f0, d0);
+  for (int i = 0; i < n; ++i) {
+    double f1, d1;
+    node(i + 1, f1, d1);
+    t.c[i] = {f0, d0, 3.0 * (f1 - f0) - 2.0 * d0 - d1, 2.0 * (f0 - f1) + d0 + d1};
+    f0 = f1;
+    d0 = d1;
+  }
+  t.built = true;
+  return m;
+}
+
+double bulk_modulus_tabulated_pa(const ActuatorModel& m, double p_pa) noexcept {
+  const BulkModulusTable& t = m.bulk;
+  if (!t.built || !(p_pa >= 0.0 && p_pa <= t.p_max_pa))
+    return effective_bulk_modulus_pa(m.params, p_pa);
+  const double s = (std::sqrt(p_pa + t.p_atm_pa) - t.w0) * t.inv_dw;
+  int i = static_cast<int>(s);
+  i = std::clamp(i, 0, BulkModulusTable::kIntervals - 1);
+  const double x = s - i;
+  const std::array<double, 4>& c = t.c[static_cast<std::size_t>(i)];
+  return c[0] + x * (c[1] + x * (c[2] + x * c[3]));
 }
 
 // ---- Load mapping ----------------------------------------------------------------------------
@@ -304,19 +416,33 @@ bool strut_forces(const Matrix6d& J, const Matrix6d& M, const Vector6d& gravity_
   return true;
 }
 
-StrutLoads strut_loads(const Matrix6d& J, const Matrix6d& M,
-                       const Vector6d& gravity_wrench) noexcept {
+StrutLoads strut_loads(const Matrix6d& J, const Matrix6d& M, const Vector6d& gravity_wrench,
+                       Matrix6d* j_inverse) noexcept {
   StrutLoads out;
   if (!all_finite(J) || !all_finite(M) || !all_finite(gravity_wrench)) return out;
   const Eigen::PartialPivLU<Matrix6d> lu(J);
-  if (!(lu.rcond() > 1e-12)) return out;
-  const Matrix6d jinv = lu.inverse();
-  const Matrix6d ms = jinv.transpose() * M * jinv;  // strut-space mass matrix
+  // X = J^{-1} column by column (Eigen's inverse() of a fixed 6×6 takes its general blocked
+  // path, twice the cost of six vector solves).
+  Matrix6d jinv;
+  for (int i = 0; i < 6; ++i) jinv.col(i) = lu.solve(Vector6d::Unit(i));
+  // With the inverse at hand the reciprocal condition number in the 1-norm is exact and cheap
+  // (1/(‖J‖₁·‖J^{-1}‖₁)), where PartialPivLU::rcond() would estimate it at the cost of a
+  // factorisation.
+  const double norm_j = J.cwiseAbs().colwise().sum().maxCoeff();
+  const double norm_jinv = jinv.cwiseAbs().colwise().sum().maxCoeff();
+  if (!(1.0 / (norm_j * norm_jinv) > 1e-12)) return out;
+  // diag(J^{-T}·M·J^{-1}): entry i is x_iᵀ·M·x_i with x_i column i of J^{-1}; the off-diagonal
+  // entries are not used, so the second product is not formed.
+  const Matrix6d mx = M * jinv;
+  for (int i = 0; i < 6; ++i) out.effective_mass_kg[i] = jinv.col(i).dot(mx.col(i));
   const Vector6d f = jinv.transpose() * gravity_wrench;
-  if (!all_finite(ms) || !all_finite(f)) return out;
-  out.effective_mass_kg = ms.diagonal();
+  if (!all_finite(out.effective_mass_kg) || !all_finite(f)) {
+    out.effective_mass_kg.setZero();
+    return out;
+  }
   out.force_n = -f;
   out.ok = true;
+  if (j_inverse) *j_inverse = jinv;
   return out;
 }
 

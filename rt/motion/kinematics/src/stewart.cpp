@@ -310,7 +310,8 @@ Vector6 strut_velocities(const KinematicsParams& k, const Pose& q,
 }
 
 FkResult forward_kinematics(const KinematicsParams& k, const StrutLengths& target,
-                            const Pose& initial_pose, const FkOptions& opt) noexcept {
+                            const Pose& initial_pose, const FkOptions& opt,
+                            Matrix6* jacobian_at_solution) noexcept {
   FkResult res;
   res.pose = initial_pose;
   if (!target.allFinite() || (target.array() <= 0).any()) {
@@ -340,6 +341,7 @@ FkResult forward_kinematics(const KinematicsParams& k, const StrutLengths& targe
       }
       res.status = FkStatus::kConverged;
       res.pose = q;
+      if (jacobian_at_solution) *jacobian_at_solution = j;
       return res;
     }
     if (it >= opt.max_iterations) {

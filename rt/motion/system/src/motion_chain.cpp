@@ -64,6 +64,7 @@ void derive_motion_chain(MotionChainModel& m) {
       Eigen::Matrix3d(m.payload.inertia_cg_kgm2.asDiagonal()) - mass * cx * cx;
   m.payload_gravity.setZero();
   m.payload_gravity[2] = mass * m.washout.gravity_mps2;
+  m.actuator_model = make_actuator_model(a);
 }
 
 // ---- The core's chain --------------------------------------------------------------------------
@@ -247,14 +248,6 @@ void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput
 
 // ---- The simulated rig ------------------------------------------------------------------------
 
-namespace {
-
-StrutLoads plant_loads(const MotionChainModel& m, const Pose& pose) noexcept {
-  return strut_loads(strut_jacobian(m.kinematics, pose), m.payload_mass, m.payload_gravity);
-}
-
-}  // namespace
-
 ActuatorArray rest_on_end_stops(const MotionChainModel& m) noexcept {
   ActuatorArray l;
   l.fill(m.actuation.actuator.min_length_m());
@@ -267,7 +260,9 @@ void reset(const MotionChainModel& m, RigPlantState& s, const ActuatorArray& len
   for (int i = 0; i < kActuatorCount; ++i) l[i] = length_m[i];
   const FkResult fk = forward_kinematics(m.kinematics, l, Pose::Zero(), m.fk);
   if (fk.ok()) s.pose = fk.pose;
-  const StrutLoads loads = plant_loads(m, s.pose);
+  s.jacobian = strut_jacobian(m.kinematics, s.pose);
+  s.jacobian_valid = true;
+  const StrutLoads loads = strut_loads(s.jacobian, m.payload_mass, m.payload_gravity);
   for (int i = 0; i < kActuatorCount; ++i) {
     s.actuator[i] = actuator_rest_state(m.actuation.actuator, length_m[i],
                                         loads.ok ? loads.force_n[i] : 0.0);
@@ -277,17 +272,35 @@ void reset(const MotionChainModel& m, RigPlantState& s, const ActuatorArray& len
 
 void step(const MotionChainModel& m, RigPlantState& s, const ActuatorArray& valve_command,
           double dt_s) noexcept {
-  const StrutLoads loads = plant_loads(m, s.pose);
+  if (!s.jacobian_valid) {
+    s.jacobian = strut_jacobian(m.kinematics, s.pose);
+    s.jacobian_valid = true;
+  }
+  Matrix6d jinv;
+  const StrutLoads loads = strut_loads(s.jacobian, m.payload_mass, m.payload_gravity, &jinv);
   if (!loads.ok) ++s.load_failures;
-  StrutLengths l;
+  StrutLengths l, l_before;
   for (int i = 0; i < kActuatorCount; ++i) {
+    l_before[i] = s.actuator[i].length_m;
     const ActuatorLoad load{loads.ok ? loads.effective_mass_kg[i] : 0.0,
                             loads.ok ? loads.force_n[i] : 0.0};
-    s.out[i] = actuator_step(m.actuation.actuator, s.actuator[i], valve_command[i], load, dt_s);
+    s.out[i] = actuator_step(m.actuator_model, s.actuator[i], valve_command[i], load, dt_s);
     l[i] = s.out[i].length_m;
   }
-  const FkResult fk = forward_kinematics(m.kinematics, l, s.pose, m.fk);
-  if (fk.ok()) s.pose = fk.pose;
+  // FK from the pose moved by J^{-1}·Δl (first order in the step): Newton then needs one update
+  // instead of two. Should that fail, FK from the last pose, as without the predictor.
+  Matrix6d j_new;
+  FkResult fk;
+  fk.status = FkStatus::kNotConverged;
+  if (loads.ok) {
+    const Pose predicted = s.pose + jinv * (l - l_before);
+    if (predicted.allFinite()) fk = forward_kinematics(m.kinematics, l, predicted, m.fk, &j_new);
+  }
+  if (!fk.ok()) fk = forward_kinematics(m.kinematics, l, s.pose, m.fk, &j_new);
+  if (fk.ok()) {
+    s.pose = fk.pose;
+    s.jacobian = j_new;
+  }
   ++s.steps;
 }
 

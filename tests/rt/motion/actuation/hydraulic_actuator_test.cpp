@@ -221,6 +221,101 @@ TEST(HydraulicActuator, NonFiniteInputsAreSafe) {
   EXPECT_EQ(bad.length_m, kept.length_m);
 }
 
+// ---- The derived model the simulated rig runs ------------------------------------------------
+
+// The tabulated bulk modulus against the exact formula over the whole chamber range [0, relief],
+// for the shipped oil and for air contents and polytropic indices around it. The bound stated in
+// the header: 1e-8 relative (the shipped oil: ~4e-10).
+TEST(BulkModulusTable, WithinItsErrorBoundOverTheWholeRange) {
+  for (double a0 : {0.005, 0.001, 0.02, 0.1}) {
+    for (double n : {1.0, 1.2, 1.4}) {
+      HydraulicActuatorParams p = params();
+      p.entrained_air_fraction = a0;
+      p.air_polytropic_index = n;
+      const ActuatorModel m = make_actuator_model(p);
+      ASSERT_TRUE(m.bulk.built);
+      double worst = 0, at = 0;
+      constexpr int kSamples = 400000;  // ~390 per interval, plus every node below
+      for (int i = 0; i <= kSamples; ++i) {
+        const double pr = p.relief_pressure_pa * i / kSamples;
+        const double e =
+            std::abs(bulk_modulus_tabulated_pa(m, pr) / effective_bulk_modulus_pa(p, pr) - 1.0);
+        if (e > worst) worst = e, at = pr;
+      }
+      for (int i = 0; i <= BulkModulusTable::kIntervals; ++i) {  // the nodes themselves
+        const double w = m.bulk.w0 + i / m.bulk.inv_dw;
+        const double pr = std::clamp(w * w - p.atmospheric_pressure_pa, 0.0, p.relief_pressure_pa);
+        worst = std::max(worst, std::abs(bulk_modulus_tabulated_pa(m, pr) /
+                                             effective_bulk_modulus_pa(p, pr) - 1.0));
+      }
+      EXPECT_LT(worst, 1e-8) << "air " << a0 << ", n " << n << ", worst at " << at << " Pa";
+      if (a0 == 0.005 && n == 1.4) {
+        EXPECT_LT(worst, 1e-9);
+        std::printf("bulk-modulus table, shipped oil: max relative error %.2g (at %.0f Pa)\n",
+                    worst, at);
+      }
+    }
+  }
+  // Outside the range (only a state set from outside), and without air: the exact formula.
+  const ActuatorModel m = make_actuator_model(params());
+  for (double pr : {-1e5, params().relief_pressure_pa * 1.5})
+    EXPECT_EQ(bulk_modulus_tabulated_pa(m, pr), effective_bulk_modulus_pa(params(), pr));
+  HydraulicActuatorParams no_air = params();
+  no_air.entrained_air_fraction = 0.0;
+  const ActuatorModel ma = make_actuator_model(no_air);
+  EXPECT_FALSE(ma.bulk.built);
+  EXPECT_EQ(bulk_modulus_tabulated_pa(ma, 5e6), no_air.oil_bulk_modulus_pa);
+}
+
+// The friction shortcuts (tanh saturated, Stribeck peak below a quarter ulp) give exactly the
+// full formula's force, just beyond the speeds where they start and far beyond.
+TEST(DerivedModel, FrictionShortcutsAreBitIdentical) {
+  const HydraulicActuatorParams& p = params();
+  const ActuatorConstants k = derive_actuator_constants(p);
+  ASSERT_GT(k.tanh_saturated_mps, 0.0);
+  ASSERT_GT(k.stribeck_negligible_m2ps2, 0.0);
+  const double vst = p.stribeck_velocity_m_per_s;
+  for (double v : {k.tanh_saturated_mps, 1.0000001 * k.tanh_saturated_mps,
+                   std::sqrt(k.stribeck_negligible_m2ps2), 0.05, 0.3, 1.5}) {
+    for (double sv : {v, -v}) {
+      HydraulicActuatorState s = actuator_rest_state(p, 1.8, -1500.0);
+      s.velocity_mps = sv;
+      const double full = p.viscous_friction_n_s_per_m * sv +
+                          (p.coulomb_friction_n + (p.static_friction_n - p.coulomb_friction_n) *
+                                                      std::exp(-(sv * sv) / (vst * vst))) *
+                              std::tanh(sv / p.friction_smoothing_m_per_s);
+      EXPECT_EQ(actuator_output(p, s).friction_force_n, full) << "v = " << sv;
+    }
+  }
+}
+
+// The rig's step over the derived model (tabulated β) follows the exact step: 20 s of a
+// closed-loop-like command history with load changes, from both ends of the stroke.
+TEST(DerivedModel, StepFollowsTheExactStep) {
+  const HydraulicActuatorParams& p = params();
+  const ActuatorModel m = make_actuator_model(p);
+  double worst_len = 0, worst_p = 0;
+  for (double start : {p.min_length_m() + 0.05, p.max_length_m() - 0.05}) {
+    HydraulicActuatorState exact = actuator_rest_state(p, start, -1500.0), fast = exact;
+    for (int k = 0; k < 20000; ++k) {
+      // Position feedback towards a slow sine (open loop the rod would drift into a stop).
+      const double target = p.neutral_length_m + 0.25 * std::sin(0.0015 * k);
+      const double u = std::clamp(25.0 * (target - exact.length_m), -1.0, 1.0);
+      const ActuatorLoad load{200.0, -1500.0 - 500.0 * std::sin(0.01 * k)};
+      const ActuatorOutput a = actuator_step(p, exact, u, load, kDt);
+      const ActuatorOutput b = actuator_step(m, fast, u, load, kDt);
+      ASSERT_EQ(a.status, b.status);
+      worst_len = std::max(worst_len, std::abs(a.length_m - b.length_m));
+      worst_p = std::max({worst_p, std::abs(a.pressure_a_pa - b.pressure_a_pa),
+                          std::abs(a.pressure_b_pa - b.pressure_b_pa)});
+    }
+  }
+  std::printf("derived-model step vs exact: length %.2g m, pressure %.2g Pa\n", worst_len,
+              worst_p);
+  EXPECT_LT(worst_len, 1e-9);
+  EXPECT_LT(worst_p, 1.0);
+}
+
 // ---- Load mapping ----------------------------------------------------------------------------
 
 TEST(StrutForces, SolveTheStaticsThroughTheJacobian) {
@@ -261,6 +356,29 @@ TEST(StrutForces, LoadsPerStrutForTheActuatorModel) {
   std::printf("representative platform: effective mass %.0f kg, load %.0f N per strut\n",
               pl.loads.effective_mass_kg[0], pl.loads.force_n[0]);
   EXPECT_FALSE(strut_loads(Matrix6d::Zero(), pl.M, pl.gravity).ok);
+}
+
+// strut_loads against the formula written out (J^{-T}·M·J^{-1} and −J^{-T}·g through Eigen's
+// inverse), and the J^{-1} it hands back; a singular J (two equal rows) is refused.
+TEST(StrutForces, LoadsMatchTheWrittenOutFormula) {
+  const test::Platform pl = test::representative_platform();
+  Matrix6d jinv;
+  const StrutLoads l = strut_loads(pl.J, pl.M, pl.gravity, &jinv);
+  ASSERT_TRUE(l.ok);
+  const Matrix6d ref_inv = pl.J.inverse();
+  const Matrix6d ms = ref_inv.transpose() * pl.M * ref_inv;
+  const Vector6d f = -(ref_inv.transpose() * pl.gravity);
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_NEAR(l.effective_mass_kg[i], ms(i, i), 1e-9 * ms(i, i));
+    EXPECT_NEAR(l.force_n[i], f[i], 1e-9 * std::abs(f[i]));
+  }
+  EXPECT_LT((jinv * pl.J - Matrix6d::Identity()).cwiseAbs().maxCoeff(), 1e-12);
+  Matrix6d js = pl.J;
+  js.row(1) = js.row(0);
+  EXPECT_FALSE(strut_loads(js, pl.M, pl.gravity).ok);
+  js = pl.J;
+  js.row(1) = js.row(0) + 1e-14 * js.row(2);  // nearly singular: below 1e-12 reciprocal condition
+  EXPECT_FALSE(strut_loads(js, pl.M, pl.gravity).ok);
 }
 
 }  // namespace

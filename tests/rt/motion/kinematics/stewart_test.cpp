@@ -405,6 +405,23 @@ TEST(ForwardKinematics, AlreadyAtThePoseTakesNoIteration) {
   EXPECT_EQ(r.pose, q);
 }
 
+// The Jacobian FK hands back is the one strut_jacobian() gives at the solution, bit for bit;
+// on failure it is left alone.
+TEST(ForwardKinematics, HandsBackTheJacobianAtTheSolution) {
+  const KinematicsParams& k = shipped();
+  const Pose q = make_pose(0.1, -0.05, 0.02, 0.1, -0.2, 0.05);
+  Matrix6 j = Matrix6::Constant(7.0);
+  const FkResult r = forward_kinematics(k, strut_lengths(k, q), Pose::Zero(), {}, &j);
+  ASSERT_TRUE(r.ok());
+  EXPECT_GT(r.iterations, 0);
+  EXPECT_EQ(j, strut_jacobian(k, r.pose));
+  StrutLengths bad = k.neutral_lengths_m;
+  bad[2] = -1.0;
+  Matrix6 untouched = Matrix6::Constant(7.0);
+  EXPECT_FALSE(forward_kinematics(k, bad, Pose::Zero(), {}, &untouched).ok());
+  EXPECT_EQ(untouched, Matrix6::Constant(7.0));
+}
+
 TEST(ForwardKinematics, InvalidLengths) {
   const KinematicsParams& k = shipped();
   StrutLengths l = k.neutral_lengths_m;

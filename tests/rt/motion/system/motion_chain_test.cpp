@@ -167,6 +167,31 @@ TEST(MotionChain, RunTracksTheWashoutCommandWithinAMillimetre) {
   EXPECT_LT(best, 10);
 }
 
+// The plant's pose (FK from its predictor) is the FK of its lengths, and the Jacobian it keeps
+// for the next load mapping is the one at that pose, bit for bit, on every tick of a lively run.
+TEST(RigPlant, PoseAndJacobianFollowTheLengths) {
+  SimRig rig;
+  ASSERT_TRUE(rig.run_until(MotionState::kRun, 20.0, true));
+  double worst_pose = 0;
+  for (int k = 0; k < 5000; ++k) {
+    const double t = k * kDt;
+    rig.tick(cue(2.0 * std::sin(2 * kPi * 0.3 * t), 3.0 * std::sin(2 * kPi * 0.7 * t),
+                 1.0 * std::sin(2 * kPi * 1.3 * t), 0.3 * std::sin(2 * kPi * 0.4 * t), 0.0,
+                 0.3 * std::sin(2 * kPi * 0.5 * t)));
+    ASSERT_TRUE(rig.plant.jacobian_valid);
+    ASSERT_EQ(rig.plant.jacobian, strut_jacobian(rig.m.kinematics, rig.plant.pose)) << k;
+    StrutLengths l;
+    for (int i = 0; i < kActuatorCount; ++i) l[i] = rig.plant.out[i].length_m;
+    // FK from the neutral pose, not from the plant's: an independent solution.
+    const FkResult fk = forward_kinematics(rig.m.kinematics, l, Pose::Zero(), rig.m.fk);
+    ASSERT_TRUE(fk.ok());
+    worst_pose = std::max(worst_pose, (fk.pose - rig.plant.pose).cwiseAbs().maxCoeff());
+  }
+  std::printf("rig plant: pose vs independent FK ≤ %.2g (m or rad)\n", worst_pose);
+  EXPECT_LT(worst_pose, 1e-8);
+  EXPECT_EQ(rig.plant.load_failures, 0u);
+}
+
 // Random steps and sweeps well beyond 1 g and 1 rad/s: the platform stays inside the envelope
 // and every strut inside its stroke, on every tick.
 TEST(MotionChain, HarshInputNeverLeavesTheEnvelopeOrTheStroke) {

@@ -26,6 +26,7 @@
 // strut, positive extending (a payload resting on the platform gives a negative F_load).
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 
 namespace drivesim::config {
@@ -117,6 +118,53 @@ struct ActuatorOutput {
 ActuatorOutput actuator_step(const HydraulicActuatorParams& p, HydraulicActuatorState& s,
                              double command, const ActuatorLoad& load, double dt_s) noexcept;
 
+// ---- The same step over a derived model (what the simulated rig runs) ---------------------
+// The constants the sub-steps need, derived once from the parameters (configure time), and the
+// bulk modulus β(p) tabulated over the chambers' whole pressure range [0, relief]: the exact
+// formula costs two pow calls per sub-step, a third of the step. The table is a cubic Hermite
+// interpolant of the exact β and β' on a grid uniform in w = sqrt(p + p_atm) (the curve bends
+// hardest at low pressure, where the grid is finest); its error against the exact formula is
+// below 1e-8 relative over the whole range for 0.1–10 % air and n = 1…1.4, 3.6e-10 for the
+// shipped oil (BulkModulusTable test: a 400 000-point sweep). Pressures outside the range (only
+// a state set from outside) take the exact formula.
+struct BulkModulusTable {
+  static constexpr int kIntervals = 1024;
+  bool built = false;        // false: no entrained air (β constant) or not built
+  double p_max_pa = 0;       // the range's upper end (the relief pressure) [Pa, gauge]
+  double p_atm_pa = 0;       // [Pa, absolute]
+  double w0 = 0, inv_dw = 0;  // grid in w = sqrt(p + p_atm) [√Pa], its inverse spacing [1/√Pa]
+  std::array<std::array<double, 4>, kIntervals> c{};  // Horner coefficients per interval [Pa]
+};
+
+struct ActuatorConstants {
+  double area_a_m2 = 0, area_b_m2 = 0;
+  double valve_gain = 0;       // valve_flow_gain() [m³/(s·√Pa)]
+  double transition2_pa2 = 0;  // p_transition² [Pa²]
+  double spool_tau_s = 0;      // 1/(2π·bandwidth) [s]
+  double min_length_m = 0;
+  // Friction: beyond these speeds tanh(v/v_s) is exactly ±1 and the Stribeck peak is below a
+  // quarter ulp of the Coulomb level, so skipping those two calls gives bit-identical forces.
+  double tanh_saturated_mps = 0;         // on |v| [m/s]
+  double stribeck_negligible_m2ps2 = 0;  // on v² [m²/s²]
+};
+ActuatorConstants derive_actuator_constants(const HydraulicActuatorParams& p) noexcept;
+
+struct ActuatorModel {
+  HydraulicActuatorParams params;
+  ActuatorConstants k;    // derive_actuator_constants(params)
+  BulkModulusTable bulk;  // β(p) over [0, relief]
+};
+
+// Derives the constants and builds the table (configure time; no allocation, but ~0.1 ms).
+ActuatorModel make_actuator_model(const HydraulicActuatorParams& p) noexcept;
+
+// β from the table (the exact formula outside its range) [Pa].
+double bulk_modulus_tabulated_pa(const ActuatorModel& m, double p_pa) noexcept;
+
+// actuator_step() over the derived model, β from the table (rt-safe).
+ActuatorOutput actuator_step(const ActuatorModel& m, HydraulicActuatorState& s, double command,
+                             const ActuatorLoad& load, double dt_s) noexcept;
+
 // The outputs of a state without stepping.
 ActuatorOutput actuator_output(const HydraulicActuatorParams& p,
                                const HydraulicActuatorState& s) noexcept;
@@ -166,8 +214,9 @@ struct StrutLoads {
   Vector6d force_n = Vector6d::Zero();
   bool ok = false;
 };
-StrutLoads strut_loads(const Matrix6d& J, const Matrix6d& M,
-                       const Vector6d& gravity_wrench) noexcept;
+// j_inverse, when given, receives J^{-1} (computed on the way) when ok.
+StrutLoads strut_loads(const Matrix6d& J, const Matrix6d& M, const Vector6d& gravity_wrench,
+                       Matrix6d* j_inverse = nullptr) noexcept;
 
 // ---- Configure time (not rt-safe) ---------------------------------------------------------
 // Reads the [actuators] table; throws config::ConfigError naming file:line:key. Checks the

@@ -188,7 +188,11 @@ struct FkResult {
 // solves J(q)·Δ = l(q) − L by LU with partial pivoting and sets q ← q − Δ. From the previous
 // 1 kHz pose it converges in 2 updates (~0.8 µs); from neutral to anywhere in the envelope in
 // 3–6 (~1.4 µs).
+// jacobian_at_solution, when given, receives J at the converged pose (the iteration evaluates it
+// there anyway, so a caller that needs J at the new pose, e.g. the rig's load mapping, gets it
+// without another evaluation); untouched when FK fails.
 FkResult forward_kinematics(const KinematicsParams& k, const StrutLengths& lengths_m,
-                            const Pose& initial_pose, const FkOptions& options = {}) noexcept;
+                            const Pose& initial_pose, const FkOptions& options = {},
+                            Matrix6* jacobian_at_solution = nullptr) noexcept;
 
 }  // namespace drivesim::motion

@@ -64,6 +64,9 @@ struct MotionChainModel {
   ActuatorArray neutral_lengths_m{};  // IK at the neutral pose: the parking target [m]
   Matrix6d payload_mass = Matrix6d::Zero();       // in pose coordinates at small angles
   Vector6d payload_gravity = Vector6d::Zero();    // generalised force that holds it still
+  // actuation.actuator with its constants and bulk-modulus table, for the simulated rig
+  // (derive again after changing actuation.actuator).
+  ActuatorModel actuator_model;
 };
 
 // Fills the derived fields (configure time; throws std::invalid_argument when the neutral pose
@@ -141,6 +144,9 @@ struct RigPlantState {
   std::array<HydraulicActuatorState, kActuatorCount> actuator{};
   std::array<ActuatorOutput, kActuatorCount> out{};
   Pose pose = Pose::Zero();  // the plant's own pose (FK of its lengths, from the last one)
+  // J at `pose`, from the FK that found it (the next step's load mapping needs it there).
+  Matrix6d jacobian = Matrix6d::Zero();
+  bool jacobian_valid = false;
   std::uint64_t steps = 0, load_failures = 0;
 };
 
