@@ -14,12 +14,6 @@ namespace {
 constexpr double kLowest = -std::numeric_limits<double>::max();
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// sin(z)/z, accurate near 0.
-double sinc(double z) noexcept {
-  if (std::abs(z) < 1e-4) return 1.0 - z * z / 6.0;
-  return std::sin(z) / z;
-}
-
 // 8-point Gauss–Legendre nodes and weights on [-1, 1].
 constexpr double kGlX[8] = {-0.9602898564975363, -0.7966664774136267, -0.5255324099163290,
                             -0.1834346424956498, 0.1834346424956498,  0.5255324099163290,
@@ -74,6 +68,8 @@ Road Road::build(const RoadSpec& spec) {
     bad("start pose must be finite");
   }
   r.start_ = st;
+  r.start_c_ = std::cos(st.heading_rad);
+  r.start_s_ = std::sin(st.heading_rad);
   if (spec.lanes < 1 || spec.lanes > 16) bad("lanes must be in [1, 16]");
   if (!(spec.lane_width_m >= 0.5 && spec.lane_width_m <= 10)) bad("lane width must be in [0.5, 10] m");
   if (!(spec.shoulder_m >= 0 && spec.shoulder_m <= 100)) bad("shoulder must be in [0, 100] m");
@@ -148,6 +144,7 @@ Road Road::build(const RoadSpec& spec) {
       }
     }
     r.segments_.push_back(sg);
+    r.consts_.push_back({std::cos(h), std::sin(h), 0.5 * sg.lanes * sg.lane_width_m});
     // End pose of this segment (length_ first, so eval does not extrapolate).
     r.length_ = s + g.length_m;
     const Frame e = r.eval(static_cast<std::int32_t>(r.segments_.size() - 1), s + g.length_m);
@@ -160,6 +157,8 @@ Road Road::build(const RoadSpec& spec) {
   r.end_x_ = x;
   r.end_y_ = y;
   r.end_heading_ = h;
+  r.end_c_ = std::cos(h);
+  r.end_s_ = std::sin(h);
 
   // Vertical profile.
   r.vpieces_.push_back({kLowest, 0.0, st.z_m, spec.initial_grade, 0.0});
@@ -298,18 +297,26 @@ Road Road::build(const RoadSpec& spec) {
 
 // ---- rt-safe part ---------------------------------------------------------------------------------
 
-std::int32_t Road::locate(double s, std::int32_t hint) const noexcept {
+std::int32_t Road::search(double s) const noexcept {
+  // Binary search: the last segment starting at or before s.
+  std::int32_t lo = 0, hi = static_cast<std::int32_t>(segments_.size()) - 1;
+  while (lo < hi) {
+    const std::int32_t mid = (lo + hi + 1) / 2;
+    if (segments_[mid].s0_m <= s)
+      lo = mid;
+    else
+      hi = mid - 1;
+  }
+  return lo;
+}
+
+// Forced inline (and the profile look-ups below): the hint is nearly always right, a body moves
+// centimetres per tick, so the call would cost more than the check.
+[[gnu::always_inline]] inline std::int32_t Road::locate(double s,
+                                                        std::int32_t hint) const noexcept {
   const auto n = static_cast<std::int32_t>(segments_.size());
   if (n == 0) return 0;
-  if (hint < 0 || hint >= n) {
-    // Binary search: the last segment starting at or before s.
-    std::int32_t lo = 0, hi = n - 1;
-    while (lo < hi) {
-      const std::int32_t mid = (lo + hi + 1) / 2;
-      if (segments_[mid].s0_m <= s) lo = mid; else hi = mid - 1;
-    }
-    return lo;
-  }
+  if (hint < 0 || hint >= n) return search(s);
   std::int32_t i = hint;
   while (i > 0 && s < segments_[i].s0_m) --i;
   while (i + 1 < n && s >= segments_[i + 1].s0_m) ++i;
@@ -319,27 +326,33 @@ std::int32_t Road::locate(double s, std::int32_t hint) const noexcept {
 Road::Frame Road::eval(std::int32_t i, double s) const noexcept {
   const auto n = static_cast<std::int32_t>(segments_.size());
   if (n == 0 || (i == 0 && s < 0)) {
-    const double c = std::cos(start_.heading_rad), sn = std::sin(start_.heading_rad);
-    return {start_.x_m + s * c, start_.y_m + s * sn, start_.heading_rad, 0.0};
+    return {start_.x_m + s * start_c_,
+            start_.y_m + s * start_s_,
+            start_.heading_rad,
+            0.0,
+            start_c_,
+            start_s_};
   }
   if (i == n - 1 && s > length_) {
     const double u = s - length_;
-    return {end_x_ + u * std::cos(end_heading_), end_y_ + u * std::sin(end_heading_), end_heading_,
-            0.0};
+    return {end_x_ + u * end_c_, end_y_ + u * end_s_, end_heading_, 0.0, end_c_, end_s_};
   }
   const Segment& g = segments_[i];
+  const SegmentConst& k = consts_[i];
   const double u = s - g.s0_m;
   switch (g.kind) {
     case SegmentKind::kStraight: {
-      return {g.x0_m + u * std::cos(g.heading0_rad), g.y0_m + u * std::sin(g.heading0_rad),
-              g.heading0_rad, 0.0};
+      return {g.x0_m + u * k.c, g.y0_m + u * k.s, g.heading0_rad, 0.0, k.c, k.s};
     }
     case SegmentKind::kArc: {
+      // Chord of length u·sinc(half) along heading0 + half; the chord direction and the end
+      // tangent are the start tangent rotated by half and twice half (one sincos in all).
       const double half = 0.5 * g.k0_1pm * u;
-      const double chord = u * sinc(half);
-      const double mid = g.heading0_rad + half;
-      return {g.x0_m + chord * std::cos(mid), g.y0_m + chord * std::sin(mid),
-              g.heading0_rad + 2.0 * half, g.k0_1pm};
+      const double sh = std::sin(half), ch = std::cos(half);
+      const double chord = std::abs(half) < 1e-4 ? u * (1.0 - half * half / 6.0) : u * (sh / half);
+      const double cm = k.c * ch - k.s * sh, sm = k.s * ch + k.c * sh;
+      return {g.x0_m + chord * cm, g.y0_m + chord * sm, g.heading0_rad + 2.0 * half, g.k0_1pm,
+              cm * ch - sm * sh,   sm * ch + cm * sh};
     }
     case SegmentKind::kClothoid: {
       const double heading = g.heading0_rad + g.k0_1pm * u + 0.5 * g.dk_1pm2 * u * u;
@@ -357,10 +370,10 @@ Road::Frame Road::eval(std::int32_t i, double s) const noexcept {
       const double h01 = -2 * t3 + 3 * t2, h11 = t3 - t2;
       const double x = h00 * a.x + h10 * step * a.c + h01 * b.x + h11 * step * b.c;
       const double y = h00 * a.y + h10 * step * a.s + h01 * b.y + h11 * step * b.s;
-      return {x, y, heading, curv};
+      return {x, y, heading, curv, std::cos(heading), std::sin(heading)};
     }
   }
-  return {0, 0, 0, 0};
+  return {0, 0, 0, 0, 1, 0};
 }
 
 const Segment* Road::segment_for(double s, RoadHint& hint) const noexcept {
@@ -369,7 +382,8 @@ const Segment* Road::segment_for(double s, RoadHint& hint) const noexcept {
   return &segments_[hint.segment];
 }
 
-void Road::vertical(double s, RoadHint& hint, double& z, double& g) const noexcept {
+[[gnu::always_inline]] inline void Road::vertical(double s, RoadHint& hint, double& z,
+                                                  double& g) const noexcept {
   if (vpieces_.empty()) {
     z = 0;
     g = 0;
@@ -382,7 +396,8 @@ void Road::vertical(double s, RoadHint& hint, double& z, double& g) const noexce
   g = p.g0 + p.gg * u;
 }
 
-void Road::cross(double s, RoadHint& hint, double& c, double& dc) const noexcept {
+[[gnu::always_inline]] inline void Road::cross(double s, RoadHint& hint, double& c,
+                                               double& dc) const noexcept {
   if (cpieces_.empty()) {
     c = 0;
     dc = 0;
@@ -398,7 +413,7 @@ RoadPose Road::pose_at(double s, double d, RoadHint& hint) const noexcept {
   hint.segment = locate(s, hint.segment);
   hint.s_m = s;
   const Frame f = eval(hint.segment, s);
-  const double c = std::cos(f.heading), sn = std::sin(f.heading);
+  const double c = f.c, sn = f.s;
   double zc, g, cs, dcs;
   vertical(s, hint, zc, g);
   cross(s, hint, cs, dcs);
@@ -458,50 +473,194 @@ double Road::global_search(double x, double y) const noexcept {
   return best_s;
 }
 
-Projection Road::project(double x, double y, RoadHint& hint) const noexcept {
+// Most queries: the hint lies on a straight and so does the foot point. This is the straight
+// case of search_foot(), kept small so that it inlines and skips the general search's set-up.
+inline Road::Foot Road::foot(double x, double y, const RoadHint& hint) const noexcept {
+  if (hint.valid() && hint.s_m >= 0 && hint.s_m <= length_ && !segments_.empty()) {
+    const std::int32_t i = locate(hint.s_m, hint.segment);
+    const Segment& g = segments_[i];
+    if (g.kind == SegmentKind::kStraight) {
+      const SegmentConst& k = consts_[i];
+      const double dx = x - g.x0_m, dy = y - g.y0_m;
+      const double fs = g.s0_m + (dx * k.c + dy * k.s);
+      // (At the very end the foot belongs to the next segment: the general case sorts that out.)
+      if (fs >= g.s0_m && fs < g.s0_m + g.length_m) {
+        return {fs, -dx * k.s + dy * k.c, g.heading0_rad, 0.0, k.c, k.s, i, true};
+      }
+    }
+  }
+  return search_foot(x, y, hint);
+}
+
+Road::Foot Road::search_foot(double x, double y, const RoadHint& hint) const noexcept {
   double s = hint.valid() ? hint.s_m : global_search(x, y);
   if (!std::isfinite(s)) s = global_search(x, y);
-  std::int32_t seg = locate(s, hint.valid() ? hint.segment : -1);
-  double lo = -kInf, hi = kInf;
-  bool converged = false;
-  for (int it = 0; it < 60; ++it) {
-    const Frame f = eval(seg, s);
-    const double c = std::cos(f.heading), sn = std::sin(f.heading);
-    const double dx = x - f.x, dy = y - f.y;
-    const double along = dx * c + dy * sn;  // > 0: the foot point lies ahead of s
-    const double lat = -dx * sn + dy * c;
-    if (along > 0) lo = std::max(lo, s); else hi = std::min(hi, s);
-    if (std::abs(along) < 1e-11) {
-      converged = true;
-      break;
+  const auto n = static_cast<std::int32_t>(segments_.size());
+  // Pieces: -1 the straight before the start (with no segments: the whole line), 0 … n-1 the
+  // segments, n the straight beyond the end. Each piece gives its foot point or says on which
+  // side of it the foot lies; the search then moves on. Coming back to the piece it just left
+  // means the foot is the joint between them (along-distance changes sign there, G1 chain).
+  std::int32_t piece = n == 0 || s < 0 ? -1
+                       : s > length_   ? n
+                                       : locate(s, hint.valid() ? hint.segment : -1);
+  std::int32_t from = std::numeric_limits<std::int32_t>::min();
+  double ref = s;  // where the search on this piece starts [m]
+  const auto clamped = [n](std::int32_t p) { return std::clamp(p, 0, std::max(n - 1, 0)); };
+  // locate(s) for a foot point s on `piece`: only its very end belongs to the next segment.
+  const auto seg_of = [&](std::int32_t p, double fs) {
+    return p >= 0 && p + 1 < n && fs >= segments_[p + 1].s0_m ? p + 1 : clamped(p);
+  };
+  for (std::int32_t hop = 0; hop < n + 3; ++hop) {
+    int dir = 0;  // -1: the foot lies before this piece, +1: beyond it
+    const bool line = piece < 0 || piece >= n || segments_[piece].kind == SegmentKind::kStraight ||
+                      (segments_[piece].kind == SegmentKind::kArc && segments_[piece].k0_1pm == 0);
+    if (line) {
+      // Straight: the foot point is the orthogonal projection, exact in one step.
+      double xr, yr, sr, c, sn, heading, lo, hi;
+      if (piece < 0) {
+        xr = start_.x_m, yr = start_.y_m, sr = 0, c = start_c_, sn = start_s_;
+        heading = start_.heading_rad, lo = -kInf, hi = n == 0 ? kInf : 0.0;
+      } else if (piece >= n) {
+        xr = end_x_, yr = end_y_, sr = length_, c = end_c_, sn = end_s_;
+        heading = end_heading_, lo = length_, hi = kInf;
+      } else {
+        const Segment& g = segments_[piece];
+        xr = g.x0_m, yr = g.y0_m, sr = g.s0_m, c = consts_[piece].c, sn = consts_[piece].s;
+        heading = g.heading0_rad, lo = g.s0_m, hi = g.s0_m + g.length_m;
+      }
+      const double dx = x - xr, dy = y - yr;
+      const double fs = sr + (dx * c + dy * sn);
+      if (fs < lo) {
+        dir = -1;
+      } else if (fs > hi) {
+        dir = 1;
+      } else {
+        return {fs, -dx * sn + dy * c, heading, 0.0, c, sn, seg_of(piece, fs), true};
+      }
+    } else if (segments_[piece].kind == SegmentKind::kArc) {
+      // Arc: in the start frame the point is (a, l) and the centre (0, 1/k); the foot lies on the
+      // ray from the centre, heading0 + atan2(k·a, 1 − k·l) round the circle (both signs of k).
+      const Segment& g = segments_[piece];
+      const SegmentConst& kc = consts_[piece];
+      const double k = g.k0_1pm, L = g.length_m;
+      const double dx = x - g.x0_m, dy = y - g.y0_m;
+      const double a = dx * kc.c + dy * kc.s, l = -dx * kc.s + dy * kc.c;
+      const double q = 1.0 - k * l, ka = k * a;
+      double u = std::atan2(ka, q) / k;  // in [-P/2, P/2], P = 2π/|k| the lap length
+      const double P = 2.0 * M_PI / std::abs(k);
+      if (L >= P) {
+        u += std::nearbyint((std::clamp(ref - g.s0_m, 0.0, L) - u) / P) * P;  // the hint's lap
+      } else if (u < -0.5 * (P - L)) {
+        u += P;  // beyond the end: nearer the end than the start round the circle
+      }
+      const double rho = std::sqrt(q * q + ka * ka);  // |k| · distance from the centre
+      if (u < 0) {
+        dir = -1;
+      } else if (u > L) {
+        dir = 1;
+      } else if (rho > 0) {
+        // Offset (1 − ρ)/k written without cancellation for small k; tangent ⟂ the ray.
+        const double c = (kc.c * q - kc.s * ka) / rho, sn = (kc.s * q + kc.c * ka) / rho;
+        return {g.s0_m + u,
+                (2.0 * l - k * (l * l + a * a)) / (1.0 + rho),
+                g.heading0_rad + k * u,
+                k,
+                c,
+                sn,
+                seg_of(piece, g.s0_m + u),
+                true};
+      } else {
+        const Frame f = eval(piece, g.s0_m + u);  // at the centre every point is nearest
+        return {g.s0_m + u, 1.0 / k, f.heading, f.curvature, f.c, f.s, seg_of(piece, g.s0_m + u),
+                false};
+      }
+    } else {
+      // Clothoid: safeguarded Newton on the along-distance within the segment.
+      const Segment& g = segments_[piece];
+      const double L = g.length_m;
+      double u = std::clamp(ref - g.s0_m, 0.0, L);
+      double lo = -kInf, hi = kInf;
+      for (int it = 0; it < 60 && dir == 0; ++it) {
+        const Frame f = eval(piece, g.s0_m + u);
+        const double dx = x - f.x, dy = y - f.y;
+        const double along = dx * f.c + dy * f.s;  // > 0: the foot point lies ahead of u
+        const double lat = -dx * f.s + dy * f.c;
+        if (std::abs(along) < 1e-11) {
+          return {g.s0_m + u, lat, f.heading, f.curvature, f.c, f.s, seg_of(piece, g.s0_m + u),
+                  true};
+        }
+        if (along > 0 && u >= L) {
+          dir = 1;
+          break;
+        }
+        if (along < 0 && u <= 0) {
+          dir = -1;
+          break;
+        }
+        if (along > 0)
+          lo = std::max(lo, u);
+        else
+          hi = std::min(hi, u);
+        const double denom = std::max(1.0 - f.curvature * lat, 0.1);
+        const double kabs = std::abs(f.curvature);
+        // A step is at most half a radian of heading; a bracketed step that leaves it bisects.
+        const double max_step = kabs > 1e-9 ? std::min(50.0, 0.5 / kabs) : kInf;
+        double next = u + std::clamp(along / denom, -max_step, max_step);
+        if (std::isfinite(lo) && std::isfinite(hi) && (next <= lo || next >= hi))
+          next = 0.5 * (lo + hi);
+        const double unclamped = next;
+        next = std::clamp(next, 0.0, L);
+        if (std::abs(next - u) < 1e-11) {
+          // Held at an end with the foot beyond it: not converged, the neighbour has it.
+          if (unclamped > L) dir = 1;
+          if (unclamped < 0) dir = -1;
+          if (dir != 0) break;
+          const Frame e = eval(piece, g.s0_m + next);
+          return {g.s0_m + next, -(x - e.x) * e.s + (y - e.y) * e.c, e.heading, e.curvature, e.c,
+                  e.s,           seg_of(piece, g.s0_m + next),       true};
+        }
+        u = next;
+      }
+      if (dir == 0) {  // no convergence in 60 steps: report where it stopped
+        const Frame e = eval(piece, g.s0_m + u);
+        return {g.s0_m + u, -(x - e.x) * e.s + (y - e.y) * e.c, e.heading, e.curvature, e.c,
+                e.s,        seg_of(piece, g.s0_m + u),          false};
+      }
     }
-    const double denom = std::max(1.0 - f.curvature * lat, 0.1);
-    const double kabs = std::abs(f.curvature);
-    // A straight's foot point is exact in one step; on curves a step is at most half a radian.
-    const double max_step = kabs > 1e-9 ? std::min(50.0, 0.5 / kabs) : kInf;
-    double next = s + std::clamp(along / denom, -max_step, max_step);
-    if (std::isfinite(lo) && std::isfinite(hi) && (next <= lo || next >= hi)) next = 0.5 * (lo + hi);
-    if (std::abs(next - s) < 1e-11) {
-      s = next;
-      converged = true;
-      break;
+    const std::int32_t next = piece + dir;
+    // The joint between this piece and the next (station of the later one's start).
+    const double joint = dir > 0      ? (piece + 1 >= n ? length_ : segments_[piece + 1].s0_m)
+                         : piece >= n ? length_
+                         : piece <= 0 ? 0.0
+                                      : segments_[piece].s0_m;
+    if (next == from) {
+      const std::int32_t seg = clamped(dir > 0 ? next : piece);
+      const Frame e = eval(seg, joint);
+      return {joint, -(x - e.x) * e.s + (y - e.y) * e.c, e.heading, e.curvature, e.c, e.s, seg,
+              true};
     }
-    s = next;
-    seg = locate(s, seg);
+    from = piece;
+    piece = next;
+    ref = joint;
   }
-  seg = locate(s, seg);
-  const Frame f = eval(seg, s);
-  const double c = std::cos(f.heading), sn = std::sin(f.heading);
+  const std::int32_t seg = locate(ref, clamped(piece));
+  const Frame e = eval(seg, ref);
+  return {ref, -(x - e.x) * e.s + (y - e.y) * e.c, e.heading, e.curvature, e.c, e.s, seg, false};
+}
+
+Projection Road::project(double x, double y, RoadHint& hint) const noexcept {
+  const Foot f = foot(x, y, hint);
+  const std::int32_t seg = f.segment;
   Projection p;
-  p.s_m = s;
-  p.offset_m = -(x - f.x) * sn + (y - f.y) * c;
+  p.s_m = f.s;
+  p.offset_m = f.offset;
   p.heading_rad = f.heading;
   p.curvature_1pm = f.curvature;
-  p.converged = converged;
+  p.converged = f.converged;
   const auto n = static_cast<std::int32_t>(segments_.size());
-  p.segment = s < 0 ? -1 : (s > length_ || n == 0 ? n : seg);
+  p.segment = f.s < 0 ? -1 : (f.s > length_ || n == 0 ? n : seg);
   hint.segment = seg;
-  hint.s_m = s;
+  hint.s_m = f.s;
   return p;
 }
 
@@ -525,7 +684,22 @@ double Road::lane_width_at(double s, RoadHint& hint) const noexcept {
 double Road::half_width_at(double s, RoadHint& hint) const noexcept {
   if (flat_) return kInf;
   const Segment* g = segment_for(s, hint);
-  return g ? 0.5 * g->lanes * g->lane_width_m : 0.5 * lanes_ * lane_width_;
+  return g ? consts_[hint.segment].half_width : 0.5 * lanes_ * lane_width_;
+}
+
+double Road::half_width_of(std::int32_t seg) const noexcept {
+  if (flat_) return kInf;
+  return segments_.empty() ? 0.5 * lanes_ * lane_width_ : consts_[seg].half_width;
+}
+
+// mu_at for a known segment and half width (what surface() already has from the projection).
+double Road::mu_on(double s, double d, std::int32_t seg, double half_width) const noexcept {
+  if (std::abs(d) > half_width + shoulder_) return off_road_mu_;
+  for (const FrictionPatch& p : patches_) {
+    if (s >= p.s_start_m && s <= p.s_end_m && d >= p.offset_min_m && d <= p.offset_max_m)
+      return p.mu;
+  }
+  return segments_.empty() ? mu_ : segments_[seg].mu;
 }
 
 double Road::lane_centre_offset(double s, int lane, RoadHint& hint) const noexcept {
@@ -538,12 +712,8 @@ double Road::lane_centre_offset(double s, int lane, RoadHint& hint) const noexce
 
 double Road::mu_at(double s, double d, RoadHint& hint) const noexcept {
   if (flat_) return mu_;
-  if (std::abs(d) > half_width_at(s, hint) + shoulder_) return off_road_mu_;
-  for (const FrictionPatch& p : patches_) {
-    if (s >= p.s_start_m && s <= p.s_end_m && d >= p.offset_min_m && d <= p.offset_max_m) return p.mu;
-  }
-  const Segment* g = segment_for(s, hint);
-  return g ? g->mu : mu_;
+  const double half = half_width_at(s, hint);  // also moves hint.segment to s
+  return mu_on(s, d, segments_.empty() ? 0 : hint.segment, half);
 }
 
 SurfacePoint Road::surface(double x, double y, RoadHint& hint) const noexcept {
@@ -557,14 +727,19 @@ SurfacePoint Road::surface(double x, double y, RoadHint& hint) const noexcept {
     sp.on_road = true;
     return sp;
   }
-  const Projection p = project(x, y, hint);
-  const double s = p.s_m, d = p.offset_m;
+  // The projection's frame carries the tangent, so no trig here; its segment serves the
+  // half width and friction look-ups.
+  const Foot f = foot(x, y, hint);
+  const std::int32_t seg = f.segment;
+  hint.segment = seg;
+  hint.s_m = f.s;
+  const double s = f.s, d = f.offset;
   double zc, g, cs, dcs;
   vertical(s, hint, zc, g);
   cross(s, hint, cs, dcs);
   // Surface r(s, d) = (c(s) + d·n(s), zc(s) + d·cs(s)); normal = r_s × r_d, normalised.
-  const double c = std::cos(p.heading_rad), sn = std::sin(p.heading_rad);
-  const double a = 1.0 - p.curvature_1pm * d;
+  const double c = f.c, sn = f.sn;
+  const double a = 1.0 - f.curvature * d;
   const double gz = g + d * dcs;
   Eigen::Vector3d n(a * sn * cs - gz * c, -gz * sn - a * c * cs, a);
   if (a < 0) n = -n;
@@ -573,8 +748,9 @@ SurfacePoint Road::surface(double x, double y, RoadHint& hint) const noexcept {
   sp.z_m = zc + d * cs;
   sp.s_m = s;
   sp.offset_m = d;
-  sp.on_road = std::abs(d) <= half_width_at(s, hint) + shoulder_;
-  sp.mu = mu_at(s, d, hint);
+  const double half = half_width_of(seg);
+  sp.on_road = std::abs(d) <= half + shoulder_;
+  sp.mu = mu_on(s, d, seg, half);
   return sp;
 }
 

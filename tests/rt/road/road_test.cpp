@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <string>
@@ -379,6 +380,106 @@ TEST(RoadQueries, DoNotAllocateAndStayOnTheHint) {
   EXPECT_EQ(allocs, 0u);
   EXPECT_GT(sum, 0);
   EXPECT_NEAR(h.s_m, 19999 * 0.0125, 1e-6);
+}
+
+}  // namespace
+
+namespace {
+
+// The foot point found by project() is the foot point (along-distance zero in the frame at s)
+// to rounding, not just within the millimetre of the round trip above: every piece kind, both
+// curvature signs, joints, both straight extensions, an arc of several laps, a moving hint.
+TEST(RoadProjection, FootPointIsExactToRoundingOnEveryPieceKind) {
+  RoadSpec spec;
+  spec.start = {10, -5, 0, 0.3};
+  spec.segments = {{SegmentKind::kStraight, 30, 0, 0, 0, 0, 0},
+                   {SegmentKind::kClothoid, 25, 0, 0.04, 0, 0, 0},
+                   {SegmentKind::kArc, 20, 0.04, 0.04, 0, 0, 0},
+                   {SegmentKind::kClothoid, 40, 0.04, -0.02, 0, 0, 0},
+                   {SegmentKind::kArc, 30, -0.02, -0.02, 0, 0, 0},
+                   {SegmentKind::kClothoid, 20, -0.02, 0, 0, 0, 0},
+                   {SegmentKind::kStraight, 30, 0, 0, 0, 0, 0},
+                   {SegmentKind::kArc, 3.5 * 2 * M_PI * 10, 0.1, 0.1, 0, 0, 0},  // 3.5 laps
+                   {SegmentKind::kClothoid, 50, 0.1, -0.1, 0, 0, 0},
+                   {SegmentKind::kArc, 100, -0.1, -0.1, 0, 0, 0}};
+  const Road r = Road::build(spec);
+  std::vector<std::pair<std::string, const Road*>> roads = {{"synthetic", &r}};
+  const auto shipped = shipped_roads();
+  for (const auto& [name, sr] : shipped) roads.emplace_back(name, &sr);
+  for (const auto& [name, rp] : roads) {
+    const Road& rd = *rp;
+    for (double d : {-4.0, -0.6, 0.0, 1.9}) {
+      RoadHint hint;
+      hint.segment = 0;
+      hint.s_m = -15;
+      double worst_along = 0, worst_s = 0, worst_d = 0, worst_h = 0;
+      std::vector<double> stations;
+      for (double s = -15; s <= rd.length_m() + 15; s += 0.173) stations.push_back(s);
+      for (const auto& g : rd.segments()) stations.push_back(g.s0_m);  // exactly on the joints
+      std::sort(stations.begin(), stations.end());
+      for (double s : stations) {
+        if (std::abs(d) * std::abs(rd.pose_at(s, 0).curvature_1pm) > 0.5) continue;
+        const auto p = rd.pose_at(s, d);
+        const road::Projection q = rd.project(p.x_m, p.y_m, hint);
+        ASSERT_TRUE(q.converged) << name << " s=" << s;
+        const auto f = rd.pose_at(q.s_m, 0);
+        const double dx = p.x_m - f.x_m, dy = p.y_m - f.y_m;
+        const double along = dx * std::cos(f.heading_rad) + dy * std::sin(f.heading_rad);
+        worst_along = std::max(worst_along, std::abs(along));
+        worst_s = std::max(worst_s, std::abs(q.s_m - s));
+        worst_d = std::max(worst_d, std::abs(q.offset_m - d));
+        worst_h =
+            std::max(worst_h, std::abs(std::remainder(q.heading_rad - f.heading_rad, 2 * M_PI)));
+        // (The curvature may jump at a joint, e.g. straight → arc.)
+        const auto fb = rd.pose_at(q.s_m - 1e-9, 0), fa = rd.pose_at(q.s_m + 1e-9, 0);
+        EXPECT_TRUE(std::abs(q.curvature_1pm - f.curvature_1pm) < 1e-9 ||
+                    std::abs(q.curvature_1pm - fb.curvature_1pm) < 1e-9 ||
+                    std::abs(q.curvature_1pm - fa.curvature_1pm) < 1e-9)
+            << name << " s=" << s;
+        const auto last = static_cast<std::int32_t>(rd.segments().size()) - 1;
+        EXPECT_EQ(hint.segment, std::clamp(q.segment, 0, last)) << name << " s=" << s;
+      }
+      EXPECT_LT(worst_along, 1e-9) << name << " d=" << d;
+      EXPECT_LT(worst_s, 1e-8) << name << " d=" << d;
+      EXPECT_LT(worst_d, 1e-9) << name << " d=" << d;
+      EXPECT_LT(worst_h, 1e-11) << name << " d=" << d;
+    }
+  }
+  // The laps: the same point projects to the lap the hint is on.
+  const double lap = 2 * M_PI * 10, arc0 = r.segments()[7].s0_m;
+  const auto p = r.pose_at(arc0 + 1.3 * lap, 0.5);
+  for (int k : {0, 1, 2}) {
+    RoadHint h;
+    h.segment = 7;
+    h.s_m = arc0 + (0.3 + k) * lap + 0.2;
+    EXPECT_NEAR(r.project(p.x_m, p.y_m, h).s_m, arc0 + (0.3 + k) * lap, 1e-8) << "lap " << k;
+  }
+}
+
+// surface() shares the projection's frame: its height and normal agree with pose_at at the
+// foot point on curved, banked, graded pieces (the normal from the finite-difference check above).
+TEST(RoadSurface, AgreesWithPoseAtOnEveryPieceKind) {
+  RoadSpec spec;
+  spec.segments = {{SegmentKind::kStraight, 20, 0, 0, 0, 0, 0},
+                   {SegmentKind::kClothoid, 60, 0, -0.03, 0, 0, 0},
+                   {SegmentKind::kArc, 80, -0.03, -0.03, 0, 0, 0}};
+  spec.grades = {{10, 0.06, 40}};
+  spec.cross_slopes = {{0, 0.0}, {60, -0.05}};
+  const Road r = Road::build(spec);
+  RoadHint h, hp;
+  for (double s = 1; s < r.length_m(); s += 3.7) {
+    for (double d : {-3.0, 0.4, 2.5}) {
+      const auto p = r.pose_at(s, d, hp);
+      const road::SurfacePoint sp = r.surface(p.x_m, p.y_m, h);
+      EXPECT_NEAR(sp.s_m, s, 1e-9);
+      EXPECT_NEAR(sp.offset_m, d, 1e-9);
+      EXPECT_NEAR(sp.z_m, p.z_m, 1e-9);
+      // The normal is perpendicular to the line of constant offset through the point.
+      const Eigen::Vector3d t(std::cos(p.heading_rad), std::sin(p.heading_rad), p.grade);
+      EXPECT_LT(std::abs(sp.normal.dot(t.normalized())), 1e-9) << "s=" << s << " d=" << d;
+      EXPECT_NEAR(sp.normal.norm(), 1.0, 1e-12);
+    }
+  }
 }
 
 }  // namespace

@@ -215,8 +215,10 @@ class Road {
   // rt-safe queries. The hint is read and updated.
   RoadPose pose_at(double s_m, double offset_m, RoadHint& hint) const noexcept;
   RoadPose pose_at(double s_m, double offset_m) const noexcept;  // O(log n), no hint
-  // Nearest reference-line point: safeguarded Newton on s from the hint (O(1)); with no hint a
-  // global scan first (O(length)). A road that overlaps itself (laps of a circle) needs the hint.
+  // Nearest reference-line point, starting on the hint's segment (O(1)); with no hint a global
+  // scan first (O(length)). Closed form on straights and arcs (the lap of an arc nearest the
+  // hint), safeguarded Newton on clothoids; when the foot point lies beyond the segment the
+  // search moves on to the neighbour. A road that overlaps itself (laps) needs the hint.
   Projection project(double x_m, double y_m, RoadHint& hint) const noexcept;
   SurfacePoint surface(double x_m, double y_m, RoadHint& hint) const noexcept;
 
@@ -241,6 +243,20 @@ class Road {
  private:
   struct Frame {
     double x, y, heading, curvature;
+    double c, s;  // unit tangent: cos and sin of heading
+  };
+  // Per-segment constants precomputed at build time so that the queries need no trig for
+  // straights and one sincos for arcs and clothoids.
+  struct SegmentConst {
+    double c, s;        // cos and sin of heading0_rad
+    double half_width;  // lanes · lane width / 2 [m]
+  };
+  // The nearest reference-line point with its frame (what project() and surface() share).
+  struct Foot {
+    double s, offset, heading, curvature;
+    double c, sn;          // unit tangent at s
+    std::int32_t segment;  // locate(s): in [0, size() - 1], 0 when there are no segments
+    bool converged;
   };
   struct Sample {
     double x, y, c, s;  // position and unit tangent (cos, sin) of the heading
@@ -255,17 +271,25 @@ class Road {
   };
 
   std::int32_t locate(double s, std::int32_t hint) const noexcept;
+  std::int32_t search(double s) const noexcept;
   Frame eval(std::int32_t seg, double s) const noexcept;
   const Segment* segment_for(double s, RoadHint& hint) const noexcept;
   void vertical(double s, RoadHint& hint, double& z, double& g) const noexcept;
   void cross(double s, RoadHint& hint, double& c, double& dc) const noexcept;
   double global_search(double x, double y) const noexcept;
+  Foot foot(double x, double y, const RoadHint& hint) const noexcept;
+  Foot search_foot(double x, double y, const RoadHint& hint) const noexcept;
+  double half_width_of(std::int32_t seg) const noexcept;
+  double mu_on(double s, double d, std::int32_t seg, double half_width) const noexcept;
 
   bool flat_ = true;
   StartPose start_;
   double length_ = 0;
   double end_x_ = 0, end_y_ = 0, end_heading_ = 0;
+  double start_c_ = 1, start_s_ = 0;  // cos and sin of start_.heading_rad
+  double end_c_ = 1, end_s_ = 0;      // cos and sin of end_heading_
   std::vector<Segment> segments_;
+  std::vector<SegmentConst> consts_;  // parallel to segments_
   std::vector<Sample> table_;
   std::vector<VPiece> vpieces_;
   std::vector<CPiece> cpieces_;
