@@ -4,36 +4,15 @@
 #include <cmath>
 #include <limits>
 
+#include "mf_kernel.hpp"
+
 namespace drivesim::vehicle {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kTinyForce = 1e-9;  // [N] below this a peak factor D counts as zero
-
-// The Magic Formula y = D·sin(C·atan(B·x − E·(B·x − atan(B·x)))) and its slope dy/dx.
-inline double mf_phi(double b, double e, double x) noexcept {
-  const double bx = b * x;
-  return bx - e * (bx - std::atan(bx));
-}
-
-inline double mf_curve(double d, double c, double b, double e, double x) noexcept {
-  return d * std::sin(c * std::atan(mf_phi(b, e, x)));
-}
-
-inline double mf_slope(double d, double c, double b, double e, double x) noexcept {
-  const double bx = b * x;
-  const double phi = bx - e * (bx - std::atan(bx));
-  const double dphi = b * (1.0 - e * (1.0 - 1.0 / (1.0 + bx * bx)));
-  return d * std::cos(c * std::atan(phi)) * c / (1.0 + phi * phi) * dphi;
-}
-
-// MF combined-slip weighting cos(C·atan(B·x − E·(B·x − atan(B·x)))), clipped to [0, 1]: with
-// C > 1 the raw cosine would turn negative at extreme slip and reverse the force.
-inline double mf_weight(double c, double b, double e, double x) noexcept {
-  const double arg = std::min(std::abs(c * std::atan(mf_phi(b, e, x))), 0.5 * kPi);
-  return std::cos(arg);
-}
+using detail::kPi;
+using detail::kTinyForce;
+using detail::sq;
 
 // The x > 0 at which |y| peaks: C·atan(phi(B·x)) = pi/2. phi is monotone for E <= 1, concave
 // for E > 0 and convex for E < 0, so Newton from the E = 0 solution converges monotonically.
@@ -54,32 +33,44 @@ double peak_x(double c, double b, double e) noexcept {
   return y / b;
 }
 
-inline double sq(double x) noexcept { return x * x; }
+// Load clamped to [0, max_load_n] and dfz = (Fz - Fz0)/Fz0.
+inline double clamped_load(const MagicFormulaParams& p, double fz_n) noexcept {
+  return std::clamp(fz_n, 0.0, p.dim.max_load_n);
+}
+inline double load_change(const MagicFormulaParams& p, double fz) noexcept {
+  return (fz - p.dim.nominal_load_n) / p.dim.nominal_load_n;
+}
+// Peak factor D = max(P1 + P2·dfz, 0)·mu·Fz, one definition for mf_coefficients() and the peak
+// force helpers (which the vehicle models call per corner and tick: they need D, not the rest).
+inline double peak_factor(double p1, double p2, double dfz, double mu, double fz) noexcept {
+  return std::max(p1 + p2 * dfz, 0.0) * mu * fz;
+}
 
 }  // namespace
 
 MfCoefficients mf_coefficients(const MagicFormulaParams& p, double fz_n, double mu) noexcept {
   MfCoefficients c;
-  const double fz = std::clamp(fz_n, 0.0, p.dim.max_load_n);
+  const double fz = clamped_load(p, fz_n);
   const double m = std::max(mu, 0.0);
   const double fz0 = p.dim.nominal_load_n;
-  const double dfz = (fz - fz0) / fz0;
+  const double dfz = load_change(p, fz);
   c.fz_n = fz;
   c.dfz = dfz;
 
   // Pure longitudinal slip.
   c.cx = p.lon.pcx1;
-  c.dx_n = std::max(p.lon.pdx1 + p.lon.pdx2 * dfz, 0.0) * m * fz;
+  c.dx_n = peak_factor(p.lon.pdx1, p.lon.pdx2, dfz, m, fz);
   c.ex = std::min(p.lon.pex1 + p.lon.pex2 * dfz + p.lon.pex3 * dfz * dfz, 1.0);
   c.kx_n = std::max(fz * (p.lon.pkx1 + p.lon.pkx2 * dfz) * std::exp(p.lon.pkx3 * dfz), 0.0);
   c.bx = (c.dx_n > kTinyForce && c.cx > 0.0) ? c.kx_n / (c.cx * c.dx_n) : 0.0;
 
   // Pure lateral slip (no camber).
   c.cy = p.lat.pcy1;
-  c.dy_n = std::max(p.lat.pdy1 + p.lat.pdy2 * dfz, 0.0) * m * fz;
+  c.dy_n = peak_factor(p.lat.pdy1, p.lat.pdy2, dfz, m, fz);
   c.ey = std::min(p.lat.pey1 + p.lat.pey2 * dfz, 1.0);
-  c.ky_n_per_rad =
-      std::max(p.lat.pky1 * fz0 * std::sin(2.0 * std::atan(fz / (p.lat.pky2 * fz0))), 0.0);
+  // sin(2·atan(z)) = 2z/(1 + z²): the same value to rounding (<= 3 ulp) without atan and sin.
+  const double z = fz / (p.lat.pky2 * fz0);
+  c.ky_n_per_rad = std::max(p.lat.pky1 * fz0 * (2.0 * z / (1.0 + z * z)), 0.0);
   c.by = (c.dy_n > kTinyForce && c.cy > 0.0) ? c.ky_n_per_rad / (c.cy * c.dy_n) : 0.0;
 
   // Combined slip.
@@ -99,46 +90,7 @@ MfCoefficients mf_coefficients(const MagicFormulaParams& p, double fz_n, double 
 
 TireForces magic_formula(const MagicFormulaParams& p, const MfCoefficients& c, double kappa,
                          double tan_alpha, double* slope_fx_n) noexcept {
-  TireForces f;
-  if (slope_fx_n) *slope_fx_n = 0.0;
-  if (!(c.dx_n > kTinyForce) || !(c.dy_n > kTinyForce)) return f;
-
-  // Pure slip.
-  const double fx0 = mf_curve(c.dx_n, c.cx, c.bx, c.ex, kappa);
-  const double fy0 = mf_curve(c.dy_n, c.cy, c.by, c.ey, tan_alpha);
-
-  // Combined slip: MF 5.2 cosine weightings (no shifts: Gxa(alpha = 0) = Gyk(kappa = 0) = 1).
-  // cos(atan(z)) = 1/sqrt(1 + z²).
-  const double bxa = p.comb.rbx1 / std::sqrt(1.0 + sq(p.comb.rbx2 * kappa));
-  const double gxa = mf_weight(p.comb.rcx1, bxa, c.exa, tan_alpha);
-  const double byk = p.comb.rby1 / std::sqrt(1.0 + sq(p.comb.rby2 * tan_alpha));
-  const double gyk = mf_weight(p.comb.rcy1, byk, c.eyk, kappa);
-  double fx = gxa * fx0;
-  double fy = gyk * fy0;
-
-  // Keep the resultant inside the friction ellipse of the pure-slip peaks.
-  const double n = sq(fx / c.dx_n) + sq(fy / c.dy_n);
-  double scale = 1.0;
-  if (n > 1.0) {
-    scale = 1.0 / std::sqrt(n);
-    fx *= scale;
-    fy *= scale;
-  }
-
-  // Aligning moment from the pneumatic trail at the combined-slip equivalent slip angle.
-  const double kxky = c.ky_n_per_rad > kTinyForce ? c.kx_n / c.ky_n_per_rad : 0.0;
-  double tan_eq = std::sqrt(sq(tan_alpha) + sq(kxky * kappa));
-  if (tan_alpha < 0.0) tan_eq = -tan_eq;
-  if (tan_alpha == 0.0) tan_eq = 0.0;
-  const double cos_alpha = 1.0 / std::sqrt(1.0 + sq(tan_alpha));
-  const double trail =
-      c.dt_m * std::cos(c.ct * std::atan(mf_phi(c.bt, c.et, tan_eq))) * cos_alpha;  // [m]
-
-  f.fx_n = fx;
-  f.fy_n = fy;
-  f.mz_nm = -trail * fy;
-  if (slope_fx_n) *slope_fx_n = mf_slope(c.dx_n, c.cx, c.bx, c.ex, kappa) * gxa * scale;
-  return f;
+  return detail::mf_forces<true>(p, c, kappa, tan_alpha, slope_fx_n);
 }
 
 TireForces magic_formula(const MagicFormulaParams& p, double fz_n, double kappa, double alpha_rad,
@@ -156,11 +108,13 @@ double cornering_stiffness_n_per_rad(const MagicFormulaParams& p, double fz_n) n
 }
 
 double peak_longitudinal_force_n(const MagicFormulaParams& p, double fz_n, double mu) noexcept {
-  return mf_coefficients(p, fz_n, mu).dx_n;
+  const double fz = clamped_load(p, fz_n);
+  return peak_factor(p.lon.pdx1, p.lon.pdx2, load_change(p, fz), std::max(mu, 0.0), fz);
 }
 
 double peak_lateral_force_n(const MagicFormulaParams& p, double fz_n, double mu) noexcept {
-  return mf_coefficients(p, fz_n, mu).dy_n;
+  const double fz = clamped_load(p, fz_n);
+  return peak_factor(p.lat.pdy1, p.lat.pdy2, load_change(p, fz), std::max(mu, 0.0), fz);
 }
 
 double peak_slip_ratio(const MfCoefficients& c) noexcept { return peak_x(c.cx, c.bx, c.ex); }

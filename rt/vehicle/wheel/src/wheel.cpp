@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "mf_kernel.hpp"
+
 namespace drivesim::vehicle {
 
 namespace {
@@ -90,8 +92,9 @@ WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, Whee
   const double v0 = s.deflection_y_m;
   const double vsx0 = vx - omega0 * re;
   double slope = 0.0;  // dFx/dkappa'' [N]
+  // Only Fx and its slope are used here: the kernel skips the aligning moment.
   const TireForces f0 =
-      magic_formula(tp, c, u0 / sig_x - dkx * vsx0, v0 / sig_y - dky * vy, &slope);
+      detail::mf_forces<false>(tp, c, u0 / sig_x - dkx * vsx0, v0 / sig_y - dky * vy, &slope);
   slope = std::max(slope, 0.0);  // a falling (post-peak) slope stays explicit
 
   // Linearly implicit Euler on y = (omega, u):  (I - dt·J)·dy = dt·f(y0).
@@ -146,8 +149,10 @@ WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, Whee
     const double vl = sig_y * sliding_limit(peak_y, frac, blend);
     return (u1 / ul) * (u1 / ul) + (v1 / vl) * (v1 / vl);
   };
-  if (ellipse(peak_slip_lower_bound(c.cx, c.bx, c.ex), peak_slip_lower_bound(c.cy, c.by, c.ey)) >
-      1.0) {
+  // Cheapest first: the limits at their floor (peak 0, no tan) decide at speed, where the limit
+  // is kappa = tan(alpha) = 1 whatever the peak.
+  if (ellipse(0.0, 0.0) > 1.0 && ellipse(peak_slip_lower_bound(c.cx, c.bx, c.ex),
+                                         peak_slip_lower_bound(c.cy, c.by, c.ey)) > 1.0) {
     const double n = ellipse(peak_slip_ratio(c), peak_tan_slip_angle(c));
     if (n > 1.0) {
       const double scale = 1.0 / std::sqrt(n);
@@ -159,7 +164,8 @@ WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, Whee
   // Forces at the new state.
   const double kappa1 = u1 / sig_x;
   const double tan_a1 = v1 / sig_y;
-  const TireForces f1 = magic_formula(tp, c, kappa1 - dkx * (vx - omega1 * re), tan_a1 - dky * vy);
+  const TireForces f1 =
+      detail::mf_forces<true>(tp, c, kappa1 - dkx * (vx - omega1 * re), tan_a1 - dky * vy, nullptr);
 
   if (!finite(omega1) || !finite(u1) || !finite(v1) || !finite(f1.fx_n) || !finite(f1.fy_n) ||
       !finite(f1.mz_nm)) {

@@ -107,6 +107,14 @@ TEST(MagicFormula, SlopesAtTheOriginAreTheSlipAndCorneringStiffness) {
   EXPECT_NEAR(kx_by_hand(4000) / 4000, 22.3, 0.1);
 }
 
+// Ky is evaluated as PKY1·Fz0·2z/(1 + z²), z = Fz/(PKY2·Fz0), the identity for sin(2·atan(z)):
+// over the whole load range it equals the MF 5.2 form to rounding (4 ulp).
+TEST(MagicFormula, CorneringStiffnessEqualsTheSinAtanFormOverTheLoadRange) {
+  for (double fz = 0.0; fz <= tyre().dim.max_load_n; fz += 0.731) {
+    EXPECT_DOUBLE_EQ(cornering_stiffness_n_per_rad(tyre(), fz), ky_by_hand(fz)) << fz;
+  }
+}
+
 TEST(MagicFormula, ForcesAndMomentAreOddInTheirSlips) {
   for (double k : {0.0, 0.01, 0.05, 0.15, 0.5, 1.0}) {
     for (double a : {0.0, 0.01, 0.05, 0.1, 0.3}) {

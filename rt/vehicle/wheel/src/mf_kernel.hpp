@@ -1,0 +1,96 @@
+#pragma once
+// The combined-slip Magic Formula evaluation shared by magic_formula() (tire.cpp) and the wheel
+// step (wheel.cpp), inline so that step_wheel() gets it without a call and can ask for only the
+// parts it needs. Internal to drivesim_wheel; the equations are those of tire.hpp.
+
+#include <algorithm>
+#include <cmath>
+
+#include "drivesim/vehicle/tire.hpp"
+
+namespace drivesim::vehicle::detail {
+
+inline constexpr double kPi = 3.14159265358979323846;
+inline constexpr double kTinyForce = 1e-9;  // [N] below this a peak factor D counts as zero
+
+inline double sq(double x) noexcept { return x * x; }
+
+// The two arctangents of one MF curve y = D·sin(C·atan(phi)), phi = B·x − E·(B·x − atan(B·x)):
+// evaluated once and shared by the force, its slope and the weighting cosines.
+struct MfAngle {
+  double bx;     // B·x
+  double phi;    // phi
+  double theta;  // atan(phi)
+};
+
+inline MfAngle mf_angle(double b, double e, double x) noexcept {
+  const double bx = b * x;
+  const double phi = bx - e * (bx - std::atan(bx));
+  return {bx, phi, std::atan(phi)};
+}
+
+// dy/dx = D·cos(C·theta)·C/(1 + phi²)·dphi/dx, dphi/dx = B·(1 − E·(1 − 1/(1 + (B·x)²))).
+inline double mf_slope(double d, double c, double b, double e, const MfAngle& a) noexcept {
+  const double dphi = b * (1.0 - e * (1.0 - 1.0 / (1.0 + a.bx * a.bx)));
+  return d * std::cos(c * a.theta) * c / (1.0 + a.phi * a.phi) * dphi;
+}
+
+// MF combined-slip weighting cos(C·atan(phi)), clipped to [0, 1]: with C > 1 the raw cosine
+// would turn negative at extreme slip and reverse the force.
+inline double mf_weight(double c, double b, double e, double x) noexcept {
+  const double arg = std::min(std::abs(c * mf_angle(b, e, x).theta), 0.5 * kPi);
+  return std::cos(arg);
+}
+
+// Combined-slip Fx, Fy and (if kWithMoment) Mz; slope_fx_n (if not null) receives dFx/dkappa.
+// The wheel step's start-of-step evaluation needs only Fx and its slope: without the moment it
+// skips the pneumatic trail (two arctangents and a cosine). The Fy it returns then is the
+// combined side force all the same (it sets the friction-ellipse scaling of Fx).
+template <bool kWithMoment>
+inline TireForces mf_forces(const MagicFormulaParams& p, const MfCoefficients& c, double kappa,
+                            double tan_alpha, double* slope_fx_n) noexcept {
+  TireForces f;
+  if (slope_fx_n) *slope_fx_n = 0.0;
+  if (!(c.dx_n > kTinyForce) || !(c.dy_n > kTinyForce)) return f;
+
+  // Pure slip.
+  const MfAngle ax = mf_angle(c.bx, c.ex, kappa);
+  const double fx0 = c.dx_n * std::sin(c.cx * ax.theta);
+  const double fy0 = c.dy_n * std::sin(c.cy * mf_angle(c.by, c.ey, tan_alpha).theta);
+
+  // Combined slip: MF 5.2 cosine weightings (no shifts: Gxa(alpha = 0) = Gyk(kappa = 0) = 1).
+  // cos(atan(z)) = 1/sqrt(1 + z²).
+  const double bxa = p.comb.rbx1 / std::sqrt(1.0 + sq(p.comb.rbx2 * kappa));
+  const double gxa = mf_weight(p.comb.rcx1, bxa, c.exa, tan_alpha);
+  const double byk = p.comb.rby1 / std::sqrt(1.0 + sq(p.comb.rby2 * tan_alpha));
+  const double gyk = mf_weight(p.comb.rcy1, byk, c.eyk, kappa);
+  double fx = gxa * fx0;
+  double fy = gyk * fy0;
+
+  // Keep the resultant inside the friction ellipse of the pure-slip peaks.
+  const double n = sq(fx / c.dx_n) + sq(fy / c.dy_n);
+  double scale = 1.0;
+  if (n > 1.0) {
+    scale = 1.0 / std::sqrt(n);
+    fx *= scale;
+    fy *= scale;
+  }
+  f.fx_n = fx;
+  f.fy_n = fy;
+
+  if constexpr (kWithMoment) {
+    // Aligning moment from the pneumatic trail at the combined-slip equivalent slip angle.
+    const double kxky = c.ky_n_per_rad > kTinyForce ? c.kx_n / c.ky_n_per_rad : 0.0;
+    double tan_eq = std::sqrt(sq(tan_alpha) + sq(kxky * kappa));
+    if (tan_alpha < 0.0) tan_eq = -tan_eq;
+    if (tan_alpha == 0.0) tan_eq = 0.0;
+    const double cos_alpha = 1.0 / std::sqrt(1.0 + sq(tan_alpha));
+    const double trail =
+        c.dt_m * std::cos(c.ct * mf_angle(c.bt, c.et, tan_eq).theta) * cos_alpha;  // [m]
+    f.mz_nm = -trail * fy;
+  }
+  if (slope_fx_n) *slope_fx_n = mf_slope(c.dx_n, c.cx, c.bx, c.ex, ax) * gxa * scale;
+  return f;
+}
+
+}  // namespace drivesim::vehicle::detail
