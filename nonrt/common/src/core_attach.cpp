@@ -160,8 +160,8 @@ char* format_g9(char* first, char* last, double v) noexcept {
       --n;
     }
   }
-  // From here on at most 1 + 23 bytes are touched (the sign, then fixed-size copies that the
-  // kG9MaxChars of room allow; p then moves by the real length).
+  // From here on fixed-size blocks are copied (cheaper than copies of the exact length) and p
+  // moves by the real length: at most 18 bytes from `first` are touched, within kG9MaxChars.
   char digits[24] = {};
   write_digits(digits, static_cast<std::uint32_t>(sig), n);
   const int x = e + n - 1;  // the exponent of the leading digit, as %g decides on it

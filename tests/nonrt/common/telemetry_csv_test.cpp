@@ -37,9 +37,15 @@ std::string reference(double v) {
   return std::string(b, std::to_chars(b, b + sizeof b, v, std::chars_format::general, 9).ptr);
 }
 
-std::string fast(double v) {
+// format_g9's text; `overrun` is set when it touched a byte past first + kG9MaxChars.
+std::string fast(double v, bool* overrun = nullptr) {
   char b[64];
-  return std::string(b, format_g9(b, b + sizeof b, v));
+  std::memset(b, 0x7f, sizeof b);
+  const std::string text(b, format_g9(b, b + sizeof b, v));
+  if (overrun) {
+    for (std::size_t i = kG9MaxChars; i < sizeof b; ++i) *overrun |= b[i] != 0x7f;
+  }
+  return text;
 }
 
 // Counts mismatches and reports the first few with the value's bits.
@@ -47,7 +53,9 @@ struct Checker {
   std::uint64_t checked = 0, bad = 0;
   void operator()(double v) {
     ++checked;
-    const std::string want = reference(v), got = fast(v);
+    bool overrun = false;
+    const std::string want = reference(v), got = fast(v, &overrun);
+    if (overrun && ++bad <= 10) ADD_FAILURE() << "wrote past kG9MaxChars for " << want;
     if (got != want && ++bad <= 10) {
       ADD_FAILURE() << "bits 0x" << std::hex << std::bit_cast<std::uint64_t>(v) << std::dec
                     << ": format_g9 '" << got << "', to_chars '" << want << "'";

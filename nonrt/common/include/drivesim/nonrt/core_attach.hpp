@@ -30,10 +30,11 @@ std::vector<bool> telemetry_integer_columns();
 
 // Writes v as printf's "%.9g" into [first, last) and returns the end of the text: byte for byte
 // what std::to_chars(first, last, v, std::chars_format::general, 9) writes (-0, 1e-05, inf, -nan
-// included), at about a quarter of its cost. The shortest round-trip digits come from Dragonbox
-// (libdragonbox-dev) and are rounded to 9 as an integer; the one case they cannot decide (they end
-// exactly on a rounding midpoint), non-finite values and less than kG9MaxChars of room go to
-// to_chars itself.
+// included), at about a third of its cost (~250 against ~690 instructions for a 9-digit value).
+// The shortest round-trip digits come from Dragonbox (libdragonbox-dev) and are rounded to 9 as
+// an integer; what they cannot decide (digits ending exactly on a rounding midpoint), subnormals,
+// non-finite values and less than kG9MaxChars of room go to to_chars itself. Bytes between the
+// returned end and first + kG9MaxChars may be overwritten (it copies fixed-size blocks).
 inline constexpr std::ptrdiff_t kG9MaxChars = 24;
 char* format_g9(char* first, char* last, double v) noexcept;
 
