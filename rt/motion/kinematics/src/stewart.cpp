@@ -205,7 +205,11 @@ StrutLengths strut_lengths(const KinematicsParams& k, const Pose& q) noexcept {
   return l;
 }
 
-IkResult inverse_kinematics(const KinematicsParams& k, const Pose& q) noexcept {
+namespace {
+
+// IK with the checks; with `j` given, also the Jacobian rows from the same strut vectors (as
+// lengths_and_jacobian() forms them, so the rows are the same bits).
+IkResult ik_impl(const KinematicsParams& k, const Pose& q, Matrix6* j) noexcept {
   IkResult res;
   if (!q.allFinite()) {
     res.lengths_m.setConstant(std::numeric_limits<double>::quiet_NaN());
@@ -213,8 +217,10 @@ IkResult inverse_kinematics(const KinematicsParams& k, const Pose& q) noexcept {
     res.violations = 1;
     return res;
   }
-  const Eigen::Matrix3d r = Trig(q).rotation();
+  const Trig trig(q);
+  const Eigen::Matrix3d r = trig.rotation();
   const Eigen::Vector3d t = origin(k, q);
+  const Eigen::Matrix3d e = j ? trig.euler_rates() : Eigen::Matrix3d::Zero();
   double worst_stroke_m = 0, worst_angle_rad = 0;  // largest excess so far, per family
   LimitViolation stroke, angle;
   for (int i = 0; i < kStruts; ++i) {
@@ -222,6 +228,11 @@ IkResult inverse_kinematics(const KinematicsParams& k, const Pose& q) noexcept {
     const Eigen::Vector3d d = t + rp - k.base_joints_m.col(i);
     const double l = d.norm();
     res.lengths_m[i] = l;
+    if (j) {
+      const Eigen::Vector3d u = d / l;
+      j->block<1, 3>(i, 0) = u.transpose();
+      j->block<1, 3>(i, 3) = rp.cross(u).transpose() * e;
+    }
     if (l < k.limits.stroke_min_m || l > k.limits.stroke_max_m) {
       ++res.violations;
       const bool low = l < k.limits.stroke_min_m;
@@ -257,6 +268,24 @@ IkResult inverse_kinematics(const KinematicsParams& k, const Pose& q) noexcept {
     }
   }
   res.violation = stroke.kind != LimitKind::kNone ? stroke : angle;
+  return res;
+}
+
+}  // namespace
+
+IkResult inverse_kinematics(const KinematicsParams& k, const Pose& q) noexcept {
+  return ik_impl(k, q, nullptr);
+}
+
+IkResult inverse_kinematics(const KinematicsParams& k, const Pose& q, const Vector6& pose_rate,
+                            Vector6& strut_rates) noexcept {
+  if (!q.allFinite() || !pose_rate.allFinite()) {
+    strut_rates.setConstant(std::numeric_limits<double>::quiet_NaN());
+    return ik_impl(k, q, nullptr);
+  }
+  Matrix6 j;
+  const IkResult res = ik_impl(k, q, &j);
+  strut_rates = j * pose_rate;
   return res;
 }
 

@@ -92,8 +92,8 @@ void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput
   //    limited in actuator space. Stroke is the strut limiter's to keep; the joints' cones and
   //    a non-finite pose are IK failures.
   const Pose q = to_pose(out.washout.pose);
-  const IkResult ik = inverse_kinematics(m.kinematics, q);
-  const Vector6 live_rate = strut_velocities(m.kinematics, q, to_pose(out.washout.velocity));
+  Vector6 live_rate;
+  const IkResult ik = inverse_kinematics(m.kinematics, q, to_pose(out.washout.velocity), live_rate);
   const KinematicLimits& kl = m.kinematics.limits;
   const double lo = kl.stroke_min_m + m.strut_limiter.margin_m;
   const double hi = kl.stroke_max_m - m.strut_limiter.margin_m;
@@ -140,13 +140,25 @@ void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput
   }  // a stale sample: the rates of the last new one stand
   StrutLengths meas;
   for (int i = 0; i < kActuatorCount; ++i) meas[i] = in.measured_length_m[i];
-  const FkResult fk = in.feedback_ok ? forward_kinematics(m.kinematics, meas, s.measured_pose, m.fk)
-                                     : FkResult{s.measured_pose, FkStatus::kInvalidLengths, 0, 0};
+  // A new sample starts FK from the pose extrapolated over the last two new samples' poses:
+  // Newton then needs one update instead of two. Should that fail, from the last pose.
+  FkResult fk{s.measured_pose, FkStatus::kInvalidLengths, 0, 0};
+  const bool extrapolate = in.feedback_ok && in.measurement_fresh && s.pose_history >= 2;
+  if (extrapolate) {
+    const Pose predicted = 2.0 * s.measured_pose - s.previous_measured_pose;
+    fk = forward_kinematics(m.kinematics, meas, predicted, m.fk);
+  }
+  if (in.feedback_ok && !fk.ok()) fk = forward_kinematics(m.kinematics, meas, s.measured_pose, m.fk);
   out.fk_status = fk.status;
   if (fk.ok()) {
+    if (in.measurement_fresh) {
+      s.previous_measured_pose = s.measured_pose;
+      s.pose_history = std::min(s.pose_history + 1, 2);
+    }
     s.measured_pose = fk.pose;
-  } else if (in.feedback_ok) {
-    ++s.fk_failures;
+  } else {
+    s.pose_history = 0;
+    if (in.feedback_ok) ++s.fk_failures;
   }
   out.measured_pose = s.measured_pose;
 

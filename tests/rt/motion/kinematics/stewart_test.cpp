@@ -311,6 +311,30 @@ TEST(Jacobian, StrutVelocitiesFromPoseRates) {
 
 // 10^5 random poses in the whole envelope box: IK, then FK from neutral, must give the pose
 // back and match every strut within 1e-9 m.
+// IK with the strut rates gives exactly what IK and strut_velocities() give separately.
+TEST(InverseKinematics, WithRatesMatchesIkAndStrutVelocitiesBitForBit) {
+  const KinematicsParams& k = shipped();
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> rate(-1.0, 1.0);
+  for (int n = 0; n < 200; ++n) {
+    const Pose q = random_pose(rng);
+    Vector6 qd;
+    for (int i = 0; i < 6; ++i) qd[i] = rate(rng);
+    Vector6 rates;
+    const IkResult a = inverse_kinematics(k, q, qd, rates);
+    const IkResult b = inverse_kinematics(k, q);
+    EXPECT_EQ(a.lengths_m, b.lengths_m);
+    EXPECT_EQ(a.violation.kind, b.violation.kind);
+    EXPECT_EQ(a.violations, b.violations);
+    EXPECT_EQ(rates, strut_velocities(k, q, qd));
+  }
+  Vector6 rates;
+  const Pose bad = make_pose(std::nan(""), 0, 0, 0, 0, 0);
+  EXPECT_EQ(inverse_kinematics(k, bad, Vector6::Zero(), rates).violation.kind,
+            LimitKind::kNonFinite);
+  EXPECT_TRUE(rates.array().isNaN().all());
+}
+
 TEST(ForwardKinematics, RoundTripOverRandomEnvelopePoses) {
   const KinematicsParams& k = shipped();
   std::mt19937_64 rng(9);

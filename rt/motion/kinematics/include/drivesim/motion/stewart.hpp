@@ -134,6 +134,12 @@ StrutLengths strut_lengths(const KinematicsParams& k, const Pose& pose) noexcept
 // with the largest excess angle. ~0.1 µs.
 IkResult inverse_kinematics(const KinematicsParams& k, const Pose& pose) noexcept;
 
+// The same, plus the strut rates J(q)·q˙ of a pose rate [m/s] from the same rotation and strut
+// vectors (bit for bit strut_velocities(k, pose, pose_rate), without evaluating the pose again);
+// NaN when the pose is not finite.
+IkResult inverse_kinematics(const KinematicsParams& k, const Pose& pose, const Vector6& pose_rate,
+                            Vector6& strut_rates) noexcept;
+
 // Everything about each strut at a pose, for monitoring and tools.
 struct StrutState {
   StrutLengths lengths_m;

@@ -109,6 +109,8 @@ struct MotionChainState {
   ActuatorArray last_measured_m{};  // for the measured rates
   ActuatorArray measured_rate_mps{};
   Pose measured_pose = Pose::Zero();  // FK of the measured lengths (from the last one)
+  Pose previous_measured_pose = Pose::Zero();  // the one of the new sample before, for FK's start
+  int pose_history = 0;  // consecutive new samples with a converged FK (0, 1, 2)
   bool homing_done = false, resume_done = false;
   bool have_measurement = false;
   double last_time_s = 0;
