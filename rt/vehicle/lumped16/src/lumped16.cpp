@@ -8,6 +8,7 @@
 #include <cmath>
 
 #include "drivesim/vehicle/brakes.hpp"
+#include "drivesim/vehicle/sincos_step.hpp"
 #include "drivesim/vehicle/steering.hpp"
 
 namespace drivesim::vehicle {
@@ -116,22 +117,43 @@ std::array<double, kCorners> suspension_forces(const Lumped16Model& m, const Cor
 // The attitude's rotation R = Rz(yaw)·Ry(pitch)·Rx(roll) and the roll and pitch sines and
 // cosines the Euler rates need: one sincos per angle.
 struct Attitude {
-  Eigen::Matrix3d R;
-  double sp = 0, cp = 1;  // roll
-  double st = 0, ct = 1;  // pitch
+  Eigen::Matrix3d R;                    // body to earth
+  double sp = 0, cp = 1;                // roll
+  double st = 0, ct = 1;                // pitch
+  double roll = 0, pitch = 0, yaw = 0;  // the angles these are of [rad]
+  SinCos yaw_sc;                        // yaw
 };
 
-Attitude attitude(const Lumped16Vector& x) noexcept {
+// R = Rz(yaw)·Ry(pitch)·Rx(roll) from the angles' sines and cosines.
+Attitude attitude_from(const Lumped16Vector& x, const SinCos& roll, const SinCos& pitch,
+                       const SinCos& yaw) noexcept {
   Attitude a;
-  double sy = 0, cy = 1;
-  ::sincos(x(kLRoll), &a.sp, &a.cp);
-  ::sincos(x(kLPitch), &a.st, &a.ct);
-  ::sincos(x(kLYaw), &sy, &cy);
-  const double sp = a.sp, cp = a.cp, st = a.st, ct = a.ct;
-  a.R << cy * ct, cy * st * sp - sy * cp, cy * st * cp + sy * sp,  //
-      sy * ct, sy * st * sp + cy * cp, sy * st * cp - cy * sp,     //
-      -st, ct * sp, ct * cp;
+  a.roll = x(kLRoll);
+  a.pitch = x(kLPitch);
+  a.yaw = x(kLYaw);
+  a.sp = roll.s;
+  a.cp = roll.c;
+  a.st = pitch.s;
+  a.ct = pitch.c;
+  a.yaw_sc = yaw;
+  const double sf = roll.s, cf = roll.c, st = pitch.s, ct = pitch.c, sy = yaw.s, cy = yaw.c;
+  a.R << cy * ct, cy * st * sf - sy * cf, cy * st * cf + sy * sf,  //
+      sy * ct, sy * st * sf + cy * cf, sy * st * cf - cy * sf,     //
+      -st, ct * sf, ct * cf;
   return a;
+}
+
+// The attitude of x: one sincos per angle, shared by the rotation and the Euler rates.
+Attitude attitude(const Lumped16Vector& x) noexcept {
+  return attitude_from(x, sincos_of(x(kLRoll)), sincos_of(x(kLPitch)), sincos_of(x(kLYaw)));
+}
+
+// The attitude of x near a known one (an integrator stage or the step's end against the tick
+// start): sincos_step instead of three libm calls (within 4.5e-16 of them, sincos_step.hpp).
+Attitude attitude_near(const Attitude& ref, const Lumped16Vector& x) noexcept {
+  return attitude_from(x, sincos_step(ref.roll, {ref.sp, ref.cp}, x(kLRoll)),
+                       sincos_step(ref.pitch, {ref.st, ref.ct}, x(kLPitch)),
+                       sincos_step(ref.yaw, ref.yaw_sc, x(kLYaw)));
 }
 
 // Unit wheel heading in the road plane and the in-plane lateral direction (earth).
@@ -218,9 +240,9 @@ void derivative(const Lumped16Model& m, const Lumped16Vector& x, const Held& h, 
 }
 
 // The derivative at a state the integrator chose (RK stages): attitude and corners first.
-Lumped16Vector derivative_at(const Lumped16Model& m, const Lumped16Vector& x,
-                             const Held& h) noexcept {
-  const Attitude at = attitude(x);
+Lumped16Vector derivative_at(const Lumped16Model& m, const Lumped16Vector& x, const Held& h,
+                             const Attitude& ref) noexcept {
+  const Attitude at = attitude_near(ref, x);
   Corners k;
   corners(m, x, at.R, h, k);
   Lumped16Vector dx;
@@ -507,7 +529,7 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
   const Eigen::Vector3d w0 = n.x.segment<3>(kLP), v0 = n.x.segment<3>(kLVx);
   const Lumped16Vector slope = integrate_slope<kLumped16OdeSize>(
       m.integrator, n.integrator, n.x, dt_s, f0,
-      [&](const Lumped16Vector& x) { return derivative_at(m, x, h); });
+      [&](const Lumped16Vector& x) { return derivative_at(m, x, h, at0); });
   if (!n.x.allFinite() || std::abs(n.x(kLVx)) > m.max_speed_mps) {
     s = backup;
     ++s.non_finite_steps;
@@ -527,7 +549,7 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
   // Loads at the end of the step: the corners only, not a whole derivative.
   {
     Corners ke;
-    corners(m, n.x, attitude(n.x).R, h, ke);
+    corners(m, n.x, attitude_near(at0, n.x).R, h, ke);
     for (int i = 0; i < kCorners; ++i) n.wheel_load_n[i] = ke[i].normal_load_n;
   }
   n.road_wheel_angle_rad = h.steer_rad;

@@ -8,6 +8,7 @@
 #include <cmath>
 
 #include "drivesim/vehicle/brakes.hpp"
+#include "drivesim/vehicle/sincos_step.hpp"
 #include "drivesim/vehicle/steering.hpp"
 
 namespace drivesim::vehicle {
@@ -51,23 +52,43 @@ struct Held {
 
 // The attitude's rotation and the sines/cosines the Euler rates need: one sincos per angle.
 struct Attitude {
-  Eigen::Matrix3d R;      // body to earth
-  double sf = 0, cf = 1;  // roll
-  double st = 0, ct = 1;  // pitch
+  Eigen::Matrix3d R;                    // body to earth
+  double sf = 0, cf = 1;                // roll
+  double st = 0, ct = 1;                // pitch
+  double roll = 0, pitch = 0, yaw = 0;  // the angles these are of [rad]
+  SinCos yaw_sc;                        // yaw
 };
 
-Attitude attitude(const Multibody14Vector& x) noexcept {
+// R = Rz(yaw)·Ry(pitch)·Rx(roll) from the angles' sines and cosines.
+Attitude attitude_from(const Multibody14Vector& x, const SinCos& roll, const SinCos& pitch,
+                       const SinCos& yaw) noexcept {
   Attitude a;
-  double sp = 0, cp = 1;
-  ::sincos(x(kMRoll), &a.sf, &a.cf);
-  ::sincos(x(kMPitch), &a.st, &a.ct);
-  ::sincos(x(kMYaw), &sp, &cp);
-  const double sf = a.sf, cf = a.cf, st = a.st, ct = a.ct;
-  // Rz(yaw)·Ry(pitch)·Rx(roll).
-  a.R << cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf,  //
-      sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf,     //
+  a.roll = x(kMRoll);
+  a.pitch = x(kMPitch);
+  a.yaw = x(kMYaw);
+  a.sf = roll.s;
+  a.cf = roll.c;
+  a.st = pitch.s;
+  a.ct = pitch.c;
+  a.yaw_sc = yaw;
+  const double sf = roll.s, cf = roll.c, st = pitch.s, ct = pitch.c, sy = yaw.s, cy = yaw.c;
+  a.R << cy * ct, cy * st * sf - sy * cf, cy * st * cf + sy * sf,  //
+      sy * ct, sy * st * sf + cy * cf, sy * st * cf - cy * sf,     //
       -st, ct * sf, ct * cf;
   return a;
+}
+
+// The attitude of x: one sincos per angle, shared by the rotation and the Euler rates.
+Attitude attitude(const Multibody14Vector& x) noexcept {
+  return attitude_from(x, sincos_of(x(kMRoll)), sincos_of(x(kMPitch)), sincos_of(x(kMYaw)));
+}
+
+// The attitude of x near a known one (an integrator stage or the step's end against the tick
+// start): sincos_step instead of three libm calls (within 4.5e-16 of them, sincos_step.hpp).
+Attitude attitude_near(const Attitude& ref, const Multibody14Vector& x) noexcept {
+  return attitude_from(x, sincos_step(ref.roll, {ref.sf, ref.cf}, x(kMRoll)),
+                       sincos_step(ref.pitch, {ref.st, ref.ct}, x(kMPitch)),
+                       sincos_step(ref.yaw, ref.yaw_sc, x(kMYaw)));
 }
 
 // Per-corner geometry at a state point.
@@ -134,9 +155,9 @@ void corners(const Multibody14Model& m, const Multibody14Vector& x, const Eigen:
 // Only the travels and normal loads at a state point (the step's outputs): two table fields
 // instead of a whole row, the same arithmetic as corner().
 void loads_and_travels(const Multibody14Model& m, const Multibody14Vector& x, const Held& h,
-                       std::array<double, kCorners>& fz,
+                       const Attitude& ref, std::array<double, kCorners>& fz,
                        std::array<double, kCorners>& travel) noexcept {
-  const Eigen::Matrix3d R = attitude(x).R;
+  const Eigen::Matrix3d R = attitude_near(ref, x).R;
   const Eigen::Vector3d v_e = R * x.segment<3>(kMVx);
   const Eigen::Vector3d w_e = R * x.segment<3>(kMP);
   for (int i = 0; i < kCorners; ++i) {
@@ -303,8 +324,8 @@ void derivative(const Multibody14Model& m, const Multibody14Vector& x, const Hel
 
 // The derivative at a state the integrator chose (RK stages): attitude and corners first.
 Multibody14Vector derivative_at(const Multibody14Model& m, const Multibody14Vector& x,
-                                const Held& h) noexcept {
-  const Attitude at = attitude(x);
+                                const Held& h, const Attitude& ref) noexcept {
+  const Attitude at = attitude_near(ref, x);
   Corners k;
   corners(m, x, at.R, h, k);
   Multibody14Vector dx;
@@ -653,7 +674,7 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
   const Eigen::Vector3d w0 = n.x.segment<3>(kMP), v0 = n.x.segment<3>(kMVx);
   const Multibody14Vector slope = integrate_slope<kMultibody14OdeSize>(
       m.integrator, n.integrator, n.x, dt_s, f0,
-      [&](const Multibody14Vector& x) { return derivative_at(m, x, h); });
+      [&](const Multibody14Vector& x) { return derivative_at(m, x, h, at0); });
   if (!n.x.allFinite() || std::abs(n.x(kMVx)) > m.max_speed_mps) {
     s = backup;
     ++s.non_finite_steps;
@@ -669,7 +690,7 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
   n.accel_body_mps2 = slope.segment<3>(kMVx) + w_mid.cross(v_mid);
   n.angular_accel_body_radps2 = slope.segment<3>(kMP);
   // Loads and travels at the end of the step: not a whole derivative evaluation.
-  loads_and_travels(m, n.x, h, n.wheel_load_n, n.suspension_travel_m);
+  loads_and_travels(m, n.x, h, at0, n.wheel_load_n, n.suspension_travel_m);
   n.camber_to_road_rad = camber_road;
   n.road_wheel_angle_rad = h.steer_rad;
   n.engine_speed_radps = dout.engine_speed_radps;

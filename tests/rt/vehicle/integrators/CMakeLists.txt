@@ -3,6 +3,7 @@
 
 add_executable(rt_vehicle_integrators_test
   integrators_test.cpp
+  sincos_step_test.cpp
   single_track_integrators_test.cpp
 )
 target_link_libraries(rt_vehicle_integrators_test PRIVATE
@@ -29,3 +30,10 @@ target_link_libraries(rt_vehicle_integrators_study_test PRIVATE drivesim_studies
 target_compile_definitions(rt_vehicle_integrators_study_test PRIVATE
   DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 gtest_discover_tests(rt_vehicle_integrators_study_test DISCOVERY_TIMEOUT 30)
+
+# ns per single-track step with each integrator. Run: build/bin/vehicle_integrators_bench
+add_executable(vehicle_integrators_bench ${DRIVESIM_SOURCE_DIR}/bench/vehicle_integrators_bench.cpp)
+target_link_libraries(vehicle_integrators_bench PRIVATE drivesim_integrators drivesim_vehicle
+                      benchmark::benchmark)
+set_target_properties(vehicle_integrators_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY
+                      ${CMAKE_BINARY_DIR}/bin)
