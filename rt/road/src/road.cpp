@@ -323,7 +323,8 @@ std::int32_t Road::search(double s) const noexcept {
   return i;
 }
 
-Road::Frame Road::eval(std::int32_t i, double s) const noexcept {
+// The straight cases inline (no trig: the tangents are precomputed); curves out of line.
+[[gnu::always_inline]] inline Road::Frame Road::eval(std::int32_t i, double s) const noexcept {
   const auto n = static_cast<std::int32_t>(segments_.size());
   if (n == 0 || (i == 0 && s < 0)) {
     return {start_.x_m + s * start_c_,
@@ -338,12 +339,21 @@ Road::Frame Road::eval(std::int32_t i, double s) const noexcept {
     return {end_x_ + u * end_c_, end_y_ + u * end_s_, end_heading_, 0.0, end_c_, end_s_};
   }
   const Segment& g = segments_[i];
+  if (g.kind == SegmentKind::kStraight) {
+    const SegmentConst& k = consts_[i];
+    const double u = s - g.s0_m;
+    return {g.x0_m + u * k.c, g.y0_m + u * k.s, g.heading0_rad, 0.0, k.c, k.s};
+  }
+  return eval_curve(i, s);
+}
+
+Road::Frame Road::eval_curve(std::int32_t i, double s) const noexcept {
+  const Segment& g = segments_[i];
   const SegmentConst& k = consts_[i];
   const double u = s - g.s0_m;
   switch (g.kind) {
-    case SegmentKind::kStraight: {
-      return {g.x0_m + u * k.c, g.y0_m + u * k.s, g.heading0_rad, 0.0, k.c, k.s};
-    }
+    case SegmentKind::kStraight:
+      break;
     case SegmentKind::kArc: {
       // Chord of length u·sinc(half) along heading0 + half; the chord direction and the end
       // tangent are the start tangent rotated by half and twice half (one sincos in all).

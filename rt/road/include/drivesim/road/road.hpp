@@ -273,6 +273,7 @@ class Road {
   std::int32_t locate(double s, std::int32_t hint) const noexcept;
   std::int32_t search(double s) const noexcept;
   Frame eval(std::int32_t seg, double s) const noexcept;
+  Frame eval_curve(std::int32_t seg, double s) const noexcept;  // arcs and clothoids
   const Segment* segment_for(double s, RoadHint& hint) const noexcept;
   void vertical(double s, RoadHint& hint, double& z, double& g) const noexcept;
   void cross(double s, RoadHint& hint, double& c, double& dc) const noexcept;
