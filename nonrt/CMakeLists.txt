@@ -3,6 +3,9 @@
 add_library(drivesim_nonrt_common STATIC common/src/core_attach.cpp common/src/svg_plot.cpp)
 target_include_directories(drivesim_nonrt_common PUBLIC common/include)
 target_link_libraries(drivesim_nonrt_common PUBLIC drivesim_shm)
+# The telemetry CSV's number formatting: Dragonbox's shortest digits (Debian's libdragonbox-dev).
+find_package(dragonbox 1.1 REQUIRED CONFIG)
+target_link_libraries(drivesim_nonrt_common PRIVATE dragonbox::dragonbox)
 
 add_library(drivesim_driver STATIC driver/src/scenario.cpp driver/src/virtual_driver.cpp)
 target_include_directories(drivesim_driver PUBLIC driver/include)

@@ -8,15 +8,8 @@
 #include <memory>
 #include <vector>
 
-// Debian's libdragonbox-dev installs the header under a versioned directory; CMake's
-// dragonbox::dragonbox target puts that directory on the include path.
-#if __has_include(<dragonbox/dragonbox.h>)
+// Debian's libdragonbox-dev; its CMake target puts the versioned include directory on the path.
 #include <dragonbox/dragonbox.h>
-#elif __has_include(<dragonbox-1.1.3/dragonbox/dragonbox.h>)
-#include <dragonbox-1.1.3/dragonbox/dragonbox.h>
-#else
-#error "Dragonbox not found: install Debian's libdragonbox-dev"
-#endif
 
 #include <cerrno>
 #include <cstring>
