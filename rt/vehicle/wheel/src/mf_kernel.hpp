@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "drivesim/vehicle/atan_pair.hpp"
 #include "drivesim/vehicle/tire.hpp"
 
 namespace drivesim::vehicle::detail {
@@ -15,31 +16,23 @@ inline constexpr double kTinyForce = 1e-9;  // [N] below this a peak factor D co
 
 inline double sq(double x) noexcept { return x * x; }
 
-// The two arctangents of one MF curve y = D·sin(C·atan(phi)), phi = B·x − E·(B·x − atan(B·x)):
-// evaluated once and shared by the force, its slope and the weighting cosines.
-struct MfAngle {
-  double bx;     // B·x
-  double phi;    // phi
-  double theta;  // atan(phi)
-};
-
-inline MfAngle mf_angle(double b, double e, double x) noexcept {
-  const double bx = b * x;
-  const double phi = bx - e * (bx - std::atan(bx));
-  return {bx, phi, std::atan(phi)};
-}
+// One MF curve is y = D·sin(C·atan(phi)), phi = B·x − E·(B·x − atan(B·x)); the combined-slip
+// weightings are cos(C·atan(phi)) of the same form. The kernel evaluates the arctangents of two
+// curves at once (atan_pair: within 2 ulp of std::atan) and shares them between each force, its
+// slope and the weightings.
+inline Double2 mf_phi(Double2 bx, Double2 e) noexcept { return bx - e * (bx - atan_pair(bx)); }
 
 // dy/dx = D·cos(C·theta)·C/(1 + phi²)·dphi/dx, dphi/dx = B·(1 − E·(1 − 1/(1 + (B·x)²))).
-inline double mf_slope(double d, double c, double b, double e, const MfAngle& a) noexcept {
-  const double dphi = b * (1.0 - e * (1.0 - 1.0 / (1.0 + a.bx * a.bx)));
-  return d * std::cos(c * a.theta) * c / (1.0 + a.phi * a.phi) * dphi;
+inline double mf_slope(double d, double c, double b, double e, double bx, double phi,
+                       double theta) noexcept {
+  const double dphi = b * (1.0 - e * (1.0 - 1.0 / (1.0 + bx * bx)));
+  return d * std::cos(c * theta) * c / (1.0 + phi * phi) * dphi;
 }
 
-// MF combined-slip weighting cos(C·atan(phi)), clipped to [0, 1]: with C > 1 the raw cosine
-// would turn negative at extreme slip and reverse the force.
-inline double mf_weight(double c, double b, double e, double x) noexcept {
-  const double arg = std::min(std::abs(c * mf_angle(b, e, x).theta), 0.5 * kPi);
-  return std::cos(arg);
+// MF combined-slip weighting cos(C·theta), clipped to [0, 1]: with C > 1 the raw cosine would
+// turn negative at extreme slip and reverse the force.
+inline double mf_weight(double c, double theta) noexcept {
+  return std::cos(std::min(std::abs(c * theta), 0.5 * kPi));
 }
 
 // Combined-slip Fx, Fy and (if kWithMoment) Mz; slope_fx_n (if not null) receives dFx/dkappa.
@@ -53,17 +46,23 @@ inline TireForces mf_forces(const MagicFormulaParams& p, const MfCoefficients& c
   if (slope_fx_n) *slope_fx_n = 0.0;
   if (!(c.dx_n > kTinyForce) || !(c.dy_n > kTinyForce)) return f;
 
-  // Pure slip.
-  const MfAngle ax = mf_angle(c.bx, c.ex, kappa);
-  const double fx0 = c.dx_n * std::sin(c.cx * ax.theta);
-  const double fy0 = c.dy_n * std::sin(c.cy * mf_angle(c.by, c.ey, tan_alpha).theta);
-
-  // Combined slip: MF 5.2 cosine weightings (no shifts: Gxa(alpha = 0) = Gyk(kappa = 0) = 1).
+  // Combined-slip weighting slopes, MF 5.2 (no shifts: Gxa(alpha = 0) = Gyk(kappa = 0) = 1);
   // cos(atan(z)) = 1/sqrt(1 + z²).
   const double bxa = p.comb.rbx1 / std::sqrt(1.0 + sq(p.comb.rbx2 * kappa));
-  const double gxa = mf_weight(p.comb.rcx1, bxa, c.exa, tan_alpha);
   const double byk = p.comb.rby1 / std::sqrt(1.0 + sq(p.comb.rby2 * tan_alpha));
-  const double gyk = mf_weight(p.comb.rcy1, byk, c.eyk, kappa);
+
+  // Lanes: {pure longitudinal, pure lateral} and {weighting of Fx, weighting of Fy}.
+  const Double2 b_pure = {c.bx * kappa, c.by * tan_alpha};
+  const Double2 b_comb = {bxa * tan_alpha, byk * kappa};
+  const Double2 phi_pure = mf_phi(b_pure, Double2{c.ex, c.ey});
+  const Double2 phi_comb = mf_phi(b_comb, Double2{c.exa, c.eyk});
+  const Double2 th_pure = atan_pair(phi_pure);
+  const Double2 th_comb = atan_pair(phi_comb);
+
+  const double fx0 = c.dx_n * std::sin(c.cx * th_pure[0]);
+  const double fy0 = c.dy_n * std::sin(c.cy * th_pure[1]);
+  const double gxa = mf_weight(p.comb.rcx1, th_comb[0]);
+  const double gyk = mf_weight(p.comb.rcy1, th_comb[1]);
   double fx = gxa * fx0;
   double fy = gyk * fy0;
 
@@ -85,11 +84,14 @@ inline TireForces mf_forces(const MagicFormulaParams& p, const MfCoefficients& c
     if (tan_alpha < 0.0) tan_eq = -tan_eq;
     if (tan_alpha == 0.0) tan_eq = 0.0;
     const double cos_alpha = 1.0 / std::sqrt(1.0 + sq(tan_alpha));
-    const double trail =
-        c.dt_m * std::cos(c.ct * mf_angle(c.bt, c.et, tan_eq).theta) * cos_alpha;  // [m]
+    const double th_t = atan_pair(mf_phi(Double2{c.bt * tan_eq, 0.0}, Double2{c.et, 0.0}))[0];
+    const double trail = c.dt_m * std::cos(c.ct * th_t) * cos_alpha;  // [m]
     f.mz_nm = -trail * fy;
   }
-  if (slope_fx_n) *slope_fx_n = mf_slope(c.dx_n, c.cx, c.bx, c.ex, ax) * gxa * scale;
+  if (slope_fx_n) {
+    *slope_fx_n =
+        mf_slope(c.dx_n, c.cx, c.bx, c.ex, b_pure[0], phi_pure[0], th_pure[0]) * gxa * scale;
+  }
   return f;
 }
 
