@@ -503,9 +503,14 @@ inline Road::Foot Road::foot(double x, double y, const RoadHint& hint) const noe
 }
 
 Road::Foot Road::search_foot(double x, double y, const RoadHint& hint) const noexcept {
+  const auto n = static_cast<std::int32_t>(segments_.size());
+  const auto clamped = [n](std::int32_t p) { return std::clamp(p, 0, std::max(n - 1, 0)); };
+  if (!std::isfinite(x) || !std::isfinite(y)) {  // no foot point: say so, keep the segment
+    constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+    return {nan, nan, nan, nan, nan, nan, hint.valid() ? clamped(hint.segment) : 0, false};
+  }
   double s = hint.valid() ? hint.s_m : global_search(x, y);
   if (!std::isfinite(s)) s = global_search(x, y);
-  const auto n = static_cast<std::int32_t>(segments_.size());
   // Pieces: -1 the straight before the start (with no segments: the whole line), 0 … n-1 the
   // segments, n the straight beyond the end. Each piece gives its foot point or says on which
   // side of it the foot lies; the search then moves on. Coming back to the piece it just left
@@ -515,7 +520,6 @@ Road::Foot Road::search_foot(double x, double y, const RoadHint& hint) const noe
                                        : locate(s, hint.valid() ? hint.segment : -1);
   std::int32_t from = std::numeric_limits<std::int32_t>::min();
   double ref = s;  // where the search on this piece starts [m]
-  const auto clamped = [n](std::int32_t p) { return std::clamp(p, 0, std::max(n - 1, 0)); };
   // locate(s) for a foot point s on `piece`: only its very end belongs to the next segment.
   const auto seg_of = [&](std::int32_t p, double fs) {
     return p >= 0 && p + 1 < n && fs >= segments_[p + 1].s0_m ? p + 1 : clamped(p);

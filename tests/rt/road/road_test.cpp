@@ -445,6 +445,13 @@ TEST(RoadProjection, FootPointIsExactToRoundingOnEveryPieceKind) {
       EXPECT_LT(worst_h, 1e-11) << name << " d=" << d;
     }
   }
+  // A non-finite point has no foot point, and says so.
+  RoadHint hn;
+  hn.segment = 2;
+  hn.s_m = 60;
+  const road::Projection bad = r.project(std::nan(""), 3.0, hn);
+  EXPECT_FALSE(bad.converged);
+  EXPECT_TRUE(std::isnan(bad.s_m));
   // The laps: the same point projects to the lap the hint is on.
   const double lap = 2 * M_PI * 10, arc0 = r.segments()[7].s0_m;
   const auto p = r.pose_at(arc0 + 1.3 * lap, 0.5);
