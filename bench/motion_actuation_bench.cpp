@@ -42,6 +42,19 @@ void BM_ActuatorStep(benchmark::State& st) {
 }
 BENCHMARK(BM_ActuatorStep);
 
+// The same over the derived model the simulated rig runs (constants hoisted, β from its table).
+void BM_ActuatorStepDerivedModel(benchmark::State& st) {
+  static const ActuatorModel m = make_actuator_model(HydraulicActuatorParams{});
+  HydraulicActuatorState s = actuator_rest_state(m.params, 1.3, -1500.0);
+  int k = 0;
+  for (auto _ : st) {
+    const double u = 0.3 * std::sin(1e-2 * (k++ % 628));
+    benchmark::DoNotOptimize(actuator_step(m, s, u, {200.0, -1500.0}, kDt));
+  }
+  st.counters["substeps"] = std::ceil(kDt / m.params.substep_s);
+}
+BENCHMARK(BM_ActuatorStepDerivedModel);
+
 // The simulated rig's tick: six PIDs and six actuators.
 void BM_SixActuatorPidPlusActuatorStep(benchmark::State& st) {
   const HydraulicActuatorParams a;

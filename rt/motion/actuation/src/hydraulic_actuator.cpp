@@ -191,7 +191,8 @@ ActuatorOutput step_impl(const HydraulicActuatorParams& p, const ActuatorConstan
   int n = static_cast<int>(std::ceil(dt_s / p.substep_s - 1e-9));
   n = std::clamp(n, 1, std::max(p.max_substeps, 1));
   const double h = dt_s / n;
-  const double spool_decay = std::exp(-h / d.spool_tau_s);
+  // The spool's decay over h; the model holds it for the 1 ms tick's sub-step (same bits).
+  const double spool_decay = h == d.tick_substep_s ? d.tick_spool_decay : std::exp(-h / d.spool_tau_s);
   const double ps = p.supply_pressure_pa;
   const double pt = p.tank_pressure_pa;
   const double cl = p.valve_leakage_m3_per_s_pa;
@@ -307,6 +308,13 @@ ActuatorConstants derive_actuator_constants(const HydraulicActuatorParams& p) no
   d.transition2_pa2 = p.valve_laminar_transition_pa * p.valve_laminar_transition_pa;
   d.spool_tau_s = 1.0 / (2.0 * kPi * p.valve_bandwidth_hz);
   d.min_length_m = p.min_length_m();
+  {
+    constexpr double kTick = 1e-3;  // the core's period, the step nearly every call makes
+    int n = static_cast<int>(std::ceil(kTick / p.substep_s - 1e-9));
+    n = std::clamp(n, 1, std::max(p.max_substeps, 1));
+    d.tick_substep_s = kTick / n;
+    d.tick_spool_decay = std::exp(-d.tick_substep_s / d.spool_tau_s);
+  }
   // glibc's tanh returns exactly ±1 from |x| = 22 on (and rounds to it from ~19.1); the factor
   // keeps v/v_s ≥ 22 after the division's rounding.
   d.tanh_saturated_mps = 22.0 * (1.0 + 1e-12) * p.friction_smoothing_m_per_s;
@@ -388,8 +396,8 @@ double bulk_modulus_tabulated_pa(const ActuatorModel& m, double p_pa) noexcept {
   if (!t.built || !(p_pa >= 0.0 && p_pa <= t.p_max_pa))
     return effective_bulk_modulus_pa(m.params, p_pa);
   const double s = (std::sqrt(p_pa + t.p_atm_pa) - t.w0) * t.inv_dw;
-  int i = static_cast<int>(s);
-  i = std::clamp(i, 0, BulkModulusTable::kIntervals - 1);
+  // s ≥ 0 here (sqrt is monotonic and p ≥ 0); only p = p_max lands on the last node.
+  const int i = std::min(static_cast<int>(s), BulkModulusTable::kIntervals - 1);
   const double x = s - i;
   const std::array<double, 4>& c = t.c[static_cast<std::size_t>(i)];
   return c[0] + x * (c[1] + x * (c[2] + x * c[3]));

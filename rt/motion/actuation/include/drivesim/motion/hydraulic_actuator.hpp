@@ -142,6 +142,8 @@ struct ActuatorConstants {
   double transition2_pa2 = 0;  // p_transition² [Pa²]
   double spool_tau_s = 0;      // 1/(2π·bandwidth) [s]
   double min_length_m = 0;
+  double tick_substep_s = 0;    // the sub-step of a 1 ms call [s]
+  double tick_spool_decay = 0;  // exp(−tick_substep_s / spool_tau_s) [-]
   // Friction: beyond these speeds tanh(v/v_s) is exactly ±1 and the Stribeck peak is below a
   // quarter ulp of the Coulomb level, so skipping those two calls gives bit-identical forces.
   double tanh_saturated_mps = 0;         // on |v| [m/s]
