@@ -19,7 +19,8 @@ inline double sq(double x) noexcept { return x * x; }
 // One MF curve is y = D·sin(C·atan(phi)), phi = B·x − E·(B·x − atan(B·x)); the combined-slip
 // weightings are cos(C·atan(phi)) of the same form. The kernel evaluates the arctangents of two
 // curves at once (atan_pair: within 2 ulp of std::atan) and shares them between each force, its
-// slope and the weightings.
+// slope and the weightings; the sines of the two forces and the two weighting cosines likewise
+// go in pairs. The slope's and the trail's cosines stay libm (their arguments reach 3pi/2).
 inline Double2 mf_phi(Double2 bx, Double2 e) noexcept { return bx - e * (bx - atan_pair(bx)); }
 
 // dy/dx = D·cos(C·theta)·C/(1 + phi²)·dphi/dx, dphi/dx = B·(1 − E·(1 − 1/(1 + (B·x)²))).
@@ -29,10 +30,12 @@ inline double mf_slope(double d, double c, double b, double e, double bx, double
   return d * std::cos(c * theta) * c / (1.0 + phi * phi) * dphi;
 }
 
-// MF combined-slip weighting cos(C·theta), clipped to [0, 1]: with C > 1 the raw cosine would
-// turn negative at extreme slip and reverse the force.
-inline double mf_weight(double c, double theta) noexcept {
-  return std::cos(std::min(std::abs(c * theta), 0.5 * kPi));
+// MF combined-slip weightings cos(C·theta) of both lanes, clipped to [0, 1]: with C > 1 the raw
+// cosine would turn negative at extreme slip and reverse the force.
+inline Double2 mf_weights(Double2 c, Double2 theta) noexcept {
+  const Double2 a = c * theta;
+  const Double2 arg = {std::min(std::abs(a[0]), 0.5 * kPi), std::min(std::abs(a[1]), 0.5 * kPi)};
+  return cos_pair_first_quadrant(arg);
 }
 
 // Combined-slip Fx, Fy and (if kWithMoment) Mz; slope_fx_n (if not null) receives dFx/dkappa.
@@ -59,10 +62,13 @@ inline TireForces mf_forces(const MagicFormulaParams& p, const MfCoefficients& c
   const Double2 th_pure = atan_pair(phi_pure);
   const Double2 th_comb = atan_pair(phi_comb);
 
-  const double fx0 = c.dx_n * std::sin(c.cx * th_pure[0]);
-  const double fy0 = c.dy_n * std::sin(c.cy * th_pure[1]);
-  const double gxa = mf_weight(p.comb.rcx1, th_comb[0]);
-  const double gyk = mf_weight(p.comb.rcy1, th_comb[1]);
+  // sin_pair/cos_pair_first_quadrant: within 2 ulp of std::sin/std::cos (atan_pair.hpp).
+  const Double2 sin_pure = sin_pair(Double2{c.cx, c.cy} * th_pure);
+  const Double2 g = mf_weights(Double2{p.comb.rcx1, p.comb.rcy1}, th_comb);
+  const double fx0 = c.dx_n * sin_pure[0];
+  const double fy0 = c.dy_n * sin_pure[1];
+  const double gxa = g[0];
+  const double gyk = g[1];
   double fx = gxa * fx0;
   double fy = gyk * fy0;
 

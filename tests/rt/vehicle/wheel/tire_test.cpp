@@ -162,6 +162,43 @@ TEST(MagicFormula, PackedArctangentIsWithinTwoUlpEverywhere) {
   std::printf("atan_pair: worst %lld ulp from std::atan\n", static_cast<long long>(worst));
 }
 
+// The packed sine (|x| <= 3pi/2, the MF's C·atan(phi) with C <= 3) and first-quadrant cosine
+// of the kernel: at most 2 ulp from std::sin / std::cos over their domains, exactly odd, and the
+// clipped weighting cos(pi/2) as small as libm's.
+TEST(MagicFormula, PackedSineAndCosineAreWithinTwoUlpOnTheirDomains) {
+  using drivesim::vehicle::detail::cos_pair_first_quadrant;
+  using drivesim::vehicle::detail::Double2;
+  using drivesim::vehicle::detail::sin_pair;
+  auto ulps = [](double a, double b) {
+    std::int64_t x = 0, y = 0;
+    std::memcpy(&x, &a, sizeof x);
+    std::memcpy(&y, &b, sizeof y);
+    return x > y ? x - y : y - x;
+  };
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> us(-1.5 * M_PI, 1.5 * M_PI), uc(0.0, 0.5 * M_PI);
+  std::int64_t worst_sin = 0, worst_cos = 0;
+  for (int i = 0; i < 1000000; ++i) {
+    const double x = us(rng), w = uc(rng);
+    const Double2 s = sin_pair(Double2{x, -x});
+    const Double2 c = cos_pair_first_quadrant(Double2{w, 0.5 * M_PI - w});
+    worst_sin = std::max(worst_sin, ulps(s[0], std::sin(x)));
+    worst_cos = std::max(worst_cos,
+                         std::max(ulps(c[0], std::cos(w)), ulps(c[1], std::cos(0.5 * M_PI - w))));
+    ASSERT_EQ(s[1], -s[0]) << x;
+  }
+  for (double x = 1e-300; x < 1.5 * M_PI; x *= 1.001) {
+    worst_sin = std::max(worst_sin, ulps(sin_pair(Double2{x, 0.0})[0], std::sin(x)));
+  }
+  EXPECT_LE(worst_sin, 2);
+  EXPECT_LE(worst_cos, 2);
+  const double cos_clip = cos_pair_first_quadrant(Double2{0.5 * M_PI, 0.0})[0];
+  EXPECT_GE(cos_clip, 0.0);  // a clipped weighting never reverses the force
+  EXPECT_LE(cos_clip, 1e-16);
+  std::printf("sin_pair: worst %lld ulp, cos_pair_first_quadrant: worst %lld ulp\n",
+              static_cast<long long>(worst_sin), static_cast<long long>(worst_cos));
+}
+
 TEST(MagicFormula, ForcesAndMomentAreOddInTheirSlips) {
   for (double k : {0.0, 0.01, 0.05, 0.15, 0.5, 1.0}) {
     for (double a : {0.0, 0.01, 0.05, 0.1, 0.3}) {

@@ -1,5 +1,6 @@
 #pragma once
-// atan of two arguments at once in one SSE2 register (GCC/Clang vector type, SSE2 intrinsics),
+// atan and sin/cos of two arguments at once in one SSE2 register (GCC/Clang vector type, SSE2
+// intrinsics),
 // for the Magic Formula kernel (rt/vehicle/wheel/src/mf_kernel.hpp; an internal detail, rt-safe):
 // each MF evaluation needs ten arctangents that come in independent pairs, and one packed pair
 // costs ~70 instructions where two libm atan calls cost ~110 with the call overhead.
@@ -68,9 +69,45 @@ inline Double2 atan_pair(Double2 xv) noexcept {
       _mm_add_pd(base_hi, _mm_add_pd(t, _mm_add_pd(_mm_mul_pd(t, _mm_mul_pd(s, r)), base_lo)));
   return static_cast<Double2>(_mm_or_pd(y, sign));
 }
+
+// sin of two arguments with |x| <= 3pi/2 (the MF's C·atan(phi) with C <= 3, the tyre file's
+// limit): |x| > pi/2 folds to pi − |x| (exact by Sterbenz, pi as hi + lo), then
+// sin(y) = y + y·s·S(s), s = y², S a degree-7 polynomial interpolating (sin(√s)/√s − 1)/s at 8
+// Chebyshev nodes of [0, (pi/2)²]. Within 2 ulp of std::sin on that domain (tested).
+inline Double2 sin_pair(Double2 xv) noexcept {
+  const __m128d x = static_cast<__m128d>(xv);
+  const __m128d sign_bit = _mm_set1_pd(-0.0);
+  const __m128d sign = _mm_and_pd(x, sign_bit);
+  const __m128d a = _mm_andnot_pd(sign_bit, x);
+  const __m128d fold = _mm_cmpgt_pd(a, _mm_set1_pd(1.5707963267948966));
+  const __m128d folded = _mm_add_pd(_mm_sub_pd(_mm_set1_pd(3.141592653589793), a),
+                                    _mm_set1_pd(1.2246467991473532e-16));
+  const __m128d y = _mm_or_pd(_mm_and_pd(fold, folded), _mm_andnot_pd(fold, a));
+  const __m128d s = _mm_mul_pd(y, y);
+  __m128d r = _mm_add_pd(_mm_mul_pd(s, _mm_set1_pd(2.7314447669863995e-15)),
+                         _mm_set1_pd(-7.643970296798572e-13));
+  r = _mm_add_pd(_mm_mul_pd(r, s), _mm_set1_pd(1.6058977312464087e-10));
+  r = _mm_add_pd(_mm_mul_pd(r, s), _mm_set1_pd(-2.5052107616996182e-08));
+  r = _mm_add_pd(_mm_mul_pd(r, s), _mm_set1_pd(2.7557319219163234e-06));
+  r = _mm_add_pd(_mm_mul_pd(r, s), _mm_set1_pd(-0.00019841269841254974));
+  r = _mm_add_pd(_mm_mul_pd(r, s), _mm_set1_pd(0.008333333333333316));
+  r = _mm_add_pd(_mm_mul_pd(r, s), _mm_set1_pd(-0.16666666666666666));
+  const __m128d v = _mm_add_pd(y, _mm_mul_pd(y, _mm_mul_pd(s, r)));
+  return static_cast<Double2>(_mm_xor_pd(v, sign));
+}
+
+// cos of two arguments in [0, pi/2] as sin(pi/2 − x) (the subtraction is exact near pi/2, where
+// cos is small, so the relative accuracy holds there too). Within 2 ulp of std::cos (tested).
+inline Double2 cos_pair_first_quadrant(Double2 x) noexcept {
+  return sin_pair((1.5707963267948966 - x) + 6.123233995736766e-17);
+}
 #else
 // Without SSE2 (not a target today): libm per lane.
 inline Double2 atan_pair(Double2 x) noexcept { return Double2{std::atan(x[0]), std::atan(x[1])}; }
+inline Double2 sin_pair(Double2 x) noexcept { return Double2{std::sin(x[0]), std::sin(x[1])}; }
+inline Double2 cos_pair_first_quadrant(Double2 x) noexcept {
+  return Double2{std::cos(x[0]), std::cos(x[1])};
+}
 #endif
 
 }  // namespace drivesim::vehicle::detail
