@@ -1,9 +1,9 @@
 #pragma once
 // atan and sin/cos of two arguments at once in one SSE2 register (GCC/Clang vector type, SSE2
-// intrinsics),
-// for the Magic Formula kernel (rt/vehicle/wheel/src/mf_kernel.hpp; an internal detail, rt-safe):
-// each MF evaluation needs ten arctangents that come in independent pairs, and one packed pair
-// costs ~70 instructions where two libm atan calls cost ~110 with the call overhead.
+// intrinsics), for the Magic Formula kernel (rt/vehicle/wheel/src/mf_kernel.hpp; an internal
+// detail, rt-safe): each MF evaluation needs ten arctangents and four sines/cosines that come in
+// independent pairs, and one packed pair costs ~70 instructions where two libm atan calls cost
+// ~110 with the call overhead.
 //
 // Accuracy: |atan_pair(x) - atan(x)| <= 2 ulp of atan(x) for every double x, tested over the
 // whole range against std::atan (tests/rt/vehicle/wheel/tire_test.cpp,
