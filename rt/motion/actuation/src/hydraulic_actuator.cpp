@@ -43,9 +43,10 @@ inline Friction friction(const HydraulicActuatorParams& p, const ActuatorConstan
   const double th = saturated ? std::copysign(1.0, v) : std::tanh(v / vs);
   const double vst = p.stribeck_velocity_m_per_s;
   const double v2 = v * v;
-  const double peak = v2 >= m.stribeck_negligible_m2ps2
-                          ? 0.0
-                          : (p.static_friction_n - p.coulomb_friction_n) * std::exp(-v2 / (vst * vst));
+  const double peak =
+      v2 >= m.stribeck_negligible_m2ps2
+          ? 0.0
+          : (p.static_friction_n - p.coulomb_friction_n) * std::exp(-v2 / (vst * vst));
   const double level = p.coulomb_friction_n + peak;
   const double force = p.viscous_friction_n_s_per_m * v + level * th;
   const double slope =
@@ -192,7 +193,8 @@ ActuatorOutput step_impl(const HydraulicActuatorParams& p, const ActuatorConstan
   n = std::clamp(n, 1, std::max(p.max_substeps, 1));
   const double h = dt_s / n;
   // The spool's decay over h; the model holds it for the 1 ms tick's sub-step (same bits).
-  const double spool_decay = h == d.tick_substep_s ? d.tick_spool_decay : std::exp(-h / d.spool_tau_s);
+  const double spool_decay =
+      h == d.tick_substep_s ? d.tick_spool_decay : std::exp(-h / d.spool_tau_s);
   const double ps = p.supply_pressure_pa;
   const double pt = p.tank_pressure_pa;
   const double cl = p.valve_leakage_m3_per_s_pa;
@@ -228,8 +230,8 @@ ActuatorOutput step_impl(const HydraulicActuatorParams& p, const ActuatorConstan
     }
     // Chamber a: in from supply, out to tank, out across the piston.
     {
-      const double q = (xv > 0.0 ? open_pos * a_edge.f : -(open_neg * a_edge.f)) +
-                       cl * (ps - pa) - cl * (pa - pt) - ci * (pa - pb);
+      const double q = (xv > 0.0 ? open_pos * a_edge.f : -(open_neg * a_edge.f)) + cl * (ps - pa) -
+                       cl * (pa - pt) - ci * (pa - pb);
       const double dq = -(open_pos + open_neg) * a_edge.df - 2.0 * cl - ci;  // ∂q/∂p_a ≤ 0
       const double g = beta(pa) / va;
       const double rate = g * (q - d.area_a_m2 * v);
@@ -237,8 +239,8 @@ ActuatorOutput step_impl(const HydraulicActuatorParams& p, const ActuatorConstan
     }
     // Chamber b: in from supply, out to tank, in across the piston.
     {
-      const double q = (xv < 0.0 ? open_neg * b_edge.f : -(open_pos * b_edge.f)) +
-                       cl * (ps - pb) - cl * (pb - pt) + ci * (pa - pb);
+      const double q = (xv < 0.0 ? open_neg * b_edge.f : -(open_pos * b_edge.f)) + cl * (ps - pb) -
+                       cl * (pb - pt) + ci * (pa - pb);
       const double dq = -(open_pos + open_neg) * b_edge.df - 2.0 * cl - ci;
       const double g = beta(pb) / vb;
       const double rate = g * (q + d.area_b_m2 * v);

@@ -81,8 +81,8 @@ void reset(const MotionChainModel& m, MotionChainState& s, const WashoutInput& i
   if (fk.ok()) s.measured_pose = fk.pose;
 }
 
-void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput& in,
-          double dt_s, MotionChainOutput& out) noexcept {
+void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput& in, double dt_s,
+          MotionChainOutput& out) noexcept {
   const ActuationConfig& ac = m.actuation;
 
   // 1. Washout: the cue to a platform pose inside the envelope.
@@ -148,7 +148,8 @@ void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput
     const Pose predicted = 2.0 * s.measured_pose - s.previous_measured_pose;
     fk = forward_kinematics(m.kinematics, meas, predicted, m.fk);
   }
-  if (in.feedback_ok && !fk.ok()) fk = forward_kinematics(m.kinematics, meas, s.measured_pose, m.fk);
+  if (in.feedback_ok && !fk.ok())
+    fk = forward_kinematics(m.kinematics, meas, s.measured_pose, m.fk);
   out.fk_status = fk.status;
   if (fk.ok()) {
     if (in.measurement_fresh) {
@@ -163,10 +164,9 @@ void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput
   out.measured_pose = s.measured_pose;
 
   // 4. The supervisor decides what the PIDs track.
-  const bool non_finite = out.washout.input_rejected || !finite6(out.live_length_m) ||
-                          !finite6(live_rate_mps) ||
-                          (in.feedback_ok && (!finite6(in.measured_length_m) ||
-                                              !finite6(in.measured_force_n)));
+  const bool non_finite =
+      out.washout.input_rejected || !finite6(out.live_length_m) || !finite6(live_rate_mps) ||
+      (in.feedback_ok && (!finite6(in.measured_length_m) || !finite6(in.measured_force_n)));
   if (non_finite) ++s.non_finite;
   SupervisorInput si;
   si.time_s = in.time_s;
@@ -175,9 +175,9 @@ void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput
   si.feedback_ok = in.feedback_ok;
   si.non_finite = non_finite;
   si.ik_failed = ik_failed;
-  si.limit_breach = in.feedback_ok && !non_finite &&
-                    limits_breached(ac.supervisor, ac.actuator, in.measured_length_m,
-                                    s.measured_rate_mps);
+  si.limit_breach =
+      in.feedback_ok && !non_finite &&
+      limits_breached(ac.supervisor, ac.actuator, in.measured_length_m, s.measured_rate_mps);
   si.resume_request = in.resume_request;
   si.park_request = in.park_request;
   si.homing_done = s.homing_done;
@@ -276,8 +276,8 @@ void reset(const MotionChainModel& m, RigPlantState& s, const ActuatorArray& len
   s.jacobian_valid = true;
   const StrutLoads loads = strut_loads(s.jacobian, m.payload_mass, m.payload_gravity);
   for (int i = 0; i < kActuatorCount; ++i) {
-    s.actuator[i] = actuator_rest_state(m.actuation.actuator, length_m[i],
-                                        loads.ok ? loads.force_n[i] : 0.0);
+    s.actuator[i] =
+        actuator_rest_state(m.actuation.actuator, length_m[i], loads.ok ? loads.force_n[i] : 0.0);
     s.out[i] = actuator_output(m.actuation.actuator, s.actuator[i]);
   }
 }

@@ -129,9 +129,9 @@ ActuatorOutput actuator_step(const HydraulicActuatorParams& p, HydraulicActuator
 // a state set from outside) take the exact formula.
 struct BulkModulusTable {
   static constexpr int kIntervals = 1024;
-  bool built = false;        // false: no entrained air (β constant) or not built
-  double p_max_pa = 0;       // the range's upper end (the relief pressure) [Pa, gauge]
-  double p_atm_pa = 0;       // [Pa, absolute]
+  bool built = false;         // false: no entrained air (β constant) or not built
+  double p_max_pa = 0;        // the range's upper end (the relief pressure) [Pa, gauge]
+  double p_atm_pa = 0;        // [Pa, absolute]
   double w0 = 0, inv_dw = 0;  // grid in w = sqrt(p + p_atm) [√Pa], its inverse spacing [1/√Pa]
   std::array<std::array<double, 4>, kIntervals> c{};  // Horner coefficients per interval [Pa]
 };

@@ -34,8 +34,8 @@ namespace drivesim::motion {
 
 // The moving payload (cab, driver, upper frame) the struts carry: the [payload] table.
 struct PayloadParams {
-  double mass_kg = 700.0;                  // [kg]
-  double cg_above_platform_m = 0.6;        // CG above the platform frame origin [m]
+  double mass_kg = 700.0;                                // [kg]
+  double cg_above_platform_m = 0.6;                      // CG above the platform frame origin [m]
   Eigen::Vector3d inertia_cg_kgm2{230.0, 330.0, 365.0};  // principal, about the CG, x/y/z [kg·m²]
 };
 
@@ -61,9 +61,9 @@ struct MotionChainModel {
   StrutLimiterParams strut_limiter;
   FkOptions fk;  // forward kinematics on the measured lengths (feedback monitoring)
   // Derived by derive_motion_chain():
-  ActuatorArray neutral_lengths_m{};  // IK at the neutral pose: the parking target [m]
-  Matrix6d payload_mass = Matrix6d::Zero();       // in pose coordinates at small angles
-  Vector6d payload_gravity = Vector6d::Zero();    // generalised force that holds it still
+  ActuatorArray neutral_lengths_m{};            // IK at the neutral pose: the parking target [m]
+  Matrix6d payload_mass = Matrix6d::Zero();     // in pose coordinates at small angles
+  Vector6d payload_gravity = Vector6d::Zero();  // generalised force that holds it still
   // actuation.actuator with its constants and bulk-modulus table, for the simulated rig
   // (derive again after changing actuation.actuator).
   ActuatorModel actuator_model;
@@ -74,7 +74,8 @@ struct MotionChainModel {
 void derive_motion_chain(MotionChainModel& m);
 
 // Reads a platform file: [kinematics], [envelope], [washout], [actuators], [pid], [homing],
-// [supervisor], [payload], [strut_limiter]. Throws config::ConfigError "FILE:LINE:COL: key '…': rule".
+// [supervisor], [payload], [strut_limiter]. Throws config::ConfigError "FILE:LINE:COL: key '…':
+// rule".
 MotionChainModel load_motion_chain(const std::filesystem::path& platform_file);
 
 // ---- The core's side: washout → IK → supervisor → PID -------------------------------------
@@ -85,7 +86,7 @@ struct MotionChainInput {
   std::uint64_t core_heartbeat = 0;  // the core's own heartbeat (advances every tick)
   bool estop = false;                // e-stop chain open (cab button, console, hardware)
   // DAQ feedback for this tick.
-  bool feedback_ok = true;           // every strut's feedback fresh and plausible
+  bool feedback_ok = true;  // every strut's feedback fresh and plausible
   ActuatorArray measured_length_m{};
   ActuatorArray measured_force_n{};  // p_a·A_a − p_b·A_b from the pressure transducers [N]
   // A measurement link that can deliver late or skip ticks (the servo-DAQ bus): whether
@@ -95,8 +96,8 @@ struct MotionChainInput {
   // a jump.
   bool measurement_fresh = true;
   double measurement_dt_s = 0;
-  bool resume_request = false;       // operator RESUME
-  bool park_request = false;         // operator PARK
+  bool resume_request = false;  // operator RESUME
+  bool park_request = false;    // operator PARK
 };
 
 struct MotionChainState {
@@ -108,7 +109,7 @@ struct MotionChainState {
   ActuatorArray setpoint_m{}, setpoint_rate_mps{};
   ActuatorArray last_measured_m{};  // for the measured rates
   ActuatorArray measured_rate_mps{};
-  Pose measured_pose = Pose::Zero();  // FK of the measured lengths (from the last one)
+  Pose measured_pose = Pose::Zero();           // FK of the measured lengths (from the last one)
   Pose previous_measured_pose = Pose::Zero();  // the one of the new sample before, for FK's start
   int pose_history = 0;  // consecutive new samples with a converged FK (0, 1, 2)
   bool homing_done = false, resume_done = false;
@@ -118,14 +119,14 @@ struct MotionChainState {
 };
 
 struct MotionChainOutput {
-  WashoutOutput washout;              // pose, its rates, platform specific force
-  ActuatorArray live_length_m{};      // IK of the washout pose, strut-limited [m]
+  WashoutOutput washout;                // pose, its rates, platform specific force
+  ActuatorArray live_length_m{};        // IK of the washout pose, strut-limited [m]
   std::uint8_t strut_limited_mask = 0;  // bit per strut: the strut limiter shaped it
-  ActuatorArray setpoint_m{};         // what the PIDs track this tick [m]
-  ActuatorArray setpoint_rate_mps{};  // [m/s]
-  ActuatorArray valve_command{};      // normalised spool commands [−1 … 1]
+  ActuatorArray setpoint_m{};           // what the PIDs track this tick [m]
+  ActuatorArray setpoint_rate_mps{};    // [m/s]
+  ActuatorArray valve_command{};        // normalised spool commands [−1 … 1]
   SupervisorOutput supervisor;
-  LimitViolation ik_violation;        // kind kNone when the pose was reachable
+  LimitViolation ik_violation;  // kind kNone when the pose was reachable
   FkStatus fk_status = FkStatus::kConverged;
   Pose measured_pose = Pose::Zero();  // platform pose from the measured lengths
   bool homing = false;                // HOLD, FAULT, HOMING or PARKED: not following the cue
@@ -137,8 +138,8 @@ void reset(const MotionChainModel& m, MotionChainState& s, const WashoutInput& i
            const ActuatorArray& measured_m) noexcept;
 
 // One tick of dt_s (rt-safe).
-void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput& in,
-          double dt_s, MotionChainOutput& out) noexcept;
+void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput& in, double dt_s,
+          MotionChainOutput& out) noexcept;
 
 // ---- The simulated rig behind the DAQ ---------------------------------------------------------
 
@@ -178,7 +179,7 @@ struct DaqFailsafeState {
 struct DaqFailsafeOutput {
   ActuatorArray valve_command{};  // to the servo amplifiers
   bool engaged = false;
-  bool parked = false;            // engaged and the homing plan is done
+  bool parked = false;  // engaged and the homing plan is done
 };
 
 void reset(DaqFailsafeState& s) noexcept;
