@@ -59,8 +59,10 @@ SteeringKinematics steering_kinematics(const SteeringParams& p,
   const WheelAngles w = ackermann_angles(p, k.centre_angle_rad);
   k.left_angle_rad = w.left;
   k.right_angle_rad = w.right;
-  k.dleft_dsw = w.dleft * ddelta0_ds * ds_dsw;
-  k.dright_dsw = w.dright * ddelta0_ds * ds_dsw;
+  k.dleft_ds_m = w.dleft * ddelta0_ds;
+  k.dright_ds_m = w.dright * ddelta0_ds;
+  k.dleft_dsw = k.dleft_ds_m * ds_dsw;
+  k.dright_dsw = k.dright_ds_m * ds_dsw;
   return k;
 }
 
@@ -77,13 +79,11 @@ SteeringTorque steering_wheel_torque(const SteeringParams& p, const SteeringInpu
   o.right_kingpin_moment_nm = in.right.aligning_moment_nm - t * in.right.lateral_force_n +
                               rs * in.right.longitudinal_force_n;
 
-  // Virtual work: the rack force from the kinematic derivatives w.r.t. rack travel, the
-  // column torque through the pinion (none while the rack sits on its stop).
-  const double q = k.rack_travel_m / p.arm_length_m;
-  const double ddelta0_ds = 1.0 / (p.arm_length_m * std::sqrt(1.0 - q * q));
-  const WheelAngles w = ackermann_angles(p, k.centre_angle_rad);
+  // Virtual work: the rack force from the kinematic derivatives w.r.t. rack travel (those of
+  // steering_kinematics, not evaluated again), the column torque through the pinion (none while
+  // the rack sits on its stop).
   o.rack_force_n =
-      (o.left_kingpin_moment_nm * w.dleft + o.right_kingpin_moment_nm * w.dright) * ddelta0_ds;
+      o.left_kingpin_moment_nm * k.dleft_ds_m + o.right_kingpin_moment_nm * k.dright_ds_m;
   o.tyre_torque_nm =
       o.left_kingpin_moment_nm * k.dleft_dsw + o.right_kingpin_moment_nm * k.dright_dsw;
 

@@ -52,6 +52,8 @@ struct SteeringKinematics {
   double right_angle_rad = 0.0;
   double dleft_dsw = 0.0;  // ∂δ_left/∂θ_sw [-] (the local inverse steering ratio)
   double dright_dsw = 0.0;
+  double dleft_ds_m = 0.0;  // ∂δ_left/∂(rack travel), also on the stop [rad/m]
+  double dright_ds_m = 0.0;
   bool at_stop = false;  // the rack is against its stop
 };
 
