@@ -340,7 +340,8 @@ Vector6 strut_velocities(const KinematicsParams& k, const Pose& q,
 
 FkResult forward_kinematics(const KinematicsParams& k, const StrutLengths& target,
                             const Pose& initial_pose, const FkOptions& opt,
-                            Matrix6* jacobian_at_solution) noexcept {
+                            Matrix6* jacobian_at_solution,
+                            const Matrix6* first_update_inverse) noexcept {
   FkResult res;
   res.pose = initial_pose;
   if (!target.allFinite() || (target.array() <= 0).any()) {
@@ -377,17 +378,21 @@ FkResult forward_kinematics(const KinematicsParams& k, const StrutLengths& targe
       res.status = FkStatus::kNotConverged;
       return res;
     }
-    const Eigen::PartialPivLU<Matrix6> lu(j);
-    // The reciprocal condition estimate costs as much as the factorisation, so it is only
-    // computed when the pivots hint at trouble (their ratio bounds rcond from above, up to the
-    // growth of L: well-conditioned Jacobians have ratios near 0.1–1, singular ones near 0).
-    const auto pivots = lu.matrixLU().diagonal().cwiseAbs();
-    if (!(pivots.minCoeff() >= kPivotRatioGate * pivots.maxCoeff()) &&
-        !(lu.rcond() >= opt.min_rcond)) {
-      res.status = FkStatus::kSingularJacobian;
-      return res;
+    if (it == 0 && first_update_inverse) {
+      q -= *first_update_inverse * err;  // chord step: no factorisation
+    } else {
+      const Eigen::PartialPivLU<Matrix6> lu(j);
+      // The reciprocal condition estimate costs as much as the factorisation, so it is only
+      // computed when the pivots hint at trouble (their ratio bounds rcond from above, up to the
+      // growth of L: well-conditioned Jacobians have ratios near 0.1–1, singular ones near 0).
+      const auto pivots = lu.matrixLU().diagonal().cwiseAbs();
+      if (!(pivots.minCoeff() >= kPivotRatioGate * pivots.maxCoeff()) &&
+          !(lu.rcond() >= opt.min_rcond)) {
+        res.status = FkStatus::kSingularJacobian;
+        return res;
+      }
+      q -= lu.solve(err);
     }
-    q -= lu.solve(err);
     if (!q.allFinite()) {
       res.status = FkStatus::kDiverged;
       return res;

@@ -299,14 +299,17 @@ void step(const MotionChainModel& m, RigPlantState& s, const ActuatorArray& valv
     s.out[i] = actuator_step(m.actuator_model, s.actuator[i], valve_command[i], load, dt_s);
     l[i] = s.out[i].length_m;
   }
-  // FK from the pose moved by J^{-1}·Δl (first order in the step): Newton then needs one update
-  // instead of two. Should that fail, FK from the last pose, as without the predictor.
+  // FK from the pose moved by J^{-1}·Δl (first order in the step), its first update the chord
+  // step with the same J^{-1} (no factorisation; the lengths decide convergence as always, and
+  // Newton takes over if one step is not enough). Should that fail, FK from the last pose, as
+  // without the predictor.
   Matrix6d j_new;
   FkResult fk;
   fk.status = FkStatus::kNotConverged;
   if (loads.ok) {
     const Pose predicted = s.pose + jinv * (l - l_before);
-    if (predicted.allFinite()) fk = forward_kinematics(m.kinematics, l, predicted, m.fk, &j_new);
+    if (predicted.allFinite())
+      fk = forward_kinematics(m.kinematics, l, predicted, m.fk, &j_new, &jinv);
   }
   if (!fk.ok()) fk = forward_kinematics(m.kinematics, l, s.pose, m.fk, &j_new);
   if (fk.ok()) {

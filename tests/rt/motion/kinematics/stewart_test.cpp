@@ -446,6 +446,40 @@ TEST(ForwardKinematics, HandsBackTheJacobianAtTheSolution) {
   EXPECT_EQ(untouched, Matrix6::Constant(7.0));
 }
 
+// Along a 1 kHz trajectory, FK from pose + J^{-1}·Δl with the chord step first (what the rig
+// plant does) converges to the same tolerance and the same pose as plain Newton from the last
+// pose, mostly without a factorisation.
+TEST(ForwardKinematics, ChordFirstUpdateFromThePredictorConverges) {
+  const KinematicsParams& k = shipped();
+  Pose last = Pose::Zero();
+  int chord_only = 0, n = 0, worst_iterations = 0;
+  for (int t = 1; t <= 2000; ++t) {
+    const double s = 1e-3 * t;
+    const Pose q = make_pose(0.2 * std::sin(2.1 * s), 0.15 * std::sin(3.3 * s),
+                             0.1 * std::sin(5.0 * s), 0.2 * std::sin(1.7 * s),
+                             0.25 * std::sin(2.9 * s), 0.15 * std::sin(4.1 * s));
+    const StrutLengths target = strut_lengths(k, q);
+    const Matrix6 x = strut_jacobian(k, last).inverse();
+    const Pose predicted = last + x * (target - strut_lengths(k, last));
+    Matrix6 j;
+    const FkResult chord = forward_kinematics(k, target, predicted, {}, &j, &x);
+    const FkResult newton = forward_kinematics(k, target, last, {});
+    ASSERT_TRUE(chord.ok()) << t;
+    ASSERT_TRUE(newton.ok()) << t;
+    EXPECT_LE(chord.max_error_m, FkOptions{}.tolerance_m);
+    EXPECT_LT(pose_error(chord.pose, newton.pose), 1e-8);
+    EXPECT_EQ(j, strut_jacobian(k, chord.pose));
+    chord_only += chord.iterations <= 1;
+    worst_iterations = std::max(worst_iterations, chord.iterations);
+    ++n;
+    last = chord.pose;
+  }
+  std::printf("chord-first FK: %d of %d ticks with the chord step alone, at most %d updates\n",
+              chord_only, n, worst_iterations);
+  EXPECT_GT(chord_only, n / 2);
+  EXPECT_LE(worst_iterations, 3);
+}
+
 TEST(ForwardKinematics, InvalidLengths) {
   const KinematicsParams& k = shipped();
   StrutLengths l = k.neutral_lengths_m;

@@ -197,8 +197,13 @@ struct FkResult {
 // jacobian_at_solution, when given, receives J at the converged pose (the iteration evaluates it
 // there anyway, so a caller that needs J at the new pose, e.g. the rig's load mapping, gets it
 // without another evaluation); untouched when FK fails.
+// first_update_inverse, when given, is an inverse of J near the initial pose (the rig has J^{-1}
+// at its last pose from the load mapping): the first update is the chord step q ← q − X·Δl
+// instead of a factorisation; convergence is judged on the lengths as always, and the later
+// updates (if any) are Newton's.
 FkResult forward_kinematics(const KinematicsParams& k, const StrutLengths& lengths_m,
                             const Pose& initial_pose, const FkOptions& options = {},
-                            Matrix6* jacobian_at_solution = nullptr) noexcept;
+                            Matrix6* jacobian_at_solution = nullptr,
+                            const Matrix6* first_update_inverse = nullptr) noexcept;
 
 }  // namespace drivesim::motion
