@@ -199,6 +199,26 @@ TEST(MagicFormula, PackedSineAndCosineAreWithinTwoUlpOnTheirDomains) {
               static_cast<long long>(worst_sin), static_cast<long long>(worst_cos));
 }
 
+// End to end at the largest shape factors a tyre file may set (C = 3, where C·atan(phi) reaches
+// the packed sine's 3pi/2 limit): pure-slip forces equal D·sin(C·atan(phi)) written out with
+// libm to 1e-12 of D over the whole slip range, in both directions.
+TEST(MagicFormula, PureSlipMatchesTheLibmFormulaAtTheLargestShapeFactor) {
+  MagicFormulaParams p = tyre();
+  p.lon.pcx1 = 3.0;
+  p.lat.pcy1 = 3.0;
+  const auto c = drivesim::vehicle::mf_coefficients(p, 4000, 1.0);
+  auto curve = [](double d, double cc, double b, double e, double x) {
+    const double bx = b * x;
+    return d * std::sin(cc * std::atan(bx - e * (bx - std::atan(bx))));
+  };
+  for (double x = -50.0; x <= 50.0; x += 0.0137) {
+    const auto fk = magic_formula(p, c, x, 0.0);
+    const auto fa = magic_formula(p, c, 0.0, x);
+    EXPECT_NEAR(fk.fx_n, curve(c.dx_n, c.cx, c.bx, c.ex, x), 1e-12 * c.dx_n) << x;
+    EXPECT_NEAR(fa.fy_n, curve(c.dy_n, c.cy, c.by, c.ey, x), 1e-12 * c.dy_n) << x;
+  }
+}
+
 TEST(MagicFormula, ForcesAndMomentAreOddInTheirSlips) {
   for (double k : {0.0, 0.01, 0.05, 0.15, 0.5, 1.0}) {
     for (double a : {0.0, 0.01, 0.05, 0.1, 0.3}) {

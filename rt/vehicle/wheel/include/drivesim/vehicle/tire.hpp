@@ -67,7 +67,7 @@ struct MagicFormulaParams {
     double freff = 0.07;  // effective rolling radius, high-load stiffness [-]
   } dim;
   struct Longitudinal {
-    double pcx1 = 1.6411;    // shape factor Cx [-]
+    double pcx1 = 1.6411;    // shape factor Cx [-], 1–3 (the kernel's packed sine assumes <= 3)
     double pdx1 = 1.1739;    // friction mu_x at Fz0 [-]
     double pdx2 = -0.16395;  // variation of mu_x with load [-]
     double pex1 = 0.46403;   // curvature Ex at Fz0 [-]
@@ -78,7 +78,7 @@ struct MagicFormulaParams {
     double pkx3 = 0.21253;   // exponent of Kx/Fz with load [-]
   } lon;
   struct Lateral {
-    double pcy1 = 1.3507;      // shape factor Cy [-]
+    double pcy1 = 1.3507;      // shape factor Cy [-], 1–3 (as pcx1)
     double pdy1 = 1.0489;      // friction mu_y at Fz0 [-]
     double pdy2 = -0.18033;    // variation of mu_y with load [-]
     double pey1 = -0.0074722;  // curvature Ey at Fz0 [-]
