@@ -38,16 +38,21 @@ inline Double2 mf_weights(Double2 c, Double2 theta) noexcept {
   return cos_pair_first_quadrant(arg);
 }
 
-// Combined-slip Fx, Fy and (if kWithMoment) Mz; slope_fx_n (if not null) receives dFx/dkappa.
+// Combined-slip Fx, Fy and (if kWithMoment) Mz; slope_fx_n (if not null) receives dFx/dkappa,
+// and with the moment spare_atan (if not null) atan(spare_atan_arg), from a lane otherwise unused.
 // The wheel step's start-of-step evaluation needs only Fx and its slope: without the moment it
 // skips the pneumatic trail (two arctangents and a cosine). The Fy it returns then is the
 // combined side force all the same (it sets the friction-ellipse scaling of Fx).
 template <bool kWithMoment>
 inline TireForces mf_forces(const MagicFormulaParams& p, const MfCoefficients& c, double kappa,
-                            double tan_alpha, double* slope_fx_n) noexcept {
+                            double tan_alpha, double* slope_fx_n, double spare_atan_arg = 0.0,
+                            double* spare_atan = nullptr) noexcept {
   TireForces f;
   if (slope_fx_n) *slope_fx_n = 0.0;
-  if (!(c.dx_n > kTinyForce) || !(c.dy_n > kTinyForce)) return f;
+  if (!(c.dx_n > kTinyForce) || !(c.dy_n > kTinyForce)) {  // no load or no friction
+    if (spare_atan) *spare_atan = std::atan(spare_atan_arg);
+    return f;
+  }
 
   // Combined-slip weighting slopes, MF 5.2 (no shifts: Gxa(alpha = 0) = Gyk(kappa = 0) = 1);
   // cos(atan(z)) = 1/sqrt(1 + z²).
@@ -90,7 +95,11 @@ inline TireForces mf_forces(const MagicFormulaParams& p, const MfCoefficients& c
     if (tan_alpha < 0.0) tan_eq = -tan_eq;
     if (tan_alpha == 0.0) tan_eq = 0.0;
     const double cos_alpha = 1.0 / std::sqrt(1.0 + sq(tan_alpha));
-    const double th_t = atan_pair(mf_phi(Double2{c.bt * tan_eq, 0.0}, Double2{c.et, 0.0}))[0];
+    // The trail's atan(B·x) has a spare lane: it takes the caller's spare_atan_arg.
+    const Double2 inner = atan_pair(Double2{c.bt * tan_eq, spare_atan_arg});
+    const double bt_x = c.bt * tan_eq;
+    const double th_t = atan_pair(Double2{bt_x - c.et * (bt_x - inner[0]), 0.0})[0];
+    if (spare_atan) *spare_atan = inner[1];
     const double trail = c.dt_m * std::cos(c.ct * th_t) * cos_alpha;  // [m]
     f.mz_nm = -trail * fy;
   }

@@ -64,7 +64,9 @@ WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, Whee
   const double vx = in.vx_mps;
   const double vy = in.vy_mps;
   const double abs_vx = std::abs(vx);
-  const double speed = std::hypot(vx, vy);  // contact-point speed over the road [m/s]
+  // Contact-point speed over the road [m/s]; the inputs are finite and physical, so hypot's
+  // overflow guard is not needed.
+  const double speed = std::sqrt(vx * vx + vy * vy);
   const double inertia = wp.spin_inertia_kgm2;
   const auto& tr = tp.tr;
 
@@ -164,8 +166,10 @@ WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, Whee
   // Forces at the new state.
   const double kappa1 = u1 / sig_x;
   const double tan_a1 = v1 / sig_y;
+  double alpha1 = 0.0;  // [rad]
   const TireForces f1 =
-      detail::mf_forces<true>(tp, c, kappa1 - dkx * (vx - omega1 * re), tan_a1 - dky * vy, nullptr);
+      detail::mf_forces<true>(tp, c, kappa1 - dkx * (vx - omega1 * re), tan_a1 - dky * vy, nullptr,
+                              tan_a1, &alpha1);  // alpha1 = atan(tan_a1) from the kernel
 
   if (!finite(omega1) || !finite(u1) || !finite(v1) || !finite(f1.fx_n) || !finite(f1.fy_n) ||
       !finite(f1.mz_nm)) {
@@ -183,7 +187,7 @@ WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, Whee
   out.my_nm = -t_c * rr_share;
   out.friction_torque_nm = -t_c;
   out.kappa = kappa1;
-  out.alpha_rad = std::atan(tan_a1);
+  out.alpha_rad = alpha1;
   out.omega_radps = omega1;
   out.loaded_radius_m = rl;
   out.effective_radius_m = re;
