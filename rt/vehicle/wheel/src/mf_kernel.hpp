@@ -18,7 +18,7 @@ inline double sq(double x) noexcept { return x * x; }
 
 // One MF curve is y = D·sin(C·atan(phi)), phi = B·x − E·(B·x − atan(B·x)); the combined-slip
 // weightings are cos(C·atan(phi)) of the same form. The kernel evaluates the arctangents of two
-// curves at once (atan_pair: within 2 ulp of std::atan) and shares them between each force, its
+// curves at once (atan_pair, libmvec: within 4 ulp of std::atan) and shares them between each force, its
 // slope and the weightings; the sines of the two forces and the two weighting cosines likewise
 // go in pairs. The slope's and the trail's cosines stay libm (their arguments reach 3pi/2).
 inline Double2 mf_phi(Double2 bx, Double2 e) noexcept { return bx - e * (bx - atan_pair(bx)); }
@@ -67,7 +67,7 @@ inline TireForces mf_forces(const MagicFormulaParams& p, const MfCoefficients& c
   const Double2 th_pure = atan_pair(phi_pure);
   const Double2 th_comb = atan_pair(phi_comb);
 
-  // sin_pair/cos_pair_first_quadrant: within 2 ulp of std::sin/std::cos (atan_pair.hpp).
+  // sin_pair/cos_pair_first_quadrant: within 4 ulp of std::sin/std::cos (atan_pair.hpp).
   const Double2 sin_pure = sin_pair(Double2{c.cx, c.cy} * th_pure);
   const Double2 g = mf_weights(Double2{p.comb.rcx1, p.comb.rcy1}, th_comb);
   const double fx0 = c.dx_n * sin_pure[0];

@@ -67,7 +67,7 @@ struct MagicFormulaParams {
     double freff = 0.07;  // effective rolling radius, high-load stiffness [-]
   } dim;
   struct Longitudinal {
-    double pcx1 = 1.6411;    // shape factor Cx [-], 1–3 (the kernel's packed sine assumes <= 3)
+    double pcx1 = 1.6411;    // shape factor Cx [-], 1–3 (the sine's accuracy is tested up to 3)
     double pdx1 = 1.1739;    // friction mu_x at Fz0 [-]
     double pdx2 = -0.16395;  // variation of mu_x with load [-]
     double pex1 = 0.46403;   // curvature Ex at Fz0 [-]
