@@ -91,6 +91,21 @@ Attitude attitude_near(const Attitude& ref, const Multibody14Vector& x) noexcept
                        sincos_step(ref.yaw, ref.yaw_sc, x(kMYaw)));
 }
 
+// The step-start attitude: the last step's end values while x holds their angles and the chain
+// of sincos_step links is short, else libm's (`carried`: links behind the result, 0 for libm).
+Attitude start_attitude(const Multibody14State& s, std::uint32_t& carried) noexcept {
+  const std::array<double, 3>& a = s.attitude_angle_rad;
+  if (s.attitude_carried < kMultibody14SincosCarryMax && a[0] == s.x(kMRoll) &&
+      a[1] == s.x(kMPitch) && a[2] == s.x(kMYaw)) {
+    carried = s.attitude_carried;
+    return attitude_from(s.x, {s.attitude_sin[0], s.attitude_cos[0]},
+                         {s.attitude_sin[1], s.attitude_cos[1]},
+                         {s.attitude_sin[2], s.attitude_cos[2]});
+  }
+  carried = 0;
+  return attitude(s.x);
+}
+
 // Per-corner geometry at a state point.
 struct CornerKin {
   double travel_m;            // + bump [m]
@@ -155,9 +170,9 @@ void corners(const Multibody14Model& m, const Multibody14Vector& x, const Eigen:
 // Only the travels and normal loads at a state point (the step's outputs): two table fields
 // instead of a whole row, the same arithmetic as corner().
 void loads_and_travels(const Multibody14Model& m, const Multibody14Vector& x, const Held& h,
-                       const Attitude& ref, std::array<double, kCorners>& fz,
+                       const Attitude& at, std::array<double, kCorners>& fz,
                        std::array<double, kCorners>& travel) noexcept {
-  const Eigen::Matrix3d R = attitude_near(ref, x).R;
+  const Eigen::Matrix3d& R = at.R;
   const Eigen::Vector3d v_e = R * x.segment<3>(kMVx);
   const Eigen::Vector3d w_e = R * x.segment<3>(kMP);
   for (int i = 0; i < kCorners; ++i) {
@@ -576,7 +591,8 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
   // 2. Corner geometry, road planes and normal loads at the tick start.
   Held h;
   h.compliance_rate_1ps = 1.0 / std::max(1e-4, m.compliance_time_constant_s);
-  const Attitude at0 = attitude(n.x);
+  std::uint32_t carried0 = 0;
+  const Attitude at0 = start_attitude(n, carried0);
   const Eigen::Matrix3d& R = at0.R;
   const Eigen::Vector3d v_b = n.x.segment<3>(kMVx);
   const Eigen::Vector3d w_b = n.x.segment<3>(kMP);
@@ -629,6 +645,8 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
   di.right_wheel_speed_radps = n.wheel[kFr].omega_radps;
   DrivelineOutputs dout;
   step_driveline(m.powertrain.driveline, n.driveline, di, dt_s, dout);
+  const bool steer_carry = n.steer_carried < kMultibody14SincosCarryMax;
+  n.steer_carried = steer_carry ? n.steer_carried + 1 : 1;
   const double fade =
       std::clamp(std::abs(v_b.x()) / std::max(1e-3, m.camber_thrust_fade_mps), 0.0, 1.0);
   for (int i = 0; i < kCorners; ++i) {
@@ -636,8 +654,14 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
     const KinematicTable::Row& row = ck[i].kin;
     const Eigen::Vector3d path_b(row[kKinDCxDs], side(i) * row[kKinDCyDs], 0.0);
     const Eigen::Vector3d vc = v_b + w_b.cross(ck[i].contact_b) + path_b * ck[i].travel_rate_mps;
-    double sn = 0, c = 1;
-    ::sincos(h.steer_rad[i], &sn, &c);  // held over the step: once, not in every stage
+    // Held over the step: once, not in every stage; off the last step's (a short chain of
+    // sincos_step links) or libm's.
+    const SinCos sc = steer_carry ? sincos_step(n.road_wheel_angle_rad[i],
+                                                {n.steer_sin[i], n.steer_cos[i]}, h.steer_rad[i])
+                                  : sincos_of(h.steer_rad[i]);
+    const double sn = sc.s, c = sc.c;
+    n.steer_sin[i] = sn;
+    n.steer_cos[i] = c;
     h.steer_cos[i] = c;
     h.steer_sin[i] = sn;
     WheelInput wi;
@@ -690,7 +714,12 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
   n.accel_body_mps2 = slope.segment<3>(kMVx) + w_mid.cross(v_mid);
   n.angular_accel_body_radps2 = slope.segment<3>(kMP);
   // Loads and travels at the end of the step: not a whole derivative evaluation.
-  loads_and_travels(m, n.x, h, at0, n.wheel_load_n, n.suspension_travel_m);
+  const Attitude at1 = attitude_near(at0, n.x);
+  loads_and_travels(m, n.x, h, at1, n.wheel_load_n, n.suspension_travel_m);
+  n.attitude_angle_rad = {at1.roll, at1.pitch, at1.yaw};
+  n.attitude_sin = {at1.sf, at1.st, at1.yaw_sc.s};
+  n.attitude_cos = {at1.cf, at1.ct, at1.yaw_sc.c};
+  n.attitude_carried = carried0 + 1;
   n.camber_to_road_rad = camber_road;
   n.road_wheel_angle_rad = h.steer_rad;
   n.engine_speed_radps = dout.engine_speed_radps;

@@ -910,3 +910,50 @@ TEST(Multibody14, LoaderRefusesBadValuesNamingFileLineAndKey) {
   attempt("tie_rod_inner_m = [-0.14, 0.33, 0.194]", "tie_rod_inner_m = [-0.14, 0.69, 0.19]",
           "front_axle.hard_points");
 }
+
+TEST(Multibody14, CarriedAttitudeAndSteerSinesStayWithinTheirBoundOfLibm) {
+  // The step starts from the last step's end-of-step attitude sines and cosines and takes the
+  // steer's off the last step's (sincos_step links, re-taken from libm every
+  // kMultibody14SincosCarryMax steps). Along a limit step steer (fast yaw, roll and pitch) on a
+  // sloped road they stay within that many links' bound (4.5e-16 each) of std::sin / std::cos of
+  // the state's angles, and belong to those angles.
+  drivesim::road::RoadSpec spec;
+  spec.start.x_m = -50.0;
+  spec.segments.push_back({});
+  spec.segments.back().length_m = 2000.0;
+  spec.lanes = 16;
+  spec.off_road_mu = 1.0;
+  spec.grades.push_back({60.0, 0.06, 40.0});
+  spec.cross_slope = 0.03;
+  const road::Road rd = road::Road::build(spec);
+  const Multibody14Model& m = tsx();
+  Multibody14State s = initial_multibody14_state(m, rd, 0, 0, 3.0, 25.0, Selector::N);
+  Multibody14Inputs in;
+  in.selector = Selector::N;
+  const double bound = kMultibody14SincosCarryMax * 4.5e-16;
+  double worst = 0.0;
+  std::uint32_t max_carried = 0;
+  for (int i = 0; i < 4000; ++i) {
+    in.steering_wheel_angle_rad = s.time_s > 0.2 ? 2.5 : 0.0;
+    ASSERT_EQ(step(m, s, in, rd, kDt), StepStatus::kOk) << "t = " << s.time_s;
+    const double angle[3] = {s.x(kMRoll), s.x(kMPitch), s.x(kMYaw)};
+    for (int j = 0; j < 3; ++j) {
+      ASSERT_EQ(s.attitude_angle_rad[static_cast<std::size_t>(j)], angle[j]);
+      worst = std::max(
+          {worst, std::abs(s.attitude_sin[static_cast<std::size_t>(j)] - std::sin(angle[j])),
+           std::abs(s.attitude_cos[static_cast<std::size_t>(j)] - std::cos(angle[j]))});
+    }
+    // The steer's, of the road-wheel angles.
+    for (std::size_t k = 0; k < kCorners; ++k) {
+      const double a = s.road_wheel_angle_rad[k];
+      worst = std::max(
+          {worst, std::abs(s.steer_sin[k] - std::sin(a)), std::abs(s.steer_cos[k] - std::cos(a))});
+    }
+    max_carried = std::max({max_carried, s.attitude_carried, s.steer_carried});
+  }
+  std::printf("carried attitude: worst |error| %.2e (bound %.2e), longest chain %u\n", worst, bound,
+              max_carried);
+  EXPECT_LE(worst, bound);
+  EXPECT_EQ(max_carried, kMultibody14SincosCarryMax);  // the carry was exercised
+  EXPECT_GT(std::abs(s.x(kMYaw) - 3.0), 0.5);          // the car turned
+}

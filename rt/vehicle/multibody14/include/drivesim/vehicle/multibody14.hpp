@@ -33,6 +33,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <limits>
 
 #include "drivesim/road/road.hpp"
 #include "drivesim/vehicle/driveline.hpp"
@@ -240,6 +241,10 @@ enum Multibody14Index : int {
 static_assert(int{kMRoll} == int{kLRoll} && int{kMVx} == int{kLVx} && int{kMR} == int{kLR},
               "the same first 12 indices as lumped16");
 
+// Steps whose start attitude and steer sines and cosines may come from the last one's (each
+// link within 4.5e-16 of libm, sincos_step.hpp; the chain within 8 · 4.5e-16, tested).
+inline constexpr std::uint32_t kMultibody14SincosCarryMax = 8;
+
 struct Multibody14State {
   Multibody14Vector x = Multibody14Vector::Zero();  // see Multibody14Index
   IntegratorState<kMultibody14OdeSize> integrator{};
@@ -260,6 +265,21 @@ struct Multibody14State {
   int gear = 0;  // 1 … n in D, -1 in R, 0 in P/N
   double time_s = 0;
   std::uint64_t non_finite_steps = 0;  // steps refused for a non-finite input or result
+
+  // The end-of-step attitude's sines and cosines (roll, pitch, yaw) and the angles they are of:
+  // the next step starts from them instead of three libm sincos calls, if x still holds those
+  // angles. They come from sincos_step off the step-start values, so they are re-taken from libm
+  // every kMultibody14SincosCarryMax steps to keep the chain's rounding bounded (the NaN angles
+  // make the first step take them from libm).
+  std::array<double, 3> attitude_angle_rad{std::numeric_limits<double>::quiet_NaN(),
+                                           std::numeric_limits<double>::quiet_NaN(),
+                                           std::numeric_limits<double>::quiet_NaN()};
+  std::array<double, 3> attitude_sin{}, attitude_cos{};
+  std::uint32_t attitude_carried = 0;  // steps since they were last taken from libm
+  // The same for the road-wheel angles (road_wheel_angle_rad): the held steer's sines and
+  // cosines, from sincos_step off the last step's (the first step takes them from libm).
+  std::array<double, kCorners> steer_sin{}, steer_cos{};
+  std::uint32_t steer_carried = kMultibody14SincosCarryMax;  // the next step takes libm's
 };
 
 // Fills model.d from the parameters (configure time; builds the kinematic tables). Returns
