@@ -182,6 +182,7 @@ void CorePipeline::motion_tick(const TickHandoff& h) noexcept {
     in.measured_force_n = force;
     in.measurement_fresh = fresh;
     in.measurement_dt_s = fresh_dt_s;
+    if (!link) in.measured_pose_hint = &data_.rig.pose;  // the rig's pose for `meas`
     // The start-up park is followed by a RESUME; after a fault in motion the operator decides.
     // Before the first run two latches are the power-up itself, not faults: feedback missing
     // (the DAQ link coming up after the core) and a limit breach (the rig rests on its end stops).

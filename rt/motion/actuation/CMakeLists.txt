@@ -9,3 +9,11 @@ add_library(drivesim_motion_actuation STATIC
   src/actuation_config.cpp)
 target_include_directories(drivesim_motion_actuation PUBLIC include)
 target_link_libraries(drivesim_motion_actuation PUBLIC Eigen3::Eigen drivesim_config)
+# glibc's vector maths (libmvec) for the friction's paired tanh/exp (detail/tanh_exp_pair.hpp).
+target_link_libraries(drivesim_motion_actuation PRIVATE mvec m)
+# The six-strut actuator step's lane loops vectorise (SSE2, two struts) only when sqrt need not
+# set errno and a comparison or division is not a trap to keep in its branch. Neither flag
+# changes a value (no -ffast-math: the step relies on isfinite, and the tests compare it bit for
+# bit with the one-strut step); `-fopt-info-vec` on this file shows the two loops vectorised.
+set_source_files_properties(src/hydraulic_actuator.cpp PROPERTIES
+  COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math")

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include "drivesim/motion/detail/tanh_exp_pair.hpp"
+
 namespace drivesim::motion {
 
 namespace {
@@ -52,6 +54,36 @@ inline Friction friction(const HydraulicActuatorParams& p, const ActuatorConstan
   const double slope =
       p.viscous_friction_n_s_per_m + (saturated ? 0.0 : level * (1.0 - th * th) / vs);
   return {force, slope};
+}
+
+// friction() of two struts, their tanh and exp from libmvec's pairs: what the derived model's
+// step uses (within the bound tests/rt/motion/actuation/hydraulic_actuator_test.cpp states
+// against libm). A pair call is skipped when both struts are beyond the speed its result stops
+// mattering at, as friction() skips its call per strut; a lane's result does not depend on the
+// other lane's, so the one-strut step (both lanes the same strut) gives the six-strut one's bits.
+inline void friction_pair(const HydraulicActuatorParams& p, const ActuatorConstants& m, double v0,
+                          double v1, Friction& f0, Friction& f1) noexcept {
+  const double vs = p.friction_smoothing_m_per_s;
+  const double vst = p.stribeck_velocity_m_per_s;
+  const double v[2] = {v0, v1};
+  bool saturated[2], negligible[2];
+  for (int j = 0; j < 2; ++j) {
+    saturated[j] = std::abs(v[j]) >= m.tanh_saturated_mps;
+    negligible[j] = v[j] * v[j] >= m.stribeck_negligible_m2ps2;
+  }
+  detail::Double2 th{0.0, 0.0}, ex{0.0, 0.0};
+  if (!(saturated[0] && saturated[1])) th = detail::tanh_pair(detail::Double2{v0 / vs, v1 / vs});
+  if (!(negligible[0] && negligible[1]))
+    ex = detail::exp_pair(detail::Double2{-(v0 * v0) / (vst * vst), -(v1 * v1) / (vst * vst)});
+  Friction* out[2] = {&f0, &f1};
+  for (int j = 0; j < 2; ++j) {
+    const double t = saturated[j] ? std::copysign(1.0, v[j]) : th[j];
+    const double peak = negligible[j] ? 0.0 : (p.static_friction_n - p.coulomb_friction_n) * ex[j];
+    const double level = p.coulomb_friction_n + peak;
+    out[j]->force = p.viscous_friction_n_s_per_m * v[j] + level * t;
+    out[j]->slope =
+        p.viscous_friction_n_s_per_m + (saturated[j] ? 0.0 : level * (1.0 - t * t) / vs);
+  }
 }
 
 // End-stop force (positive extending) and its damping slope −dF/dv ≥ 0. x is the piston
@@ -164,11 +196,12 @@ HydraulicActuatorState actuator_rest_state(const HydraulicActuatorParams& p, dou
 
 namespace {
 
-// The step, shared by both entry points; Beta gives β(p) for the chamber pressures.
-template <class Beta>
+// The step, shared by both entry points; Beta gives β(p) for the chamber pressures, Fric the
+// friction at a velocity.
+template <class Beta, class Fric>
 ActuatorOutput step_impl(const HydraulicActuatorParams& p, const ActuatorConstants& d,
-                         const Beta& beta, HydraulicActuatorState& s, double command,
-                         const ActuatorLoad& load, double dt_s) noexcept {
+                         const Beta& beta, const Fric& friction_at, HydraulicActuatorState& s,
+                         double command, const ActuatorLoad& load, double dt_s) noexcept {
   ActuatorStatus status = ActuatorStatus::kOk;
   if (!(dt_s > 0.0) || !finite(dt_s)) {
     ActuatorOutput o = actuator_output(p, s);
@@ -251,7 +284,7 @@ ActuatorOutput step_impl(const HydraulicActuatorParams& p, const ActuatorConstan
 
     // Rod: forces at the new pressures, linearly implicit in the velocity (friction and
     // end-stop damping), then the position with the new velocity (symplectic Euler).
-    const Friction fr = friction(p, d, v);
+    const Friction fr = friction_at(v);
     const Stop st = end_stop(p, x, v);
     const double force = pa * d.area_a_m2 - pb * d.area_b_m2 + load_force - fr.force + st.force;
     v += h * force / (mass + h * (fr.slope + st.damping));
@@ -291,13 +324,190 @@ ActuatorOutput actuator_step(const HydraulicActuatorParams& p, HydraulicActuator
                              double command, const ActuatorLoad& load, double dt_s) noexcept {
   const ActuatorConstants d = derive_actuator_constants(p);
   const auto beta = [&p](double pr) noexcept { return effective_bulk_modulus_pa(p, pr); };
-  return step_impl(p, d, beta, s, command, load, dt_s);
+  const auto fric = [&p, &d](double v) noexcept { return friction(p, d, v); };
+  return step_impl(p, d, beta, fric, s, command, load, dt_s);
 }
 
 ActuatorOutput actuator_step(const ActuatorModel& m, HydraulicActuatorState& s, double command,
                              const ActuatorLoad& load, double dt_s) noexcept {
   const auto beta = [&m](double pr) noexcept { return bulk_modulus_tabulated_pa(m, pr); };
-  return step_impl(m.params, m.k, beta, s, command, load, dt_s);
+  const auto fric = [&m](double v) noexcept {
+    Friction f, same;
+    friction_pair(m.params, m.k, v, v, f, same);
+    return f;
+  };
+  return step_impl(m.params, m.k, beta, fric, s, command, load, dt_s);
+}
+
+// ---- Six actuators together -------------------------------------------------------------------
+
+// std::clamp's result as a select of values (std::clamp returns a reference, which keeps GCC's
+// if-conversion, hence the vectoriser, out of the loop).
+inline double clamp_sel(double x, double lo, double hi) noexcept {
+  const double a = x < lo ? lo : x;
+  return hi < x ? hi : a;
+}
+
+// The sub-step of step_impl above, for the six struts at once. Each lane loop holds only
+// arithmetic and selects (no branch, no call) so GCC vectorises it, two struts per SSE2
+// instruction; the β table look-ups (a gather) stay scalar and the friction goes by pairs
+// (libmvec's tanh/exp). Both sides of every select are computed (as the vectoriser would), and the
+// lanes keep step_impl's expressions in its order, so every lane gives step_impl's bits.
+void actuator_step(const ActuatorModel& m, std::array<HydraulicActuatorState, kActuatorCount>& s,
+                   const std::array<double, kActuatorCount>& command,
+                   const std::array<ActuatorLoad, kActuatorCount>& load, double dt_s,
+                   std::array<ActuatorOutput, kActuatorCount>& out) noexcept {
+  constexpr int kN = kActuatorCount;
+  static_assert(kN % 2 == 0, "the friction goes by pairs of struts");
+  const HydraulicActuatorParams& p = m.params;
+  const ActuatorConstants& d = m.k;
+  if (!(dt_s > 0.0) || !finite(dt_s)) {
+    for (int i = 0; i < kN; ++i) {
+      out[i] = actuator_output(p, s[i]);
+      out[i].status = ActuatorStatus::kNonFiniteInput;
+    }
+    return;
+  }
+  alignas(16) double u[kN], mass[kN], load_force[kN];
+  alignas(16) double xv[kN], pa[kN], pb[kN], len[kN], v[kN];
+  alignas(16) double friction_force[kN], stop_force[kN];
+  ActuatorStatus status[kN];
+  for (int i = 0; i < kN; ++i) {
+    status[i] = ActuatorStatus::kOk;
+    double c = command[i];
+    if (!finite(c)) {
+      c = 0.0;
+      status[i] = ActuatorStatus::kNonFiniteInput;
+    }
+    double lm = load[i].effective_mass_kg, lf = load[i].force_n;
+    if (!finite(lm) || !finite(lf)) {
+      lm = 0.0;
+      lf = 0.0;
+      status[i] = ActuatorStatus::kNonFiniteInput;
+    }
+    u[i] = std::clamp(c, -1.0, 1.0);
+    mass[i] = p.rod_mass_kg + std::max(lm, 0.0);
+    load_force[i] = lf;
+    xv[i] = s[i].spool;
+    pa[i] = s[i].pressure_a_pa;
+    pb[i] = s[i].pressure_b_pa;
+    len[i] = s[i].length_m;
+    v[i] = s[i].velocity_mps;
+    friction_force[i] = stop_force[i] = 0.0;
+  }
+  int n = static_cast<int>(std::ceil(dt_s / p.substep_s - 1e-9));
+  n = std::clamp(n, 1, std::max(p.max_substeps, 1));
+  const double h = dt_s / n;
+  const double spool_decay =
+      h == d.tick_substep_s ? d.tick_spool_decay : std::exp(-h / d.spool_tau_s);
+  const double ps = p.supply_pressure_pa, pt = p.tank_pressure_pa;
+  const double cl = p.valve_leakage_m3_per_s_pa, ci = p.piston_leakage_m3_per_s_pa;
+  const double pmax = p.relief_pressure_pa, stroke = p.stroke_m;
+  const double aa = d.area_a_m2, ab = d.area_b_m2, gain = d.valve_gain, ptr2 = d.transition2_pa2;
+  const double kstop = p.end_stop_stiffness_n_per_m, cstop = p.end_stop_damping_n_s_per_m;
+
+  for (int k = 0; k < n; ++k) {
+    alignas(16) double x[kN], va[kN], vb[kN], open_pos[kN], open_neg[kN];
+    alignas(16) double fa[kN], dfa[kN], fb[kN], dfb[kN], beta_a[kN], beta_b[kN];
+    alignas(16) double fr_force[kN], fr_slope[kN];
+    // Spool, openings, volumes and the two open edges' characteristics (orifice() inlined).
+    for (int i = 0; i < kN; ++i) {
+      xv[i] = u[i] + (xv[i] - u[i]) * spool_decay;
+      const bool pos = xv[i] > 0.0, neg = xv[i] < 0.0;
+      const double gx = gain * xv[i], ngx = -gain * xv[i];
+      open_pos[i] = pos ? gx : 0.0;
+      open_neg[i] = neg ? ngx : 0.0;
+      x[i] = len[i] - d.min_length_m;
+      const double xc = clamp_sel(x[i], 0.0, stroke);
+      va[i] = p.dead_volume_a_m3 + aa * xc;
+      vb[i] = p.dead_volume_b_m3 + ab * (stroke - xc);
+      const double dpa = pos ? ps - pa[i] : pa[i] - pt;
+      const double dpb = pos ? pb[i] - pt : ps - pb[i];
+      const double sa = dpa * dpa + ptr2, sb = dpb * dpb + ptr2;
+      const double ra = std::sqrt(std::sqrt(sa)), rb = std::sqrt(std::sqrt(sb));
+      const double fa_i = dpa / ra, dfa_i = (0.5 * dpa * dpa + ptr2) / (sa * ra);
+      const double fb_i = dpb / rb, dfb_i = (0.5 * dpb * dpb + ptr2) / (sb * rb);
+      const bool open = pos | neg;  // a closed spool: no orifice flow (step_impl's {0, 0})
+      fa[i] = open ? fa_i : 0.0;
+      dfa[i] = open ? dfa_i : 0.0;
+      fb[i] = open ? fb_i : 0.0;
+      dfb[i] = open ? dfb_i : 0.0;
+    }
+    // Table look-ups strut by strut, friction by pairs (the old pressures and velocity).
+    for (int i = 0; i < kN; ++i) {
+      beta_a[i] = bulk_modulus_tabulated_pa(m, pa[i]);
+      beta_b[i] = bulk_modulus_tabulated_pa(m, pb[i]);
+    }
+    for (int i = 0; i < kN; i += 2) {
+      Friction f0, f1;
+      friction_pair(p, d, v[i], v[i + 1], f0, f1);
+      fr_force[i] = f0.force;
+      fr_slope[i] = f0.slope;
+      fr_force[i + 1] = f1.force;
+      fr_slope[i + 1] = f1.slope;
+    }
+    // Chambers (b sees a's new pressure across the piston, as in step_impl), then the rod.
+    for (int i = 0; i < kN; ++i) {
+      const bool pos = xv[i] > 0.0, neg = xv[i] < 0.0;
+      {
+        const double in = open_pos[i] * fa[i], out_ = -(open_neg[i] * fa[i]);
+        const double q =
+            (pos ? in : out_) + cl * (ps - pa[i]) - cl * (pa[i] - pt) - ci * (pa[i] - pb[i]);
+        const double dq = -(open_pos[i] + open_neg[i]) * dfa[i] - 2.0 * cl - ci;
+        const double g = beta_a[i] / va[i];
+        const double rate = g * (q - aa * v[i]);
+        pa[i] += h * rate / (1.0 - h * g * dq);
+      }
+      {
+        const double in = open_neg[i] * fb[i], out_ = -(open_pos[i] * fb[i]);
+        const double q =
+            (neg ? in : out_) + cl * (ps - pb[i]) - cl * (pb[i] - pt) + ci * (pa[i] - pb[i]);
+        const double dq = -(open_pos[i] + open_neg[i]) * dfb[i] - 2.0 * cl - ci;
+        const double g = beta_b[i] / vb[i];
+        const double rate = g * (q + ab * v[i]);
+        pb[i] += h * rate / (1.0 - h * g * dq);
+      }
+      pa[i] = clamp_sel(pa[i], 0.0, pmax);
+      pb[i] = clamp_sel(pb[i], 0.0, pmax);
+      // end_stop() as selects: at most one of the two ends is in contact.
+      const double f_lo = kstop * (-x[i]) - cstop * v[i];
+      const double over = x[i] - stroke;
+      const double f_hi = kstop * over + cstop * v[i];
+      // (| and & rather than || and &&: every comparison made, no branch for the vectoriser)
+      const bool lo = x[i] < 0.0, hi = !lo & (over > 0.0);
+      const bool lo_push = lo & (f_lo > 0.0), hi_push = hi & (f_hi > 0.0);
+      const double st_force = lo_push ? f_lo : (hi_push ? -f_hi : 0.0);
+      const double st_damping = lo_push | hi_push ? cstop : 0.0;
+      const double force = pa[i] * aa - pb[i] * ab + load_force[i] - fr_force[i] + st_force;
+      v[i] += h * force / (mass[i] + h * (fr_slope[i] + st_damping));
+      len[i] += h * v[i];
+      friction_force[i] = fr_force[i];
+      stop_force[i] = st_force;
+    }
+  }
+
+  for (int i = 0; i < kN; ++i) {
+    if (!finite(xv[i]) || !finite(pa[i]) || !finite(pb[i]) || !finite(len[i]) || !finite(v[i])) {
+      out[i] = actuator_output(p, s[i]);  // the state is left as it was
+      out[i].status = ActuatorStatus::kNonFiniteState;
+      continue;
+    }
+    s[i].spool = xv[i];
+    s[i].pressure_a_pa = pa[i];
+    s[i].pressure_b_pa = pb[i];
+    s[i].length_m = len[i];
+    s[i].velocity_mps = v[i];
+    ActuatorOutput& o = out[i];
+    o.length_m = len[i];
+    o.velocity_mps = v[i];
+    o.pressure_a_pa = pa[i];
+    o.pressure_b_pa = pb[i];
+    o.force_n = pa[i] * aa - pb[i] * ab;
+    o.friction_force_n = friction_force[i];
+    o.end_stop_force_n = stop_force[i];
+    o.spool = xv[i];
+    o.status = status[i];
+  }
 }
 
 // ---- Derived model ----------------------------------------------------------------------------

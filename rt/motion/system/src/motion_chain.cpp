@@ -142,8 +142,13 @@ void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput
   for (int i = 0; i < kActuatorCount; ++i) meas[i] = in.measured_length_m[i];
   // A new sample starts FK from the pose extrapolated over the last two new samples' poses:
   // Newton then needs one update instead of two. Should that fail, from the last pose.
+  // The in-process rig hands over the pose it solved for these very lengths: FK from it
+  // confirms it in one evaluation.
   FkResult fk{s.measured_pose, FkStatus::kInvalidLengths, 0, 0};
-  const bool extrapolate = in.feedback_ok && in.measurement_fresh && s.pose_history >= 2;
+  if (in.feedback_ok && in.measured_pose_hint)
+    fk = forward_kinematics(m.kinematics, meas, *in.measured_pose_hint, m.fk);
+  const bool extrapolate =
+      in.feedback_ok && in.measurement_fresh && s.pose_history >= 2 && !fk.ok();
   if (extrapolate) {
     const Pose predicted = 2.0 * s.measured_pose - s.previous_measured_pose;
     fk = forward_kinematics(m.kinematics, meas, predicted, m.fk);
@@ -292,13 +297,14 @@ void step(const MotionChainModel& m, RigPlantState& s, const ActuatorArray& valv
   const StrutLoads loads = strut_loads(s.jacobian, m.payload_mass, m.payload_gravity, &jinv);
   if (!loads.ok) ++s.load_failures;
   StrutLengths l, l_before;
+  std::array<ActuatorLoad, kActuatorCount> load;
   for (int i = 0; i < kActuatorCount; ++i) {
     l_before[i] = s.actuator[i].length_m;
-    const ActuatorLoad load{loads.ok ? loads.effective_mass_kg[i] : 0.0,
-                            loads.ok ? loads.force_n[i] : 0.0};
-    s.out[i] = actuator_step(m.actuator_model, s.actuator[i], valve_command[i], load, dt_s);
-    l[i] = s.out[i].length_m;
+    load[i] = {loads.ok ? loads.effective_mass_kg[i] : 0.0, loads.ok ? loads.force_n[i] : 0.0};
   }
+  // The six together (two struts per SSE2 instruction; the same bits as one by one).
+  actuator_step(m.actuator_model, s.actuator, valve_command, load, dt_s, s.out);
+  for (int i = 0; i < kActuatorCount; ++i) l[i] = s.out[i].length_m;
   // FK from the pose moved by J^{-1}·Δl (first order in the step), its first update the chord
   // step with the same J^{-1} (no factorisation; the lengths decide convergence as always, and
   // Newton takes over if one step is not enough). Should that fail, FK from the last pose, as

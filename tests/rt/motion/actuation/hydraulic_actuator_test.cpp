@@ -5,9 +5,14 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
+#include <bit>
+#include <cstdint>
+#include <random>
 #include <cmath>
 #include <cstdio>
 
+#include "drivesim/motion/detail/tanh_exp_pair.hpp"
 #include "rig.hpp"
 
 namespace drivesim::motion {
@@ -314,6 +319,98 @@ TEST(DerivedModel, StepFollowsTheExactStep) {
               worst_p);
   EXPECT_LT(worst_len, 1e-9);
   EXPECT_LT(worst_p, 1.0);
+}
+
+// The derived model's friction takes tanh and exp from libmvec's pairs: within 4 ulp (libmvec's
+// documented bound) of std::tanh / std::exp over every argument the friction passes them:
+// tanh(v/v_s) below the saturation speed (|x| ≤ 22), exp(−v²/v_st²) below the Stribeck cut-off
+// (the shipped oil: x ≥ −34), swept densely, plus zero, tiny and subnormal arguments.
+TEST(DerivedModel, PackedTanhAndExpWithinFourUlpOfLibm) {
+  const ActuatorConstants k = derive_actuator_constants(params());
+  const double vs = params().friction_smoothing_m_per_s;
+  const double vst = params().stribeck_velocity_m_per_s;
+  const double tanh_max = k.tanh_saturated_mps / vs;
+  const double exp_min = -k.stribeck_negligible_m2ps2 / (vst * vst);
+  ASSERT_GT(tanh_max, 21.9);
+  ASSERT_LT(exp_min, -30.0);
+  const auto ulps = [](double got, double want) {
+    if (got == want) return 0.0;
+    const double ulp = std::nextafter(std::abs(want), INFINITY) - std::abs(want);
+    return std::abs(got - want) / ulp;
+  };
+  double worst_tanh = 0, worst_exp = 0;
+  constexpr int kPoints = 1'000'000;
+  for (int i = 0; i <= kPoints; i += 2) {
+    const double t0 = -tanh_max + 2.0 * tanh_max * i / kPoints;
+    const double t1 = -tanh_max + 2.0 * tanh_max * (i + 1) / kPoints;
+    const detail::Double2 th = detail::tanh_pair(detail::Double2{t0, t1});
+    worst_tanh = std::max({worst_tanh, ulps(th[0], std::tanh(t0)), ulps(th[1], std::tanh(t1))});
+    const double e0 = exp_min * i / kPoints, e1 = exp_min * (i + 1) / kPoints;
+    const detail::Double2 ex = detail::exp_pair(detail::Double2{e0, e1});
+    worst_exp = std::max({worst_exp, ulps(ex[0], std::exp(e0)), ulps(ex[1], std::exp(e1))});
+  }
+  for (double x : {0.0, -0.0, 1e-300, -1e-300, 4.9e-324, 1e-9, -1e-9, 1e-3, 0.5, -0.5}) {
+    const detail::Double2 th = detail::tanh_pair(detail::Double2{x, -x});
+    worst_tanh = std::max({worst_tanh, ulps(th[0], std::tanh(x)), ulps(th[1], std::tanh(-x))});
+    const detail::Double2 ex = detail::exp_pair(detail::Double2{-std::abs(x), x});
+    worst_exp = std::max(worst_exp, ulps(ex[0], std::exp(-std::abs(x))));
+  }
+  std::printf("libmvec pairs against libm: tanh %.2f ulp, exp %.2f ulp\n", worst_tanh, worst_exp);
+  EXPECT_LE(worst_tanh, 4.0);
+  EXPECT_LE(worst_exp, 4.0);
+}
+
+// The six-strut step (structure of arrays, vectorised) gives every strut exactly the bits of the
+// one-strut step over the same model: random commands (saturated, small, exactly null), loads,
+// both end stops and beyond, tick and non-tick steps, a non-finite command and load in one lane.
+TEST(DerivedModel, SixStrutStepIsBitIdenticalToOneByOne) {
+  const HydraulicActuatorParams& p = params();
+  const ActuatorModel m = make_actuator_model(p);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  const auto bits = [](double x) { return std::bit_cast<std::uint64_t>(x); };
+  std::array<HydraulicActuatorState, kActuatorCount> six;
+  for (int i = 0; i < kActuatorCount; ++i) {
+    // Spread over the stroke and a little beyond both ends (in the cushions).
+    const double len = p.min_length_m() - 0.004 + (p.stroke_m + 0.008) * i / (kActuatorCount - 1);
+    six[i] = actuator_rest_state(p, len, -1500.0);
+  }
+  std::array<HydraulicActuatorState, kActuatorCount> one = six;
+  int compared = 0, nonfinite_seen = 0;
+  for (int k = 0; k < 6000; ++k) {
+    std::array<double, kActuatorCount> u;
+    std::array<ActuatorLoad, kActuatorCount> load;
+    for (int i = 0; i < kActuatorCount; ++i) {
+      const double r = unit(rng);
+      // Saturating, small, and exactly null commands (the spool then decays towards 0).
+      u[i] = k % 500 < 40 ? 0.0 : (k / 250 + i) % 3 == 0 ? 1.5 * r : 0.05 * r;
+      load[i] = {300.0 + 250.0 * unit(rng), -1500.0 + 800.0 * unit(rng)};
+    }
+    if (k % 997 == 5) u[2] = std::nan("");
+    if (k % 991 == 7) load[4].force_n = INFINITY;
+    const double dt = k % 7 == 3 ? 2.5e-3 : (k % 1000 == 11 ? 0.0 : kDt);
+    std::array<ActuatorOutput, kActuatorCount> out6;
+    actuator_step(m, six, u, load, dt, out6);
+    for (int i = 0; i < kActuatorCount; ++i) {
+      const ActuatorOutput o = actuator_step(m, one[i], u[i], load[i], dt);
+      if (o.status != ActuatorStatus::kOk) ++nonfinite_seen;
+      ASSERT_EQ(out6[i].status, o.status) << "tick " << k << " strut " << i;
+      const double a[] = {out6[i].length_m, out6[i].velocity_mps, out6[i].pressure_a_pa,
+                          out6[i].pressure_b_pa, out6[i].force_n, out6[i].friction_force_n,
+                          out6[i].end_stop_force_n, out6[i].spool, six[i].spool,
+                          six[i].pressure_a_pa, six[i].pressure_b_pa, six[i].length_m,
+                          six[i].velocity_mps};
+      const double b[] = {o.length_m, o.velocity_mps, o.pressure_a_pa, o.pressure_b_pa,
+                          o.force_n, o.friction_force_n, o.end_stop_force_n, o.spool,
+                          one[i].spool, one[i].pressure_a_pa, one[i].pressure_b_pa,
+                          one[i].length_m, one[i].velocity_mps};
+      for (std::size_t f = 0; f < std::size(a); ++f)
+        ASSERT_EQ(bits(a[f]), bits(b[f])) << "tick " << k << " strut " << i << " field " << f;
+      ++compared;
+    }
+  }
+  EXPECT_GT(nonfinite_seen, 0);  // the non-finite paths were exercised
+  std::printf("six-strut step: %d strut steps compared bit for bit\n", compared);
 }
 
 // ---- Load mapping ----------------------------------------------------------------------------

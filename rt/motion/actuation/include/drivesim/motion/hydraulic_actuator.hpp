@@ -163,10 +163,20 @@ ActuatorModel make_actuator_model(const HydraulicActuatorParams& p) noexcept;
 // β from the table (the exact formula outside its range) [Pa].
 double bulk_modulus_tabulated_pa(const ActuatorModel& m, double p_pa) noexcept;
 
-// actuator_step() over the derived model, β from the table (rt-safe).
+// actuator_step() over the derived model, β from the table and the friction's tanh/exp from
+// glibc's libmvec (two lanes per call; within 4 ulp of libm, tested) (rt-safe).
 ActuatorOutput actuator_step(const ActuatorModel& m, HydraulicActuatorState& s, double command,
                              const ActuatorLoad& load, double dt_s) noexcept;
 
+// The platform's six actuators over one model and one dt together (what the simulated rig
+// runs): the sub-steps laid out strut by strut over arrays (structure of arrays) so the compiler
+// takes two struts per SSE2 instruction. Every strut goes through the same operations in the
+// same order as actuator_step(m, …) above, so the results are bit for bit the same (tested).
+// rt-safe.
+void actuator_step(const ActuatorModel& m, std::array<HydraulicActuatorState, kActuatorCount>& s,
+                   const std::array<double, kActuatorCount>& command,
+                   const std::array<ActuatorLoad, kActuatorCount>& load, double dt_s,
+                   std::array<ActuatorOutput, kActuatorCount>& out) noexcept;
 // The outputs of a state without stepping.
 ActuatorOutput actuator_output(const HydraulicActuatorParams& p,
                                const HydraulicActuatorState& s) noexcept;

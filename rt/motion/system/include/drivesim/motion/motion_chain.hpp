@@ -96,6 +96,10 @@ struct MotionChainInput {
   // a jump.
   bool measurement_fresh = true;
   double measurement_dt_s = 0;
+  // The in-process rig's own solved pose for exactly measured_length_m (RigPlantState::pose),
+  // when there is one: FK of the measurement starts from it and is already converged (one
+  // evaluation, no update). Null over the DAQ link, where no such pose exists.
+  const Pose* measured_pose_hint = nullptr;
   bool resume_request = false;  // operator RESUME
   bool park_request = false;    // operator PARK
 };
