@@ -23,7 +23,9 @@ const Multibody14Axle& axle(const Multibody14Model& m, int i) noexcept {
 const KinematicTable& table(const Multibody14Model& m, int i) noexcept {
   return m.d.kin[i < 2 ? 0 : 1];
 }
-double side(int i) noexcept { return i % 2 == 0 ? 1.0 : -1.0; }  // +1 left, −1 right
+// +1 left, −1 right (a table: the index arithmetic and select cost more, callgrind).
+constexpr std::array<double, kCorners> kSide{1.0, -1.0, 1.0, -1.0};
+double side(int i) noexcept { return kSide[static_cast<std::size_t>(i)]; }
 
 // The road's tangent plane under one contact point, held over the step.
 struct RoadPlane {
@@ -140,7 +142,9 @@ double normal_load(const Multibody14Model& m, const Multibody14Vector& x,
   return std::max(0.0, fz);
 }
 
-// Fills k (every member) for corner i at a state point.
+// Fills k for corner i at a state point: every member, of the table row the first `Fields`
+// fields (the stages read only kKinStageFields).
+template <int Fields>
 void corner(const Multibody14Model& m, const Multibody14Vector& x, const Eigen::Matrix3d& R,
             const Eigen::Vector3d& v_e, const Eigen::Vector3d& w_e, const RoadPlane& rp, int i,
             CornerKin& k) noexcept {
@@ -150,7 +154,7 @@ void corner(const Multibody14Model& m, const Multibody14Vector& x, const Eigen::
   const double attach_vz = v_e.z() + (w_e.x() * r.y() - w_e.y() * r.x());
   k.travel_m = x(kMWheelZ + i) - attach_z;
   k.travel_rate_mps = x(kMWheelVz + i) - attach_vz;
-  k.kin = table(m, i).row_at(k.travel_m);
+  table(m, i).row_at<Fields>(k.travel_m, k.kin);
   const KinematicTable::Row& t = k.kin;
   k.contact_b = m.d.contact_body[i] + Eigen::Vector3d(t[kKinCDx], side(i) * t[kKinCDy], k.travel_m);
   k.contact_r = R * k.contact_b;
@@ -164,7 +168,9 @@ void corners(const Multibody14Model& m, const Multibody14Vector& x, const Eigen:
              const Held& h, Corners& k) noexcept {
   const Eigen::Vector3d v_e = R * x.segment<3>(kMVx);
   const Eigen::Vector3d w_e = R * x.segment<3>(kMP);
-  for (int i = 0; i < kCorners; ++i) corner(m, x, R, v_e, w_e, h.road[i], i, k[i]);
+  for (int i = 0; i < kCorners; ++i) {
+    corner<kKinStageFields>(m, x, R, v_e, w_e, h.road[i], i, k[i]);
+  }
 }
 
 // Only the travels and normal loads at a state point (the step's outputs): two table fields
@@ -611,7 +617,7 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
         Eigen::Vector3d(t.at(kKinCDx, s_guess), side(i) * t.at(kKinCDy, s_guess), s_guess);
     const Eigen::Vector3d ce = n.x.segment<3>(kMX) + R * cb;
     h.road[i] = plane_at(road, ce.x(), ce.y(), n.hint[i]);
-    corner(m, n.x, R, v_e, w_e, h.road[i], i, ck[i]);
+    corner<kKinFields>(m, n.x, R, v_e, w_e, h.road[i], i, ck[i]);
     const KinematicTable::Row& row = ck[i].kin;  // the table at this travel
     // Steer: rack + bump/roll steer (toe-in steers the left wheel right) + compliance.
     h.steer_rad[i] = rack_steer[i] - side(i) * row[kKinToeIn] + n.x(kMCompliance + i);

@@ -53,22 +53,26 @@ using Multibody14Inputs = Lumped16Inputs;
 
 // Quantities of one (left) corner over wheel travel s (wheel-centre rise relative to the body,
 // positive in bump) [m], tabulated at configure time and interpolated linearly in the step.
+// The fields the derivative's stages read come first (kKinStageFields of them): a stage
+// interpolates only those; the step start takes the whole row (camber and toe for the held
+// steer and camber), the roll centre serves the configure-time figures.
 enum KinField : int {
-  kKinWcDx = 0,         // wheel-centre longitudinal shift from design, + forward [m]
-  kKinCDx = 1,          // contact-point longitudinal shift [m]
-  kKinCDy = 2,          // contact-point lateral shift, + outward (track change / 2) [m]
-  kKinDCxDs = 3,        // d(contact x)/ds [-]
-  kKinDCyDs = 4,        // d(contact y outward)/ds [-] (roll-centre height = half track · this)
-  kKinCamber = 5,       // camber to the body, + top outward [rad]
-  kKinToeIn = 6,        // toe-in to the body, + front of the wheel inward [rad]
-  kKinSpringComp = 7,   // spring compression from design [m]
-  kKinSpringMr = 8,     // d(spring compression)/ds [-]
-  kKinDamperMr = 9,     // d(damper compression)/ds [-]
-  kKinBarMr = 10,       // d(bar link vertical)/ds [-]
-  kKinRollCentre = 11,  // roll-centre height above ground (force-based, this corner) [m]
-  kKinDWxDs = 12,       // d(wheel-centre x)/ds [-] (the path an inboard drive force works on)
-  kKinWcDy = 13,        // wheel-centre lateral shift, + outward [m]
-  kKinDWyDs = 14,       // d(wheel-centre y outward)/ds [-]
+  kKinWcDx = 0,        // wheel-centre longitudinal shift from design, + forward [m]
+  kKinCDx = 1,         // contact-point longitudinal shift [m]
+  kKinCDy = 2,         // contact-point lateral shift, + outward (track change / 2) [m]
+  kKinDCxDs = 3,       // d(contact x)/ds [-]
+  kKinDCyDs = 4,       // d(contact y outward)/ds [-] (roll-centre height = half track · this)
+  kKinSpringComp = 5,  // spring compression from design [m]
+  kKinSpringMr = 6,    // d(spring compression)/ds [-]
+  kKinDamperMr = 7,    // d(damper compression)/ds [-]
+  kKinBarMr = 8,       // d(bar link vertical)/ds [-]
+  kKinDWxDs = 9,       // d(wheel-centre x)/ds [-] (the path an inboard drive force works on)
+  kKinWcDy = 10,       // wheel-centre lateral shift, + outward [m]
+  kKinDWyDs = 11,      // d(wheel-centre y outward)/ds [-]
+  kKinStageFields = 12,
+  kKinCamber = 12,      // camber to the body, + top outward [rad]
+  kKinToeIn = 13,       // toe-in to the body, + front of the wheel inward [rad]
+  kKinRollCentre = 14,  // roll-centre height above ground (force-based, this corner) [m]
   kKinFields = 15,
 };
 
@@ -87,13 +91,16 @@ struct KinematicTable {
     const double a = row[iv.i][fi];
     return a + iv.f * (row[iv.i + 1][fi] - a);
   }
-  Row row_at(double s_m) const noexcept {
+  // The first `Fields` fields into r (the rest untouched).
+  template <int Fields = kKinFields>
+  void row_at(double s_m, Row& r) const noexcept {
+    static_assert(Fields > 0 && Fields <= kKinFields, "a row has kKinFields fields");
     const Interval iv = interval(s_m);
     const Row& a = row[iv.i];
     const Row& b = row[iv.i + 1];
-    Row r;
-    for (std::size_t k = 0; k < r.size(); ++k) r[k] = a[k] + iv.f * (b[k] - a[k]);
-    return r;
+    for (std::size_t k = 0; k < static_cast<std::size_t>(Fields); ++k) {
+      r[k] = a[k] + iv.f * (b[k] - a[k]);
+    }
   }
 
  private:
