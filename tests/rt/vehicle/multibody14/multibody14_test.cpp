@@ -865,6 +865,16 @@ TEST(Multibody14, NonFiniteInputOrStateIsRefusedCountedAndLeavesTheStateUnchange
   EXPECT_EQ(step(m, bad, in, flat(), kDt), StepStatus::kNonFinite);
   EXPECT_EQ(bad.non_finite_steps, count + 5);
   EXPECT_EQ(bad.time_s, t);
+  // Infinite elements too, either sign, anywhere in the vector (the check sums x·0).
+  for (const int idx : {int{kMX}, int{kMYaw}, kMCompliance + 3}) {
+    for (const double v :
+         {std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()}) {
+      Multibody14State inf_state = s;
+      inf_state.x(idx) = v;
+      EXPECT_EQ(step(m, inf_state, in, flat(), kDt), StepStatus::kNonFinite) << idx << " " << v;
+      EXPECT_EQ(inf_state.time_s, t);
+    }
+  }
   EXPECT_EQ(step(m, s, in, flat(), kDt), StepStatus::kOk);  // and the good one carries on
 }
 
