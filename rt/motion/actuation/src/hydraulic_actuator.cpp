@@ -109,6 +109,20 @@ inline Stop end_stop(const HydraulicActuatorParams& p, double x, double v) noexc
 
 }  // namespace
 
+namespace {
+
+// β from the built table at a pressure inside its range [0, p_max] (the caller checks).
+inline double table_lookup(const BulkModulusTable& t, double p_pa) noexcept {
+  const double s = (std::sqrt(p_pa + t.p_atm_pa) - t.w0) * t.inv_dw;
+  // s ≥ 0 here (sqrt is monotonic and p ≥ 0); only p = p_max lands on the last node.
+  const int i = std::min(static_cast<int>(s), BulkModulusTable::kIntervals - 1);
+  const double x = s - i;
+  const std::array<double, 4>& c = t.c[static_cast<std::size_t>(i)];
+  return c[0] + x * (c[1] + x * (c[2] + x * c[3]));
+}
+
+}  // namespace
+
 double cap_area_m2(const HydraulicActuatorParams& p) noexcept {
   return 0.25 * kPi * p.bore_diameter_m * p.bore_diameter_m;
 }
@@ -405,6 +419,7 @@ void actuator_step(const ActuatorModel& m, std::array<HydraulicActuatorState, kA
   const double pmax = p.relief_pressure_pa, stroke = p.stroke_m;
   const double aa = d.area_a_m2, ab = d.area_b_m2, gain = d.valve_gain, ptr2 = d.transition2_pa2;
   const double kstop = p.end_stop_stiffness_n_per_m, cstop = p.end_stop_damping_n_s_per_m;
+  const BulkModulusTable& tab = m.bulk;
 
   for (int k = 0; k < n; ++k) {
     alignas(16) double x[kN], va[kN], vb[kN], open_pos[kN], open_neg[kN];
@@ -433,10 +448,25 @@ void actuator_step(const ActuatorModel& m, std::array<HydraulicActuatorState, kA
       fb[i] = open ? fb_i : 0.0;
       dfb[i] = open ? dfb_i : 0.0;
     }
-    // Table look-ups strut by strut, friction by pairs (the old pressures and velocity).
-    for (int i = 0; i < kN; ++i) {
-      beta_a[i] = bulk_modulus_tabulated_pa(m, pa[i]);
-      beta_b[i] = bulk_modulus_tabulated_pa(m, pb[i]);
+    // Table look-ups strut by strut, friction by pairs (the old pressures and velocity). After
+    // the first sub-step the pressures are the last one's clamped ones, inside the table's
+    // range, so bulk_modulus_tabulated_pa's range check is made once for all twelve chambers
+    // (and fails for a NaN); an entry state from outside the range or no table takes it per
+    // chamber.
+    bool in_table = tab.built;
+    for (int i = 0; i < kN; ++i)
+      in_table &=
+          (pa[i] >= 0.0) & (pa[i] <= tab.p_max_pa) & (pb[i] >= 0.0) & (pb[i] <= tab.p_max_pa);
+    if (in_table) {
+      for (int i = 0; i < kN; ++i) {
+        beta_a[i] = table_lookup(tab, pa[i]);
+        beta_b[i] = table_lookup(tab, pb[i]);
+      }
+    } else {
+      for (int i = 0; i < kN; ++i) {
+        beta_a[i] = bulk_modulus_tabulated_pa(m, pa[i]);
+        beta_b[i] = bulk_modulus_tabulated_pa(m, pb[i]);
+      }
     }
     for (int i = 0; i < kN; i += 2) {
       Friction f0, f1;
@@ -607,12 +637,7 @@ double bulk_modulus_tabulated_pa(const ActuatorModel& m, double p_pa) noexcept {
   const BulkModulusTable& t = m.bulk;
   if (!t.built || !(p_pa >= 0.0 && p_pa <= t.p_max_pa))
     return effective_bulk_modulus_pa(m.params, p_pa);
-  const double s = (std::sqrt(p_pa + t.p_atm_pa) - t.w0) * t.inv_dw;
-  // s ≥ 0 here (sqrt is monotonic and p ≥ 0); only p = p_max lands on the last node.
-  const int i = std::min(static_cast<int>(s), BulkModulusTable::kIntervals - 1);
-  const double x = s - i;
-  const std::array<double, 4>& c = t.c[static_cast<std::size_t>(i)];
-  return c[0] + x * (c[1] + x * (c[2] + x * c[3]));
+  return table_lookup(t, p_pa);
 }
 
 // ---- Load mapping ----------------------------------------------------------------------------

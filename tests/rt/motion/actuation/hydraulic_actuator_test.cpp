@@ -7,10 +7,10 @@
 #include <algorithm>
 #include <array>
 #include <bit>
-#include <cstdint>
-#include <random>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <random>
 
 #include "drivesim/motion/detail/tanh_exp_pair.hpp"
 #include "rig.hpp"
@@ -30,7 +30,8 @@ TEST(HydraulicActuator, StepCommandMovesAtTheNoLoadVelocity) {
   const HydraulicActuatorParams& p = params();
   for (double u : {1.0, 0.5, 0.2, -0.2, -0.5, -1.0}) {
     // Start at the end the rod moves away from.
-    HydraulicActuatorState s = actuator_rest_state(p, u > 0 ? p.min_length_m() + 0.02 : p.max_length_m() - 0.02, 0.0);
+    HydraulicActuatorState s =
+        actuator_rest_state(p, u > 0 ? p.min_length_m() + 0.02 : p.max_length_m() - 0.02, 0.0);
     double v_sum = 0;
     int n = 0;
     ActuatorOutput o;
@@ -250,8 +251,9 @@ TEST(BulkModulusTable, WithinItsErrorBoundOverTheWholeRange) {
       for (int i = 0; i <= BulkModulusTable::kIntervals; ++i) {  // the nodes themselves
         const double w = m.bulk.w0 + i / m.bulk.inv_dw;
         const double pr = std::clamp(w * w - p.atmospheric_pressure_pa, 0.0, p.relief_pressure_pa);
-        worst = std::max(worst, std::abs(bulk_modulus_tabulated_pa(m, pr) /
-                                             effective_bulk_modulus_pa(p, pr) - 1.0));
+        worst = std::max(
+            worst,
+            std::abs(bulk_modulus_tabulated_pa(m, pr) / effective_bulk_modulus_pa(p, pr) - 1.0));
       }
       EXPECT_LT(worst, 1e-8) << "air " << a0 << ", n " << n << ", worst at " << at << " Pa";
       if (a0 == 0.005 && n == 1.4) {
@@ -315,8 +317,7 @@ TEST(DerivedModel, StepFollowsTheExactStep) {
                           std::abs(a.pressure_b_pa - b.pressure_b_pa)});
     }
   }
-  std::printf("derived-model step vs exact: length %.2g m, pressure %.2g Pa\n", worst_len,
-              worst_p);
+  std::printf("derived-model step vs exact: length %.2g m, pressure %.2g Pa\n", worst_len, worst_p);
   EXPECT_LT(worst_len, 1e-9);
   EXPECT_LT(worst_p, 1.0);
 }
@@ -362,7 +363,8 @@ TEST(DerivedModel, PackedTanhAndExpWithinFourUlpOfLibm) {
 
 // The six-strut step (structure of arrays, vectorised) gives every strut exactly the bits of the
 // one-strut step over the same model: random commands (saturated, small, exactly null), loads,
-// both end stops and beyond, tick and non-tick steps, a non-finite command and load in one lane.
+// both end stops and beyond, tick and non-tick steps, a non-finite command and load in one lane,
+// chamber pressures set outside the β table's range.
 TEST(DerivedModel, SixStrutStepIsBitIdenticalToOneByOne) {
   const HydraulicActuatorParams& p = params();
   const ActuatorModel m = make_actuator_model(p);
@@ -388,6 +390,11 @@ TEST(DerivedModel, SixStrutStepIsBitIdenticalToOneByOne) {
     }
     if (k % 997 == 5) u[2] = std::nan("");
     if (k % 991 == 7) load[4].force_n = INFINITY;
+    // Pressures set from outside the β table's range [0, relief] (the exact formula's path).
+    if (k % 1009 == 13) {
+      six[1].pressure_a_pa = one[1].pressure_a_pa = 1.1 * p.relief_pressure_pa;
+      six[3].pressure_b_pa = one[3].pressure_b_pa = -2e5;
+    }
     const double dt = k % 7 == 3 ? 2.5e-3 : (k % 1000 == 11 ? 0.0 : kDt);
     std::array<ActuatorOutput, kActuatorCount> out6;
     actuator_step(m, six, u, load, dt, out6);
@@ -395,15 +402,16 @@ TEST(DerivedModel, SixStrutStepIsBitIdenticalToOneByOne) {
       const ActuatorOutput o = actuator_step(m, one[i], u[i], load[i], dt);
       if (o.status != ActuatorStatus::kOk) ++nonfinite_seen;
       ASSERT_EQ(out6[i].status, o.status) << "tick " << k << " strut " << i;
-      const double a[] = {out6[i].length_m, out6[i].velocity_mps, out6[i].pressure_a_pa,
-                          out6[i].pressure_b_pa, out6[i].force_n, out6[i].friction_force_n,
-                          out6[i].end_stop_force_n, out6[i].spool, six[i].spool,
-                          six[i].pressure_a_pa, six[i].pressure_b_pa, six[i].length_m,
+      const double a[] = {out6[i].length_m,         out6[i].velocity_mps, out6[i].pressure_a_pa,
+                          out6[i].pressure_b_pa,    out6[i].force_n,      out6[i].friction_force_n,
+                          out6[i].end_stop_force_n, out6[i].spool,        six[i].spool,
+                          six[i].pressure_a_pa,     six[i].pressure_b_pa, six[i].length_m,
                           six[i].velocity_mps};
-      const double b[] = {o.length_m, o.velocity_mps, o.pressure_a_pa, o.pressure_b_pa,
-                          o.force_n, o.friction_force_n, o.end_stop_force_n, o.spool,
-                          one[i].spool, one[i].pressure_a_pa, one[i].pressure_b_pa,
-                          one[i].length_m, one[i].velocity_mps};
+      const double b[] = {
+          o.length_m,         o.velocity_mps,       o.pressure_a_pa,      o.pressure_b_pa,
+          o.force_n,          o.friction_force_n,   o.end_stop_force_n,   o.spool,
+          one[i].spool,       one[i].pressure_a_pa, one[i].pressure_b_pa, one[i].length_m,
+          one[i].velocity_mps};
       for (std::size_t f = 0; f < std::size(a); ++f)
         ASSERT_EQ(bits(a[f]), bits(b[f])) << "tick " << k << " strut " << i << " field " << f;
       ++compared;
