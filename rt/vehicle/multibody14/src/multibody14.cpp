@@ -178,8 +178,10 @@ void corners(const Multibody14Model& m, const Multibody14Vector& x, const Eigen:
   }
 }
 
-// Only the travels and normal loads at a state point (the step's outputs): two table fields
-// instead of a whole row, the same arithmetic as corner().
+static_assert(kKinCDx <= kKinCDy, "row_at<kKinCDy + 1> covers both contact-point shifts");
+
+// Only the travels and normal loads at a state point (the step's outputs): the contact point's
+// table fields instead of a whole row, the same arithmetic as corner().
 void loads_and_travels(const Multibody14Model& m, const Multibody14Vector& x, const Held& h,
                        const Attitude& at, std::array<double, kCorners>& fz,
                        std::array<double, kCorners>& travel) noexcept {
@@ -189,9 +191,10 @@ void loads_and_travels(const Multibody14Model& m, const Multibody14Vector& x, co
   for (int i = 0; i < kCorners; ++i) {
     const Eigen::Vector3d r = R * m.d.attach_body[i];
     const double s = x(kMWheelZ + i) - (x(kMZ) + r.z());
-    const KinematicTable& t = table(m, i);
+    KinematicTable::Row t;  // fields 0…2 (kKinCDx, kKinCDy among them): one interval look-up
+    table(m, i).row_at<kKinCDy + 1>(s, t);
     const Eigen::Vector3d cb =
-        m.d.contact_body[i] + Eigen::Vector3d(t.at(kKinCDx, s), side(i) * t.at(kKinCDy, s), s);
+        m.d.contact_body[i] + Eigen::Vector3d(t[kKinCDx], side(i) * t[kKinCDy], s);
     travel[i] = s;
     fz[i] = normal_load(m, x, v_e, w_e, h.road[i], R * cb, i);
   }
@@ -616,10 +619,10 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
   for (int i = 0; i < kCorners; ++i) {
     // The road under the contact point at the current travel.
     const double s_guess = n.x(kMWheelZ + i) - (n.x(kMZ) + R.row(2).dot(m.d.attach_body[i]));
-    const KinematicTable& t = table(m, i);
+    KinematicTable::Row t;  // fields 0…2 (kKinCDx, kKinCDy among them): one interval look-up
+    table(m, i).row_at<kKinCDy + 1>(s_guess, t);
     const Eigen::Vector3d cb =
-        m.d.contact_body[i] +
-        Eigen::Vector3d(t.at(kKinCDx, s_guess), side(i) * t.at(kKinCDy, s_guess), s_guess);
+        m.d.contact_body[i] + Eigen::Vector3d(t[kKinCDx], side(i) * t[kKinCDy], s_guess);
     const Eigen::Vector3d ce = n.x.segment<3>(kMX) + R * cb;
     h.road[i] = plane_at(road, ce.x(), ce.y(), n.hint[i]);
     corner<kKinFields>(m, n.x, R, v_e, w_e, h.road[i], i, ck[i]);
