@@ -420,6 +420,7 @@ void actuator_step(const ActuatorModel& m, std::array<HydraulicActuatorState, kA
   const double aa = d.area_a_m2, ab = d.area_b_m2, gain = d.valve_gain, ptr2 = d.transition2_pa2;
   const double kstop = p.end_stop_stiffness_n_per_m, cstop = p.end_stop_damping_n_s_per_m;
   const BulkModulusTable& tab = m.bulk;
+  const double vs = p.friction_smoothing_m_per_s, vst = p.stribeck_velocity_m_per_s;
 
   for (int k = 0; k < n; ++k) {
     alignas(16) double x[kN], va[kN], vb[kN], open_pos[kN], open_neg[kN];
@@ -468,13 +469,37 @@ void actuator_step(const ActuatorModel& m, std::array<HydraulicActuatorState, kA
         beta_b[i] = bulk_modulus_tabulated_pa(m, pb[i]);
       }
     }
+    // Friction (the old velocity): friction_pair()'s expressions in lane loops around its pair
+    // calls, each call skipped when both of its struts are past the speed it matters at.
+    alignas(16) double targ[kN], earg[kN], th[kN], ex[kN];
+    for (int i = 0; i < kN; ++i) {
+      targ[i] = v[i] / vs;
+      earg[i] = -(v[i] * v[i]) / (vst * vst);
+    }
     for (int i = 0; i < kN; i += 2) {
-      Friction f0, f1;
-      friction_pair(p, d, v[i], v[i + 1], f0, f1);
-      fr_force[i] = f0.force;
-      fr_slope[i] = f0.slope;
-      fr_force[i + 1] = f1.force;
-      fr_slope[i + 1] = f1.slope;
+      detail::Double2 t2{0.0, 0.0}, e2{0.0, 0.0};
+      if (!((std::abs(v[i]) >= d.tanh_saturated_mps) &
+            (std::abs(v[i + 1]) >= d.tanh_saturated_mps)))
+        t2 = detail::tanh_pair(detail::Double2{targ[i], targ[i + 1]});
+      if (!((v[i] * v[i] >= d.stribeck_negligible_m2ps2) &
+            (v[i + 1] * v[i + 1] >= d.stribeck_negligible_m2ps2)))
+        e2 = detail::exp_pair(detail::Double2{earg[i], earg[i + 1]});
+      th[i] = t2[0];
+      th[i + 1] = t2[1];
+      ex[i] = e2[0];
+      ex[i + 1] = e2[1];
+    }
+    for (int i = 0; i < kN; ++i) {
+      const bool saturated = std::abs(v[i]) >= d.tanh_saturated_mps;
+      const bool negligible = v[i] * v[i] >= d.stribeck_negligible_m2ps2;
+      const double sign = std::copysign(1.0, v[i]);
+      const double t = saturated ? sign : th[i];
+      const double peak_full = (p.static_friction_n - p.coulomb_friction_n) * ex[i];
+      const double peak = negligible ? 0.0 : peak_full;
+      const double level = p.coulomb_friction_n + peak;
+      fr_force[i] = p.viscous_friction_n_s_per_m * v[i] + level * t;
+      const double smooth = level * (1.0 - t * t) / vs;
+      fr_slope[i] = p.viscous_friction_n_s_per_m + (saturated ? 0.0 : smooth);
     }
     // Chambers (b sees a's new pressure across the piston, as in step_impl), then the rod.
     for (int i = 0; i < kN; ++i) {
