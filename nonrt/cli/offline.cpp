@@ -9,7 +9,6 @@
 #include <atomic>
 #include <cerrno>
 #include <chrono>
-#include <condition_variable>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -18,7 +17,6 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 #include <thread>
@@ -29,6 +27,7 @@
 #include "drivesim/config/reader.hpp"
 #include "drivesim/config/rig.hpp"
 #include "drivesim/core/batch.hpp"
+#include "drivesim/core/block_worker.hpp"
 #include "drivesim/nonrt/core_attach.hpp"
 #include "drivesim/recorder/offline_recording.hpp"
 #include "drivesim/version.hpp"
@@ -47,91 +46,22 @@ class AsyncSampleWriter {
  public:
   AsyncSampleWriter(nonrt::TelemetryCsv& csv, std::uint64_t decimate,
                     recorder::TelemetryWriter* mcap)
-      : csv_(csv), decimate_(decimate), mcap_(mcap) {
-    for (auto& b : pool_) b.reserve(kBlock);
-    for (std::size_t i = 0; i < kBlocks; ++i) free_.push_back(&pool_[i]);
-    fill_ = take_free();
-    thread_ = std::thread([this] { run(); });
-  }
-  ~AsyncSampleWriter() {
-    try {
-      finish();
-    } catch (...) {  // an error already reported by finish() on the normal path
-    }
-  }
-  AsyncSampleWriter(const AsyncSampleWriter&) = delete;
-  AsyncSampleWriter& operator=(const AsyncSampleWriter&) = delete;
+      : csv_(csv), decimate_(decimate), mcap_(mcap),
+        worker_(2048, 8, [this](const Item& i) { consume(i.first, i.second); }) {}
 
-  void write(const shm::TelemetrySample& s, std::uint64_t gap) {
-    fill_->emplace_back(s, gap);
-    if (fill_->size() == kBlock) {
-      hand_over(fill_);
-      fill_ = take_free();
-    }
-  }
+  void write(const shm::TelemetrySample& s, std::uint64_t gap) { worker_.submit({s, gap}); }
   // Writes what is left and joins the thread; rethrows the writer's error, if any.
-  void finish() {
-    if (!thread_.joinable()) return;
-    if (fill_ && !fill_->empty()) hand_over(fill_);
-    fill_ = nullptr;
-    {
-      std::lock_guard lk(mu_);
-      done_ = true;
-    }
-    cv_.notify_all();
-    thread_.join();
-    if (error_) std::rethrow_exception(error_);
-  }
+  void finish() { worker_.finish(); }
 
  private:
-  static constexpr std::size_t kBlock = 2048, kBlocks = 8;
-  using Block = std::vector<std::pair<shm::TelemetrySample, std::uint64_t>>;
+  using Item = std::pair<shm::TelemetrySample, std::uint64_t>;
 
-  Block* take_free() {
-    std::unique_lock lk(mu_);
-    cv_.wait(lk, [&] { return !free_.empty() || error_; });
-    if (error_) std::rethrow_exception(error_);
-    Block* b = free_.back();
-    free_.pop_back();
-    return b;
-  }
-  void hand_over(Block* b) {
-    {
-      std::lock_guard lk(mu_);
-      full_.push_back(b);
-    }
-    cv_.notify_all();
-  }
-  void run() {
-    for (;;) {
-      Block* b = nullptr;
-      {
-        std::unique_lock lk(mu_);
-        cv_.wait(lk, [&] { return !full_.empty() || done_; });
-        if (full_.empty()) return;  // done and drained
-        b = full_.front();
-        full_.erase(full_.begin());
-      }
-      try {
-        if (!error_)
-          for (const auto& [sample, gap] : *b) {
-            if (mcap_) mcap_->write(sample, gap);
-            pending_gap_ += gap;
-            if (n_++ % decimate_ == 0) {
-              csv_.write(sample, pending_gap_);
-              pending_gap_ = 0;
-            }
-          }
-      } catch (...) {
-        std::lock_guard lk(mu_);
-        error_ = std::current_exception();
-      }
-      b->clear();
-      {
-        std::lock_guard lk(mu_);
-        free_.push_back(b);
-      }
-      cv_.notify_all();
+  void consume(const shm::TelemetrySample& sample, std::uint64_t gap) {  // writer thread
+    if (mcap_) mcap_->write(sample, gap);
+    pending_gap_ += gap;
+    if (n_++ % decimate_ == 0) {
+      csv_.write(sample, pending_gap_);
+      pending_gap_ = 0;
     }
   }
 
@@ -139,14 +69,7 @@ class AsyncSampleWriter {
   const std::uint64_t decimate_;
   recorder::TelemetryWriter* const mcap_;
   std::uint64_t n_ = 0, pending_gap_ = 0;  // writer thread only
-  Block pool_[kBlocks];
-  std::vector<Block*> free_, full_;
-  Block* fill_ = nullptr;
-  std::mutex mu_;
-  std::condition_variable cv_;
-  bool done_ = false;
-  std::exception_ptr error_;
-  std::thread thread_;
+  core::BlockWorker<Item> worker_;          // last: its thread starts after the members above
 };
 
 constexpr const char* kUsage = R"(usage: drivesim offline [options] --out DIR

@@ -202,7 +202,7 @@ struct Column {
   bool integer;
 };
 
-#define COL(name, expr)                                                \
+#define COLUMN(name, expr, integer)                                   \
   {                                                                    \
     name,                                                              \
         [](const shm::TelemetrySample& s, std::uint64_t g) -> double { \
@@ -210,18 +210,10 @@ struct Column {
           (void)g;                                                     \
           return static_cast<double>(expr);                            \
         },                                                             \
-        false                                                          \
+        integer                                                        \
   }
-#define ICOL(name, expr)                                               \
-  {                                                                    \
-    name,                                                              \
-        [](const shm::TelemetrySample& s, std::uint64_t g) -> double { \
-          (void)s;                                                     \
-          (void)g;                                                     \
-          return static_cast<double>(expr);                            \
-        },                                                             \
-        true                                                           \
-  }
+#define COL(name, expr) COLUMN(name, expr, false)
+#define ICOL(name, expr) COLUMN(name, expr, true)
 
 constexpr double kRadpsToRpm = 60.0 / (2.0 * 3.14159265358979323846);
 
@@ -299,6 +291,7 @@ const Column kColumns[] = {
 };
 #undef COL
 #undef ICOL
+#undef COLUMN
 
 }  // namespace
 

@@ -2,13 +2,9 @@
 
 #include <chrono>
 #include <cmath>
-#include <condition_variable>
-#include <deque>
 #include <memory>
-#include <mutex>
-#include <thread>
-#include <vector>
 
+#include "drivesim/core/block_worker.hpp"
 #include "drivesim/driver/virtual_driver.hpp"
 #include "drivesim/rt/clock.hpp"
 #include "drivesim/rt/loop.hpp"
@@ -36,96 +32,6 @@ CoreModel build_core_model(const config::RigConfig& rig, const driver::Scenario*
   return m;
 }
 
-namespace {
-
-// Runs motion halves on its own thread, in submission order. Handoffs travel in blocks so the
-// lock is taken once per block, not per tick; a bounded pool of blocks keeps the motion thread
-// at most kBlocks·kBlock ticks behind (fewer than the telemetry ring holds, so the calling
-// thread's draining never loses a sample).
-class MotionWorker {
- public:
-  explicit MotionWorker(CorePipeline& pipe) : pipe_(pipe) {
-    for (auto& b : pool_) {
-      b.reserve(kBlock);
-      free_.push_back(&b);
-    }
-    fill_ = take_free();
-    thread_ = std::thread([this] { run(); });
-  }
-  ~MotionWorker() { finish(); }
-  MotionWorker(const MotionWorker&) = delete;
-  MotionWorker& operator=(const MotionWorker&) = delete;
-
-  void submit(const TickHandoff& h) {
-    fill_->push_back(h);
-    if (fill_->size() == kBlock) {
-      hand_over(fill_);
-      fill_ = take_free();
-    }
-  }
-  // Runs what is left and joins the thread.
-  void finish() {
-    if (!thread_.joinable()) return;
-    if (!fill_->empty()) hand_over(fill_);
-    {
-      std::lock_guard lk(mu_);
-      done_ = true;
-    }
-    cv_.notify_all();
-    thread_.join();
-  }
-
- private:
-  static constexpr std::size_t kBlock = 256, kBlocks = 4;
-  using Block = std::vector<TickHandoff>;
-
-  Block* take_free() {
-    std::unique_lock lk(mu_);
-    cv_.wait(lk, [&] { return !free_.empty(); });
-    Block* b = free_.back();
-    free_.pop_back();
-    return b;
-  }
-  void hand_over(Block* b) {
-    {
-      std::lock_guard lk(mu_);
-      full_.push_back(b);
-    }
-    cv_.notify_all();
-  }
-  void run() {
-    for (;;) {
-      Block* b = nullptr;
-      {
-        std::unique_lock lk(mu_);
-        cv_.wait(lk, [&] { return !full_.empty() || done_; });
-        if (full_.empty()) return;  // done and drained
-        b = full_.front();
-        full_.pop_front();
-      }
-      for (const TickHandoff& h : *b) pipe_.motion_half(h);
-      b->clear();
-      {
-        std::lock_guard lk(mu_);
-        free_.push_back(b);
-      }
-      cv_.notify_all();
-    }
-  }
-
-  CorePipeline& pipe_;
-  Block pool_[kBlocks];
-  Block* fill_ = nullptr;
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::vector<Block*> free_;
-  std::deque<Block*> full_;
-  bool done_ = false;
-  std::thread thread_;
-};
-
-}  // namespace
-
 BatchResult run_batch(CorePipeline& pipe, shm::CoreSegment& seg, const driver::Scenario& sc,
                       double duration_s, const std::atomic<bool>& stop,
                       const std::function<void(const shm::TelemetrySample&, std::uint64_t)>& sink,
@@ -145,8 +51,13 @@ BatchResult run_batch(CorePipeline& pipe, shm::CoreSegment& seg, const driver::S
   std::uint64_t seq = 0, last_lost = 0;
   rt::SteppedClock clock(0);
   rt::LoopSinks sinks{&seg.wake_latency, &seg.compute_time, &seg.status.ticks, &seg.status.overruns};
-  std::unique_ptr<MotionWorker> worker;
-  if (overlap_motion) worker = std::make_unique<MotionWorker>(pipe);
+  // The motion halves on a second thread, in order, in blocks of 256 at most 1024 ticks behind
+  // (fewer than the telemetry ring holds, so draining it below never loses a sample).
+  std::unique_ptr<BlockWorker<TickHandoff>> worker;
+  if (overlap_motion) {
+    worker = std::make_unique<BlockWorker<TickHandoff>>(
+        256, 4, [&pipe](const TickHandoff& h) { pipe.motion_half(h); });
+  }
   const auto drain = [&] {
     shm::TelemetrySample s;
     while (tel_ring.pop(s)) {

@@ -8,6 +8,7 @@
 #include <cmath>
 
 #include "drivesim/vehicle/brakes.hpp"
+#include "drivesim/vehicle/body_attitude.hpp"
 #include "drivesim/vehicle/sincos_step.hpp"
 #include "drivesim/vehicle/steering.hpp"
 
@@ -114,46 +115,13 @@ std::array<double, kCorners> suspension_forces(const Lumped16Model& m, const Cor
   return f;
 }
 
-// The attitude's rotation R = Rz(yaw)·Ry(pitch)·Rx(roll) and the roll and pitch sines and
-// cosines the Euler rates need: one sincos per angle.
-struct Attitude {
-  Eigen::Matrix3d R;                    // body to earth
-  double sp = 0, cp = 1;                // roll
-  double st = 0, ct = 1;                // pitch
-  double roll = 0, pitch = 0, yaw = 0;  // the angles these are of [rad]
-  SinCos yaw_sc;                        // yaw
-};
-
-// R = Rz(yaw)·Ry(pitch)·Rx(roll) from the angles' sines and cosines.
-Attitude attitude_from(const Lumped16Vector& x, const SinCos& roll, const SinCos& pitch,
-                       const SinCos& yaw) noexcept {
-  Attitude a;
-  a.roll = x(kLRoll);
-  a.pitch = x(kLPitch);
-  a.yaw = x(kLYaw);
-  a.sp = roll.s;
-  a.cp = roll.c;
-  a.st = pitch.s;
-  a.ct = pitch.c;
-  a.yaw_sc = yaw;
-  const double sf = roll.s, cf = roll.c, st = pitch.s, ct = pitch.c, sy = yaw.s, cy = yaw.c;
-  a.R << cy * ct, cy * st * sf - sy * cf, cy * st * cf + sy * sf,  //
-      sy * ct, sy * st * sf + cy * cf, sy * st * cf - cy * sf,     //
-      -st, ct * sf, ct * cf;
-  return a;
-}
-
-// The attitude of x: one sincos per angle, shared by the rotation and the Euler rates.
+// The body attitude (body_attitude.hpp) of a state vector.
+using Attitude = BodyAttitude;
 Attitude attitude(const Lumped16Vector& x) noexcept {
-  return attitude_from(x, sincos_of(x(kLRoll)), sincos_of(x(kLPitch)), sincos_of(x(kLYaw)));
+  return body_attitude(x(kLRoll), x(kLPitch), x(kLYaw));
 }
-
-// The attitude of x near a known one (an integrator stage or the step's end against the tick
-// start): sincos_step instead of three libm calls (within 4.5e-16 of them, sincos_step.hpp).
 Attitude attitude_near(const Attitude& ref, const Lumped16Vector& x) noexcept {
-  return attitude_from(x, sincos_step(ref.roll, {ref.sp, ref.cp}, x(kLRoll)),
-                       sincos_step(ref.pitch, {ref.st, ref.ct}, x(kLPitch)),
-                       sincos_step(ref.yaw, ref.yaw_sc, x(kLYaw)));
+  return body_attitude_near(ref, x(kLRoll), x(kLPitch), x(kLYaw));
 }
 
 // Unit wheel heading in the road plane and the in-plane lateral direction (earth).
@@ -232,7 +200,7 @@ void derivative(const Lumped16Model& m, const Lumped16Vector& x, const Held& h, 
   dx.segment<3>(kLP) = (mb - w_b.cross(Iw)).cwiseQuotient(I);
 
   // Euler-angle rates (Z-Y-X).
-  const double sp = at.sp, cp = at.cp, ct = at.ct, tt = at.st / at.ct;
+  const double sp = at.sf, cp = at.cf, ct = at.ct, tt = at.st / at.ct;
   const double p = w_b.x(), q = w_b.y(), r = w_b.z();
   dx(kLRoll) = p + (q * sp + r * cp) * tt;
   dx(kLPitch) = q * cp - r * sp;

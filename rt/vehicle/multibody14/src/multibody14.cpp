@@ -8,6 +8,7 @@
 #include <cmath>
 
 #include "drivesim/vehicle/brakes.hpp"
+#include "drivesim/vehicle/body_attitude.hpp"
 #include "drivesim/vehicle/sincos_step.hpp"
 #include "drivesim/vehicle/steering.hpp"
 
@@ -57,45 +58,13 @@ struct Held {
   double compliance_rate_1ps = 0;                         // 1/tau [1/s]
 };
 
-// The attitude's rotation and the sines/cosines the Euler rates need: one sincos per angle.
-struct Attitude {
-  Eigen::Matrix3d R;                    // body to earth
-  double sf = 0, cf = 1;                // roll
-  double st = 0, ct = 1;                // pitch
-  double roll = 0, pitch = 0, yaw = 0;  // the angles these are of [rad]
-  SinCos yaw_sc;                        // yaw
-};
-
-// R = Rz(yaw)·Ry(pitch)·Rx(roll) from the angles' sines and cosines.
-Attitude attitude_from(const Multibody14Vector& x, const SinCos& roll, const SinCos& pitch,
-                       const SinCos& yaw) noexcept {
-  Attitude a;
-  a.roll = x(kMRoll);
-  a.pitch = x(kMPitch);
-  a.yaw = x(kMYaw);
-  a.sf = roll.s;
-  a.cf = roll.c;
-  a.st = pitch.s;
-  a.ct = pitch.c;
-  a.yaw_sc = yaw;
-  const double sf = roll.s, cf = roll.c, st = pitch.s, ct = pitch.c, sy = yaw.s, cy = yaw.c;
-  a.R << cy * ct, cy * st * sf - sy * cf, cy * st * cf + sy * sf,  //
-      sy * ct, sy * st * sf + cy * cf, sy * st * cf - cy * sf,     //
-      -st, ct * sf, ct * cf;
-  return a;
-}
-
-// The attitude of x: one sincos per angle, shared by the rotation and the Euler rates.
+// The body attitude (body_attitude.hpp) of a state vector.
+using Attitude = BodyAttitude;
 Attitude attitude(const Multibody14Vector& x) noexcept {
-  return attitude_from(x, sincos_of(x(kMRoll)), sincos_of(x(kMPitch)), sincos_of(x(kMYaw)));
+  return body_attitude(x(kMRoll), x(kMPitch), x(kMYaw));
 }
-
-// The attitude of x near a known one (an integrator stage or the step's end against the tick
-// start): sincos_step instead of three libm calls (within 4.5e-16 of them, sincos_step.hpp).
 Attitude attitude_near(const Attitude& ref, const Multibody14Vector& x) noexcept {
-  return attitude_from(x, sincos_step(ref.roll, {ref.sf, ref.cf}, x(kMRoll)),
-                       sincos_step(ref.pitch, {ref.st, ref.ct}, x(kMPitch)),
-                       sincos_step(ref.yaw, ref.yaw_sc, x(kMYaw)));
+  return body_attitude_near(ref, x(kMRoll), x(kMPitch), x(kMYaw));
 }
 
 // The step-start attitude: the last step's end values while x holds their angles and the chain
@@ -105,9 +74,9 @@ Attitude start_attitude(const Multibody14State& s, std::uint32_t& carried) noexc
   if (s.attitude_carried < kMultibody14SincosCarryMax && a[0] == s.x(kMRoll) &&
       a[1] == s.x(kMPitch) && a[2] == s.x(kMYaw)) {
     carried = s.attitude_carried;
-    return attitude_from(s.x, {s.attitude_sin[0], s.attitude_cos[0]},
-                         {s.attitude_sin[1], s.attitude_cos[1]},
-                         {s.attitude_sin[2], s.attitude_cos[2]});
+    return body_attitude_from(a[0], a[1], a[2], {s.attitude_sin[0], s.attitude_cos[0]},
+                              {s.attitude_sin[1], s.attitude_cos[1]},
+                              {s.attitude_sin[2], s.attitude_cos[2]});
   }
   carried = 0;
   return attitude(s.x);

@@ -122,6 +122,15 @@ TEST(MagicFormula, CorneringStiffnessEqualsTheSinAtanFormOverTheLoadRange) {
   }
 }
 
+// Distance in units in the last place between two doubles of the same sign (their bit patterns'
+// distance).
+std::int64_t ulps(double a, double b) {
+  std::int64_t x = 0, y = 0;
+  std::memcpy(&x, &a, sizeof x);
+  std::memcpy(&y, &b, sizeof y);
+  return x > y ? x - y : y - x;
+}
+
 // The kernel's packed arctangent (atan_pair.hpp: glibc's libmvec) replaces std::atan: within
 // libmvec's documented 4 ulp of it over the whole double range (log sweep 1e-300..1e300 plus
 // dense random values where range reductions switch; 2 ulp measured), exactly odd, and right at
@@ -129,12 +138,6 @@ TEST(MagicFormula, CorneringStiffnessEqualsTheSinAtanFormOverTheLoadRange) {
 TEST(MagicFormula, PackedArctangentIsWithinFourUlpEverywhere) {
   using drivesim::vehicle::detail::atan_pair;
   using drivesim::vehicle::detail::Double2;
-  auto ulps = [](double a, double b) {
-    std::int64_t x = 0, y = 0;
-    std::memcpy(&x, &a, sizeof x);
-    std::memcpy(&y, &b, sizeof y);
-    return x > y ? x - y : y - x;
-  };
   std::int64_t worst = 0;
   auto check = [&](double x) {
     const Double2 r = atan_pair(Double2{x, -x});
@@ -170,12 +173,6 @@ TEST(MagicFormula, PackedSineAndCosineAreWithinFourUlpOnTheirDomains) {
   using drivesim::vehicle::detail::cos_pair_first_quadrant;
   using drivesim::vehicle::detail::Double2;
   using drivesim::vehicle::detail::sin_pair;
-  auto ulps = [](double a, double b) {
-    std::int64_t x = 0, y = 0;
-    std::memcpy(&x, &a, sizeof x);
-    std::memcpy(&y, &b, sizeof y);
-    return x > y ? x - y : y - x;
-  };
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> us(-1.5 * M_PI, 1.5 * M_PI), uc(0.0, 0.5 * M_PI);
   std::int64_t worst_sin = 0, worst_cos = 0;
