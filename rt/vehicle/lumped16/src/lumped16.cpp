@@ -532,8 +532,9 @@ Eigen::Vector3d specific_force_at(const Lumped16State& s,
   const Eigen::Vector3d w = s.x.segment<3>(kLP);
   const Eigen::Vector3d a = s.accel_body_mps2 + s.angular_accel_body_radps2.cross(point_body) +
                             w.cross(w.cross(point_body));
-  const Eigen::Matrix3d R = body_to_earth(s.x);
-  return a + R.transpose() * Eigen::Vector3d(0.0, 0.0, kG);
+  // Gravity in body axes, Rᵀ·(0, 0, g) = g·(third row of R): roll and pitch only.
+  const SinCos r = sincos_of(s.x(kLRoll)), p = sincos_of(s.x(kLPitch));
+  return a + kG * Eigen::Vector3d(-p.s, p.c * r.s, p.c * r.c);
 }
 
 }  // namespace drivesim::vehicle

@@ -200,77 +200,99 @@ std::array<double, kCorners> suspension_forces(const Multibody14Model& m,
   return f;
 }
 
-// R·(bx, by, 0): a body vector in the x-y plane to earth (two columns, not the whole product).
-inline Eigen::Vector3d rotate_xy(const Eigen::Matrix3d& R, double bx, double by) noexcept {
-  return R.col(0) * bx + R.col(1) * by;
-}
-// Its earth-horizontal part only, (x, y) [same units].
-inline void rotate_xy_horizontal(const Eigen::Matrix3d& R, double bx, double by, double& ex,
-                                 double& ey) noexcept {
-  ex = R(0, 0) * bx + R(0, 1) * by;
-  ey = R(1, 0) * bx + R(1, 1) * by;
-}
-
-// Unit wheel heading in the road plane and the in-plane lateral direction (earth).
-void tyre_axes(const Eigen::Matrix3d& R, double steer_cos, double steer_sin,
-               const Eigen::Vector3d& n, Eigen::Vector3d& tx, Eigen::Vector3d& ty) noexcept {
-  const Eigen::Vector3d hd = rotate_xy(R, steer_cos, steer_sin);
-  const Eigen::Vector3d t = hd - hd.dot(n) * n;
-  const double len = t.norm();
-  tx = len > 1e-9 ? Eigen::Vector3d(t / len) : Eigen::Vector3d(1, 0, 0);
-  ty = n.cross(tx);
-}
-
 // The ODE's derivative at x, whose attitude `at` and corners `k` the caller has evaluated (the
-// first stage reuses the step's own corner evaluation at x_n).
+// first stage reuses the step's own corner evaluation at x_n). The per-corner work runs over
+// arrays indexed by corner (the corners side by side), so GCC steps two corners per SSE2
+// instruction; each corner's arithmetic is the same expression in the same order as the vector
+// form it replaces (tyre_axes, rotate_xy_horizontal, Eigen's products and crosses), and the sums
+// over the corners still run corner 0 to 3, so the result is the same to the bit.
 void derivative(const Multibody14Model& m, const Multibody14Vector& x, const Held& h,
                 const Attitude& at, const Corners& k, Multibody14Vector& dx) noexcept {
+  using C4 = std::array<double, kCorners>;
   const Eigen::Matrix3d& R = at.R;
   const Eigen::Vector3d v_b = x.segment<3>(kMVx);
   const Eigen::Vector3d w_b = x.segment<3>(kMP);
-  const std::array<double, kCorners> fs = suspension_forces(m, k);
+  const C4 fs = suspension_forces(m, k);
+  const double r00 = R(0, 0), r01 = R(0, 1), r02 = R(0, 2);
+  const double r10 = R(1, 0), r11 = R(1, 1), r12 = R(1, 2);
+  const double r20 = R(2, 0), r21 = R(2, 1), r22 = R(2, 2);
 
-  const double ms = m.d.sprung_mass_kg;
-  double f_hx = 0.0, f_hy = 0.0;                  // horizontal forces on the car, earth [N]
-  double f_z_body = -ms * kG;                     // vertical force on the sprung mass [N]
-  Eigen::Vector3d mom = Eigen::Vector3d::Zero();  // moment about the sprung CG, earth [N·m]
-  std::array<Eigen::Vector3d, kCorners> fh;       // horizontal tyre forces, earth [N]
-  std::array<double, kCorners> q_tyre{};          // the tyre force's work on the travel [N]
+  // The corners' inputs, side by side.
+  C4 nx, ny, nz, fz, dcx, dcy, dwx, dwy, wcx, wcy, travel, mu, arx, ary, arz;
   for (int i = 0; i < kCorners; ++i) {
-    const KinematicTable::Row& t = k[i].kin;
-    const double sg = side(i);
-    const Eigen::Vector3d& n = h.road[i].n;
-    Eigen::Vector3d tx, ty;
-    tyre_axes(R, h.steer_cos[i], h.steer_sin[i], n, tx, ty);
-    const double fz = k[i].normal_load_n;
-    const double scale = fz > 0.0 ? 1.0 : 0.0;  // only a loaded tyre transmits horizontal force
-    const Eigen::Vector3d ft = fz * n + scale * (h.fx_n[i] * tx + h.fy_n[i] * ty);
+    const auto j = static_cast<std::size_t>(i);
+    const KinematicTable::Row& t = k[j].kin;
+    const Eigen::Vector3d& n = h.road[j].n;
+    nx[j] = n.x();
+    ny[j] = n.y();
+    nz[j] = n.z();
+    fz[j] = k[j].normal_load_n;
+    dcx[j] = t[kKinDCxDs];
+    dcy[j] = kSide[j] * t[kKinDCyDs];
+    dwx[j] = t[kKinDWxDs];
+    dwy[j] = kSide[j] * t[kKinDWyDs];
+    wcx[j] = t[kKinWcDx];
+    wcy[j] = kSide[j] * t[kKinWcDy];
+    travel[j] = k[j].travel_m;
+    mu[j] = axle(m, i).unsprung_mass_kg;
+    arx[j] = k[j].attach_r.x();
+    ary[j] = k[j].attach_r.y();
+    arz[j] = k[j].attach_r.z();
+  }
+
+  // Tyre forces in earth axes and their work on the travel, per corner.
+  C4 ftx, fty, ftz, jack, smz;
+  for (std::size_t j = 0; j < kCorners; ++j) {
+    // Unit wheel heading in the road plane (tx) and the in-plane lateral direction (ty).
+    const double c = h.steer_cos[j], sn = h.steer_sin[j];
+    const double hx = r00 * c + r01 * sn, hy = r10 * c + r11 * sn, hz = r20 * c + r21 * sn;
+    const double hn = hx * nx[j] + hy * ny[j] + hz * nz[j];
+    const double px = hx - hn * nx[j], py = hy - hn * ny[j], pz = hz - hn * nz[j];
+    const double len = std::sqrt(px * px + py * py + pz * pz);
+    const bool ok = len > 1e-9;
+    const double tx = ok ? px / len : 1.0, ty = ok ? py / len : 0.0, tz = ok ? pz / len : 0.0;
+    const double lx = ny[j] * tz - nz[j] * ty, ly = nz[j] * tx - nx[j] * tz,
+                 lz = nx[j] * ty - ny[j] * tx;
+    const double scale = fz[j] > 0.0 ? 1.0 : 0.0;  // only a loaded tyre transmits horizontal force
+    const double fx = h.fx_n[j], fy = h.fy_n[j];
+    ftx[j] = fz[j] * nx[j] + scale * (fx * tx + fy * lx);
+    fty[j] = fz[j] * ny[j] + scale * (fx * ty + fy * ly);
+    ftz[j] = fz[j] * nz[j] + scale * (fx * tz + fy * lz);
     // Virtual work of the tyre force on the travel: its vertical part plus the horizontal part
-    // along the contact point's path (the jacking force of the linkage).
-    double path_ex, path_ey;  // only the horizontal part of the path meets the horizontal force
-    rotate_xy_horizontal(R, t[kKinDCxDs], sg * t[kKinDCyDs], path_ex, path_ey);
+    // along the contact point's path (the jacking force of the linkage); only the horizontal
+    // part of the path meets the horizontal force.
+    const double path_ex = r00 * dcx[j] + r01 * dcy[j], path_ey = r10 * dcx[j] + r11 * dcy[j];
     // An outboard brake reacts on the carrier: the contact force works on the contact point's
     // path. The drive torque comes through the half-shaft (reacted by the body): that part of
     // Fx works on the wheel centre's path (anti-squat / anti-lift from the geometry).
-    const double drive_path_dx = t[kKinDWxDs] - t[kKinDCxDs];
-    const double jack = ft.x() * path_ex + ft.y() * path_ey +
-                        scale * h.drive_fx_n[i] * drive_path_dx * tx.dot(R.col(0));
-    q_tyre[i] = ft.z() + jack;
-    fh[i] = Eigen::Vector3d(ft.x(), ft.y(), -jack);  // to the body at the contact point
-    f_hx += ft.x();
-    f_hy += ft.y();
-    f_z_body += fs[i] - jack;
-    // The spring's vertical force at the design wheel centre: r × (0, 0, fs).
-    const Eigen::Vector3d& r_spring = k[i].attach_r;
-    mom.x() += r_spring.y() * fs[i];
-    mom.y() -= r_spring.x() * fs[i];
-    mom += (scale * h.mz_nm[i]) * n;
+    const double drive_path_dx = dwx[j] - dcx[j];
+    const double tx_dot_x = tx * r00 + ty * r10 + tz * r20;
+    jack[j] = ftx[j] * path_ex + fty[j] * path_ey +
+              scale * h.drive_fx_n[j] * drive_path_dx * tx_dot_x;
+    smz[j] = scale * h.mz_nm[j];
+  }
+
+  const double ms = m.d.sprung_mass_kg;
+  double f_hx = 0.0, f_hy = 0.0;  // horizontal forces on the car, earth [N]
+  double f_z_body = -ms * kG;     // vertical force on the sprung mass [N]
+  double mx = 0.0, my = 0.0, mz = 0.0;  // moment about the sprung CG, earth [N·m]
+  for (std::size_t j = 0; j < kCorners; ++j) {
+    f_hx += ftx[j];
+    f_hy += fty[j];
+    f_z_body += fs[j] - jack[j];
+    // The spring's vertical force at the design wheel centre: r × (0, 0, fs); the aligning
+    // moment about the road normal.
+    mx += ary[j] * fs[j];
+    my -= arx[j] * fs[j];
+    mx += smz[j] * nx[j];
+    my += smz[j] * ny[j];
+    mz += smz[j] * nz[j];
   }
   // Aerodynamic drag at the CG along the body x.
   const double drag = 0.5 * m.air_density_kg_per_m3 * m.drag_area_m2 * v_b.x() * std::abs(v_b.x());
-  f_hx -= drag * R(0, 0);
-  f_hy -= drag * R(1, 0);
-  f_z_body -= drag * R(2, 0);
+  f_hx -= drag * r00;
+  f_hy -= drag * r10;
+  f_z_body -= drag * r20;
 
   // Translation: horizontally the unsprung masses move with the body (whole mass), vertically
   // the sprung mass alone.
@@ -280,23 +302,34 @@ void derivative(const Multibody14Model& m, const Multibody14Vector& x, const Hel
   // wheel centre: the body takes it there, less its work on the travel along the wheel
   // centre's path (so the whole car's load transfer is m·a·h/L with the unsprung masses at
   // their own heights).
-  for (int i = 0; i < kCorners; ++i) {
-    const KinematicTable::Row& t = k[i].kin;
-    const double sg = side(i);
-    const double mu_i = axle(m, i).unsprung_mass_kg;
-    const double in_x = -mu_i * a_hx, in_y = -mu_i * a_hy;
-    double wp_ex, wp_ey;  // the wheel centre's path, horizontal part, earth
-    rotate_xy_horizontal(R, t[kKinDWxDs], sg * t[kKinDWyDs], wp_ex, wp_ey);
-    const double q_inertia = in_x * wp_ex + in_y * wp_ey;
-    dx(kMWheelZ + i) = x(kMWheelVz + i);
-    dx(kMWheelVz + i) = (q_tyre[i] + q_inertia - fs[i]) / mu_i - kG;
-    f_z_body -= q_inertia;
-    mom += k[i].contact_r.cross(fh[i]);
+  C4 in_x, in_y, q_in, wrx, wry, wrz, wheel_acc;
+  for (std::size_t j = 0; j < kCorners; ++j) {
+    in_x[j] = -mu[j] * a_hx;
+    in_y[j] = -mu[j] * a_hy;
+    const double wp_ex = r00 * dwx[j] + r01 * dwy[j], wp_ey = r10 * dwx[j] + r11 * dwy[j];
+    q_in[j] = in_x[j] * wp_ex + in_y[j] * wp_ey;
+    wheel_acc[j] = (ftz[j] + jack[j] + q_in[j] - fs[j]) / mu[j] - kG;
     // Wheel centre from the CG, earth: the design attachment plus the table's shift.
-    const Eigen::Vector3d wheel_r =
-        k[i].attach_r + R * Eigen::Vector3d(t[kKinWcDx], sg * t[kKinWcDy], k[i].travel_m);
-    mom += wheel_r.cross(Eigen::Vector3d(in_x, in_y, -q_inertia));
+    wrx[j] = arx[j] + (r00 * wcx[j] + r01 * wcy[j] + r02 * travel[j]);
+    wry[j] = ary[j] + (r10 * wcx[j] + r11 * wcy[j] + r12 * travel[j]);
+    wrz[j] = arz[j] + (r20 * wcx[j] + r21 * wcy[j] + r22 * travel[j]);
   }
+  for (std::size_t j = 0; j < kCorners; ++j) {
+    dx(kMWheelZ + static_cast<int>(j)) = x(kMWheelVz + static_cast<int>(j));
+    dx(kMWheelVz + static_cast<int>(j)) = wheel_acc[j];
+    f_z_body -= q_in[j];
+    // contact_r × (ftx, fty, −jack), then wheel_r × (in_x, in_y, −q_inertia).
+    const Eigen::Vector3d& cr = k[j].contact_r;
+    const double hz = -jack[j];
+    mx += cr.y() * hz - cr.z() * fty[j];
+    my += cr.z() * ftx[j] - cr.x() * hz;
+    mz += cr.x() * fty[j] - cr.y() * ftx[j];
+    const double iz = -q_in[j];
+    mx += wry[j] * iz - wrz[j] * in_y[j];
+    my += wrz[j] * in_x[j] - wrx[j] * iz;
+    mz += wrx[j] * in_y[j] - wry[j] * in_x[j];
+  }
+  const Eigen::Vector3d mom(mx, my, mz);
   const Eigen::Vector3d a_e(a_hx, a_hy, f_z_body / ms);
   dx.segment<3>(kMX) = R * v_b;
   dx.segment<3>(kMVx) = R.transpose() * a_e - w_b.cross(v_b);
@@ -716,8 +749,13 @@ Eigen::Vector3d specific_force_at(const Multibody14State& s,
   const Eigen::Vector3d w = s.x.segment<3>(kMP);
   const Eigen::Vector3d a = s.accel_body_mps2 + s.angular_accel_body_radps2.cross(point_body) +
                             w.cross(w.cross(point_body));
-  const Eigen::Matrix3d R = body_to_earth(s.x);
-  return a + R.transpose() * Eigen::Vector3d(0.0, 0.0, kG);
+  // Gravity in body axes, Rᵀ·(0, 0, g) = g·(third row of R): roll and pitch only. The step
+  // leaves the end-of-step sines and cosines in the state (the next step starts from them);
+  // libm's only when x no longer holds their angles.
+  const bool held = s.attitude_angle_rad[0] == s.x(kMRoll) && s.attitude_angle_rad[1] == s.x(kMPitch);
+  const SinCos r = held ? SinCos{s.attitude_sin[0], s.attitude_cos[0]} : sincos_of(s.x(kMRoll));
+  const SinCos p = held ? SinCos{s.attitude_sin[1], s.attitude_cos[1]} : sincos_of(s.x(kMPitch));
+  return a + kG * Eigen::Vector3d(-p.s, p.c * r.s, p.c * r.c);
 }
 
 }  // namespace drivesim::vehicle
