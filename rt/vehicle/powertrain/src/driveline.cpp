@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 namespace drivesim::vehicle {
 
@@ -47,6 +48,12 @@ double capacity_factor(const TorqueConverterParams& p, double speed_ratio) noexc
 
 TorqueConverterOutput torque_converter(const TorqueConverterParams& p, double pump_speed_radps,
                                        double turbine_speed_radps) noexcept {
+  std::size_t sr_hint = 0;
+  return torque_converter(p, pump_speed_radps, turbine_speed_radps, sr_hint);
+}
+
+TorqueConverterOutput torque_converter(const TorqueConverterParams& p, double pump_speed_radps,
+                                       double turbine_speed_radps, std::size_t& sr_hint) noexcept {
   TorqueConverterOutput o;
   const double wp = std::max(pump_speed_radps, 0.0);
   const double wt = turbine_speed_radps;
@@ -64,14 +71,14 @@ TorqueConverterOutput torque_converter(const TorqueConverterParams& p, double pu
   } else if (wt <= wp) {
     if (!(wp > 0.0)) return o;  // both at rest
     const double sr = wt / wp;
-    const double c = p.inverse_capacity(sr);
-    o.torque_ratio = std::max(1.0, p.torque_ratio(sr));
+    const double c = p.inverse_capacity(sr, sr_hint);
+    o.torque_ratio = std::max(1.0, p.torque_ratio(sr, sr_hint));
     o.pump_torque_nm = c * wp * wp;
     o.turbine_torque_nm = o.torque_ratio * o.pump_torque_nm;
   } else {
     // Overrun: the turbine drives the pump; the stator freewheels (TR = 1).
     const double srp = wp / wt;
-    const double t = -ro * p.inverse_capacity(srp) * wt * wt;
+    const double t = -ro * p.inverse_capacity(srp, sr_hint) * wt * wt;
     o.pump_torque_nm = t;
     o.turbine_torque_nm = t;
     o.torque_ratio = 1.0;
@@ -218,21 +225,22 @@ void step_driveline(const DrivelineParams& p, DrivelineState& s, const Driveline
   const bool crank_allowed = in.selector == Selector::P || in.selector == Selector::N;
   const EngineCommand cmd =
       engine_control(ep, s.engine, in.pedal, in.ignition, in.crank && crank_allowed, dt);
-  const auto net_torque_with = [&](double we, double t_engine) noexcept {
-    const double wt = turbine_speed(we);
-    const TorqueConverterOutput tc = torque_converter(p.converter, we, wt);
-    return t_engine - tc.pump_torque_nm - clutch_torque(we - wt);
-  };
+  // The step's table look-ups come in runs a small step apart (the start, the probe, the end):
+  // one throttle row and segment hints carried from one look-up to the next skip the searches
+  // (same arithmetic, same results).
+  EngineTorqueAt engine_torque_at(ep, cmd.throttle, cmd.fuelled);
+  std::size_t sr_hint = 0;
   const auto net_torque = [&](double we) noexcept {
-    return net_torque_with(
-        we, engine_torque(ep, we, cmd.throttle, cmd.fuelled) + cmd.starter_torque_nm);
+    const double t_engine = engine_torque_at(we) + cmd.starter_torque_nm;
+    const double wt = turbine_speed(we);
+    const TorqueConverterOutput tc = torque_converter(p.converter, we, wt, sr_hint);
+    return std::pair{t_engine, t_engine - tc.pump_torque_nm - clutch_torque(we - wt)};
   };
   const double we0 = s.engine.speed_radps;
-  // The engine's own torque at the step start: in the balance and in the outputs (once).
-  const double t_engine = engine_torque(ep, we0, cmd.throttle, cmd.fuelled) + cmd.starter_torque_nm;
-  const double f0 = net_torque_with(we0, t_engine);
+  // The engine's own torque at the step start: in the balance and in the outputs.
+  const auto [t_engine, f0] = net_torque(we0);
   constexpr double kProbe = 0.01;  // finite-difference step in engine speed [rad/s]
-  const double df = (net_torque(we0 + kProbe) - f0) / kProbe;
+  const double df = (net_torque(we0 + kProbe).second - f0) / kProbe;
   // Linearly implicit in the damping part only: the converter and clutch stiffen the engine
   // (df < 0); rising torque curves (df > 0) stay explicit.
   const double denom = ep.inertia_kgm2 - dt * std::min(df, 0.0);
@@ -241,7 +249,7 @@ void step_driveline(const DrivelineParams& p, DrivelineState& s, const Driveline
 
   // --- Torques at the end-of-step engine speed.
   const double wt1 = turbine_speed(we1);
-  const TorqueConverterOutput tc = torque_converter(p.converter, we1, wt1);
+  const TorqueConverterOutput tc = torque_converter(p.converter, we1, wt1, sr_hint);
   const double t_clutch = clutch_torque(we1 - wt1);
   const double turbine_total1 = tc.turbine_torque_nm + t_clutch;  // converter + lock-up at wt1
   const double t_turbine = in_gear ? turbine_total1 : 0.0;
@@ -251,7 +259,8 @@ void step_driveline(const DrivelineParams& p, DrivelineState& s, const Driveline
   out.right_wheel_torque_nm = 0.5 * t_case;
   if (in_gear && e > 0.0) {
     const auto turbine_total = [&](double wt) noexcept {
-      return torque_converter(p.converter, we1, wt).turbine_torque_nm + clutch_torque(we1 - wt);
+      return torque_converter(p.converter, we1, wt, sr_hint).turbine_torque_nm +
+             clutch_torque(we1 - wt);
     };
     const double dtt = (turbine_total(wt1 + kProbe) - turbine_total1) / kProbe;
     // T_wheel = ½·factor·G·η·T_t(ω_t), ω_t = e·G·(ω_l + ω_r)/2 + …  →  ∂T_l/∂ω_l:

@@ -31,6 +31,21 @@ double engine_torque(const EngineParams& p, double speed_radps, double throttle,
   return t_ct + f * (t_wot - t_ct);
 }
 
+EngineTorqueAt::EngineTorqueAt(const EngineParams& p, double throttle, bool fuelled) noexcept
+    : p_(&p), fuelled_(fuelled) {
+  if (fuelled) row_ = p.load_fraction.locate_row(std::clamp(throttle, 0.0, 1.0));
+}
+
+double EngineTorqueAt::operator()(double speed_radps) noexcept {
+  const EngineParams& p = *p_;
+  const double w = std::max(speed_radps, 0.0);
+  const double t_ct = p.closed_throttle_nm(w, speed_hint_);
+  if (!fuelled_) return t_ct;
+  const double t_wot = p.full_load_nm(w, speed_hint_);
+  const double f = std::clamp(p.load_fraction.at_row(row_, w, speed_hint_), 0.0, 1.0);
+  return t_ct + f * (t_wot - t_ct);
+}
+
 EngineCommand engine_control(const EngineParams& p, EngineState& s, double pedal, bool ignition,
                              bool crank, double dt_s) noexcept {
   EngineCommand c;

@@ -5,6 +5,7 @@ add_executable(rt_vehicle_powertrain_test
   transmission_test.cpp
   brakes_test.cpp
   steering_test.cpp
+  table_lookup_test.cpp
   powertrain_config_test.cpp
   vehicle_launch_test.cpp
   rt_safety_test.cpp

@@ -53,6 +53,10 @@ struct TorqueConverterOutput {
 // Static converter maps at pump speed ≥ 0 and any turbine speed [rad/s].
 TorqueConverterOutput torque_converter(const TorqueConverterParams& p, double pump_speed_radps,
                                        double turbine_speed_radps) noexcept;
+// The same with a speed-ratio segment hint shared by the two maps (Curve::operator()(v, hint)):
+// for runs of nearby operating points, the same results bit for bit.
+TorqueConverterOutput torque_converter(const TorqueConverterParams& p, double pump_speed_radps,
+                                       double turbine_speed_radps, std::size_t& sr_hint) noexcept;
 // Capacity factor K(SR) [rad/s / √(N·m)]; +∞ at SR ≥ 1.
 double capacity_factor(const TorqueConverterParams& p, double speed_ratio) noexcept;
 

@@ -46,6 +46,25 @@ struct Curve {
     const double t = (v - x[i]) / (x[i + 1] - x[i]);
     return y[i] + t * (y[i + 1] - y[i]);
   }
+  // operator() with a segment hint, for look-ups that come in runs a small step apart (a
+  // finite-difference probe, the start and the end of a step): the segment search is skipped
+  // while `hint` still brackets v, and the hint is updated after a search. The interior
+  // segment is unique (x[i] <= v < x[i+1], what segment() returns), so the result is the same
+  // as operator()'s, bit for bit. Any hint value is valid; 0 is a fine start.
+  double operator()(double v, std::size_t& hint) const noexcept {
+    if (n == 0) return 0.0;
+    if (n == 1 || v <= x[0]) return y[0];
+    if (v >= x[n - 1]) return y[n - 1];
+    const std::size_t i = interior_segment(v, hint);
+    const double t = (v - x[i]) / (x[i + 1] - x[i]);
+    return y[i] + t * (y[i + 1] - y[i]);
+  }
+  // The segment of an interior v (x[0] < v < x[n-1], or NaN), through `hint` (see above).
+  std::size_t interior_segment(double v, std::size_t& hint) const noexcept {
+    if (hint + 1 < n && x[hint] <= v && v < x[hint + 1]) return hint;
+    hint = static_cast<std::size_t>(std::upper_bound(x.data(), x.data() + n, v) - x.data()) - 1;
+    return hint;
+  }
   // dy/dx on the segment holding v (0 beyond the ends).
   double slope(double v) const noexcept {
     if (n < 2 || v < x[0] || v > x[n - 1]) return 0.0;
@@ -73,6 +92,45 @@ struct Map {
     const double a = z[i][j] + tc * (z[i][j1] - z[i][j]);
     const double b = z[i1][j] + tc * (z[i1][j1] - z[i1][j]);
     return a + tr * (b - a);
+  }
+
+  // A row coordinate located once, for several look-ups at the same r (see at_row()).
+  struct RowAt {
+    std::size_t i = 0, i1 = 0;  // the two rows to blend
+    double t = 0.0;             // weight of row i1 [-]
+  };
+  RowAt locate_row(double r) const noexcept {
+    RowAt ra;
+    if (rows == 0) return ra;
+    locate(row.data(), rows, r, ra.i, ra.t);
+    ra.i1 = rows > 1 ? ra.i + 1 : ra.i;
+    return ra;
+  }
+  // operator()(r, c) with r located by locate_row(r) and a column hint (as Curve's): the same
+  // arithmetic in the same order, so the same result bit for bit.
+  double at_row(const RowAt& ra, double c, std::size_t& col_hint) const noexcept {
+    if (rows == 0 || cols == 0) return 0.0;
+    std::size_t j = 0;
+    double tc = 0.0;
+    if (cols < 2 || c <= col[0]) {
+      j = 0;
+      tc = 0.0;
+    } else if (c >= col[cols - 1]) {
+      j = cols - 2;
+      tc = 1.0;
+    } else {
+      if (!(col_hint + 1 < cols && col[col_hint] <= c && c < col[col_hint + 1])) {
+        col_hint = static_cast<std::size_t>(std::upper_bound(col.data(), col.data() + cols, c) -
+                                            col.data()) -
+                   1;
+      }
+      j = col_hint;
+      tc = (c - col[j]) / (col[j + 1] - col[j]);
+    }
+    const std::size_t j1 = cols > 1 ? j + 1 : j;
+    const double a = z[ra.i][j] + tc * (z[ra.i][j1] - z[ra.i][j]);
+    const double b = z[ra.i1][j] + tc * (z[ra.i1][j1] - z[ra.i1][j]);
+    return a + ra.t * (b - a);
   }
 
  private:
@@ -147,6 +205,22 @@ double pedal_to_throttle(const EngineParams& p, double pedal) noexcept;
 // Crank torque [N·m] at speed [rad/s] and throttle [0 … 1], fuelled or not (see the top).
 double engine_torque(const EngineParams& p, double speed_radps, double throttle,
                      bool fuelled) noexcept;
+
+// engine_torque() at several speeds for one throttle and fuel state (the driveline's step and
+// its finite-difference probe): the throttle row located once and one speed-segment hint
+// shared by the three speed tables (each checks it against its own axis), so a run of nearby
+// speeds skips the searches. Same arithmetic as engine_torque(): the same results bit for bit.
+class EngineTorqueAt {
+ public:
+  EngineTorqueAt(const EngineParams& p, double throttle, bool fuelled) noexcept;
+  double operator()(double speed_radps) noexcept;
+
+ private:
+  const EngineParams* p_;
+  Map::RowAt row_;
+  bool fuelled_;
+  std::size_t speed_hint_ = 0;
+};
 
 // Engine management for one step at the current speed: stall and start transitions, rev
 // limiter, idle PI (advances its integrator by dt). `crank` requests the starter (the caller
