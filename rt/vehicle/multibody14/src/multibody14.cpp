@@ -46,8 +46,16 @@ struct RoadPlane {
 
 // What the ODE holds over a step, and the per-tick constants of its derivative (hoisted out of
 // the integrator's stages).
+using C4 = std::array<double, kCorners>;  // one value per corner (FL, FR, RL, RR)
+
 struct Held {
   std::array<RoadPlane, kCorners> road{};
+  // The same planes and the design points side by side (arrays indexed by corner), for the
+  // corner loops that step two corners per SSE2 instruction.
+  C4 plane_x0{}, plane_y0{}, plane_z0{}, plane_dzdx{}, plane_dzdy{};
+  C4 nx{}, ny{}, nz{};       // road normals, earth
+  C4 abx{}, aby{}, abz{};    // design wheel centres from the sprung CG, body [m]
+  C4 cbx0{}, cby0{}, cbz0{};  // design contact points from the sprung CG, body [m]
   std::array<double, kCorners> steer_cos{}, steer_sin{};  // wheel heading in the body x-y plane
   std::array<double, kCorners> steer_rad{};               // total steer to the body, + left [rad]
   std::array<double, kCorners> fx_n{};                    // wheel frame [N]
@@ -82,90 +90,79 @@ Attitude start_attitude(const Multibody14State& s, std::uint32_t& carried) noexc
   return attitude(s.x);
 }
 
-// Per-corner geometry at a state point.
-struct CornerKin {
-  double travel_m;            // + bump [m]
-  double travel_rate_mps;     // [m/s]
-  Eigen::Vector3d contact_b;  // contact point, body [m]
-  Eigen::Vector3d contact_r;  // contact point from the CG, earth (R·contact_b) [m]
-  Eigen::Vector3d attach_r;   // design wheel centre from the CG, earth (R·attach_body) [m]
-  double normal_load_n;       // >= 0 [N]
-  KinematicTable::Row kin;    // the table interpolated at the travel
+// The four corners' geometry at a state point, side by side (arrays indexed by corner).
+struct Corners {
+  C4 travel_m{};         // + bump [m]
+  C4 travel_rate_mps{};  // [m/s]
+  C4 cbx{}, cby{}, cbz{};  // contact point, body [m]
+  C4 crx{}, cry{}, crz{};  // contact point from the CG, earth (R·contact_b) [m]
+  C4 arx{}, ary{}, arz{};  // design wheel centre from the CG, earth (R·attach_body) [m]
+  C4 normal_load_n{};      // >= 0 [N]
+  std::array<KinematicTable::Row, kCorners> kin;  // the table interpolated at the travel
 };
 
-// Tyre normal load from the wheel-centre height over the road under the contact point (rc: the
-// contact point from the CG, earth), along the road normal, with the tyre's damping.
-double normal_load(const Multibody14Model& m, const Multibody14Vector& x,
-                   const Eigen::Vector3d& v_e, const Eigen::Vector3d& w_e, const RoadPlane& rp,
-                   const Eigen::Vector3d& rc, int i) noexcept {
-  const double zw = x(kMWheelZ + i);
-  const double vzw = x(kMWheelVz + i);
-  const double zr = rp.height(x(kMX) + rc.x(), x(kMY) + rc.y());
-  // The contact point's horizontal velocity v_e + w_e × rc.
-  const double cvx = v_e.x() + (w_e.y() * rc.z() - w_e.z() * rc.y());
-  const double cvy = v_e.y() + (w_e.z() * rc.x() - w_e.x() * rc.z());
-  const double zr_rate = rp.dzdx * cvx + rp.dzdy * cvy;
-  const double nz = rp.n.z();
-  const double defl = m.tire.dim.unloaded_radius_m - (zw - zr) * nz;
-  const double defl_rate = -(vzw - zr_rate) * nz;
-  double fz = 0.0;
-  if (defl > 0.0) {
-    fz = m.tire.dim.vertical_stiffness_n_per_m * defl +
-         m.tyre_vertical_damping_n_s_per_m * defl_rate;
-  }
-  return std::max(0.0, fz);
-}
-
-// Fills k for corner i at a state point: every member, of the table row the first `Fields`
-// fields (the stages read only kKinStageFields).
+// Fills k at a state point (v_e, w_e: body velocity and rate in earth axes): every member, of
+// the table rows the first `Fields` fields (the stages read only kKinStageFields). The tyre
+// normal load comes from the wheel-centre height over the road plane under the contact point,
+// along the road normal, with the tyre's damping. The loops over the corners are written so GCC
+// steps two corners per SSE2 instruction; the table look-ups between them stay scalar.
 template <int Fields>
-void corner(const Multibody14Model& m, const Multibody14Vector& x, const Eigen::Matrix3d& R,
-            const Eigen::Vector3d& v_e, const Eigen::Vector3d& w_e, const RoadPlane& rp, int i,
-            CornerKin& k) noexcept {
-  const Eigen::Vector3d& r = k.attach_r = R * m.d.attach_body[i];
-  // Only the vertical parts of the attachment's position and velocity set the travel.
-  const double attach_z = x(kMZ) + r.z();
-  const double attach_vz = v_e.z() + (w_e.x() * r.y() - w_e.y() * r.x());
-  k.travel_m = x(kMWheelZ + i) - attach_z;
-  k.travel_rate_mps = x(kMWheelVz + i) - attach_vz;
-  table(m, i).row_at<Fields>(k.travel_m, k.kin);
-  const KinematicTable::Row& t = k.kin;
-  k.contact_b = m.d.contact_body[i] + Eigen::Vector3d(t[kKinCDx], side(i) * t[kKinCDy], k.travel_m);
-  k.contact_r = R * k.contact_b;
-  k.normal_load_n = normal_load(m, x, v_e, w_e, rp, k.contact_r, i);
-}
-
-using Corners = std::array<CornerKin, kCorners>;
-
-// The four corners at a state point (v_e, w_e: body velocity and rate in earth axes).
 void corners(const Multibody14Model& m, const Multibody14Vector& x, const Eigen::Matrix3d& R,
              const Held& h, Corners& k) noexcept {
+  static_assert(Fields > kKinCDx && Fields > kKinCDy, "the contact point's shifts are read");
   const Eigen::Vector3d v_e = R * x.segment<3>(kMVx);
   const Eigen::Vector3d w_e = R * x.segment<3>(kMP);
-  for (int i = 0; i < kCorners; ++i) {
-    corner<kKinStageFields>(m, x, R, v_e, w_e, h.road[i], i, k[i]);
+  const double r00 = R(0, 0), r01 = R(0, 1), r02 = R(0, 2);
+  const double r10 = R(1, 0), r11 = R(1, 1), r12 = R(1, 2);
+  const double r20 = R(2, 0), r21 = R(2, 1), r22 = R(2, 2);
+  const double vex = v_e.x(), vey = v_e.y(), vez = v_e.z();
+  const double wex = w_e.x(), wey = w_e.y(), wez = w_e.z();
+  const double cx = x(kMX), cy = x(kMY), cz = x(kMZ);
+  C4 zw, vzw;
+  for (std::size_t j = 0; j < kCorners; ++j) {
+    zw[j] = x(kMWheelZ + static_cast<int>(j));
+    vzw[j] = x(kMWheelVz + static_cast<int>(j));
   }
-}
-
-static_assert(kKinCDx <= kKinCDy, "row_at<kKinCDy + 1> covers both contact-point shifts");
-
-// Only the travels and normal loads at a state point (the step's outputs): the contact point's
-// table fields instead of a whole row, the same arithmetic as corner().
-void loads_and_travels(const Multibody14Model& m, const Multibody14Vector& x, const Held& h,
-                       const Attitude& at, std::array<double, kCorners>& fz,
-                       std::array<double, kCorners>& travel) noexcept {
-  const Eigen::Matrix3d& R = at.R;
-  const Eigen::Vector3d v_e = R * x.segment<3>(kMVx);
-  const Eigen::Vector3d w_e = R * x.segment<3>(kMP);
-  for (int i = 0; i < kCorners; ++i) {
-    const Eigen::Vector3d r = R * m.d.attach_body[i];
-    const double s = x(kMWheelZ + i) - (x(kMZ) + r.z());
-    KinematicTable::Row t;  // fields 0…2 (kKinCDx, kKinCDy among them): one interval look-up
-    table(m, i).row_at<kKinCDy + 1>(s, t);
-    const Eigen::Vector3d cb =
-        m.d.contact_body[i] + Eigen::Vector3d(t[kKinCDx], side(i) * t[kKinCDy], s);
-    travel[i] = s;
-    fz[i] = normal_load(m, x, v_e, w_e, h.road[i], R * cb, i);
+  for (std::size_t j = 0; j < kCorners; ++j) {
+    k.arx[j] = r00 * h.abx[j] + r01 * h.aby[j] + r02 * h.abz[j];
+    k.ary[j] = r10 * h.abx[j] + r11 * h.aby[j] + r12 * h.abz[j];
+    k.arz[j] = r20 * h.abx[j] + r21 * h.aby[j] + r22 * h.abz[j];
+    // Only the vertical parts of the attachment's position and velocity set the travel.
+    const double attach_vz = vez + (wex * k.ary[j] - wey * k.arx[j]);
+    k.travel_m[j] = zw[j] - (cz + k.arz[j]);
+    k.travel_rate_mps[j] = vzw[j] - attach_vz;
+  }
+  C4 cdx, cdy;
+  for (std::size_t j = 0; j < kCorners; ++j) {
+    table(m, static_cast<int>(j)).row_at<Fields>(k.travel_m[j], k.kin[j]);
+    cdx[j] = k.kin[j][kKinCDx];
+    cdy[j] = k.kin[j][kKinCDy];
+  }
+  const double r0 = m.tire.dim.unloaded_radius_m, cz_npm = m.tire.dim.vertical_stiffness_n_per_m,
+               cd = m.tyre_vertical_damping_n_s_per_m;
+  for (std::size_t j = 0; j < kCorners; ++j) {
+    const double bx = h.cbx0[j] + cdx[j], by = h.cby0[j] + kSide[j] * cdy[j],
+                 bz = h.cbz0[j] + k.travel_m[j];
+    k.cbx[j] = bx;
+    k.cby[j] = by;
+    k.cbz[j] = bz;
+    const double rx = r00 * bx + r01 * by + r02 * bz;
+    const double ry = r10 * bx + r11 * by + r12 * bz;
+    const double rz = r20 * bx + r21 * by + r22 * bz;
+    k.crx[j] = rx;
+    k.cry[j] = ry;
+    k.crz[j] = rz;
+    // The road plane's height under the contact point and its rate along the contact point's
+    // horizontal velocity v_e + w_e × rc.
+    const double zr = h.plane_z0[j] + h.plane_dzdx[j] * ((cx + rx) - h.plane_x0[j]) +
+                      h.plane_dzdy[j] * ((cy + ry) - h.plane_y0[j]);
+    const double cvx = vex + (wey * rz - wez * ry);
+    const double cvy = vey + (wez * rx - wex * rz);
+    const double zr_rate = h.plane_dzdx[j] * cvx + h.plane_dzdy[j] * cvy;
+    const double defl = r0 - (zw[j] - zr) * h.nz[j];
+    const double defl_rate = -(vzw[j] - zr_rate) * h.nz[j];
+    const double fz = defl > 0.0 ? cz_npm * defl + cd * defl_rate : 0.0;
+    k.normal_load_n[j] = fz > 0.0 ? fz : 0.0;  // std::max(0.0, fz): 0 for a NaN as well
   }
 }
 
@@ -178,15 +175,16 @@ std::array<double, kCorners> suspension_forces(const Multibody14Model& m,
   std::array<double, kCorners> bar_mr{};
   for (int i = 0; i < kCorners; ++i) {
     const Multibody14Axle& a = axle(m, i);
-    const KinematicTable::Row& t = k[i].kin;
-    const double s = k[i].travel_m;
+    const auto j = static_cast<std::size_t>(i);
+    const KinematicTable::Row& t = k.kin[j];
+    const double s = k.travel_m[j];
     const double comp = t[kKinSpringComp];
     const double mr_s = t[kKinSpringMr];
     const double mr_d = t[kKinDamperMr];
     bar_mr[i] = t[kKinBarMr];
     bar[i] = bar_mr[i] * s;
     double fi = (m.d.spring_preload_n[i] + a.spring_rate_n_per_m * comp) * mr_s +
-                a.damping_n_s_per_m * mr_d * mr_d * k[i].travel_rate_mps;
+                a.damping_n_s_per_m * mr_d * mr_d * k.travel_rate_mps[j];
     if (s > a.bump_clearance_m) fi += a.bump_stiffness_n_per_m * (s - a.bump_clearance_m);
     if (s < -a.rebound_clearance_m) fi += a.rebound_stiffness_n_per_m * (s + a.rebound_clearance_m);
     f[i] = fi;
@@ -208,7 +206,6 @@ std::array<double, kCorners> suspension_forces(const Multibody14Model& m,
 // over the corners still run corner 0 to 3, so the result is the same to the bit.
 void derivative(const Multibody14Model& m, const Multibody14Vector& x, const Held& h,
                 const Attitude& at, const Corners& k, Multibody14Vector& dx) noexcept {
-  using C4 = std::array<double, kCorners>;
   const Eigen::Matrix3d& R = at.R;
   const Eigen::Vector3d v_b = x.segment<3>(kMVx);
   const Eigen::Vector3d w_b = x.segment<3>(kMP);
@@ -218,26 +215,19 @@ void derivative(const Multibody14Model& m, const Multibody14Vector& x, const Hel
   const double r20 = R(2, 0), r21 = R(2, 1), r22 = R(2, 2);
 
   // The corners' inputs, side by side.
-  C4 nx, ny, nz, fz, dcx, dcy, dwx, dwy, wcx, wcy, travel, mu, arx, ary, arz;
+  const C4 &nx = h.nx, &ny = h.ny, &nz = h.nz, &fz = k.normal_load_n, &travel = k.travel_m;
+  const C4 &arx = k.arx, &ary = k.ary, &arz = k.arz;
+  C4 dcx, dcy, dwx, dwy, wcx, wcy, mu;
   for (int i = 0; i < kCorners; ++i) {
     const auto j = static_cast<std::size_t>(i);
-    const KinematicTable::Row& t = k[j].kin;
-    const Eigen::Vector3d& n = h.road[j].n;
-    nx[j] = n.x();
-    ny[j] = n.y();
-    nz[j] = n.z();
-    fz[j] = k[j].normal_load_n;
+    const KinematicTable::Row& t = k.kin[j];
     dcx[j] = t[kKinDCxDs];
     dcy[j] = kSide[j] * t[kKinDCyDs];
     dwx[j] = t[kKinDWxDs];
     dwy[j] = kSide[j] * t[kKinDWyDs];
     wcx[j] = t[kKinWcDx];
     wcy[j] = kSide[j] * t[kKinWcDy];
-    travel[j] = k[j].travel_m;
     mu[j] = axle(m, i).unsprung_mass_kg;
-    arx[j] = k[j].attach_r.x();
-    ary[j] = k[j].attach_r.y();
-    arz[j] = k[j].attach_r.z();
   }
 
   // Tyre forces in earth axes and their work on the travel, per corner.
@@ -319,11 +309,10 @@ void derivative(const Multibody14Model& m, const Multibody14Vector& x, const Hel
     dx(kMWheelVz + static_cast<int>(j)) = wheel_acc[j];
     f_z_body -= q_in[j];
     // contact_r × (ftx, fty, −jack), then wheel_r × (in_x, in_y, −q_inertia).
-    const Eigen::Vector3d& cr = k[j].contact_r;
     const double hz = -jack[j];
-    mx += cr.y() * hz - cr.z() * fty[j];
-    my += cr.z() * ftx[j] - cr.x() * hz;
-    mz += cr.x() * fty[j] - cr.y() * ftx[j];
+    mx += k.cry[j] * hz - k.crz[j] * fty[j];
+    my += k.crz[j] * ftx[j] - k.crx[j] * hz;
+    mz += k.crx[j] * fty[j] - k.cry[j] * ftx[j];
     const double iz = -q_in[j];
     mx += wry[j] * iz - wrz[j] * in_y[j];
     my += wrz[j] * in_x[j] - wrx[j] * iz;
@@ -358,7 +347,7 @@ Multibody14Vector derivative_at(const Multibody14Model& m, const Multibody14Vect
                                 const Held& h, const Attitude& ref) noexcept {
   const Attitude at = attitude_near(ref, x);
   Corners k;
-  corners(m, x, at.R, h, k);
+  corners<kKinStageFields>(m, x, at.R, h, k);
   Multibody14Vector dx;
   derivative(m, x, h, at, k, dx);
   return dx;
@@ -612,13 +601,17 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
   const Eigen::Matrix3d& R = at0.R;
   const Eigen::Vector3d v_b = n.x.segment<3>(kMVx);
   const Eigen::Vector3d w_b = n.x.segment<3>(kMP);
-  const Eigen::Vector3d v_e = R * v_b;
-  const Eigen::Vector3d w_e = R * w_b;
   const Eigen::Vector3d y_e = R.col(1);
-  Corners ck;
-  std::array<double, kCorners> camber_road{};
-  double lean = 0.0;  // the body's lean over the road normal [rad]
   for (int i = 0; i < kCorners; ++i) {
+    const auto j = static_cast<std::size_t>(i);
+    const Eigen::Vector3d& ab = m.d.attach_body[j];
+    const Eigen::Vector3d& cb0 = m.d.contact_body[j];
+    h.abx[j] = ab.x();
+    h.aby[j] = ab.y();
+    h.abz[j] = ab.z();
+    h.cbx0[j] = cb0.x();
+    h.cby0[j] = cb0.y();
+    h.cbz0[j] = cb0.z();
     // The road under the contact point at the current travel.
     const double s_guess = n.x(kMWheelZ + i) - (n.x(kMZ) + R.row(2).dot(m.d.attach_body[i]));
     KinematicTable::Row t;  // fields 0…2 (kKinCDx, kKinCDy among them): one interval look-up
@@ -626,9 +619,22 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
     const Eigen::Vector3d cb =
         m.d.contact_body[i] + Eigen::Vector3d(t[kKinCDx], side(i) * t[kKinCDy], s_guess);
     const Eigen::Vector3d ce = n.x.segment<3>(kMX) + R * cb;
-    h.road[i] = plane_at(road, ce.x(), ce.y(), n.hint[i]);
-    corner<kKinFields>(m, n.x, R, v_e, w_e, h.road[i], i, ck[i]);
-    const KinematicTable::Row& row = ck[i].kin;  // the table at this travel
+    const RoadPlane& rp = h.road[j] = plane_at(road, ce.x(), ce.y(), n.hint[i]);
+    h.plane_x0[j] = rp.x0_m;
+    h.plane_y0[j] = rp.y0_m;
+    h.plane_z0[j] = rp.z0_m;
+    h.plane_dzdx[j] = rp.dzdx;
+    h.plane_dzdy[j] = rp.dzdy;
+    h.nx[j] = rp.n.x();
+    h.ny[j] = rp.n.y();
+    h.nz[j] = rp.n.z();
+  }
+  Corners ck;
+  corners<kKinFields>(m, n.x, R, h, ck);
+  std::array<double, kCorners> camber_road{};
+  double lean = 0.0;  // the body's lean over the road normal [rad]
+  for (int i = 0; i < kCorners; ++i) {
+    const KinematicTable::Row& row = ck.kin[static_cast<std::size_t>(i)];  // at this travel
     // Steer: rack + bump/roll steer (toe-in steers the left wheel right) + compliance.
     h.steer_rad[i] = rack_steer[i] - side(i) * row[kKinToeIn] + n.x(kMCompliance + i);
     // Camber to the road: the body's lean (its y axis against the road normal) adds to the
@@ -667,9 +673,11 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
       std::clamp(std::abs(v_b.x()) / std::max(1e-3, m.camber_thrust_fade_mps), 0.0, 1.0);
   for (int i = 0; i < kCorners; ++i) {
     // Contact-point velocity in the body frame, with the linkage's scrub along its path.
-    const KinematicTable::Row& row = ck[i].kin;
+    const auto j = static_cast<std::size_t>(i);
+    const KinematicTable::Row& row = ck.kin[j];
     const Eigen::Vector3d path_b(row[kKinDCxDs], side(i) * row[kKinDCyDs], 0.0);
-    const Eigen::Vector3d vc = v_b + w_b.cross(ck[i].contact_b) + path_b * ck[i].travel_rate_mps;
+    const Eigen::Vector3d contact_b(ck.cbx[j], ck.cby[j], ck.cbz[j]);
+    const Eigen::Vector3d vc = v_b + w_b.cross(contact_b) + path_b * ck.travel_rate_mps[j];
     // Held over the step: once, not in every stage; off the last step's (a short chain of
     // sincos_step links) or libm's.
     const SinCos sc = steer_carry ? sincos_step(n.road_wheel_angle_rad[i],
@@ -681,7 +689,7 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
     h.steer_cos[i] = c;
     h.steer_sin[i] = sn;
     WheelInput wi;
-    wi.fz_n = ck[i].normal_load_n;
+    wi.fz_n = ck.normal_load_n[j];
     wi.vx_mps = c * vc.x() + sn * vc.y();
     wi.vy_mps = -sn * vc.x() + c * vc.y();
     wi.brake_torque_capacity_nm = br.capacity_nm[i];
@@ -731,7 +739,11 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
   n.angular_accel_body_radps2 = slope.segment<3>(kMP);
   // Loads and travels at the end of the step: not a whole derivative evaluation.
   const Attitude at1 = attitude_near(at0, n.x);
-  loads_and_travels(m, n.x, h, at1, n.wheel_load_n, n.suspension_travel_m);
+  // (Of the table only the contact point's fields: one interval look-up, three fields.)
+  Corners k1;
+  corners<kKinCDy + 1>(m, n.x, at1.R, h, k1);
+  n.wheel_load_n = k1.normal_load_n;
+  n.suspension_travel_m = k1.travel_m;
   n.attitude_angle_rad = {at1.roll, at1.pitch, at1.yaw};
   n.attitude_sin = {at1.sf, at1.st, at1.yaw_sc.s};
   n.attitude_cos = {at1.cf, at1.ct, at1.yaw_sc.c};
