@@ -34,8 +34,15 @@ struct RoadPlane {
 };
 
 // What the ODE holds over a step: road planes, steer angles, wheel-frame tyre forces.
+using C4 = std::array<double, kCorners>;  // one value per corner (FL, FR, RL, RR)
+
 struct Held {
   std::array<RoadPlane, kCorners> road{};
+  // The same planes and the design attachments side by side (arrays indexed by corner), for the
+  // corner loops that step two corners per SSE2 instruction.
+  C4 plane_x0{}, plane_y0{}, plane_z0{}, plane_dzdx{}, plane_dzdy{};
+  C4 nx{}, ny{}, nz{};     // road normals, earth
+  C4 abx{}, aby{}, abz{};  // attachments (wheel centre at static) from the CG, body [m]
   std::array<double, kCorners> steer_rad{};
   std::array<double, kCorners> steer_cos{}, steer_sin{};  // of steer_rad, once per step
   std::array<double, kCorners> fx_n{};
@@ -43,49 +50,56 @@ struct Held {
   std::array<double, kCorners> mz_nm{};
 };
 
-// Per-corner quantities at a state point.
-struct CornerKin {
-  Eigen::Vector3d attach_r;  // attachment (wheel centre at static) from the CG, earth [m]
-  double travel_m;           // suspension compression (wheel up relative to the body) [m]
-  double travel_rate_mps;    // its rate [m/s]
-  double normal_load_n;      // >= 0 [N]
+// The four corners at a state point, side by side (arrays indexed by corner).
+struct Corners {
+  C4 arx{}, ary{}, arz{};  // attachment (wheel centre at static) from the CG, earth [m]
+  C4 travel_m{};           // suspension compression (wheel up relative to the body) [m]
+  C4 travel_rate_mps{};    // its rate [m/s]
+  C4 normal_load_n{};      // >= 0 [N]
 };
-using Corners = std::array<CornerKin, kCorners>;
 
-CornerKin corner(const Lumped16Model& m, const Lumped16Vector& x, const Eigen::Matrix3d& R,
-                 const Eigen::Vector3d& v_e, const Eigen::Vector3d& w_e, const RoadPlane& rp,
-                 int i) noexcept {
-  CornerKin k;
-  const Eigen::Vector3d& r = k.attach_r = R * m.d.attach_body[i];
-  // The attachment's earth position and velocity (v_e + w_e × r), component by component.
-  const double ax = x(kLX) + r.x(), ay = x(kLY) + r.y(), az = x(kLZ) + r.z();
-  const double avx = v_e.x() + (w_e.y() * r.z() - w_e.z() * r.y());
-  const double avy = v_e.y() + (w_e.z() * r.x() - w_e.x() * r.z());
-  const double avz = v_e.z() + (w_e.x() * r.y() - w_e.y() * r.x());
-  const double zw = x(kLWheelZ + i);
-  const double vzw = x(kLWheelVz + i);
-  k.travel_m = zw - az;
-  k.travel_rate_mps = vzw - avz;
-  // Tyre deflection along the road normal under the wheel centre.
-  const double zr = rp.height(ax, ay);
-  const double zr_rate = rp.dzdx * avx + rp.dzdy * avy;
-  const double nz = rp.n.z();
-  const double defl = m.tire.dim.unloaded_radius_m - (zw - zr) * nz;
-  const double defl_rate = -(vzw - zr_rate) * nz;
-  double fz = 0.0;
-  if (defl > 0.0) {
-    fz = m.tire.dim.vertical_stiffness_n_per_m * defl +
-         m.tyre_vertical_damping_n_s_per_m * defl_rate;
-  }
-  k.normal_load_n = std::max(0.0, fz);
-  return k;
-}
-
+// The corners at a state point (tyre deflection along the road normal under the wheel centre).
+// Written as loops over the corners' arrays so GCC steps two corners per SSE2 instruction.
 void corners(const Lumped16Model& m, const Lumped16Vector& x, const Eigen::Matrix3d& R,
              const Held& h, Corners& k) noexcept {
   const Eigen::Vector3d v_e = R * x.segment<3>(kLVx);
   const Eigen::Vector3d w_e = R * x.segment<3>(kLP);
-  for (int i = 0; i < kCorners; ++i) k[i] = corner(m, x, R, v_e, w_e, h.road[i], i);
+  const double r00 = R(0, 0), r01 = R(0, 1), r02 = R(0, 2);
+  const double r10 = R(1, 0), r11 = R(1, 1), r12 = R(1, 2);
+  const double r20 = R(2, 0), r21 = R(2, 1), r22 = R(2, 2);
+  const double vex = v_e.x(), vey = v_e.y(), vez = v_e.z();
+  const double wex = w_e.x(), wey = w_e.y(), wez = w_e.z();
+  const double cx = x(kLX), cy = x(kLY), cz = x(kLZ);
+  const double r0 = m.tire.dim.unloaded_radius_m, cz_npm = m.tire.dim.vertical_stiffness_n_per_m,
+               cd = m.tyre_vertical_damping_n_s_per_m;
+  C4 zw, vzw;
+  for (std::size_t j = 0; j < kCorners; ++j) {
+    zw[j] = x(kLWheelZ + static_cast<int>(j));
+    vzw[j] = x(kLWheelVz + static_cast<int>(j));
+  }
+  for (std::size_t j = 0; j < kCorners; ++j) {
+    const double rx = r00 * h.abx[j] + r01 * h.aby[j] + r02 * h.abz[j];
+    const double ry = r10 * h.abx[j] + r11 * h.aby[j] + r12 * h.abz[j];
+    const double rz = r20 * h.abx[j] + r21 * h.aby[j] + r22 * h.abz[j];
+    k.arx[j] = rx;
+    k.ary[j] = ry;
+    k.arz[j] = rz;
+    // The attachment's earth position and velocity (v_e + w_e × r), component by component.
+    const double ax = cx + rx, ay = cy + ry, az = cz + rz;
+    const double avx = vex + (wey * rz - wez * ry);
+    const double avy = vey + (wez * rx - wex * rz);
+    const double avz = vez + (wex * ry - wey * rx);
+    k.travel_m[j] = zw[j] - az;
+    k.travel_rate_mps[j] = vzw[j] - avz;
+    // Tyre deflection along the road normal under the wheel centre.
+    const double zr = h.plane_z0[j] + h.plane_dzdx[j] * (ax - h.plane_x0[j]) +
+                      h.plane_dzdy[j] * (ay - h.plane_y0[j]);
+    const double zr_rate = h.plane_dzdx[j] * avx + h.plane_dzdy[j] * avy;
+    const double defl = r0 - (zw[j] - zr) * h.nz[j];
+    const double defl_rate = -(vzw[j] - zr_rate) * h.nz[j];
+    const double fz = defl > 0.0 ? cz_npm * defl + cd * defl_rate : 0.0;
+    k.normal_load_n[j] = fz > 0.0 ? fz : 0.0;  // std::max(0.0, fz): 0 for a NaN as well
+  }
 }
 
 // Suspension force per corner, earth vertical: pushes the body up and the wheel down (> 0 in
@@ -94,9 +108,10 @@ std::array<double, kCorners> suspension_forces(const Lumped16Model& m, const Cor
   std::array<double, kCorners> f{};
   for (int i = 0; i < kCorners; ++i) {
     const Lumped16Axle& a = axle(m, i);
-    const double travel = k[i].travel_m;
+    const auto j = static_cast<std::size_t>(i);
+    const double travel = k.travel_m[j];
     double fi = m.d.spring_preload_n[i] + a.wheel_rate_n_per_m * travel +
-                a.damping_n_s_per_m * k[i].travel_rate_mps;
+                a.damping_n_s_per_m * k.travel_rate_mps[j];
     if (travel > a.bump_clearance_m) {
       fi += a.bump_stiffness_n_per_m * (travel - a.bump_clearance_m);
     }
@@ -108,7 +123,8 @@ std::array<double, kCorners> suspension_forces(const Lumped16Model& m, const Cor
   // Anti-roll bars: force on the left corner k·(s_L − s_R), the opposite on the right.
   for (int ax = 0; ax < 2; ++ax) {
     const int l = 2 * ax, r = 2 * ax + 1;
-    const double farb = axle(m, l).anti_roll_n_per_m * (k[l].travel_m - k[r].travel_m);
+    const double farb = axle(m, l).anti_roll_n_per_m * (k.travel_m[static_cast<std::size_t>(l)] -
+                                                          k.travel_m[static_cast<std::size_t>(r)]);
     f[l] += farb;
     f[r] -= farb;
   }
@@ -124,17 +140,6 @@ Attitude attitude_near(const Attitude& ref, const Lumped16Vector& x) noexcept {
   return body_attitude_near(ref, x(kLRoll), x(kLPitch), x(kLYaw));
 }
 
-// Unit wheel heading in the road plane and the in-plane lateral direction (earth).
-void tyre_axes(const Eigen::Matrix3d& R, double steer_cos, double steer_sin,
-               const Eigen::Vector3d& n, Eigen::Vector3d& tx, Eigen::Vector3d& ty) noexcept {
-  // R·(cos, sin, 0): two columns, not the whole product.
-  const Eigen::Vector3d hd = R.col(0) * steer_cos + R.col(1) * steer_sin;
-  const Eigen::Vector3d t = hd - hd.dot(n) * n;
-  const double len = t.norm();
-  tx = len > 1e-9 ? Eigen::Vector3d(t / len) : Eigen::Vector3d(1, 0, 0);
-  ty = n.cross(tx);
-}
-
 // The ODE's derivative at x, whose attitude and corners the caller has evaluated (the first
 // stage reuses the step's own corner evaluation at x_n).
 void derivative(const Lumped16Model& m, const Lumped16Vector& x, const Held& h, const Attitude& at,
@@ -145,32 +150,54 @@ void derivative(const Lumped16Model& m, const Lumped16Vector& x, const Held& h, 
   const std::array<double, kCorners> fs = suspension_forces(m, k);
 
   const double ms = m.d.sprung_mass_kg;
-  double f_hx = 0.0, f_hy = 0.0;                  // horizontal forces on the car, earth [N]
-  double f_z_body = -ms * kG;                     // vertical force on the sprung mass [N]
-  Eigen::Vector3d mom = Eigen::Vector3d::Zero();  // moment about the sprung CG, earth [N·m]
-  std::array<double, kCorners> fhx{}, fhy{};      // horizontal tyre forces, earth [N]
-  for (int i = 0; i < kCorners; ++i) {
-    const Eigen::Vector3d& n = h.road[i].n;
-    Eigen::Vector3d tx, ty;
-    tyre_axes(R, h.steer_cos[i], h.steer_sin[i], n, tx, ty);
-    const double fz = k[i].normal_load_n;
+  const double r00 = R(0, 0), r01 = R(0, 1), r10 = R(1, 0), r11 = R(1, 1), r20 = R(2, 0),
+               r21 = R(2, 1);
+  const C4 &nx = h.nx, &ny = h.ny, &nz = h.nz, &fz = k.normal_load_n;
+  C4 mu;
+  for (int i = 0; i < kCorners; ++i) mu[static_cast<std::size_t>(i)] = axle(m, i).unsprung_mass_kg;
+  // The tyre forces in earth axes, per corner (two corners per SSE2 instruction).
+  C4 fhx, fhy, fhz, smz, wheel_acc;
+  for (std::size_t j = 0; j < kCorners; ++j) {
+    // Unit wheel heading in the road plane (tx) and the in-plane lateral direction (n × tx).
+    const double c = h.steer_cos[j], sn = h.steer_sin[j];
+    const double hx = r00 * c + r01 * sn, hy = r10 * c + r11 * sn, hz = r20 * c + r21 * sn;
+    const double hn = hx * nx[j] + hy * ny[j] + hz * nz[j];
+    const double px = hx - hn * nx[j], py = hy - hn * ny[j], pz = hz - hn * nz[j];
+    const double len = std::sqrt(px * px + py * py + pz * pz);
+    const bool ok = len > 1e-9;
+    const double tx = ok ? px / len : 1.0, ty = ok ? py / len : 0.0, tz = ok ? pz / len : 0.0;
+    const double lx = ny[j] * tz - nz[j] * ty, ly = nz[j] * tx - nx[j] * tz,
+                 lz = nx[j] * ty - ny[j] * tx;
     // Only a loaded tyre transmits horizontal force.
-    const double scale = fz > 0.0 ? 1.0 : 0.0;
-    const Eigen::Vector3d ft = fz * n + scale * (h.fx_n[i] * tx + h.fy_n[i] * ty);
+    const double scale = fz[j] > 0.0 ? 1.0 : 0.0;
+    const double fx = h.fx_n[j], fy = h.fy_n[j];
+    fhx[j] = fz[j] * nx[j] + scale * (fx * tx + fy * lx);
+    fhy[j] = fz[j] * ny[j] + scale * (fx * ty + fy * ly);
+    fhz[j] = fz[j] * nz[j] + scale * (fx * tz + fy * lz);
+    smz[j] = scale * h.mz_nm[j];
+  }
+  for (std::size_t j = 0; j < kCorners; ++j) {
     // Unsprung mass: vertical component of the tyre force, suspension, gravity.
-    const double mu_i = axle(m, i).unsprung_mass_kg;
+    wheel_acc[j] = (fhz[j] - fs[j]) / mu[j] - kG;
+  }
+  for (int i = 0; i < kCorners; ++i) {
     dx(kLWheelZ + i) = x(kLWheelVz + i);
-    dx(kLWheelVz + i) = (ft.z() - fs[i]) / mu_i - kG;
+    dx(kLWheelVz + i) = wheel_acc[static_cast<std::size_t>(i)];
+  }
+  double f_hx = 0.0, f_hy = 0.0;  // horizontal forces on the car, earth [N]
+  double f_z_body = -ms * kG;     // vertical force on the sprung mass [N]
+  double mx = 0.0, my = 0.0, mz = 0.0;  // moment about the sprung CG, earth [N·m]
+  for (std::size_t j = 0; j < kCorners; ++j) {
     // Body: the horizontal part enters at the roll-centre point, the suspension at the corner
     // (r × (0, 0, fs) with r the attachment from the CG).
-    fhx[i] = ft.x();
-    fhy[i] = ft.y();
-    f_hx += ft.x();
-    f_hy += ft.y();
-    f_z_body += fs[i];
-    mom.x() += k[i].attach_r.y() * fs[i];
-    mom.y() -= k[i].attach_r.x() * fs[i];
-    mom += (scale * h.mz_nm[i]) * n;
+    f_hx += fhx[j];
+    f_hy += fhy[j];
+    f_z_body += fs[j];
+    mx += k.ary[j] * fs[j];
+    my -= k.arx[j] * fs[j];
+    mx += smz[j] * nx[j];
+    my += smz[j] * ny[j];
+    mz += smz[j] * nz[j];
   }
   // Aerodynamic drag at the CG along the body x (R·(−drag, 0, 0)).
   const double drag = 0.5 * m.air_density_kg_per_m3 * m.drag_area_m2 * v_b.x() * std::abs(v_b.x());
@@ -185,9 +212,10 @@ void derivative(const Lumped16Model& m, const Lumped16Vector& x, const Held& h, 
   // horizontal acceleration, at the roll-centre point: the body's roll and pitch moments then
   // come from the sprung mass's inertia (the unsprung masses' own share is dropped, not
   // transferred through the suspension).
+  Eigen::Vector3d mom(mx, my, mz);
   for (int i = 0; i < kCorners; ++i) {
-    const double mu_i = axle(m, i).unsprung_mass_kg;
-    const Eigen::Vector3d f_link(fhx[i] - mu_i * a_e.x(), fhy[i] - mu_i * a_e.y(), 0.0);
+    const auto j = static_cast<std::size_t>(i);
+    const Eigen::Vector3d f_link(fhx[j] - mu[j] * a_e.x(), fhy[j] - mu[j] * a_e.y(), 0.0);
     mom += (R * m.d.force_point_body[i]).cross(f_link);
   }
   dx.segment<3>(kLX) = R * v_b;
@@ -447,8 +475,20 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
   const Eigen::Vector3d v_b = n.x.segment<3>(kLVx);
   const Eigen::Vector3d w_b = n.x.segment<3>(kLP);
   for (int i = 0; i < kCorners; ++i) {
+    const auto j = static_cast<std::size_t>(i);
     const Eigen::Vector3d a = n.x.segment<3>(kLX) + R * m.d.attach_body[i];
-    h.road[i] = plane_at(road, a.x(), a.y(), n.hint[i]);
+    const RoadPlane& rp = h.road[j] = plane_at(road, a.x(), a.y(), n.hint[i]);
+    h.plane_x0[j] = rp.x0_m;
+    h.plane_y0[j] = rp.y0_m;
+    h.plane_z0[j] = rp.z0_m;
+    h.plane_dzdx[j] = rp.dzdx;
+    h.plane_dzdy[j] = rp.dzdy;
+    h.nx[j] = rp.n.x();
+    h.ny[j] = rp.n.y();
+    h.nz[j] = rp.n.z();
+    h.abx[j] = m.d.attach_body[j].x();
+    h.aby[j] = m.d.attach_body[j].y();
+    h.abz[j] = m.d.attach_body[j].z();
   }
   Corners ck;
   corners(m, n.x, R, h, ck);
@@ -470,7 +510,7 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
     const Eigen::Vector3d vc = v_b + w_b.cross(pc);
     const double c = h.steer_cos[i], sn = h.steer_sin[i];
     WheelInput wi;
-    wi.fz_n = ck[i].normal_load_n;
+    wi.fz_n = ck.normal_load_n[static_cast<std::size_t>(i)];
     wi.vx_mps = c * vc.x() + sn * vc.y();
     wi.vy_mps = -sn * vc.x() + c * vc.y();
     wi.brake_torque_capacity_nm = br.capacity_nm[i];
@@ -518,7 +558,7 @@ StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& 
   {
     Corners ke;
     corners(m, n.x, attitude_near(at0, n.x).R, h, ke);
-    for (int i = 0; i < kCorners; ++i) n.wheel_load_n[i] = ke[i].normal_load_n;
+    n.wheel_load_n = ke.normal_load_n;
   }
   n.road_wheel_angle_rad = h.steer_rad;
   n.engine_speed_radps = dout.engine_speed_radps;
