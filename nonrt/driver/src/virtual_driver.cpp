@@ -22,14 +22,27 @@ VehicleObservation observe(const shm::VehicleState& s) noexcept {
 }
 
 double target_offset(const VirtualDriverParams& p, double s) noexcept {
+  std::size_t knot = 0;
+  return target_offset(p, s, knot);
+}
+
+double target_offset(const VirtualDriverParams& p, double s, std::size_t& knot) noexcept {
   const auto& k = p.offset_profile;
   if (k.empty()) return p.offset_m;
-  auto it = std::upper_bound(k.begin(), k.end(), s,
-                             [](double v, const OffsetKnot& n) { return v < n.s_m; });
-  if (it == k.begin()) return k.front().offset_m;
-  if (it == k.end()) return k.back().offset_m;
-  const OffsetKnot& a = *(it - 1);
-  const OffsetKnot& b = *it;
+  // The cursor ends as std::upper_bound's index (the first knot with s < s_m), walked from where
+  // it was: the driver's stations move a few centimetres per step, so this is one comparison
+  // each way instead of a binary search (same interval, same arithmetic).
+  const std::size_t n = k.size();
+  std::size_t i = std::min(knot, n);
+  while (i > 0 && s < k[i - 1].s_m) --i;
+  while (i < n && !(s < k[i].s_m)) ++i;
+  knot = i;
+  if (i == 0) return k.front().offset_m;
+  if (i == n) return k.back().offset_m;
+  const OffsetKnot& a = k[i - 1];
+  const OffsetKnot& b = k[i];
+  // Inside a gate (equal offsets) the blend adds +0 exactly: skip the smoothstep.
+  if (b.offset_m == a.offset_m) return a.offset_m + 0.0;
   return a.offset_m + (b.offset_m - a.offset_m) * smooth5((s - a.s_m) / (b.s_m - a.s_m));
 }
 
@@ -47,25 +60,49 @@ double target_speed(const VirtualDriverParams& p, double s) noexcept {
 
 namespace {
 
+constexpr double kH = 0.5;  // half the chord for the path's heading and curvature [m]
+
+// The target path is the reference line shifted by the target offset. Each of the three points
+// the step looks at needs something else, so each gets only the road queries it needs.
 struct PathPoint {
-  double x, y, heading, curvature;
+  double x, y;
 };
 
-// The target path (reference line shifted by the target offset) at station s: position, and
-// heading and curvature from the circle through the points 0.5 m either side.
-PathPoint path_point(const road::Road& road, const VirtualDriverParams& p, double s,
-                     road::RoadHint& hint) noexcept {
-  constexpr double kH = 0.5;
-  const road::RoadPose a = road.pose_at(s - kH, target_offset(p, s - kH), hint);
-  const road::RoadPose b = road.pose_at(s, target_offset(p, s), hint);
-  const road::RoadPose c = road.pose_at(s + kH, target_offset(p, s + kH), hint);
+// The point at station s (the pursuit target).
+PathPoint path_position(const road::Road& road, const VirtualDriverParams& p, double s,
+                        road::RoadHint& hint, std::size_t& knot) noexcept {
+  const road::RoadPose b = road.pose_at(s, target_offset(p, s, knot), hint);
+  return {b.x_m, b.y_m};
+}
+
+struct PathPose {
+  double x, y, heading;
+  double offset;  // the target offset at s [m]
+};
+
+// The point at station s and the path's heading there: the chord through the points 0.5 m
+// either side.
+PathPose path_pose(const road::Road& road, const VirtualDriverParams& p, double s,
+                   road::RoadHint& hint, std::size_t& knot) noexcept {
+  const road::RoadPose a = road.pose_at(s - kH, target_offset(p, s - kH, knot), hint);
+  const double offset = target_offset(p, s, knot);
+  const road::RoadPose b = road.pose_at(s, offset, hint);
+  const road::RoadPose c = road.pose_at(s + kH, target_offset(p, s + kH, knot), hint);
+  return {b.x_m, b.y_m, std::atan2(c.y_m - a.y_m, c.x_m - a.x_m), offset};
+}
+
+// The path's curvature at station s: the circle through the points at s and 0.5 m either side.
+double path_curvature(const road::Road& road, const VirtualDriverParams& p, double s,
+                      road::RoadHint& hint, std::size_t& knot) noexcept {
+  const road::RoadPose a = road.pose_at(s - kH, target_offset(p, s - kH, knot), hint);
+  const road::RoadPose b = road.pose_at(s, target_offset(p, s, knot), hint);
+  const road::RoadPose c = road.pose_at(s + kH, target_offset(p, s + kH, knot), hint);
   const double ux = b.x_m - a.x_m, uy = b.y_m - a.y_m, wx = c.x_m - b.x_m, wy = c.y_m - b.y_m;
   const double cross = ux * wy - uy * wx;
   const double la = std::hypot(ux, uy), lb = std::hypot(wx, wy);
   const double lc = std::hypot(c.x_m - a.x_m, c.y_m - a.y_m);
   const double denom = la * lb * lc;
-  return {b.x_m, b.y_m, std::atan2(c.y_m - a.y_m, c.x_m - a.x_m),
-          denom > 1e-12 ? 2.0 * cross / denom : 0.0};
+  return denom > 1e-12 ? 2.0 * cross / denom : 0.0;
 }
 
 }  // namespace
@@ -100,7 +137,7 @@ shm::DriverInput step(const road::Road& road, const VirtualDriverParams& p, Virt
   st.last_y_m = yr;
   const road::Projection pr = road.project(xr, yr, st.hint);
   const double s = pr.s_m;
-  const PathPoint here = path_point(road, p, s, st.path_hint);
+  const PathPose here = path_pose(road, p, s, st.path_hint, st.path_knot);
   // Errors of the rear axle relative to the target path: lateral (path left of the car > 0)
   // and course (path heading more to the left > 0; a diagnostic, the pursuit below holds it).
   const double ch = std::cos(here.heading), sh = std::sin(here.heading);
@@ -112,7 +149,8 @@ shm::DriverInput step(const road::Road& road, const VirtualDriverParams& p, Virt
   // chord curvature, which the feed-forward already gives). For small errors this is
   // κ_fb = 2·(e + L_p·e_ψ)/L_p² (ζ ≈ 0.71, ω = √2·v/L_p); for large ones it stays bounded.
   const double preview = std::clamp(p.preview_time_s * vabs, p.preview_min_m, p.preview_max_m);
-  const PathPoint target = path_point(road, p, s + preview, st.target_hint);
+  const PathPoint target =
+      path_position(road, p, s + preview, st.target_hint, st.target_knot);
   const double cc = std::cos(course), sc = std::sin(course);
   const double tx = target.x - xr, ty = target.y - yr;
   const double xl = tx * cc + ty * sc, yl = -tx * sc + ty * cc;
@@ -125,10 +163,11 @@ shm::DriverInput step(const road::Road& road, const VirtualDriverParams& p, Virt
   // Feed-forward: the path's curvature as far ahead as the driver's lag and the car's yaw
   // response delay what the steering does now.
   const double lead_s = p.neuromuscular_lag_s + p.yaw_response_s;
-  const PathPoint ahead = path_point(road, p, s + lead_s * vabs, st.preview_hint);
+  const double k_ahead =
+      path_curvature(road, p, s + lead_s * vabs, st.preview_hint, st.preview_knot);
   // Both bounded by what the tyres can do at this speed (and the steering lock, ~0.5 1/m).
   const double k_max = std::min(0.5, p.max_lateral_accel_mps2 / std::max(v * v, 1e-6));
-  const double k_ff = std::clamp(ahead.curvature, -k_max, k_max);
+  const double k_ff = std::clamp(k_ahead, -k_max, k_max);
   const double kappa = std::clamp(k_ff + k_pp - k_chord, -k_max, k_max);
 
   if (st.started && vabs > 1.0 && std::abs(e_lat) < p.lateral_integral_band_m) {
@@ -140,8 +179,13 @@ shm::DriverInput step(const road::Road& road, const VirtualDriverParams& p, Virt
   const double sw_cmd = std::clamp(p.steering_ratio * delta, -p.max_steering_wheel_rad,
                                    p.max_steering_wheel_rad);
   if (st.started) {
-    const double alpha =
-        p.neuromuscular_lag_s > 0 ? 1.0 - std::exp(-dt / p.neuromuscular_lag_s) : 1.0;
+    // The lag's factor once per step length and time constant (the steps are all alike).
+    if (dt != st.lag_dt_s || p.neuromuscular_lag_s != st.lag_time_s) {
+      st.lag_dt_s = dt;
+      st.lag_time_s = p.neuromuscular_lag_s;
+      st.lag_alpha = p.neuromuscular_lag_s > 0 ? 1.0 - std::exp(-dt / p.neuromuscular_lag_s) : 1.0;
+    }
+    const double alpha = st.lag_alpha;
     st.steering_lagged_rad += alpha * (sw_cmd - st.steering_lagged_rad);
     const double max_step = p.max_steering_rate_radps * dt;
     st.steering_out_rad +=
@@ -212,7 +256,7 @@ shm::DriverInput step(const road::Road& road, const VirtualDriverParams& p, Virt
   st.s_m = s_cg;
   st.lateral_error_m = e_lat;
   st.heading_error_rad = e_psi;
-  st.target_offset_m = target_offset(p, s);
+  st.target_offset_m = here.offset;
   st.target_speed_mps = v_target;
   st.preview_m = preview;
 

@@ -265,6 +265,36 @@ TEST(VirtualDriver, TargetOffsetProfileIsSmooth) {
   EXPECT_NEAR(d2, 0, 1e-3);
 }
 
+// The cursor overload the step uses is the binary search's twin, bit for bit: walking forwards
+// in small steps, backwards, jumping, from a stale or out-of-range cursor, in the flat gates.
+TEST(VirtualDriver, TargetOffsetWithACursorIsBitIdenticalToTheSearch) {
+  driver::VirtualDriverParams p;
+  p.offset_profile = {{10, 0.0}, {40, 3.5}, {65, 3.5}, {90, -0.25}, {91, -0.25}, {120, 1.0}};
+  auto same = [&](double s, std::size_t& knot) {
+    const double a = driver::target_offset(p, s), b = driver::target_offset(p, s, knot);
+    EXPECT_EQ(std::signbit(a), std::signbit(b)) << s;
+    EXPECT_TRUE(a == b || (std::isnan(a) && std::isnan(b)))
+        << "s = " << s << ": " << a << " vs " << b;
+  };
+  std::size_t knot = 0;
+  for (double s = -20; s <= 140; s += 0.0437) same(s, knot);    // forwards
+  for (double s = 140; s >= -20; s -= 0.5) same(s, knot);       // backwards
+  for (double s : {0.0, 135.0, 10.0, 40.0, 65.0, 90.0, 90.5, 91.0, 120.0, 64.999, -1e9, 1e9}) {
+    same(s, knot);                                              // jumps and the knots exactly
+  }
+  for (std::size_t stale : {std::size_t{3}, std::size_t{6}, std::size_t{1000}}) {
+    knot = stale;
+    same(77.7, knot);
+    knot = stale;
+    same(-5.0, knot);
+  }
+  same(std::nan(""), knot);
+  p.offset_profile.clear();
+  p.offset_m = -0.0;
+  knot = 4;
+  same(12.0, knot);  // no profile: the constant, sign and all
+}
+
 TEST(VirtualDriver, StepAndScenarioSamplingDoNotAllocate) {
   const auto sc = driver::load_scenario(fs::path(DRIVESIM_SOURCE_DIR) /
                                         "config/scenarios/city-stop-and-go.toml");

@@ -104,10 +104,14 @@ struct VirtualDriverState {
   road::RoadHint path_hint;     // the target path at the rear axle
   road::RoadHint target_hint;   // the preview (pursuit) point's
   road::RoadHint preview_hint;  // the feed-forward point's
+  // Offset-profile cursors of the same three points (see target_offset's cursor overload).
+  std::size_t path_knot = 0, target_knot = 0, preview_knot = 0;
   bool started = false;
   double last_x_m = 0, last_y_m = 0;  // CG at the previous step (for its course)
   double steering_lagged_rad = 0;  // after the neuromuscular lag [rad]
   double steering_out_rad = 0;     // after the rate limit: what is sent [rad]
+  // The lag's factor 1 − exp(−dt/τ) for the step length and time constant it was computed for.
+  double lag_dt_s = -1, lag_time_s = -1, lag_alpha = 1;
   double lateral_integral_rad = 0;
   double speed_ref_mps = 0;
   double speed_integral_m = 0;
@@ -125,6 +129,9 @@ struct VirtualDriverState {
 
 // Target lateral offset at station s (quintic smoothstep between knots).
 double target_offset(const VirtualDriverParams& p, double s_m) noexcept;
+// The same (bit for bit) with a cursor into offset_profile kept by the caller between calls:
+// O(1) when s moves little, any value of `knot` is valid (0 to start).
+double target_offset(const VirtualDriverParams& p, double s_m, std::size_t& knot) noexcept;
 // Target speed at station s from the profile (before stops and rate limits).
 double target_speed(const VirtualDriverParams& p, double s_m) noexcept;
 
