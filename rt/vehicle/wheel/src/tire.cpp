@@ -33,64 +33,19 @@ double peak_x(double c, double b, double e) noexcept {
   return y / b;
 }
 
-// Load clamped to [0, max_load_n] and dfz = (Fz - Fz0)/Fz0.
-inline double clamped_load(const MagicFormulaParams& p, double fz_n) noexcept {
-  return std::clamp(fz_n, 0.0, p.dim.max_load_n);
-}
-inline double load_change(const MagicFormulaParams& p, double fz) noexcept {
-  return (fz - p.dim.nominal_load_n) / p.dim.nominal_load_n;
-}
-// Peak factor D = max(P1 + P2·dfz, 0)·mu·Fz, one definition for mf_coefficients() and the peak
-// force helpers (which the vehicle models call per corner and tick: they need D, not the rest).
-inline double peak_factor(double p1, double p2, double dfz, double mu, double fz) noexcept {
-  return std::max(p1 + p2 * dfz, 0.0) * mu * fz;
-}
+using detail::clamped_load;
+using detail::load_change;
+using detail::peak_factor;
 
 }  // namespace
 
 MfCoefficients mf_coefficients(const MagicFormulaParams& p, double fz_n, double mu) noexcept {
-  MfCoefficients c;
-  const double fz = clamped_load(p, fz_n);
-  const double m = std::max(mu, 0.0);
-  const double fz0 = p.dim.nominal_load_n;
-  const double dfz = load_change(p, fz);
-  c.fz_n = fz;
-  c.dfz = dfz;
-
-  // Pure longitudinal slip.
-  c.cx = p.lon.pcx1;
-  c.dx_n = peak_factor(p.lon.pdx1, p.lon.pdx2, dfz, m, fz);
-  c.ex = std::min(p.lon.pex1 + p.lon.pex2 * dfz + p.lon.pex3 * dfz * dfz, 1.0);
-  c.kx_n = std::max(fz * (p.lon.pkx1 + p.lon.pkx2 * dfz) * std::exp(p.lon.pkx3 * dfz), 0.0);
-  c.bx = (c.dx_n > kTinyForce && c.cx > 0.0) ? c.kx_n / (c.cx * c.dx_n) : 0.0;
-
-  // Pure lateral slip (no camber).
-  c.cy = p.lat.pcy1;
-  c.dy_n = peak_factor(p.lat.pdy1, p.lat.pdy2, dfz, m, fz);
-  c.ey = std::min(p.lat.pey1 + p.lat.pey2 * dfz, 1.0);
-  // sin(2·atan(z)) = 2z/(1 + z²): the same value to rounding (<= 3 ulp) without atan and sin.
-  const double z = fz / (p.lat.pky2 * fz0);
-  c.ky_n_per_rad = std::max(p.lat.pky1 * fz0 * (2.0 * z / (1.0 + z * z)), 0.0);
-  c.by = (c.dy_n > kTinyForce && c.cy > 0.0) ? c.ky_n_per_rad / (c.cy * c.dy_n) : 0.0;
-
-  // Combined slip.
-  c.exa = std::min(p.comb.rex1 + p.comb.rex2 * dfz, 1.0);
-  c.eyk = std::min(p.comb.rey1 + p.comb.rey2 * dfz, 1.0);
-
-  // Pneumatic trail; its slope scales with 1/mu as in MF 5.2 (Bt·LKY/LMUY), so the trail
-  // collapses at a smaller slip angle on a slippery road, where Fy also peaks earlier.
-  c.bt = m > 0.0 ? std::max(p.align.qbz1 + p.align.qbz2 * dfz + p.align.qbz3 * dfz * dfz, 0.0) / m
-                 : 0.0;
-  c.ct = p.align.qcz1;
-  c.dt_m =
-      std::max(fz * (p.dim.unloaded_radius_m / fz0) * (p.align.qdz1 + p.align.qdz2 * dfz), 0.0);
-  c.et = std::min(p.align.qez1 + p.align.qez2 * dfz + p.align.qez3 * dfz * dfz, 1.0);
-  return c;
+  return detail::coefficients(p, fz_n, mu);
 }
 
 TireForces magic_formula(const MagicFormulaParams& p, const MfCoefficients& c, double kappa,
                          double tan_alpha, double* slope_fx_n) noexcept {
-  return detail::mf_forces<true>(p, c, kappa, tan_alpha, slope_fx_n);
+  return detail::mf_forces(p, c, kappa, tan_alpha, slope_fx_n);
 }
 
 TireForces magic_formula(const MagicFormulaParams& p, double fz_n, double kappa, double alpha_rad,
@@ -130,26 +85,18 @@ double peak_tan_slip_angle(const MagicFormulaParams& p, double fz_n, double mu) 
 }
 
 double loaded_radius_m(const MagicFormulaParams& p, double fz_n) noexcept {
-  const double fz = std::clamp(fz_n, 0.0, p.dim.max_load_n);
-  return std::max(p.dim.unloaded_radius_m - fz / p.dim.vertical_stiffness_n_per_m,
-                  0.5 * p.dim.unloaded_radius_m);
+  return detail::loaded_radius(p, clamped_load(p, fz_n));
 }
 
 double effective_rolling_radius_m(const MagicFormulaParams& p, double fz_n) noexcept {
-  const double fz = std::clamp(fz_n, 0.0, p.dim.max_load_n);
-  const double fz0 = p.dim.nominal_load_n;
-  const double rho = fz / fz0;  // vertical deflection over the deflection at Fz0 [-]
-  const double re = p.dim.unloaded_radius_m -
-                    (fz0 / p.dim.vertical_stiffness_n_per_m) *
-                        (p.dim.dreff * std::atan(p.dim.breff * rho) + p.dim.freff * rho);
-  return std::max(re, 0.5 * p.dim.unloaded_radius_m);
+  const double fz = clamped_load(p, fz_n);
+  return detail::effective_radius_from_atan(p, fz,
+                                            std::atan(detail::effective_radius_atan_arg(p, fz)));
 }
 
 double rolling_resistance_moment_nm(const MagicFormulaParams& p, double fz_n,
                                     double vx_mps) noexcept {
-  const double fz = std::clamp(fz_n, 0.0, p.dim.max_load_n);
-  const double v = std::abs(vx_mps) / p.roll.reference_speed_mps;
-  return fz * p.dim.unloaded_radius_m * (p.roll.qsy1 + p.roll.qsy3 * v + p.roll.qsy4 * sq(sq(v)));
+  return detail::rolling_resistance_moment(p, clamped_load(p, fz_n), vx_mps);
 }
 
 }  // namespace drivesim::vehicle

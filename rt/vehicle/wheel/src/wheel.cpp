@@ -71,9 +71,8 @@ WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, Whee
   const auto& tr = tp.tr;
 
   // Load-dependent tyre quantities, once per step.
-  const MfCoefficients c = mf_coefficients(tp, in.fz_n, in.mu);
-  const double re = effective_rolling_radius_m(tp, c.fz_n);
-  const double rl = loaded_radius_m(tp, c.fz_n);
+  const MfCoefficients c = detail::coefficients(tp, in.fz_n, in.mu);
+  const double rl = detail::loaded_radius(tp, c.fz_n);
   const double kx = std::max(c.kx_n, kStiffnessFloor);
   const double ky = std::max(c.ky_n_per_rad, kStiffnessFloor);
   const double sig_x = std::clamp(kx / tr.longitudinal_stiffness_n_per_m,
@@ -88,15 +87,18 @@ WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, Whee
   const double dkx = w * tr.low_speed_damping_x_n_s_per_m / kx;
   const double dky = w * tr.low_speed_damping_y_n_s_per_m / ky;
 
-  // Forces and the longitudinal slope at the start of the step.
+  // Forces and the longitudinal slope at the start of the step. The kernel's first packed
+  // arctangent does not need kappa (which needs Re): Re's atan takes its other lane.
   const double omega0 = s.omega_radps;
   const double u0 = s.deflection_x_m;
   const double v0 = s.deflection_y_m;
+  const double tan_a0 = v0 / sig_y - dky * vy;
+  const detail::StartOfStep pre =
+      detail::mf_start_pre(c, tan_a0, detail::effective_radius_atan_arg(tp, c.fz_n));
+  const double re = detail::effective_radius_from_atan(tp, c.fz_n, pre.pre[0]);
   const double vsx0 = vx - omega0 * re;
   double slope = 0.0;  // dFx/dkappa'' [N]
-  // Only Fx and its slope are used here: the kernel skips the aligning moment.
-  const TireForces f0 =
-      detail::mf_forces<false>(tp, c, u0 / sig_x - dkx * vsx0, v0 / sig_y - dky * vy, &slope);
+  const double f0_fx = detail::mf_start_fx(tp, c, pre, u0 / sig_x - dkx * vsx0, tan_a0, slope);
   slope = std::max(slope, 0.0);  // a falling (post-peak) slope stays explicit
 
   // Linearly implicit Euler on y = (omega, u):  (I - dt·J)·dy = dt·f(y0).
@@ -104,7 +106,7 @@ WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, Whee
   //   dFx/du = slope/sigma_x, dFx/domega = slope·dkx·Re.
   const double fx_du = slope / sig_x;     // [N/m]
   const double fx_dw = slope * dkx * re;  // [N·s/rad]
-  const double f_w = (in.drive_torque_nm - rl * f0.fx_n) / inertia;
+  const double f_w = (in.drive_torque_nm - rl * f0_fx) / inertia;
   const double f_u = -vsx0 - abs_vx * u0 / sig_x;
   const double a00 = 1.0 + dt * rl * fx_dw / inertia;
   const double a01 = dt * rl * fx_du / inertia;
@@ -119,7 +121,7 @@ WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, Whee
   // omega1 = omega_free - k·T_c; the torque that stops the wheel within the step is
   // t_stop = omega_free/k: if the capacity covers it the wheel sticks at exactly 0. A wheel
   // at rest (or slowing to below kStickSpeed) holds up to the static capacity.
-  const double rr = rolling_resistance_moment_nm(tp, c.fz_n, vx);
+  const double rr = detail::rolling_resistance_moment(tp, c.fz_n, vx);
   const double capacity = std::max(in.brake_torque_capacity_nm, 0.0) + rr;
   const double k = dt * m00 / inertia;  // d(omega1)/d(T_c) magnitude [rad/s per N·m]
   const double t_stop = omega_free / k;
@@ -168,8 +170,8 @@ WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, Whee
   const double tan_a1 = v1 / sig_y;
   double alpha1 = 0.0;  // [rad]
   const TireForces f1 =
-      detail::mf_forces<true>(tp, c, kappa1 - dkx * (vx - omega1 * re), tan_a1 - dky * vy, nullptr,
-                              tan_a1, &alpha1);  // alpha1 = atan(tan_a1) from the kernel
+      detail::mf_forces(tp, c, kappa1 - dkx * (vx - omega1 * re), tan_a1 - dky * vy, nullptr,
+                        tan_a1, &alpha1);  // alpha1 = atan(tan_a1) from the kernel
 
   if (!finite(omega1) || !finite(u1) || !finite(v1) || !finite(f1.fx_n) || !finite(f1.fy_n) ||
       !finite(f1.mz_nm)) {

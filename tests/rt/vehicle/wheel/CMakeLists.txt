@@ -10,7 +10,9 @@ add_executable(rt_vehicle_wheel_test
   quarter_car_test.cpp
   ${DRIVESIM_SOURCE_DIR}/tests/support/alloc_counter.cpp)
 target_link_libraries(rt_vehicle_wheel_test PRIVATE drivesim_wheel GTest::gtest_main)
-target_include_directories(rt_vehicle_wheel_test PRIVATE ${DRIVESIM_SOURCE_DIR}/tests/support)
+# The tyre tests also check the internal kernel (rt/vehicle/wheel/src/mf_kernel.hpp).
+target_include_directories(rt_vehicle_wheel_test PRIVATE ${DRIVESIM_SOURCE_DIR}/tests/support
+                           ${DRIVESIM_SOURCE_DIR}/rt/vehicle/wheel/src)
 target_compile_definitions(rt_vehicle_wheel_test PRIVATE
   DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 gtest_discover_tests(rt_vehicle_wheel_test DISCOVERY_TIMEOUT 30)

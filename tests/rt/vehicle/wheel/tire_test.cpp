@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "drivesim/vehicle/atan_pair.hpp"
+#include "mf_kernel.hpp"
 
 namespace {
 
@@ -195,6 +196,87 @@ TEST(MagicFormula, PackedSineAndCosineAreWithinFourUlpOnTheirDomains) {
   EXPECT_LE(cos_clip, 1e-16);
   std::printf("sin_pair: worst %lld ulp, cos_pair_first_quadrant: worst %lld ulp\n",
               static_cast<long long>(worst_sin), static_cast<long long>(worst_cos));
+}
+
+// The slope's and the trail's cosine cos(C·atan(phi)) with C <= 3 (the kernel's cos_pair,
+// libmvec) against std::cos over |x| <= 3pi/2: within 4 ulp away from the zeros of cos, and
+// within 4 ulp of 1 (2.2e-16·4) absolute everywhere, including next to ±pi/2 and ±3pi/2
+// where any rounding of the argument dominates the relative error; exactly even.
+TEST(MagicFormula, PackedCosineIsWithinFourUlpOverTheSlopeAndTrailDomain) {
+  using drivesim::vehicle::detail::cos_pair;
+  using drivesim::vehicle::detail::Double2;
+  std::mt19937_64 rng(13);
+  std::uniform_real_distribution<double> u(-1.5 * M_PI, 1.5 * M_PI);
+  std::int64_t worst = 0;
+  double worst_abs = 0.0;
+  auto check = [&](double x) {
+    const Double2 c = cos_pair(Double2{x, -x});
+    ASSERT_EQ(c[0], c[1]) << x;
+    const double ref = std::cos(x);
+    worst_abs = std::max(worst_abs, std::abs(c[0] - ref));
+    if (std::abs(ref) > 1e-3) worst = std::max(worst, ulps(c[0], ref));
+  };
+  for (int i = 0; i < 1000000; ++i) check(u(rng));
+  for (double z : {0.5 * M_PI, 1.5 * M_PI}) {
+    for (double x = z * (1 - 1e-10); x < z * (1 + 1e-10) && x < 1.5 * M_PI;
+         x = std::nextafter(x, 10.0) + 1e-17 * z) {
+      check(x);
+    }
+  }
+  EXPECT_LE(worst, 4);
+  EXPECT_LE(worst_abs, 4 * 2.3e-16);
+  std::printf("cos_pair on |x| <= 3pi/2: worst %lld ulp (|cos| > 1e-3), %.3g absolute\n",
+              static_cast<long long>(worst), worst_abs);
+}
+
+// The wheel step's start-of-step kernel (mf_start_fx) against the full one (mf_forces), over
+// loads, friction and slips that cover the skipped-Gyk fast path and the binding ellipse: Fx to
+// the bit; the slope dFx/dkappa to the packed cosine's 4 ulp, i.e. within 1e-15 of the slope's
+// scale D·C·dphi/(1 + phi²) (the factor multiplying the cosine); and the effective rolling
+// radius from the packed atan within 1e-15 relative of effective_rolling_radius_m().
+TEST(MagicFormula, StartOfStepKernelEqualsTheFullKernel) {
+  namespace d = drivesim::vehicle::detail;
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> ufz(-100.0, 1.2 * tyre().dim.max_load_n), umu(0.0, 1.5);
+  std::uniform_real_distribution<double> uk(-1.0, 1.0), ua(-0.6, 0.6), ue(-12.0, 0.0);
+  int slow = 0, fast = 0;
+  double worst_slope = 0.0, worst_re = 0.0;
+  for (int i = 0; i < 200000; ++i) {
+    const double fz = ufz(rng), mu = umu(rng);
+    // Slips spread over decades, from the linear range to full sliding.
+    const double kappa = uk(rng) * std::pow(10.0, ue(rng) / 4);
+    const double tan_a = ua(rng) * std::pow(10.0, ue(rng) / 4);
+    const auto c = drivesim::vehicle::mf_coefficients(tyre(), fz, mu);
+    double slope_full = 0.0, slope = 0.0;
+    const auto full = d::mf_forces(tyre(), c, kappa, tan_a, &slope_full);
+    const d::StartOfStep pre =
+        d::mf_start_pre(c, tan_a, d::effective_radius_atan_arg(tyre(), c.fz_n));
+    const double fx = d::mf_start_fx(tyre(), c, pre, kappa, tan_a, slope);
+    ASSERT_EQ(fx, full.fx_n) << fz << " " << mu << " " << kappa << " " << tan_a;
+    if (c.dx_n > d::kTinyForce && c.dy_n > d::kTinyForce) {
+      const double bx = c.bx * kappa;
+      const double phi = bx - c.ex * (bx - std::atan(bx));
+      const double dphi = c.bx * (1.0 - c.ex * (1.0 - 1.0 / (1.0 + bx * bx)));
+      const double scale_of_cos = c.dx_n * c.cx / (1.0 + phi * phi) * std::abs(dphi);
+      worst_slope = std::max(worst_slope, std::abs(slope - slope_full) / scale_of_cos);
+      // After the scaling a binding ellipse leaves n = 1: the skipped-Gyk path cannot give that.
+      const double n = d::sq(full.fx_n / c.dx_n) + d::sq(full.fy_n / c.dy_n);
+      (n > 1.0 - 1e-9 ? slow : fast)++;
+    } else {
+      ASSERT_EQ(slope, 0.0);
+    }
+    const double re = d::effective_radius_from_atan(tyre(), c.fz_n, pre.pre[0]);
+    const double re_ref = drivesim::vehicle::effective_rolling_radius_m(tyre(), fz);
+    worst_re = std::max(worst_re, std::abs(re - re_ref) / re_ref);
+  }
+  EXPECT_LE(worst_slope, 1e-15);
+  EXPECT_LE(worst_re, 1e-15);
+  EXPECT_GT(slow, 1000);  // the binding ellipse and the inside are both exercised
+  EXPECT_GT(fast, 1000);
+  std::printf(
+      "start-of-step kernel: slope within %.3g of its scale, Re within %.3g relative "
+      "(%d on the ellipse, %d inside)\n",
+      worst_slope, worst_re, slow, fast);
 }
 
 // End to end at the largest shape factors a tyre file may set (C = 3, where C·atan(phi) reaches

@@ -1,7 +1,7 @@
 #pragma once
 // atan and sin/cos of two arguments at once in one SSE2 register, for the Magic Formula kernel
 // (rt/vehicle/wheel/src/mf_kernel.hpp; an internal detail, rt-safe): each MF evaluation needs
-// ten arctangents and four sines/cosines that come in independent pairs. glibc's vector math
+// ten arctangents and five sines/cosines that come in independent pairs. glibc's vector math
 // library (libmvec, the x86-64 vector function ABI's 2-lane SSE variants _ZGVbN2v_*) evaluates a
 // pair in one call for about the cost of one scalar libm call.
 //
@@ -32,17 +32,18 @@ inline Double2 atan_pair(Double2 x) noexcept {
 inline Double2 sin_pair(Double2 x) noexcept {
   return static_cast<Double2>(_ZGVbN2v_sin(static_cast<__m128d>(x)));
 }
-// cos of two arguments in [0, pi/2] (the MF's weighting functions).
-inline Double2 cos_pair_first_quadrant(Double2 x) noexcept {
+// cos of two arguments in [-3pi/2, 3pi/2] (the MF's slope and trail, C·atan(phi) with C <= 3).
+inline Double2 cos_pair(Double2 x) noexcept {
   return static_cast<Double2>(_ZGVbN2v_cos(static_cast<__m128d>(x)));
 }
+// cos of two arguments in [0, pi/2] (the MF's weighting functions).
+inline Double2 cos_pair_first_quadrant(Double2 x) noexcept { return cos_pair(x); }
 #else
 // Without SSE2 or glibc (not a target today): libm per lane.
 inline Double2 atan_pair(Double2 x) noexcept { return Double2{std::atan(x[0]), std::atan(x[1])}; }
 inline Double2 sin_pair(Double2 x) noexcept { return Double2{std::sin(x[0]), std::sin(x[1])}; }
-inline Double2 cos_pair_first_quadrant(Double2 x) noexcept {
-  return Double2{std::cos(x[0]), std::cos(x[1])};
-}
+inline Double2 cos_pair(Double2 x) noexcept { return Double2{std::cos(x[0]), std::cos(x[1])}; }
+inline Double2 cos_pair_first_quadrant(Double2 x) noexcept { return cos_pair(x); }
 #endif
 
 }  // namespace drivesim::vehicle::detail
