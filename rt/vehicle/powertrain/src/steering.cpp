@@ -3,26 +3,48 @@
 #include <algorithm>
 #include <cmath>
 
+#if defined(__SSE2__) && defined(__GLIBC__)
+#include <emmintrin.h>
+// glibc's vector maths (libmvec, the x86-64 vector function ABI's 2-lane SSE atan; linked by
+// rt/vehicle/powertrain/CMakeLists.txt), as the tyre's atan pairs use it
+// (rt/vehicle/wheel/include/drivesim/vehicle/atan_pair.hpp): two arctangents for about the cost
+// of one scalar call, at most 4 ulp (tests/rt/vehicle/powertrain/steering_test.cpp bounds it).
+extern "C" __m128d _ZGVbN2v_atan(__m128d);
+#endif
+
 namespace drivesim::vehicle {
 
 namespace {
+
+// atan of two arguments at once (libmvec where available, else libm per lane).
+void atan_pair(double a, double b, double& atan_a, double& atan_b) noexcept {
+#if defined(__SSE2__) && defined(__GLIBC__)
+  const __m128d r = _ZGVbN2v_atan(_mm_set_pd(b, a));
+  atan_a = _mm_cvtsd_f64(r);
+  atan_b = _mm_cvtsd_f64(_mm_unpackhi_pd(r, r));
+#else
+  atan_a = std::atan(a);
+  atan_b = std::atan(b);
+#endif
+}
 
 struct WheelAngles {
   double left, right;    // [rad]
   double dleft, dright;  // ∂/∂δ0 [-]
 };
 
-// Ackermann from the geometry for a centre angle δ0 (see the header).
-WheelAngles ackermann_angles(const SteeringParams& p, double delta0) noexcept {
+// Ackermann from the geometry for a centre angle δ0 with tan|δ0| = tan_abs (see the header).
+WheelAngles ackermann_angles(const SteeringParams& p, double delta0, double tan_abs) noexcept {
   const double a = std::abs(delta0);
   const double L = p.wheelbase_m;
   const double h = 0.5 * p.kingpin_track_m;
-  const double t = std::tan(a);
+  const double t = tan_abs;
   const double lt = L * t;
   const double in_den = L - h * t;  // > 0 by configuration (the turn centre stays outboard)
   const double out_den = L + h * t;
-  const double in_star = std::atan2(lt, in_den);
-  const double out_star = std::atan2(lt, out_den);
+  // Both denominators are positive, so atan2(lt, den) = atan(lt / den): one pair call.
+  double in_star = 0.0, out_star = 0.0;
+  atan_pair(lt / in_den, lt / out_den, in_star, out_star);
   const double k = (1.0 + t * t) * L * L;
   const double din_star = k / (in_den * in_den + lt * lt);
   const double dout_star = k / (out_den * out_den + lt * lt);
@@ -55,8 +77,10 @@ SteeringKinematics steering_kinematics(const SteeringParams& p,
   k.rack_travel_m = s;
   const double q = s / p.arm_length_m;  // |q| < 1 by configuration
   k.centre_angle_rad = std::asin(q);
-  const double ddelta0_ds = 1.0 / (p.arm_length_m * std::sqrt(1.0 - q * q));
-  const WheelAngles w = ackermann_angles(p, k.centre_angle_rad);
+  const double cos_delta0 = std::sqrt(1.0 - q * q);  // cos(asin q)
+  const double ddelta0_ds = 1.0 / (p.arm_length_m * cos_delta0);
+  // tan|δ0| = |q| / cos δ0 (tan(asin q) = q / √(1 − q²)): no tan call.
+  const WheelAngles w = ackermann_angles(p, k.centre_angle_rad, std::abs(q) / cos_delta0);
   k.left_angle_rad = w.left;
   k.right_angle_rad = w.right;
   k.dleft_ds_m = w.dleft * ddelta0_ds;
@@ -90,7 +114,9 @@ SteeringTorque steering_wheel_torque(const SteeringParams& p, const SteeringInpu
   // Friction (smoothed Coulomb) and damping oppose the steering-wheel motion.
   const double rate =
       std::isfinite(in.steering_wheel_rate_radps) ? in.steering_wheel_rate_radps : 0.0;
-  const double phi = std::tanh(rate / p.friction_rate_radps);
+  // tanh(±0) = ±0: at rest (the core's rack-torque call always passes 0) no libm call.
+  const double rate_ratio = rate / p.friction_rate_radps;
+  const double phi = rate_ratio == 0.0 ? rate_ratio : std::tanh(rate_ratio);
   const double rack_friction = p.rack_friction_n * p.rack_per_rad_m * phi;
   const double load = -o.tyre_torque_nm + rack_friction;  // to be balanced at the pinion
 

@@ -3,7 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "drivesim/vehicle/powertrain_config.hpp"
@@ -222,4 +224,56 @@ TEST(Steering, ScrubRadiusPullsTowardsTheBrakedSide) {
   EXPECT_GT(t.tyre_torque_nm, 0.0) << "the wheel is pulled left";
   in.right.longitudinal_force_n = -4000.0;
   EXPECT_NEAR(steering_wheel_torque(p, in).tyre_torque_nm, 0.0, 1e-12) << "even braking: none";
+}
+
+// steering_kinematics takes tan|δ0| from the identity tan(asin q) = q/√(1 − q²) and the two
+// Ackermann angles as atan(L·t/den) from one libmvec pair call (at most 4 ulp) instead of
+// std::tan and two std::atan2. Against those exact formulas, over the whole rack travel (both
+// directions, on the stop too) and the Ackermann range: road-wheel angles within 1e-15 rad
+// (measured 3.3e-16: ≈ 3 ulp of the 0.1 … 0.7 rad angles), their derivatives within 4e-15
+// relative (measured 1.0e-15).
+TEST(Steering, KinematicsMatchTheExactTrigFormulasToAFewUlp) {
+  struct Exact {
+    double left, right, dleft_ds, dright_ds;
+  };
+  const auto exact = [](const SteeringParams& p, double sw) {
+    double s = std::clamp(p.rack_per_rad_m * sw, -p.rack_travel_max_m, p.rack_travel_max_m);
+    const double q = s / p.arm_length_m;
+    const double d0 = std::asin(q);
+    const double dd0 = 1.0 / (p.arm_length_m * std::sqrt(1.0 - q * q));
+    const double a = std::abs(d0), L = p.wheelbase_m, h = 0.5 * p.kingpin_track_m;
+    const double t = std::tan(a), lt = L * t;
+    const double in_den = L - h * t, out_den = L + h * t;
+    const double k = (1.0 + t * t) * L * L;
+    const double A = p.ackermann;
+    const double in = a + A * (std::atan2(lt, in_den) - a);
+    const double out = a + A * (std::atan2(lt, out_den) - a);
+    const double din = 1.0 + A * (k / (in_den * in_den + lt * lt) - 1.0);
+    const double dout = 1.0 + A * (k / (out_den * out_den + lt * lt) - 1.0);
+    if (d0 >= 0.0) return Exact{in, out, din * dd0, dout * dd0};
+    return Exact{-out, -in, dout * dd0, din * dd0};
+  };
+  double max_angle = 0.0, max_rel = 0.0;
+  int checked = 0;
+  for (double ackermann : {0.0, 0.3, 0.6, 1.0}) {
+    SteeringParams p = steering();
+    p.ackermann = ackermann;
+    const double lock = p.rack_travel_max_m / p.rack_per_rad_m;
+    for (int i = -20000; i <= 20000; ++i) {
+      const double sw = 1.1 * lock * i / 20000.0;
+      const SteeringKinematics k = steering_kinematics(p, sw);
+      const Exact e = exact(p, sw);
+      max_angle = std::max(
+          {max_angle, std::abs(k.left_angle_rad - e.left), std::abs(k.right_angle_rad - e.right)});
+      max_rel = std::max({max_rel, std::abs(k.dleft_ds_m - e.dleft_ds) / std::abs(e.dleft_ds),
+                          std::abs(k.dright_ds_m - e.dright_ds) / std::abs(e.dright_ds)});
+      ++checked;
+    }
+  }
+  std::printf(
+      "steering kinematics vs exact tan/atan2 over %d angles: angles ≤ %.2e rad, "
+      "derivatives ≤ %.2e relative\n",
+      checked, max_angle, max_rel);
+  EXPECT_LE(max_angle, 1e-15);
+  EXPECT_LE(max_rel, 4e-15);
 }
