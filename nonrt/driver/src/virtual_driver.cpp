@@ -21,12 +21,11 @@ VehicleObservation observe(const shm::VehicleState& s) noexcept {
   return {s.x_m, s.y_m, s.yaw_rad, s.vx_mps, s.yaw_rate_radps};
 }
 
-double target_offset(const VirtualDriverParams& p, double s) noexcept {
-  std::size_t knot = 0;
-  return target_offset(p, s, knot);
-}
+namespace {
 
-double target_offset(const VirtualDriverParams& p, double s, std::size_t& knot) noexcept {
+// Forced inline: the step calls it seven times, the call would cost as much as the walk.
+[[gnu::always_inline]] inline double offset_at(const VirtualDriverParams& p, double s,
+                                               std::size_t& knot) noexcept {
   const auto& k = p.offset_profile;
   if (k.empty()) return p.offset_m;
   // The cursor ends as std::upper_bound's index (the first knot with s < s_m), walked from where
@@ -44,6 +43,17 @@ double target_offset(const VirtualDriverParams& p, double s, std::size_t& knot) 
   // Inside a gate (equal offsets) the blend adds +0 exactly: skip the smoothstep.
   if (b.offset_m == a.offset_m) return a.offset_m + 0.0;
   return a.offset_m + (b.offset_m - a.offset_m) * smooth5((s - a.s_m) / (b.s_m - a.s_m));
+}
+
+}  // namespace
+
+double target_offset(const VirtualDriverParams& p, double s) noexcept {
+  std::size_t knot = 0;
+  return offset_at(p, s, knot);
+}
+
+double target_offset(const VirtualDriverParams& p, double s, std::size_t& knot) noexcept {
+  return offset_at(p, s, knot);
 }
 
 double target_speed(const VirtualDriverParams& p, double s) noexcept {
@@ -71,37 +81,42 @@ struct PathPoint {
 // The point at station s (the pursuit target).
 PathPoint path_position(const road::Road& road, const VirtualDriverParams& p, double s,
                         road::RoadHint& hint, std::size_t& knot) noexcept {
-  const road::RoadPose b = road.pose_at(s, target_offset(p, s, knot), hint);
+  const road::RoadPose b = road.pose_at(s, offset_at(p, s, knot), hint);
   return {b.x_m, b.y_m};
 }
 
 struct PathPose {
-  double x, y, heading;
+  double x, y;
+  double c, s;    // the path's unit tangent: cos and sin of its heading
   double offset;  // the target offset at s [m]
 };
 
 // The point at station s and the path's heading there: the chord through the points 0.5 m
-// either side.
+// either side, as a unit vector (what the step uses; no atan2 and sincos round trip).
 PathPose path_pose(const road::Road& road, const VirtualDriverParams& p, double s,
                    road::RoadHint& hint, std::size_t& knot) noexcept {
-  const road::RoadPose a = road.pose_at(s - kH, target_offset(p, s - kH, knot), hint);
-  const double offset = target_offset(p, s, knot);
+  const road::RoadPose a = road.pose_at(s - kH, offset_at(p, s - kH, knot), hint);
+  const double offset = offset_at(p, s, knot);
   const road::RoadPose b = road.pose_at(s, offset, hint);
-  const road::RoadPose c = road.pose_at(s + kH, target_offset(p, s + kH, knot), hint);
-  return {b.x_m, b.y_m, std::atan2(c.y_m - a.y_m, c.x_m - a.x_m), offset};
+  const road::RoadPose c = road.pose_at(s + kH, offset_at(p, s + kH, knot), hint);
+  const double dx = c.x_m - a.x_m, dy = c.y_m - a.y_m;
+  const double len = std::sqrt(dx * dx + dy * dy);
+  if (!(len > 0)) return {b.x_m, b.y_m, 1.0, 0.0, offset};  // as atan2(0, 0) = 0
+  return {b.x_m, b.y_m, dx / len, dy / len, offset};
 }
 
 // The path's curvature at station s: the circle through the points at s and 0.5 m either side.
 double path_curvature(const road::Road& road, const VirtualDriverParams& p, double s,
                       road::RoadHint& hint, std::size_t& knot) noexcept {
-  const road::RoadPose a = road.pose_at(s - kH, target_offset(p, s - kH, knot), hint);
-  const road::RoadPose b = road.pose_at(s, target_offset(p, s, knot), hint);
-  const road::RoadPose c = road.pose_at(s + kH, target_offset(p, s + kH, knot), hint);
+  const road::RoadPose a = road.pose_at(s - kH, offset_at(p, s - kH, knot), hint);
+  const road::RoadPose b = road.pose_at(s, offset_at(p, s, knot), hint);
+  const road::RoadPose c = road.pose_at(s + kH, offset_at(p, s + kH, knot), hint);
   const double ux = b.x_m - a.x_m, uy = b.y_m - a.y_m, wx = c.x_m - b.x_m, wy = c.y_m - b.y_m;
   const double cross = ux * wy - uy * wx;
-  const double la = std::hypot(ux, uy), lb = std::hypot(wx, wy);
-  const double lc = std::hypot(c.x_m - a.x_m, c.y_m - a.y_m);
-  const double denom = la * lb * lc;
+  const double lx = c.x_m - a.x_m, ly = c.y_m - a.y_m;
+  // The product of the three side lengths under one square root (the points are metres
+  // apart: no overflow or underflow to guard against, as hypot would).
+  const double denom = std::sqrt((ux * ux + uy * uy) * (wx * wx + wy * wy) * (lx * lx + ly * ly));
   return denom > 1e-12 ? 2.0 * cross / denom : 0.0;
 }
 
@@ -125,12 +140,16 @@ shm::DriverInput step(const road::Road& road, const VirtualDriverParams& p, Virt
     st.hint.segment = 0;
     st.hint.s_m = p.start_s_m - p.cg_to_rear_axle_m;
   }
-  double course = obs.yaw_rad;
+  // The course as a unit vector (cc, sc): no angle is needed, only its cosine and sine.
+  double cc = c, sc = sn;
   if (st.started) {
     const double mx = xr - st.last_x_m, my = yr - st.last_y_m;
-    if (mx * mx + my * my > 1e-8 && vabs > 0.5) {
-      course = std::atan2(my, mx);
-      if (v < 0) course += M_PI;  // reversing: the nose points the other way
+    const double m2 = mx * mx + my * my;
+    if (m2 > 1e-8 && vabs > 0.5) {
+      // Reversing: the nose points the other way.
+      const double inv = (v < 0 ? -1.0 : 1.0) / std::sqrt(m2);
+      cc = mx * inv;
+      sc = my * inv;
     }
   }
   st.last_x_m = xr;
@@ -140,9 +159,8 @@ shm::DriverInput step(const road::Road& road, const VirtualDriverParams& p, Virt
   const PathPose here = path_pose(road, p, s, st.path_hint, st.path_knot);
   // Errors of the rear axle relative to the target path: lateral (path left of the car > 0)
   // and course (path heading more to the left > 0; a diagnostic, the pursuit below holds it).
-  const double ch = std::cos(here.heading), sh = std::sin(here.heading);
+  const double ch = here.c, sh = here.s;
   const double e_lat = (xr - here.x) * sh - (yr - here.y) * ch;
-  const double e_psi = std::remainder(here.heading - course, 2.0 * M_PI);
 
   // Feedback: pure pursuit of the target-path point one preview distance ahead, seen from the
   // rear axle along its course, minus what a car exactly on the path would see (the path's own
@@ -151,7 +169,6 @@ shm::DriverInput step(const road::Road& road, const VirtualDriverParams& p, Virt
   const double preview = std::clamp(p.preview_time_s * vabs, p.preview_min_m, p.preview_max_m);
   const PathPoint target =
       path_position(road, p, s + preview, st.target_hint, st.target_knot);
-  const double cc = std::cos(course), sc = std::sin(course);
   const double tx = target.x - xr, ty = target.y - yr;
   const double xl = tx * cc + ty * sc, yl = -tx * sc + ty * cc;
   const double dl2 = std::max(xl * xl + yl * yl, 1e-6);
@@ -255,7 +272,9 @@ shm::DriverInput step(const road::Road& road, const VirtualDriverParams& p, Virt
   st.started = true;
   st.s_m = s_cg;
   st.lateral_error_m = e_lat;
-  st.heading_error_rad = e_psi;
+  // Heading minus course: the two unit vectors' cross and dot products (its sine and cosine).
+  st.heading_error_sin = cc * sh - sc * ch;
+  st.heading_error_cos = cc * ch + sc * sh;
   st.target_offset_m = here.offset;
   st.target_speed_mps = v_target;
   st.preview_m = preview;

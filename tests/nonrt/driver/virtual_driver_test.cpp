@@ -295,6 +295,45 @@ TEST(VirtualDriver, TargetOffsetWithACursorIsBitIdenticalToTheSearch) {
   same(12.0, knot);  // no profile: the constant, sign and all
 }
 
+// The step carries the course and the path heading as unit vectors (no atan2/sincos round
+// trips) and the heading error as their cross and dot products: the angle it reports equals
+// remainder(path heading − course, 2π) within 1e-9 rad for every course round the circle,
+// forwards and reversing, and the course is the heading until the car has moved.
+TEST(VirtualDriver, HeadingErrorFromUnitVectorsMatchesTheAngleDifference) {
+  road::RoadSpec spec;
+  spec.lanes = 1;
+  spec.start.heading_rad = 0.3;  // the path heads 0.3 rad left of X
+  spec.segments.push_back({road::SegmentKind::kStraight, 500, 0, 0, 0, 0, 0});
+  driver::VirtualDriverParams p = kinematic_params();
+  p.target_speed_mps = 10;
+  p.start_s_m = 100;
+  const road::Road road = road::Road::build(spec);
+  const double path_heading = 0.3;
+  const auto at = road.pose_at(100, 0.2);
+  double worst = 0;
+  for (double v : {10.0, -10.0}) {
+    for (int k = -63; k <= 63; ++k) {  // all round the circle
+      const double yaw = path_heading + 0.0497 * k;  // the nose
+      const double motion = yaw + 0.03 * std::sin(1.0 * k);  // slip: the course is not the yaw
+      driver::VirtualDriverState st;
+      driver::VehicleObservation o{at.x_m, at.y_m, yaw, v, 0};
+      driver::step(road, p, st, o, 0.0);
+      EXPECT_NEAR(st.heading_error_rad(), std::remainder(path_heading - yaw, 2 * M_PI), 1e-12)
+          << "before moving the course is the heading";
+      const double d = 0.02 * (v < 0 ? -1.0 : 1.0);  // reversing moves against the nose
+      o.x_m += d * std::cos(motion);
+      o.y_m += d * std::sin(motion);
+      driver::step(road, p, st, o, 2e-3);
+      const double want = std::remainder(path_heading - motion, 2 * M_PI);
+      const double err = std::abs(std::remainder(st.heading_error_rad() - want, 2 * M_PI));
+      worst = std::max(worst, err);
+      EXPECT_LT(err, 1e-9) << "v " << v << " yaw " << yaw << " course " << motion;
+    }
+  }
+  std::printf("heading error from unit vectors: worst deviation from the angle difference "
+              "%.2e rad\n", worst);
+}
+
 TEST(VirtualDriver, StepAndScenarioSamplingDoNotAllocate) {
   const auto sc = driver::load_scenario(fs::path(DRIVESIM_SOURCE_DIR) /
                                         "config/scenarios/city-stop-and-go.toml");

@@ -121,7 +121,12 @@ struct VirtualDriverState {
   // Diagnostics of the last step.
   double s_m = 0;                  // station of the CG (rear axle station + b) [m]
   double lateral_error_m = 0;      // of the rear axle from the target path, path left > 0 [m]
-  double heading_error_rad = 0;    // path heading − the rear axle's course [rad]
+  // Path heading − the rear axle's course [rad], in [−π, π]: kept as the sine and cosine the
+  // step has (it needs no angle), the angle on demand.
+  double heading_error_sin = 0, heading_error_cos = 1;
+  double heading_error_rad() const noexcept {
+    return std::atan2(heading_error_sin, heading_error_cos);
+  }
   double target_offset_m = 0;      // at the rear axle [m]
   double target_speed_mps = 0;     // before the rate limit [m/s]
   double preview_m = 0;            // [m]
