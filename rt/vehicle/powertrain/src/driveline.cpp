@@ -86,6 +86,25 @@ TorqueConverterOutput torque_converter(const TorqueConverterParams& p, double pu
   return o;
 }
 
+double converter_pump_torque(const TorqueConverterParams& p, double pump_speed_radps,
+                             double turbine_speed_radps, std::size_t& sr_hint) noexcept {
+  // torque_converter()'s branches and expressions for the pump torque alone.
+  const double wp = std::max(pump_speed_radps, 0.0);
+  const double wt = turbine_speed_radps;
+  if (wt < 0.0) {
+    const double c0 = p.inverse_capacity(0.0);
+    return c0 * wp * wp;
+  }
+  if (wt <= wp) {
+    if (!(wp > 0.0)) return 0.0;
+    const double sr = wt / wp;
+    const double c = p.inverse_capacity(sr, sr_hint);
+    return c * wp * wp;
+  }
+  const double srp = wp / wt;
+  return -p.overrun_capacity_ratio * p.inverse_capacity(srp, sr_hint) * wt * wt;
+}
+
 // ---------------------------------------------------------------- shift map
 
 double upshift_speed(const TransmissionParams& p, int gear, double throttle) noexcept {
@@ -223,18 +242,18 @@ void step_driveline(const DrivelineParams& p, DrivelineState& s, const Driveline
 
   // --- Engine management and the engine-speed integration.
   const bool crank_allowed = in.selector == Selector::P || in.selector == Selector::N;
-  const EngineCommand cmd =
-      engine_control(ep, s.engine, in.pedal, in.ignition, in.crank && crank_allowed, dt);
-  // The step's table look-ups come in runs a small step apart (the start, the probe, the end):
-  // one throttle row and segment hints carried from one look-up to the next skip the searches
-  // (same arithmetic, same results).
-  EngineTorqueAt engine_torque_at(ep, cmd.throttle, cmd.fuelled);
-  std::size_t sr_hint = 0;
+  const EngineCommand cmd = engine_control_at_throttle(ep, s.engine, driver_throttle, in.ignition,
+                                                       in.crank && crank_allowed, dt);
+  // The step's table look-ups come in runs a small step apart (the start, the probe, the end,
+  // the next step): one throttle row and segment hints carried from one look-up to the next
+  // skip the searches (same arithmetic, same results).
+  EngineTorqueAt engine_torque_at(ep, cmd.throttle, cmd.fuelled, s.engine_hints);
+  std::size_t& sr_hint = s.converter_hint;
   const auto net_torque = [&](double we) noexcept {
     const double t_engine = engine_torque_at(we) + cmd.starter_torque_nm;
     const double wt = turbine_speed(we);
-    const TorqueConverterOutput tc = torque_converter(p.converter, we, wt, sr_hint);
-    return std::pair{t_engine, t_engine - tc.pump_torque_nm - clutch_torque(we - wt)};
+    const double t_pump = converter_pump_torque(p.converter, we, wt, sr_hint);
+    return std::pair{t_engine, t_engine - t_pump - clutch_torque(we - wt)};
   };
   const double we0 = s.engine.speed_radps;
   // The engine's own torque at the step start: in the balance and in the outputs.

@@ -31,25 +31,32 @@ double engine_torque(const EngineParams& p, double speed_radps, double throttle,
   return t_ct + f * (t_wot - t_ct);
 }
 
-EngineTorqueAt::EngineTorqueAt(const EngineParams& p, double throttle, bool fuelled) noexcept
-    : p_(&p), fuelled_(fuelled) {
-  if (fuelled) row_ = p.load_fraction.locate_row(std::clamp(throttle, 0.0, 1.0));
+EngineTorqueAt::EngineTorqueAt(const EngineParams& p, double throttle, bool fuelled,
+                               EngineTableHints& hints) noexcept
+    : p_(&p), hints_(&hints), fuelled_(fuelled) {
+  if (fuelled) row_ = p.load_fraction.locate_row(std::clamp(throttle, 0.0, 1.0), hints.throttle);
 }
 
 double EngineTorqueAt::operator()(double speed_radps) noexcept {
   const EngineParams& p = *p_;
   const double w = std::max(speed_radps, 0.0);
-  const double t_ct = p.closed_throttle_nm(w, speed_hint_);
+  const double t_ct = p.closed_throttle_nm(w, hints_->speed);
   if (!fuelled_) return t_ct;
-  const double t_wot = p.full_load_nm(w, speed_hint_);
-  const double f = std::clamp(p.load_fraction.at_row(row_, w, speed_hint_), 0.0, 1.0);
+  const double t_wot = p.full_load_nm(w, hints_->speed);
+  const double f = std::clamp(p.load_fraction.at_row(row_, w, hints_->speed), 0.0, 1.0);
   return t_ct + f * (t_wot - t_ct);
 }
 
 EngineCommand engine_control(const EngineParams& p, EngineState& s, double pedal, bool ignition,
                              bool crank, double dt_s) noexcept {
+  return engine_control_at_throttle(p, s, pedal_to_throttle(p, pedal), ignition, crank, dt_s);
+}
+
+EngineCommand engine_control_at_throttle(const EngineParams& p, EngineState& s,
+                                         double driver_throttle, bool ignition, bool crank,
+                                         double dt_s) noexcept {
   EngineCommand c;
-  c.driver_throttle = pedal_to_throttle(p, pedal);
+  c.driver_throttle = driver_throttle;
   const double w = s.speed_radps;
 
   // Stall, ignition and start transitions, decided on the speed at the start of the step.

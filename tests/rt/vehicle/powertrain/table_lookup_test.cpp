@@ -1,6 +1,7 @@
 // The hinted table look-ups the driveline step uses (Curve with a segment hint, Map with a
 // located row, EngineTorqueAt, torque_converter with a speed-ratio hint) give the same results
-// as the plain look-ups, bit for bit, whatever the hint and over the whole input range.
+// as the plain look-ups, bit for bit (and converter_pump_torque the converter's pump torque),
+// whatever the hint and over the whole input range.
 #include <gtest/gtest.h>
 
 #include <bit>
@@ -83,7 +84,11 @@ TEST(TableLookup, MapAtALocatedRowIsTheMapBitForBit) {
   speeds.n = m.cols;
   for (std::size_t j = 0; j < m.cols; ++j) speeds.x[j] = m.col[j];
   for (double r : {-0.1, 0.0, 0.01, 0.02, 0.049, 0.3, 0.777, 1.0, 1.2}) {
-    const Map::RowAt ra = m.locate_row(r);
+    std::size_t fresh = 0, wrong = m.rows + 2;
+    const Map::RowAt ra = m.locate_row(r, fresh);
+    const Map::RowAt rb = m.locate_row(r, wrong);
+    EXPECT_EQ(ra.i, rb.i);
+    EXPECT_TRUE(same(ra.t, rb.t));
     std::size_t run = 3;
     sweep(speeds, 100.0,
           [&](double c) { EXPECT_TRUE(same(m.at_row(ra, c, run), m(r, c))) << r << ", " << c; });
@@ -92,9 +97,10 @@ TEST(TableLookup, MapAtALocatedRowIsTheMapBitForBit) {
 
 TEST(TableLookup, EngineTorqueAtIsEngineTorqueBitForBit) {
   const EngineParams& e = sedan().driveline.engine;
+  EngineTableHints hints;  // carried across throttles too, as across steps
   for (bool fuelled : {true, false}) {
-    for (double throttle : {-0.5, 0.0, 0.03, 0.15, 0.5, 0.99, 1.0, 2.0}) {
-      EngineTorqueAt at(e, throttle, fuelled);
+    for (double throttle : {-0.5, 0.0, 0.03, 0.15, 0.5, 0.99, 1.0, 2.0, 0.07}) {
+      EngineTorqueAt at(e, throttle, fuelled, hints);
       for (double w = -10.0; w <= 900.0; w += 0.37) {
         // The step's pattern: a speed and its probe 0.01 rad/s above.
         EXPECT_TRUE(same(at(w), engine_torque(e, w, throttle, fuelled))) << w;
@@ -104,7 +110,7 @@ TEST(TableLookup, EngineTorqueAtIsEngineTorqueBitForBit) {
   }
 }
 
-TEST(TableLookup, HintedTorqueConverterIsTheConverterBitForBit) {
+TEST(TableLookup, HintedTorqueConverterAndItsPumpTorqueAreTheConverterBitForBit) {
   const TorqueConverterParams& p = sedan().driveline.converter;
   std::size_t hint = 0;
   int checked = 0;
@@ -117,6 +123,8 @@ TEST(TableLookup, HintedTorqueConverterIsTheConverterBitForBit) {
         EXPECT_TRUE(same(a.turbine_torque_nm, b.turbine_torque_nm)) << wp << ", " << wt + d;
         EXPECT_TRUE(same(a.speed_ratio, b.speed_ratio));
         EXPECT_TRUE(same(a.torque_ratio, b.torque_ratio));
+        std::size_t pump_hint = hint + 3;
+        EXPECT_TRUE(same(converter_pump_torque(p, wp, wt + d, pump_hint), b.pump_torque_nm));
         ++checked;
       }
     }

@@ -57,6 +57,10 @@ TorqueConverterOutput torque_converter(const TorqueConverterParams& p, double pu
 // for runs of nearby operating points, the same results bit for bit.
 TorqueConverterOutput torque_converter(const TorqueConverterParams& p, double pump_speed_radps,
                                        double turbine_speed_radps, std::size_t& sr_hint) noexcept;
+// Its pump torque alone [N·m] (the engine-speed balance needs no more): the same branches and
+// expressions, so the same value bit for bit, without the torque-ratio look-up.
+double converter_pump_torque(const TorqueConverterParams& p, double pump_speed_radps,
+                             double turbine_speed_radps, std::size_t& sr_hint) noexcept;
 // Capacity factor K(SR) [rad/s / √(N·m)]; +∞ at SR ≥ 1.
 double capacity_factor(const TorqueConverterParams& p, double speed_ratio) noexcept;
 
@@ -116,6 +120,10 @@ struct DrivelineState {
   bool lockup_on = false;        // lock-up commanded
   double lockup = 0.0;           // lock-up apply [0 … 1]
   bool park_engaged = false;     // park pawl in (latched until the selector leaves P)
+  // Table segment hints carried from step to step (the operating point moves little in 1 ms):
+  // they only skip searches, every look-up checks its hint, so they never change a result.
+  EngineTableHints engine_hints;
+  std::size_t converter_hint = 0;  // speed-ratio segment of the converter maps
 };
 
 struct DrivelineInputs {

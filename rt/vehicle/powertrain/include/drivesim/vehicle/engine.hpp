@@ -99,10 +99,25 @@ struct Map {
     std::size_t i = 0, i1 = 0;  // the two rows to blend
     double t = 0.0;             // weight of row i1 [-]
   };
-  RowAt locate_row(double r) const noexcept {
+  // With a row hint (as Curve's): the same i and t as operator()'s own locate.
+  RowAt locate_row(double r, std::size_t& row_hint) const noexcept {
     RowAt ra;
     if (rows == 0) return ra;
-    locate(row.data(), rows, r, ra.i, ra.t);
+    if (rows < 2 || r <= row[0]) {
+      ra.i = 0;
+      ra.t = 0.0;
+    } else if (r >= row[rows - 1]) {
+      ra.i = rows - 2;
+      ra.t = 1.0;
+    } else {
+      if (!(row_hint + 1 < rows && row[row_hint] <= r && r < row[row_hint + 1])) {
+        row_hint = static_cast<std::size_t>(std::upper_bound(row.data(), row.data() + rows, r) -
+                                            row.data()) -
+                   1;
+      }
+      ra.i = row_hint;
+      ra.t = (r - row[ra.i]) / (row[ra.i + 1] - row[ra.i]);
+    }
     ra.i1 = rows > 1 ? ra.i + 1 : ra.i;
     return ra;
   }
@@ -206,20 +221,29 @@ double pedal_to_throttle(const EngineParams& p, double pedal) noexcept;
 double engine_torque(const EngineParams& p, double speed_radps, double throttle,
                      bool fuelled) noexcept;
 
+// Segment hints for the engine's tables: one speed segment shared by the three speed tables
+// (each checks it against its own axis) and the throttle-map row. Carried from one look-up to
+// the next (and from step to step), they skip searches; they never change a result.
+struct EngineTableHints {
+  std::size_t speed = 0;
+  std::size_t throttle = 0;
+};
+
 // engine_torque() at several speeds for one throttle and fuel state (the driveline's step and
-// its finite-difference probe): the throttle row located once and one speed-segment hint
-// shared by the three speed tables (each checks it against its own axis), so a run of nearby
-// speeds skips the searches. Same arithmetic as engine_torque(): the same results bit for bit.
+// its finite-difference probe): the throttle row located once, the speed segments through the
+// hints, so a run of nearby speeds skips the searches. Same arithmetic as engine_torque(): the
+// same results bit for bit.
 class EngineTorqueAt {
  public:
-  EngineTorqueAt(const EngineParams& p, double throttle, bool fuelled) noexcept;
+  EngineTorqueAt(const EngineParams& p, double throttle, bool fuelled,
+                 EngineTableHints& hints) noexcept;
   double operator()(double speed_radps) noexcept;
 
  private:
   const EngineParams* p_;
+  EngineTableHints* hints_;
   Map::RowAt row_;
   bool fuelled_;
-  std::size_t speed_hint_ = 0;
 };
 
 // Engine management for one step at the current speed: stall and start transitions, rev
@@ -227,6 +251,10 @@ class EngineTorqueAt {
 // applies the neutral-safety interlock); ignition off stops the engine.
 EngineCommand engine_control(const EngineParams& p, EngineState& s, double pedal, bool ignition,
                              bool crank, double dt_s) noexcept;
+// The same with the pedal already mapped: driver_throttle = pedal_to_throttle(p, pedal).
+EngineCommand engine_control_at_throttle(const EngineParams& p, EngineState& s,
+                                         double driver_throttle, bool ignition, bool crank,
+                                         double dt_s) noexcept;
 
 struct EngineStepResult {
   EngineCommand command;
