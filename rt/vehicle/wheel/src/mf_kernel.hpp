@@ -102,7 +102,6 @@ inline double rolling_resistance_moment(const MagicFormulaParams& p, double fz,
 // force, its slope and the weightings; the sines of the two forces and the two weighting cosines
 // likewise go in pairs; the slope's and the trail's cosines (arguments up to 3pi/2) use libmvec
 // too.
-inline Double2 mf_phi(Double2 bx, Double2 e) noexcept { return bx - e * (bx - atan_pair(bx)); }
 
 // dy/dx = D·cos(C·theta)·C/(1 + phi²)·dphi/dx, dphi/dx = B·(1 − E·(1 − 1/(1 + (B·x)²))).
 inline double mf_slope(double d, double c, double b, double e, double bx, double phi,
@@ -112,11 +111,10 @@ inline double mf_slope(double d, double c, double b, double e, double bx, double
 }
 
 // MF combined-slip weightings cos(C·theta) of both lanes, clipped to [0, 1]: with C > 1 the raw
-// cosine would turn negative at extreme slip and reverse the force.
-inline Double2 mf_weights(Double2 c, Double2 theta) noexcept {
+// cosine would turn negative at extreme slip and reverse the force. These are their arguments.
+inline Double2 mf_weight_args(Double2 c, Double2 theta) noexcept {
   const Double2 a = c * theta;
-  const Double2 arg = {std::min(std::abs(a[0]), 0.5 * kPi), std::min(std::abs(a[1]), 0.5 * kPi)};
-  return cos_pair_first_quadrant(arg);
+  return Double2{std::min(std::abs(a[0]), 0.5 * kPi), std::min(std::abs(a[1]), 0.5 * kPi)};
 }
 
 // Combined-slip Fx, Fy and Mz; slope_fx_n (if not null) receives dFx/dkappa, and spare_atan (if
@@ -136,17 +134,36 @@ inline TireForces mf_forces(const MagicFormulaParams& p, const MfCoefficients& c
   const double bxa = p.comb.rbx1 / std::sqrt(1.0 + sq(p.comb.rbx2 * kappa));
   const double byk = p.comb.rby1 / std::sqrt(1.0 + sq(p.comb.rby2 * tan_alpha));
 
-  // Lanes: {pure longitudinal, pure lateral} and {weighting of Fx, weighting of Fy}.
+  // Lanes: {pure longitudinal, pure lateral}, {weighting of Fx, weighting of Fy} and the
+  // pneumatic trail at the combined-slip equivalent slip angle, whose atan(B·x) has a spare lane
+  // (the caller's spare_atan_arg). Their eleven arctangents in three atan_quad() calls: the
+  // four inner ones of the curves; the trail's inner one, the spare and the pure curves' outer
+  // ones; the weightings' and the trail's outer ones. phi = B·x − E·(B·x − atan(B·x)) per lane.
   const Double2 b_pure = {c.bx * kappa, c.by * tan_alpha};
   const Double2 b_comb = {bxa * tan_alpha, byk * kappa};
-  const Double2 phi_pure = mf_phi(b_pure, Double2{c.ex, c.ey});
-  const Double2 phi_comb = mf_phi(b_comb, Double2{c.exa, c.eyk});
-  const Double2 th_pure = atan_pair(phi_pure);
-  const Double2 th_comb = atan_pair(phi_comb);
+  const double kxky = c.ky_n_per_rad > kTinyForce ? c.kx_n / c.ky_n_per_rad : 0.0;
+  double tan_eq = std::sqrt(sq(tan_alpha) + sq(kxky * kappa));
+  if (tan_alpha < 0.0) tan_eq = -tan_eq;
+  if (tan_alpha == 0.0) tan_eq = 0.0;
+  const double bt_x = c.bt * tan_eq;
 
-  // sin_pair/cos_pair_first_quadrant: within 4 ulp of std::sin/std::cos (atan_pair.hpp).
+  const Double2x2 q1 = atan_quad(b_pure, b_comb);
+  const Double2 phi_pure = b_pure - Double2{c.ex, c.ey} * (b_pure - q1.a);
+  const Double2 phi_comb = b_comb - Double2{c.exa, c.eyk} * (b_comb - q1.b);
+  const Double2x2 q2 = atan_quad(Double2{bt_x, spare_atan_arg}, phi_pure);
+  const Double2 th_pure = q2.b;
+  if (spare_atan) *spare_atan = q2.a[1];
+  const double phi_t = bt_x - c.et * (bt_x - q2.a[0]);
+  const Double2x2 q3 = atan_quad(phi_comb, Double2{phi_t, 0.0});
+  const Double2 th_comb = q3.a;
+  const double th_t = q3.b[0];
+
+  // sin_pair/cos_quad: within 4 ulp of std::sin/std::cos (atan_pair.hpp). The two weightings
+  // and the trail's cosine (|Ct·th_t| < 3pi/2) in one cos_quad().
   const Double2 sin_pure = sin_pair(Double2{c.cx, c.cy} * th_pure);
-  const Double2 g = mf_weights(Double2{p.comb.rcx1, p.comb.rcy1}, th_comb);
+  const Double2x2 cq = cos_quad(mf_weight_args(Double2{p.comb.rcx1, p.comb.rcy1}, th_comb),
+                                Double2{c.ct * th_t, 0.0});
+  const Double2 g = cq.a;
   const double fx0 = c.dx_n * sin_pure[0];
   const double fy0 = c.dy_n * sin_pure[1];
   const double gxa = g[0];
@@ -165,20 +182,9 @@ inline TireForces mf_forces(const MagicFormulaParams& p, const MfCoefficients& c
   f.fx_n = fx;
   f.fy_n = fy;
 
-  // Aligning moment from the pneumatic trail at the combined-slip equivalent slip angle.
-  const double kxky = c.ky_n_per_rad > kTinyForce ? c.kx_n / c.ky_n_per_rad : 0.0;
-  double tan_eq = std::sqrt(sq(tan_alpha) + sq(kxky * kappa));
-  if (tan_alpha < 0.0) tan_eq = -tan_eq;
-  if (tan_alpha == 0.0) tan_eq = 0.0;
+  // Aligning moment from the pneumatic trail.
   const double cos_alpha = 1.0 / std::sqrt(1.0 + sq(tan_alpha));
-  // The trail's atan(B·x) has a spare lane: it takes the caller's spare_atan_arg.
-  const Double2 inner = atan_pair(Double2{c.bt * tan_eq, spare_atan_arg});
-  const double bt_x = c.bt * tan_eq;
-  const double th_t = atan_pair(Double2{bt_x - c.et * (bt_x - inner[0]), 0.0})[0];
-  if (spare_atan) *spare_atan = inner[1];
-  // |Ct·th_t| < 3pi/2 (Ct <= 3): libmvec's cosine is within 4 ulp of std::cos there (tested),
-  // and costs less than libm's scalar one.
-  const double trail = c.dt_m * cos_pair(Double2{c.ct * th_t, 0.0})[0] * cos_alpha;  // [m]
+  const double trail = c.dt_m * cq.b[0] * cos_alpha;  // [m]
   f.mz_nm = -trail * fy;
   if (slope_fx_n) {
     *slope_fx_n =
@@ -194,9 +200,8 @@ inline TireForces mf_forces(const MagicFormulaParams& p, const MfCoefficients& c
 // there. Then:
 // - the lateral weighting Gyk only matters through the friction-ellipse scaling, and Gyk <= 1:
 //   when the ellipse holds with Gyk = 1, (Fx/Dx)² + (Fy0/Dy)² <= 1 - 1e-12, it holds (as the
-//   floating-point n of mf_forces()) for the real Gyk, the scaling is 1 and Gyk is not needed
-//   (its two arctangents and cosine are skipped; 1e-12 covers libmvec's cosine exceeding 1 by
-//   a few ulp);
+//   floating-point n of mf_forces()) for the real Gyk, the scaling is 1 and Gyk's cosine is
+//   skipped (1e-12 covers libmvec's cosine exceeding 1 by a few ulp);
 // - the slope's cosine cos(Cx·theta) rides in the second lane of the Fx weighting's cosine.
 // Fx equals mf_forces()'s to the bit, the slope to libmvec's cosine (within 4 ulp of std::cos).
 struct StartOfStep {
@@ -204,7 +209,7 @@ struct StartOfStep {
 };
 inline StartOfStep mf_start_pre(const MfCoefficients& c, double tan_alpha,
                                 double pre_atan_arg) noexcept {
-  return {atan_pair(Double2{pre_atan_arg, c.by * tan_alpha})};
+  return {atan_half_quad(Double2{pre_atan_arg, c.by * tan_alpha})};
 }
 inline double mf_start_fx(const MagicFormulaParams& p, const MfCoefficients& c,
                           const StartOfStep& pre, double kappa, double tan_alpha,
@@ -213,21 +218,25 @@ inline double mf_start_fx(const MagicFormulaParams& p, const MfCoefficients& c,
   if (!(c.dx_n > kTinyForce) || !(c.dy_n > kTinyForce)) return 0.0;  // no load or no friction
 
   const double bxa = p.comb.rbx1 / std::sqrt(1.0 + sq(p.comb.rbx2 * kappa));
-  // Lanes as mf_forces() (same arithmetic per lane): {pure x, weighting of Fx} first, then
-  // {pure x, pure y} and the Fx weighting with a spare lane.
+  const double byk = p.comb.rby1 / std::sqrt(1.0 + sq(p.comb.rby2 * tan_alpha));
+  // Lanes as mf_forces() (same arithmetic and the same packed functions per lane): the inner
+  // arctangents of {pure x, weighting of Fx} and {weighting of Fy}, then the outer ones of
+  // {pure x, pure y} and {weighting of Fx, weighting of Fy}.
   const double bx = c.bx * kappa;
   const double by = c.by * tan_alpha;
   const double bxa_t = bxa * tan_alpha;
-  const Double2 inner = atan_pair(Double2{bx, bxa_t});
-  const Double2 phi_pure = {bx - c.ex * (bx - inner[0]), by - c.ey * (by - pre.pre[1])};
-  const double phi_xa = bxa_t - c.exa * (bxa_t - inner[1]);
-  const Double2 th_pure = atan_pair(phi_pure);
-  const double th_xa = atan_pair(Double2{phi_xa, 0.0})[0];
+  const double byk_k = byk * kappa;
+  const Double2x2 inner = atan_quad(Double2{bx, bxa_t}, Double2{byk_k, 0.0});
+  const Double2 phi_pure = {bx - c.ex * (bx - inner.a[0]), by - c.ey * (by - pre.pre[1])};
+  const Double2 phi_comb = {bxa_t - c.exa * (bxa_t - inner.a[1]),
+                            byk_k - c.eyk * (byk_k - inner.b[0])};
+  const Double2x2 th = atan_quad(phi_pure, phi_comb);
+  const Double2 th_pure = th.a;
 
   const Double2 sin_pure = sin_pair(Double2{c.cx, c.cy} * th_pure);
-  // {Gxa (clipped as mf_weights()), cos(Cx·theta) of the slope: |Cx·theta| < 3pi/2}.
-  const Double2 cw =
-      cos_pair(Double2{std::min(std::abs(p.comb.rcx1 * th_xa), 0.5 * kPi), c.cx * th_pure[0]});
+  // {Gxa (clipped as mf_forces()), cos(Cx·theta) of the slope: |Cx·theta| < 3pi/2}.
+  const Double2 cw = cos_half_quad(
+      Double2{std::min(std::abs(p.comb.rcx1 * th.b[0]), 0.5 * kPi), c.cx * th_pure[0]});
   const double fx0 = c.dx_n * sin_pure[0];
   const double fy0 = c.dy_n * sin_pure[1];
   const double gxa = cw[0];
@@ -236,12 +245,8 @@ inline double mf_start_fx(const MagicFormulaParams& p, const MfCoefficients& c,
   double scale = 1.0;
   const double nx = sq(fx / c.dx_n);
   if (nx + sq(fy0 / c.dy_n) > 1.0 - 1e-12) {  // the ellipse may bind: Gyk as mf_forces()
-    const double byk = p.comb.rby1 / std::sqrt(1.0 + sq(p.comb.rby2 * tan_alpha));
-    const double byk_k = byk * kappa;
-    const double phi_yk = byk_k - c.eyk * (byk_k - atan_pair(Double2{byk_k, 0.0})[0]);
-    const double th_yk = atan_pair(Double2{phi_yk, 0.0})[0];
     const double gyk =
-        cos_pair(Double2{std::min(std::abs(p.comb.rcy1 * th_yk), 0.5 * kPi), 0.0})[0];
+        cos_half_quad(Double2{std::min(std::abs(p.comb.rcy1 * th.b[1]), 0.5 * kPi), 0.0})[0];
     const double fy = gyk * fy0;
     const double n = nx + sq(fy / c.dy_n);
     if (n > 1.0) {

@@ -23,7 +23,20 @@ constexpr double kStickSpeed = 1e-5;       // [rad/s]
 constexpr double kStaticMargin = 0.01;     // [-]
 constexpr double kStaticMarginAbs = 0.01;  // [N·m]
 
-inline bool finite(double v) noexcept { return std::isfinite(v); }
+// True if all arguments are finite: 0·x is 0 for a finite x and NaN for ±inf and NaN, so the
+// sum is finite exactly when every x is (one test instead of one per value).
+template <class... T>
+inline bool all_finite(T... v) noexcept {
+  return std::isfinite(((0.0 * v) + ...));
+}
+
+// A rejected step: the state is unchanged, the forces are zero.
+inline WheelStatus rejected(WheelStatus why, const WheelState& s, WheelOutput& out) noexcept {
+  out = WheelOutput{};
+  out.omega_radps = s.omega_radps;
+  out.stuck = s.stuck;
+  return why;
+}
 
 double smoothstep(double lo, double hi, double v) noexcept {
   if (v <= lo) return 0.0;
@@ -51,14 +64,10 @@ double peak_slip_lower_bound(double c, double b, double e) noexcept {
 
 WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, WheelState& s,
                        const WheelInput& in, double dt_s, WheelOutput& out) noexcept {
-  out = WheelOutput{};
-  out.omega_radps = s.omega_radps;
-  out.stuck = s.stuck;
-  if (!(dt_s > 0.0 && dt_s <= kMaxDt) || !finite(in.fz_n) || !finite(in.vx_mps) ||
-      !finite(in.vy_mps) || !finite(in.drive_torque_nm) || !finite(in.brake_torque_capacity_nm) ||
-      !finite(in.mu) || !finite(s.omega_radps) || !finite(s.deflection_x_m) ||
-      !finite(s.deflection_y_m) || !(wp.spin_inertia_kgm2 > 0.0)) {
-    return WheelStatus::kInvalidInput;
+  if (!(dt_s > 0.0 && dt_s <= kMaxDt) || !(wp.spin_inertia_kgm2 > 0.0) ||
+      !all_finite(in.fz_n, in.vx_mps, in.vy_mps, in.drive_torque_nm, in.brake_torque_capacity_nm,
+                  in.mu, s.omega_radps, s.deflection_x_m, s.deflection_y_m)) {
+    return rejected(WheelStatus::kInvalidInput, s, out);
   }
   const double dt = dt_s;
   const double vx = in.vx_mps;
@@ -81,8 +90,10 @@ WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, Whee
       std::clamp(ky / tr.lateral_stiffness_n_per_m, tr.min_relaxation_length_m, kMaxRelaxation);
 
   // Low-speed damping, as extra slip per unit slip velocity [s/m]; cosine fade to 0.
+  // (libmvec's cosine, within 4 ulp of std::cos on [0, pi]: tire_test.cpp; cheaper than libm's.)
   const double w = speed < tr.damping_fade_speed_mps
-                       ? 0.5 * (1.0 + std::cos(kPi * speed / tr.damping_fade_speed_mps))
+                       ? 0.5 * (1.0 + detail::cos_pair(detail::Double2{
+                                          kPi * speed / tr.damping_fade_speed_mps, 0.0})[0])
                        : 0.0;
   const double dkx = w * tr.low_speed_damping_x_n_s_per_m / kx;
   const double dky = w * tr.low_speed_damping_y_n_s_per_m / ky;
@@ -173,29 +184,28 @@ WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, Whee
       detail::mf_forces(tp, c, kappa1 - dkx * (vx - omega1 * re), tan_a1 - dky * vy, nullptr,
                         tan_a1, &alpha1);  // alpha1 = atan(tan_a1) from the kernel
 
-  if (!finite(omega1) || !finite(u1) || !finite(v1) || !finite(f1.fx_n) || !finite(f1.fy_n) ||
-      !finite(f1.mz_nm)) {
-    return WheelStatus::kNonFinite;
+  if (!all_finite(omega1, u1, v1, f1.fx_n, f1.fy_n, f1.mz_nm)) {
+    return rejected(WheelStatus::kNonFinite, s, out);
   }
   s.omega_radps = omega1;
   s.deflection_x_m = u1;
   s.deflection_y_m = v1;
   s.stuck = stuck;
 
-  out.fx_n = f1.fx_n;
-  out.fy_n = f1.fy_n;
-  out.mz_nm = f1.mz_nm;
   const double rr_share = capacity > 0.0 ? rr / capacity : 0.0;
-  out.my_nm = -t_c * rr_share;
-  out.friction_torque_nm = -t_c;
-  out.kappa = kappa1;
-  out.alpha_rad = alpha1;
-  out.omega_radps = omega1;
-  out.loaded_radius_m = rl;
-  out.effective_radius_m = re;
-  out.relaxation_length_x_m = sig_x;
-  out.relaxation_length_y_m = sig_y;
-  out.stuck = stuck;
+  out = WheelOutput{.fx_n = f1.fx_n,
+                    .fy_n = f1.fy_n,
+                    .mz_nm = f1.mz_nm,
+                    .my_nm = -t_c * rr_share,
+                    .friction_torque_nm = -t_c,
+                    .kappa = kappa1,
+                    .alpha_rad = alpha1,
+                    .omega_radps = omega1,
+                    .loaded_radius_m = rl,
+                    .effective_radius_m = re,
+                    .relaxation_length_x_m = sig_x,
+                    .relaxation_length_y_m = sig_y,
+                    .stuck = stuck};
   return WheelStatus::kOk;
 }
 

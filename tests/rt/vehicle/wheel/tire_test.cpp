@@ -229,6 +229,46 @@ TEST(MagicFormula, PackedCosineIsWithinFourUlpOverTheSlopeAndTrailDomain) {
               static_cast<long long>(worst), worst_abs);
 }
 
+// The four-lane arctangent and cosine (atan_pair.hpp: libmvec's AVX2 variants where the CPU has
+// AVX2, two pair calls elsewhere): within 4 ulp of std::atan / std::cos over the kernel's
+// domains (atan: the log sweep 1e-300..1e300 and dense values in [0, 3]; cos: |x| <= 3pi/2 away
+// from its zeros, 4 ulp of 1 absolute next to them), and a value does not depend on its lane.
+TEST(MagicFormula, FourLaneArctangentAndCosineAreWithinFourUlp) {
+  using drivesim::vehicle::detail::atan_quad;
+  using drivesim::vehicle::detail::cos_quad;
+  using drivesim::vehicle::detail::Double2;
+  std::printf("atan_quad/cos_quad: %s\n", drivesim::vehicle::detail::atan_quad_uses_avx2()
+                                              ? "AVX2 (4-lane libmvec)"
+                                              : "two SSE2 pairs");
+  std::int64_t worst_atan = 0, worst_cos = 0;
+  double worst_cos_abs = 0.0;
+  auto check_atan = [&](double x) {
+    const auto r = atan_quad(Double2{x, -x}, Double2{0.5 * x, x});
+    const double ref = std::atan(x);
+    worst_atan = std::max(worst_atan, ulps(r.a[0], ref));
+    ASSERT_EQ(r.a[1], -r.a[0]) << x;
+    ASSERT_EQ(r.b[1], r.a[0]) << x;  // the same value in another lane
+  };
+  for (double x = 1e-300; x < 1e300; x *= 1.001) check_atan(x);
+  std::mt19937_64 rng(19);
+  std::uniform_real_distribution<double> ua(0.0, 3.0), uc(-1.5 * M_PI, 1.5 * M_PI);
+  for (int i = 0; i < 500000; ++i) {
+    check_atan(ua(rng));
+    const double x = uc(rng);
+    const auto c = cos_quad(Double2{x, 0.25 * x}, Double2{-x, x});
+    const double ref = std::cos(x);
+    if (std::abs(ref) > 1e-3) worst_cos = std::max(worst_cos, ulps(c.a[0], ref));
+    worst_cos_abs = std::max(worst_cos_abs, std::abs(c.a[0] - ref));
+    ASSERT_EQ(c.b[0], c.a[0]) << x;
+    ASSERT_EQ(c.b[1], c.a[0]) << x;
+  }
+  EXPECT_LE(worst_atan, 4);
+  EXPECT_LE(worst_cos, 4);
+  EXPECT_LE(worst_cos_abs, 4 * 2.3e-16);
+  std::printf("atan_quad: worst %lld ulp; cos_quad: worst %lld ulp, %.3g absolute\n",
+              static_cast<long long>(worst_atan), static_cast<long long>(worst_cos), worst_cos_abs);
+}
+
 // The wheel step's start-of-step kernel (mf_start_fx) against the full one (mf_forces), over
 // loads, friction and slips that cover the skipped-Gyk fast path and the binding ellipse: Fx to
 // the bit; the slope dFx/dkappa to the packed cosine's 4 ulp, i.e. within 1e-15 of the slope's

@@ -46,4 +46,22 @@ inline Double2 cos_pair(Double2 x) noexcept { return Double2{std::cos(x[0]), std
 inline Double2 cos_pair_first_quadrant(Double2 x) noexcept { return cos_pair(x); }
 #endif
 
+// Four arctangents at once, as two pairs {a, b}: on a CPU with AVX2 one call of libmvec's 4-lane
+// variant (_ZGVdN4v_atan, ~0.7 of the cost of a pair call), elsewhere two atan_pair() calls
+// (src/atan_quad.cpp decides once at start-up; the binary needs no -march). Both are within
+// libmvec's 4 ulp of std::atan (tested); they can differ from each other in the last bit
+// (~1 value in 10^4), so the tyre's results can differ in the last bits between CPUs with and
+// without AVX2, as glibc's own libm already does with its FMA variants. Same CPU, same bits.
+struct Double2x2 {
+  Double2 a, b;
+};
+Double2x2 atan_quad(Double2 a, Double2 b) noexcept;
+// Four cosines likewise (_ZGVdN4v_cos or two cos_pair() calls), |x| <= 3pi/2.
+Double2x2 cos_quad(Double2 a, Double2 b) noexcept;
+// Two lanes with the values atan_quad()/cos_quad() give them (the same bits whichever path), for
+// the wheel step's calls with only two arguments, so that they match the full kernel's.
+Double2 atan_half_quad(Double2 a) noexcept;
+Double2 cos_half_quad(Double2 a) noexcept;
+bool atan_quad_uses_avx2() noexcept;  // which of the two paths this CPU takes (both functions)
+
 }  // namespace drivesim::vehicle::detail
