@@ -105,6 +105,28 @@ double converter_pump_torque(const TorqueConverterParams& p, double pump_speed_r
   return -p.overrun_capacity_ratio * p.inverse_capacity(srp, sr_hint) * wt * wt;
 }
 
+double converter_turbine_torque(const TorqueConverterParams& p, double pump_speed_radps,
+                                double turbine_speed_radps, std::size_t& sr_hint) noexcept {
+  // torque_converter()'s branches and expressions for the turbine torque alone.
+  const double wp = std::max(pump_speed_radps, 0.0);
+  const double wt = turbine_speed_radps;
+  const double ro = p.overrun_capacity_ratio;
+  if (wt < 0.0) {
+    const double c0 = p.inverse_capacity(0.0);
+    const double tr0 = p.torque_ratio(0.0);
+    return tr0 * c0 * wp * wp + ro * c0 * wt * wt;
+  }
+  if (wt <= wp) {
+    if (!(wp > 0.0)) return 0.0;
+    const double sr = wt / wp;
+    const double c = p.inverse_capacity(sr, sr_hint);
+    const double tr = std::max(1.0, p.torque_ratio(sr, sr_hint));
+    return tr * (c * wp * wp);
+  }
+  const double srp = wp / wt;
+  return -ro * p.inverse_capacity(srp, sr_hint) * wt * wt;
+}
+
 // ---------------------------------------------------------------- shift map
 
 double upshift_speed(const TransmissionParams& p, int gear, double throttle) noexcept {
@@ -140,7 +162,6 @@ void step_driveline(const DrivelineParams& p, DrivelineState& s, const Driveline
   const LockupParams& lp = tp.lockup;
   const EngineParams& ep = p.engine;
   const double dt = dt_s > 0.0 ? dt_s : 0.0;
-  out = DrivelineOutputs{};
 
   double w_case = 0.5 * (in.left_wheel_speed_radps + in.right_wheel_speed_radps);
   if (!std::isfinite(w_case)) w_case = 0.0;
@@ -276,10 +297,11 @@ void step_driveline(const DrivelineParams& p, DrivelineState& s, const Driveline
   const double t_case = factor * G * eff * t_turbine;
   out.left_wheel_torque_nm = 0.5 * t_case;
   out.right_wheel_torque_nm = 0.5 * t_case;
+  // Every output is assigned below, each once (no zero-fill of the whole block first).
+  out.wheel_torque_slope_nms = 0.0;
   if (in_gear && e > 0.0) {
     const auto turbine_total = [&](double wt) noexcept {
-      return torque_converter(p.converter, we1, wt, sr_hint).turbine_torque_nm +
-             clutch_torque(we1 - wt);
+      return converter_turbine_torque(p.converter, we1, wt, sr_hint) + clutch_torque(we1 - wt);
     };
     const double dtt = (turbine_total(wt1 + kProbe) - turbine_total1) / kProbe;
     // T_wheel = ½·factor·G·η·T_t(ω_t), ω_t = e·G·(ω_l + ω_r)/2 + …  →  ∂T_l/∂ω_l:
@@ -307,6 +329,8 @@ void step_driveline(const DrivelineParams& p, DrivelineState& s, const Driveline
     out.target_gear = s.gear;
   } else if (s.range == Selector::R) {
     out.gear = out.target_gear = -1;
+  } else {
+    out.gear = out.target_gear = 0;
   }
   out.shifting = s.shifting;
   out.shift_progress = progress;

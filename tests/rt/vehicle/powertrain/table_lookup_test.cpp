@@ -1,7 +1,7 @@
 // The hinted table look-ups the driveline step uses (Curve with a segment hint, Map with a
 // located row, EngineTorqueAt, torque_converter with a speed-ratio hint) give the same results
-// as the plain look-ups, bit for bit (and converter_pump_torque the converter's pump torque),
-// whatever the hint and over the whole input range.
+// as the plain look-ups, bit for bit (and converter_pump_torque / converter_turbine_torque the
+// converter's two torques), whatever the hint and over the whole input range.
 #include <gtest/gtest.h>
 
 #include <bit>
@@ -110,7 +110,7 @@ TEST(TableLookup, EngineTorqueAtIsEngineTorqueBitForBit) {
   }
 }
 
-TEST(TableLookup, HintedTorqueConverterAndItsPumpTorqueAreTheConverterBitForBit) {
+TEST(TableLookup, HintedTorqueConverterAndItsTwoTorquesAreTheConverterBitForBit) {
   const TorqueConverterParams& p = sedan().driveline.converter;
   std::size_t hint = 0;
   int checked = 0;
@@ -125,6 +125,7 @@ TEST(TableLookup, HintedTorqueConverterAndItsPumpTorqueAreTheConverterBitForBit)
         EXPECT_TRUE(same(a.torque_ratio, b.torque_ratio));
         std::size_t pump_hint = hint + 3;
         EXPECT_TRUE(same(converter_pump_torque(p, wp, wt + d, pump_hint), b.pump_torque_nm));
+        EXPECT_TRUE(same(converter_turbine_torque(p, wp, wt + d, pump_hint), b.turbine_torque_nm));
         ++checked;
       }
     }

@@ -61,6 +61,9 @@ TorqueConverterOutput torque_converter(const TorqueConverterParams& p, double pu
 // expressions, so the same value bit for bit, without the torque-ratio look-up.
 double converter_pump_torque(const TorqueConverterParams& p, double pump_speed_radps,
                              double turbine_speed_radps, std::size_t& sr_hint) noexcept;
+// And its turbine torque alone [N·m] (the wheel-torque slope's probe), likewise.
+double converter_turbine_torque(const TorqueConverterParams& p, double pump_speed_radps,
+                                double turbine_speed_radps, std::size_t& sr_hint) noexcept;
 // Capacity factor K(SR) [rad/s / √(N·m)]; +∞ at SR ≥ 1.
 double capacity_factor(const TorqueConverterParams& p, double speed_ratio) noexcept;
 
