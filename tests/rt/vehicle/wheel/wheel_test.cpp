@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 
 #include "alloc_counter.hpp"
@@ -259,6 +260,44 @@ TEST(Wheel, InvalidInputsLeaveTheStateUnchanged) {
     EXPECT_EQ(r.s.omega_radps, before.omega_radps);
     EXPECT_EQ(r.s.deflection_x_m, before.deflection_x_m);
     EXPECT_EQ(r.out.fx_n, 0.0);
+  }
+}
+
+// Each of the nine inputs and state values checked for finiteness (one test of a sum in the
+// step) rejects +inf, -inf and NaN on its own, and the state stays as it was.
+TEST(Wheel, EachNonFiniteInputOrStateValueIsRejected) {
+  Rig r;
+  r.in.vx_mps = 10;
+  r.roll_at(10);
+  r.run(0.2);
+  const WheelState before = r.s;
+  for (double bad :
+       {std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+        std::numeric_limits<double>::quiet_NaN()}) {
+    for (int field = 0; field < 9; ++field) {
+      WheelInput in = r.in;
+      WheelState s = before;
+      double* const slots[9] = {&in.fz_n,
+                                &in.vx_mps,
+                                &in.vy_mps,
+                                &in.drive_torque_nm,
+                                &in.brake_torque_capacity_nm,
+                                &in.mu,
+                                &s.omega_radps,
+                                &s.deflection_x_m,
+                                &s.deflection_y_m};
+      *slots[field] = bad;
+      const WheelState given = s;
+      EXPECT_EQ(step_wheel(r.wp, tyre(), s, in, kDt, r.out), WheelStatus::kInvalidInput)
+          << field << " " << bad;
+      // Unchanged to the bit (a NaN put into the state stays that NaN).
+      EXPECT_EQ(std::memcmp(&s.omega_radps, &given.omega_radps, sizeof(double)), 0) << field;
+      EXPECT_EQ(std::memcmp(&s.deflection_x_m, &given.deflection_x_m, sizeof(double)), 0) << field;
+      EXPECT_EQ(std::memcmp(&s.deflection_y_m, &given.deflection_y_m, sizeof(double)), 0) << field;
+      EXPECT_EQ(s.stuck, given.stuck) << field;
+      EXPECT_EQ(r.out.fx_n, 0.0) << field;
+      EXPECT_EQ(r.out.fy_n, 0.0) << field;
+    }
   }
 }
 
