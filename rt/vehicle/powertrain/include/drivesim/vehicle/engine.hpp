@@ -52,6 +52,11 @@ struct Curve {
   // segment is unique (x[i] <= v < x[i+1], what segment() returns), so the result is the same
   // as operator()'s, bit for bit. Any hint value is valid; 0 is a fine start.
   double operator()(double v, std::size_t& hint) const noexcept {
+    // A hint strictly below v brackets an interior v: the range checks below are decided.
+    if (hint + 1 < n && x[hint] < v && v < x[hint + 1]) {
+      const double t = (v - x[hint]) / (x[hint + 1] - x[hint]);
+      return y[hint] + t * (y[hint + 1] - y[hint]);
+    }
     if (n == 0) return 0.0;
     if (n == 1 || v <= x[0]) return y[0];
     if (v >= x[n - 1]) return y[n - 1];
@@ -127,7 +132,10 @@ struct Map {
     if (rows == 0 || cols == 0) return 0.0;
     std::size_t j = 0;
     double tc = 0.0;
-    if (cols < 2 || c <= col[0]) {
+    if (col_hint + 1 < cols && col[col_hint] < c && c < col[col_hint + 1]) {
+      j = col_hint;  // strictly inside the hinted interior segment (as Curve's)
+      tc = (c - col[j]) / (col[j + 1] - col[j]);
+    } else if (cols < 2 || c <= col[0]) {
       j = 0;
       tc = 0.0;
     } else if (c >= col[cols - 1]) {
