@@ -1,6 +1,9 @@
-// atan_quad() and cos_quad() (atan_pair.hpp): glibc's 4-lane AVX2 arctangent and cosine where the
-// CPU has AVX2, two SSE2 pair calls elsewhere. Only the small AVX2 wrapper below is compiled for
-// AVX2 (a function target attribute), so the rest of the binary runs on any x86-64.
+// The AVX2 side of atan_quad() and cos_quad() (atan_pair.hpp): glibc's 4-lane AVX2 arctangent
+// and cosine, and the start-up test whether the CPU has AVX2. Only these small wrappers are
+// compiled for AVX2 (a function target attribute), so the rest of the binary runs on any
+// x86-64; they are called only when kAtanQuadAvx2 is set.
+
+#include <cstdlib>
 
 #include "drivesim/vehicle/atan_pair.hpp"
 
@@ -22,46 +25,32 @@ __attribute__((target("avx2"))) Double2x2 split(__m256d y) noexcept {
   return {static_cast<Double2>(_mm256_castpd256_pd128(y)),
           static_cast<Double2>(_mm256_extractf128_pd(y, 1))};
 }
+
+// DRIVESIM_NO_AVX2=1 forces the pair path: the bits a CPU without AVX2 gives, to compare runs
+// across machines (and how the tests cover that path on an AVX2 machine). Without AVX2 (the CPU
+// or the OS lacks it, which __builtin_cpu_supports checks) the pair path is taken.
+bool detect_avx2() noexcept {
+  const char* off = std::getenv("DRIVESIM_NO_AVX2");
+  if (off != nullptr && off[0] == '1') return false;
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2");
+}
+
+}  // namespace
+
+const bool kAtanQuadAvx2 = detect_avx2();
+
 __attribute__((target("avx2"))) Double2x2 atan_quad_avx2(Double2 a, Double2 b) noexcept {
   return split(_ZGVdN4v_atan(_mm256_set_m128d(static_cast<__m128d>(b), static_cast<__m128d>(a))));
 }
 __attribute__((target("avx2"))) Double2x2 cos_quad_avx2(Double2 a, Double2 b) noexcept {
   return split(_ZGVdN4v_cos(_mm256_set_m128d(static_cast<__m128d>(b), static_cast<__m128d>(a))));
 }
-
-// Evaluated once during static initialisation; until then (and without AVX2: the CPU or the OS
-// lacks it, which __builtin_cpu_supports checks) the pair path is taken.
-bool detect_avx2() noexcept {
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2");
-}
-const bool kHaveAvx2 = detect_avx2();
-
-}  // namespace
-
-Double2x2 atan_quad(Double2 a, Double2 b) noexcept {
-  if (kHaveAvx2) return atan_quad_avx2(a, b);
-  return {atan_pair(a), atan_pair(b)};
-}
-Double2x2 cos_quad(Double2 a, Double2 b) noexcept {
-  if (kHaveAvx2) return cos_quad_avx2(a, b);
-  return {cos_pair(a), cos_pair(b)};
-}
-Double2 atan_half_quad(Double2 a) noexcept {
-  if (kHaveAvx2) return atan_quad_avx2(a, Double2{0.0, 0.0}).a;
-  return atan_pair(a);
-}
-Double2 cos_half_quad(Double2 a) noexcept {
-  if (kHaveAvx2) return cos_quad_avx2(a, Double2{0.0, 0.0}).a;
-  return cos_pair(a);
-}
-bool atan_quad_uses_avx2() noexcept { return kHaveAvx2; }
 #else
-Double2 atan_half_quad(Double2 a) noexcept { return atan_pair(a); }
-Double2 cos_half_quad(Double2 a) noexcept { return cos_pair(a); }
-Double2x2 atan_quad(Double2 a, Double2 b) noexcept { return {atan_pair(a), atan_pair(b)}; }
-Double2x2 cos_quad(Double2 a, Double2 b) noexcept { return {cos_pair(a), cos_pair(b)}; }
-bool atan_quad_uses_avx2() noexcept { return false; }
+const bool kAtanQuadAvx2 = false;
+// Never called (kAtanQuadAvx2 is false): the pair path, for completeness.
+Double2x2 atan_quad_avx2(Double2 a, Double2 b) noexcept { return {atan_pair(a), atan_pair(b)}; }
+Double2x2 cos_quad_avx2(Double2 a, Double2 b) noexcept { return {cos_pair(a), cos_pair(b)}; }
 #endif
 
 }  // namespace drivesim::vehicle::detail

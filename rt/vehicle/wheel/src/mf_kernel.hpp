@@ -200,8 +200,8 @@ inline TireForces mf_forces(const MagicFormulaParams& p, const MfCoefficients& c
 // there. Then:
 // - the lateral weighting Gyk only matters through the friction-ellipse scaling, and Gyk <= 1:
 //   when the ellipse holds with Gyk = 1, (Fx/Dx)² + (Fy0/Dy)² <= 1 - 1e-12, it holds (as the
-//   floating-point n of mf_forces()) for the real Gyk, the scaling is 1 and Gyk's cosine is
-//   skipped (1e-12 covers libmvec's cosine exceeding 1 by a few ulp);
+//   floating-point n of mf_forces()) for the real Gyk, the scaling is 1 and Gyk's outer
+//   arctangent and cosine are skipped (1e-12 covers libmvec's cosine exceeding 1 by a few ulp);
 // - the slope's cosine cos(Cx·theta) rides in the second lane of the Fx weighting's cosine.
 // Fx equals mf_forces()'s to the bit, the slope to libmvec's cosine (within 4 ulp of std::cos).
 struct StartOfStep {
@@ -220,17 +220,18 @@ inline double mf_start_fx(const MagicFormulaParams& p, const MfCoefficients& c,
   const double bxa = p.comb.rbx1 / std::sqrt(1.0 + sq(p.comb.rbx2 * kappa));
   const double byk = p.comb.rby1 / std::sqrt(1.0 + sq(p.comb.rby2 * tan_alpha));
   // Lanes as mf_forces() (same arithmetic and the same packed functions per lane): the inner
-  // arctangents of {pure x, weighting of Fx} and {weighting of Fy}, then the outer ones of
-  // {pure x, pure y} and {weighting of Fx, weighting of Fy}.
+  // arctangents of {pure x, weighting of Fx}, then the outer ones of {pure x, pure y} and of the
+  // weighting of Fx.
   const double bx = c.bx * kappa;
   const double by = c.by * tan_alpha;
   const double bxa_t = bxa * tan_alpha;
   const double byk_k = byk * kappa;
-  const Double2x2 inner = atan_quad(Double2{bx, bxa_t}, Double2{byk_k, 0.0});
-  const Double2 phi_pure = {bx - c.ex * (bx - inner.a[0]), by - c.ey * (by - pre.pre[1])};
-  const Double2 phi_comb = {bxa_t - c.exa * (bxa_t - inner.a[1]),
-                            byk_k - c.eyk * (byk_k - inner.b[0])};
-  const Double2x2 th = atan_quad(phi_pure, phi_comb);
+  const Double2 inner = atan_half_quad(Double2{bx, bxa_t});
+  const Double2 phi_pure = {bx - c.ex * (bx - inner[0]), by - c.ey * (by - pre.pre[1])};
+  const double phi_xa = bxa_t - c.exa * (bxa_t - inner[1]);
+  // The Gyk curve's inner atan takes the outer call's spare lane (its outer one is needed only
+  // near the ellipse, below).
+  const Double2x2 th = atan_quad(phi_pure, Double2{phi_xa, byk_k});
   const Double2 th_pure = th.a;
 
   const Double2 sin_pure = sin_pair(Double2{c.cx, c.cy} * th_pure);
@@ -245,8 +246,10 @@ inline double mf_start_fx(const MagicFormulaParams& p, const MfCoefficients& c,
   double scale = 1.0;
   const double nx = sq(fx / c.dx_n);
   if (nx + sq(fy0 / c.dy_n) > 1.0 - 1e-12) {  // the ellipse may bind: Gyk as mf_forces()
+    const double phi_yk = byk_k - c.eyk * (byk_k - th.b[1]);
+    const double th_yk = atan_half_quad(Double2{phi_yk, 0.0})[0];
     const double gyk =
-        cos_half_quad(Double2{std::min(std::abs(p.comb.rcy1 * th.b[1]), 0.5 * kPi), 0.0})[0];
+        cos_half_quad(Double2{std::min(std::abs(p.comb.rcy1 * th_yk), 0.5 * kPi), 0.0})[0];
     const double fy = gyk * fy0;
     const double n = nx + sq(fy / c.dy_n);
     if (n > 1.0) {

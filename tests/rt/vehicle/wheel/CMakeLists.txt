@@ -16,6 +16,9 @@ target_include_directories(rt_vehicle_wheel_test PRIVATE ${DRIVESIM_SOURCE_DIR}/
 target_compile_definitions(rt_vehicle_wheel_test PRIVATE
   DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 gtest_discover_tests(rt_vehicle_wheel_test DISCOVERY_TIMEOUT 30)
+# The same tests on the tyre's SSE2 pair path (what a CPU without AVX2 runs; atan_pair.hpp).
+gtest_discover_tests(rt_vehicle_wheel_test DISCOVERY_TIMEOUT 30 TEST_PREFIX "no_avx2."
+                     PROPERTIES ENVIRONMENT "DRIVESIM_NO_AVX2=1")
 
 # Cost per step of the tyre and of the wheel corner. Run: build/bin/vehicle_wheel_bench
 add_executable(vehicle_wheel_bench ${PROJECT_SOURCE_DIR}/bench/vehicle_wheel_bench.cpp)

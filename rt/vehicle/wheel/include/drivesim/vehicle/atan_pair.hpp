@@ -55,13 +55,32 @@ inline Double2 cos_pair_first_quadrant(Double2 x) noexcept { return cos_pair(x);
 struct Double2x2 {
   Double2 a, b;
 };
-Double2x2 atan_quad(Double2 a, Double2 b) noexcept;
+// src/atan_quad.cpp: whether this CPU takes the AVX2 path (set once during static
+// initialisation; false before that, and with DRIVESIM_NO_AVX2=1 in the environment), and the
+// out-of-line AVX2 wrappers (only they are compiled for AVX2: a function target attribute).
+extern const bool kAtanQuadAvx2;
+Double2x2 atan_quad_avx2(Double2 a, Double2 b) noexcept;
+Double2x2 cos_quad_avx2(Double2 a, Double2 b) noexcept;
+
+inline Double2x2 atan_quad(Double2 a, Double2 b) noexcept {
+  if (kAtanQuadAvx2) return atan_quad_avx2(a, b);
+  return {atan_pair(a), atan_pair(b)};
+}
 // Four cosines likewise (_ZGVdN4v_cos or two cos_pair() calls), |x| <= 3pi/2.
-Double2x2 cos_quad(Double2 a, Double2 b) noexcept;
+inline Double2x2 cos_quad(Double2 a, Double2 b) noexcept {
+  if (kAtanQuadAvx2) return cos_quad_avx2(a, b);
+  return {cos_pair(a), cos_pair(b)};
+}
 // Two lanes with the values atan_quad()/cos_quad() give them (the same bits whichever path), for
 // the wheel step's calls with only two arguments, so that they match the full kernel's.
-Double2 atan_half_quad(Double2 a) noexcept;
-Double2 cos_half_quad(Double2 a) noexcept;
-bool atan_quad_uses_avx2() noexcept;  // which of the two paths this CPU takes (both functions)
+inline Double2 atan_half_quad(Double2 a) noexcept {
+  if (kAtanQuadAvx2) return atan_quad_avx2(a, Double2{0.0, 0.0}).a;
+  return atan_pair(a);
+}
+inline Double2 cos_half_quad(Double2 a) noexcept {
+  if (kAtanQuadAvx2) return cos_quad_avx2(a, Double2{0.0, 0.0}).a;
+  return cos_pair(a);
+}
+inline bool atan_quad_uses_avx2() noexcept { return kAtanQuadAvx2; }
 
 }  // namespace drivesim::vehicle::detail
