@@ -79,9 +79,15 @@ void step(const EnvelopeParams& p, EnvelopeState& s, const Pose6& command, doubl
     }
     return;
   }
+  if (s.axis_constants[0].h_s != dt_s) {  // a new step size (or the first step)
+    for (std::size_t i = 0; i < kPoseAxes; ++i) {
+      s.axis_params[i] = axis_params(p, i);
+      s.axis_constants[i] = limit3_constants(s.axis_params[i], dt_s);
+    }
+  }
   bool invalid = false;
   for (std::size_t i = 0; i < kPoseAxes; ++i) {
-    const Limit3Params q = axis_params(p, i);
+    const Limit3Params& q = s.axis_params[i];
     const double c = command[i];
     const bool finite = std::isfinite(c);
     invalid = invalid || !finite;
@@ -90,7 +96,7 @@ void step(const EnvelopeParams& p, EnvelopeState& s, const Pose6& command, doubl
     const double rate = (finite && std::isfinite(s.command_prev[i]))
                             ? (c - s.command_prev[i]) / dt_s
                             : 0.0;
-    bool shaped = limit3_step(q, s.axis[i], c, rate, dt_s);
+    bool shaped = limit3_step(q, s.axis_constants[i], s.axis[i], c, rate);
     // Still re-joining the command after a limit (more than 1 µm or 1 µrad off) counts too.
     if (!shaped && finite) shaped = std::abs(c - s.axis[i].x) > kOnCommandTolerance;
     if (shaped) {

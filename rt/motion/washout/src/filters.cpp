@@ -93,25 +93,34 @@ double soft_limit(double x, double knee, double limit) noexcept {
   return std::copysign(knee + span * std::tanh((ax - knee) / span), x);
 }
 
-double sqrt_controller(double e, double k_per_s, double accel, double h_s) noexcept {
+namespace {
+
+// sqrt_controller with its linear zone (accel/k²) computed beforehand.
+inline double sqrt_controller_with(double e, double k_per_s, double accel, double linear,
+                                   bool plain, double h_s) noexcept {
   double v;
-  if (accel <= 0.0 || k_per_s <= 0.0) {
+  if (plain) {
     v = k_per_s * e;
+  } else if (e > linear) {
+    v = std::sqrt(2.0 * accel * (e - 0.5 * linear));
+  } else if (e < -linear) {
+    v = -std::sqrt(2.0 * accel * (-e - 0.5 * linear));
   } else {
-    const double linear = accel / (k_per_s * k_per_s);
-    if (e > linear) {
-      v = std::sqrt(2.0 * accel * (e - 0.5 * linear));
-    } else if (e < -linear) {
-      v = -std::sqrt(2.0 * accel * (-e - 0.5 * linear));
-    } else {
-      v = k_per_s * e;
-    }
+    v = k_per_s * e;
   }
   if (h_s > 0.0) {
     const double vmax = std::abs(e) / h_s;
     v = std::clamp(v, -vmax, vmax);
   }
   return v;
+}
+
+}  // namespace
+
+double sqrt_controller(double e, double k_per_s, double accel, double h_s) noexcept {
+  const bool plain = accel <= 0.0 || k_per_s <= 0.0;
+  const double linear = plain ? 0.0 : accel / (k_per_s * k_per_s);
+  return sqrt_controller_with(e, k_per_s, accel, linear, plain, h_s);
 }
 
 double braking_velocity(double d, double a, double h_s) noexcept {
@@ -127,8 +136,32 @@ double braking_velocity(double d, double a, double h_s) noexcept {
   return (m + f) * a * h_s;
 }
 
+Limit3Constants limit3_constants(const Limit3Params& p, double h_s) noexcept {
+  Limit3Constants c;
+  c.h_s = h_s;
+  c.braking = std::min(p.braking_accel, p.amax);
+  c.far = p.vmax * p.vmax / (2.0 * c.braking) + p.vmax * h_s + c.braking * h_s * h_s;
+  c.dv = p.amax * h_s;
+  c.rejoin_dv = std::min(p.track_accel, p.amax) * h_s;
+  c.plain_feedback = p.track_accel <= 0.0 || p.track_gain_per_s <= 0.0;
+  c.linear = c.plain_feedback ? 0.0 : p.track_accel / (p.track_gain_per_s * p.track_gain_per_s);
+  c.on_target_tol = 1e-9 * (p.max - p.min);
+  c.bound_ok = h_s > 0.0 && std::isfinite(h_s) && p.vmax > 0.0 && std::isfinite(p.vmax) &&
+               p.amax > 0.0 && std::isfinite(p.amax) && c.braking > 0.0 &&
+               p.track_accel >= 0.0 && std::isfinite(p.track_accel) && c.dv <= p.vmax &&
+               p.vmax < 1e6 * c.braking * h_s;
+  return c;
+}
+
 bool limit3_step(const Limit3Params& p, Limit3State& s, double target, double target_rate,
                  double h_s) noexcept {
+  if (!(h_s > 0.0)) return false;
+  return limit3_step(p, limit3_constants(p, h_s), s, target, target_rate);
+}
+
+bool limit3_step(const Limit3Params& p, const Limit3Constants& c, Limit3State& s, double target,
+                 double target_rate) noexcept {
+  const double h_s = c.h_s;
   if (!(h_s > 0.0)) return false;
   const double v0 = s.v;
 
@@ -143,7 +176,8 @@ bool limit3_step(const Limit3Params& p, Limit3State& s, double target, double ta
     shaped = tgt != target;
     rate = shaped ? 0.0 : std::clamp(target_rate, -p.vmax, p.vmax);
     e = tgt - rate * h_s - s.x;
-    vd = rate + sqrt_controller(e, p.track_gain_per_s, p.track_accel, h_s);
+    vd = rate + sqrt_controller_with(e, p.track_gain_per_s, p.track_accel, c.linear,
+                                     c.plain_feedback, h_s);
   } else {
     shaped = true;
   }
@@ -152,16 +186,27 @@ bool limit3_step(const Limit3Params& p, Limit3State& s, double target, double ta
   // Position window: the braking curves to both ends of the range.
   // Farther than `far` from an end, the curve allows more than vmax (its stopping distance from
   // vmax is at most vmax²/(2a) + vmax·h/2 + a·h²/8): no constraint, and no need to evaluate it.
-  const double ab = std::min(p.braking_accel, p.amax);
-  const double far = p.vmax * p.vmax / (2.0 * ab) + p.vmax * h_s + ab * h_s * h_s;
+  // Nor where the curve certainly allows more than the acceleration window below can reach:
+  // with |v0| ≤ vmax and dv ≤ vmax every upper bound `hi` of that window (both passes and the
+  // lo > hi fallback) is ≤ min(v0 + dv, vmax), every lower one ≥ max(v0 − dv, −vmax), and a
+  // curve beyond those only enters as min(hi, pv_hi) = hi, max(lo, pv_lo) = lo and
+  // pv_hi < lo = false — exactly as with ±∞.
+  const double ab = c.braking;
   const double inf = std::numeric_limits<double>::infinity();
-  const double pv_hi = p.max - s.x > far ? inf : braking_velocity(p.max - s.x, ab, h_s);
-  const double pv_lo = s.x - p.min > far ? -inf : -braking_velocity(s.x - p.min, ab, h_s);
+  const bool bounded = c.bound_ok && std::abs(v0) <= p.vmax;
+  const double d_hi = p.max - s.x, d_lo = s.x - p.min;
+  double pv_hi = inf, pv_lo = -inf;
+  if (!(d_hi > c.far) &&
+      !(bounded && detail::braking_velocity_at_least(d_hi, std::min(v0 + c.dv, p.vmax), ab, h_s)))
+    pv_hi = braking_velocity(d_hi, ab, h_s);
+  if (!(d_lo > c.far) &&
+      !(bounded && detail::braking_velocity_at_least(d_lo, -std::max(v0 - c.dv, -p.vmax), ab, h_s)))
+    pv_lo = -braking_velocity(d_lo, ab, h_s);
   // Acceleration and velocity window: amax on the target's path. While re-joining it after a
   // limit (or coming to rest without a valid target) the output follows the target's own
   // acceleration, and its deviation from it changes by at most track_accel — so the return is no
   // second jolt — unless the braking curves need more.
-  const double dv = p.amax * h_s;
+  const double dv = c.dv;
   double lo = 0.0, hi = 0.0;
   for (int pass = 0; pass < 2; ++pass) {
     lo = v0 - dv;
@@ -171,10 +216,10 @@ bool limit3_step(const Limit3Params& p, Limit3State& s, double target, double ta
       // is not an acceleration to follow).
       const double dr = rate - s.rate_prev;
       const double ff = (rate_valid && s.rate_prev_valid && std::abs(dr) <= dv) ? dr : 0.0;
-      const double c = std::clamp(v0 + ff, lo, hi);
-      const double w = std::min(p.track_accel, p.amax) * h_s;
-      lo = std::max(lo, c - w);
-      hi = std::min(hi, c + w);
+      const double cv = std::clamp(v0 + ff, lo, hi);
+      const double w = c.rejoin_dv;
+      lo = std::max(lo, cv - w);
+      hi = std::min(hi, cv + w);
     }
     lo = std::max(lo, -p.vmax);
     hi = std::min(hi, p.vmax);
@@ -202,7 +247,7 @@ bool limit3_step(const Limit3Params& p, Limit3State& s, double target, double ta
   s.rate_prev_valid = rate_valid;
   // Off the target's path until the error has decayed (it does so exponentially once shaping
   // stops; 1e-9 of the range is well below anything a platform can resolve).
-  s.off_target = shaped || std::abs(e) > 1e-9 * (p.max - p.min);
+  s.off_target = shaped || std::abs(e) > c.on_target_tol;
   return shaped;
 }
 

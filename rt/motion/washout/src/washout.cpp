@@ -11,15 +11,30 @@ namespace drivesim::motion {
 // ---------------------------------------------------------------------------------------------
 // Kinematic helpers.
 
-Eigen::Matrix3d rotation(double roll_rad, double pitch_rad, double yaw_rad) noexcept {
-  const double cr = std::cos(roll_rad), sr = std::sin(roll_rad);
-  const double cp = std::cos(pitch_rad), sp = std::sin(pitch_rad);
-  const double cy = std::cos(yaw_rad), sy = std::sin(yaw_rad);
+namespace {
+
+// R = Rz(yaw)·Ry(pitch)·Rx(roll) from the angles' cosines and sines.
+Eigen::Matrix3d rotation_from(double cr, double sr, double cp, double sp, double cy,
+                              double sy) noexcept {
   Eigen::Matrix3d R;
   R << cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,  //
       sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,   //
       -sp, cp * sr, cp * cr;
   return R;
+}
+
+// euler_rates from sin/cos of the roll, cos and tan of the pitch.
+Eigen::Vector3d euler_rates(double sr, double cr, double cp, double tp,
+                            const Eigen::Vector3d& w) noexcept {
+  const double qr = w[1] * sr + w[2] * cr;
+  return {w[0] + qr * tp, w[1] * cr - w[2] * sr, qr / cp};
+}
+
+}  // namespace
+
+Eigen::Matrix3d rotation(double roll_rad, double pitch_rad, double yaw_rad) noexcept {
+  return rotation_from(std::cos(roll_rad), std::sin(roll_rad), std::cos(pitch_rad),
+                       std::sin(pitch_rad), std::cos(yaw_rad), std::sin(yaw_rad));
 }
 
 Eigen::Vector3d specific_force_at_point(const VehicleMotion& v, const Eigen::Vector3d& r_m,
@@ -47,10 +62,8 @@ Tilt tilt_for_specific_force(double fx_mps2, double fy_mps2, double g_mps2,
 }
 
 Eigen::Vector3d euler_rates(double roll_rad, double pitch_rad, const Eigen::Vector3d& w) noexcept {
-  const double sr = std::sin(roll_rad), cr = std::cos(roll_rad);
-  const double cp = std::cos(pitch_rad), tp = std::tan(pitch_rad);
-  const double qr = w[1] * sr + w[2] * cr;
-  return {w[0] + qr * tp, w[1] * cr - w[2] * sr, qr / cp};
+  return euler_rates(std::sin(roll_rad), std::cos(roll_rad), std::cos(pitch_rad),
+                     std::tan(pitch_rad), w);
 }
 
 WashoutInput washout_input(const WashoutParams& p, const VehicleMotion& v) noexcept {
@@ -225,8 +238,22 @@ void reset(const WashoutParams& p, WashoutState& s, const WashoutInput& initial)
 
 namespace {
 
+void derive(const WashoutParams& p, double h, WashoutState::Derived& d) noexcept {
+  for (std::size_t i = 0; i < 3; ++i) {
+    d.translational[i] = translational_model(p.translational[i], p.prewarp);
+    d.rotational[i] = rotational_model(p.rotational[i], p.prewarp);
+  }
+  d.tilt_lp = tilt_model(p.tilt, p.prewarp);
+  d.tilt = tilt_tracker(p.tilt);
+  d.tilt_constants = limit3_constants(d.tilt, h);
+  d.sin_max_tilt = std::sin(p.tilt.max_angle_rad);
+  d.h_s = h;
+}
+
 void substep(const WashoutParams& p, WashoutState& s, const WashoutInput& in, double h,
              WashoutOutput& out) noexcept {
+  if (s.derived.h_s != h) derive(p, h, s.derived);
+  const WashoutState::Derived& dm = s.derived;
   const double g = p.gravity_mps2;
   const Eigen::Vector3d df = in.specific_force_mps2 - Eigen::Vector3d(0.0, 0.0, g);
   const Pose6 pose_prev{s.envelope.axis[0].x, s.envelope.axis[1].x, s.envelope.axis[2].x,
@@ -242,15 +269,14 @@ void substep(const WashoutParams& p, WashoutState& s, const WashoutInput& in, do
   const Eigen::Vector3d demand = s.platform_rotation * fhf;  // R of the pose so far
   Pose6& cmd = out.command;
   for (std::size_t i = 0; i < 3; ++i) {
-    const TranslationalChannelParams& c = p.translational[i];
-    const CompanionModel m = translational_model(c, p.prewarp);
+    const CompanionModel& m = dm.translational[i];
     companion_step(m, s.translational[i], demand[static_cast<Eigen::Index>(i)], h);
     cmd[i] = companion_output(m, s.translational[i], m.order - 2);
   }
 
   // Tilt coordination.
   const TiltCoordinationParams& t = p.tilt;
-  const CompanionModel lp = tilt_model(t, p.prewarp);
+  const CompanionModel& lp = dm.tilt_lp;
   double lf[2], lf_rate[2];
   for (std::size_t i = 0; i < 2; ++i) {
     const double u = t.enabled ? soft_limit(t.gain * df[static_cast<Eigen::Index>(i)],
@@ -260,7 +286,7 @@ void substep(const WashoutParams& p, WashoutState& s, const WashoutInput& in, do
     lf[i] = lp.c[0] * s.tilt_lp[i].x[0];       // low-passed specific force [m/s²]
     lf_rate[i] = lp.c[0] * s.tilt_lp[i].x[1];  // its rate [m/s³]
   }
-  const double smax = std::sin(t.max_angle_rad);
+  const double smax = dm.sin_max_tilt;
   // pitch = −asin(f_x/g): nose up for forward acceleration (see the header).
   const double sp = lf[0] / g;
   const double pitch_target = -std::asin(std::clamp(sp, -smax, smax));
@@ -271,9 +297,8 @@ void substep(const WashoutParams& p, WashoutState& s, const WashoutInput& in, do
   const double roll_target = std::asin(std::clamp(sr, -smax, smax));
   const double roll_rate =
       std::abs(sr) < smax ? lf_rate[1] / (g * cpt * std::cos(roll_target)) : 0.0;
-  const Limit3Params tq = tilt_tracker(t);
-  limit3_step(tq, s.tilt[0], roll_target, roll_rate, h);
-  limit3_step(tq, s.tilt[1], pitch_target, pitch_rate, h);
+  limit3_step(dm.tilt, dm.tilt_constants, s.tilt[0], roll_target, roll_rate);
+  limit3_step(dm.tilt, dm.tilt_constants, s.tilt[1], pitch_target, pitch_rate);
 
   // Rotational channel: scaled body rates → Euler-angle rates at the platform's attitude,
   // high-passed and integrated once.
@@ -282,10 +307,20 @@ void substep(const WashoutParams& p, WashoutState& s, const WashoutInput& in, do
     const RotationalChannelParams& c = p.rotational[static_cast<std::size_t>(i)];
     w[i] = soft_limit(c.gain * in.angular_rate_radps[i], c.soft_knee_radps, c.soft_limit_radps);
   }
-  const Eigen::Vector3d er = euler_rates(pose_prev[kPoseRoll], pose_prev[kPosePitch], w);
+  // euler_rates(pose_prev roll, pitch, w) with the sines and cosines of the last rotation.
+  const double roll_prev = pose_prev[kPoseRoll], pitch_prev = pose_prev[kPosePitch];
+  if (!(s.trig_roll_rad == roll_prev && s.trig_pitch_rad == pitch_prev)) {
+    s.trig_roll_rad = roll_prev;
+    s.trig_pitch_rad = pitch_prev;
+    s.sin_roll = std::sin(roll_prev);
+    s.cos_roll = std::cos(roll_prev);
+    s.cos_pitch = std::cos(pitch_prev);
+  }
+  const Eigen::Vector3d er =
+      euler_rates(s.sin_roll, s.cos_roll, s.cos_pitch, std::tan(pitch_prev), w);
   double angle[3];
   for (std::size_t i = 0; i < 3; ++i) {
-    const CompanionModel m = rotational_model(p.rotational[i], p.prewarp);
+    const CompanionModel& m = dm.rotational[i];
     companion_step(m, s.rotational[i], er[static_cast<Eigen::Index>(i)], h);
     angle[i] = companion_output(m, s.rotational[i], 1);
   }
@@ -300,7 +335,19 @@ void substep(const WashoutParams& p, WashoutState& s, const WashoutInput& in, do
   out.velocity = env.velocity;
   out.accel = env.accel;
   out.limited_mask = static_cast<std::uint8_t>(out.limited_mask | env.limited_mask);
-  s.platform_rotation = rotation(env.pose[kPoseRoll], env.pose[kPosePitch], env.pose[kPoseYaw]);
+  {
+    // rotation(roll, pitch, yaw), keeping the roll and pitch terms for the next Euler rates.
+    const double roll = env.pose[kPoseRoll], pitch = env.pose[kPosePitch];
+    const double c_roll = std::cos(roll), s_roll = std::sin(roll);
+    const double c_pitch = std::cos(pitch), s_pitch = std::sin(pitch);
+    const double c_yaw = std::cos(env.pose[kPoseYaw]), s_yaw = std::sin(env.pose[kPoseYaw]);
+    s.platform_rotation = rotation_from(c_roll, s_roll, c_pitch, s_pitch, c_yaw, s_yaw);
+    s.trig_roll_rad = roll;
+    s.trig_pitch_rad = pitch;
+    s.sin_roll = s_roll;
+    s.cos_roll = c_roll;
+    s.cos_pitch = c_pitch;
+  }
   out.platform_specific_force_mps2 =
       s.platform_rotation.transpose() *
       Eigen::Vector3d(env.accel[0], env.accel[1], env.accel[2] + g);  // platform_specific_force

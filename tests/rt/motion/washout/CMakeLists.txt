@@ -7,6 +7,7 @@ set(WASHOUT_SRC ${DRIVESIM_SOURCE_DIR}/rt/motion/washout/src)
 
 add_executable(motion_washout_test
   filters_test.cpp
+  limit3_constants_test.cpp
   envelope_test.cpp
   washout_test.cpp
   washout_config_test.cpp

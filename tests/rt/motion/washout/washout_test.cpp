@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -444,4 +445,33 @@ TEST(Washout, ValidateRejectsBadParameters) {
   rejects([](WashoutParams& p) { p.max_substep_s = 0.1; });
   rejects([](WashoutParams& p) { p.envelope.axis[kPoseX].position = 0; });
   rejects([](WashoutParams& p) { p.head_from_cg_m.x() = std::numeric_limits<double>::quiet_NaN(); });
+}
+
+TEST(Washout, CachedDerivedValuesEqualFreshOnesBitForBit) {
+  // The state keeps the models, the tilt tracker's constants, the envelope's per-axis constants
+  // and the last rotation's sines and cosines for the substep size. A state that is made to
+  // derive everything afresh before every step (as the step did before) must give the same bits,
+  // with the step size changing (overrun-long steps, split into substeps, and back).
+  const WashoutParams p;
+  WashoutState cached, fresh;
+  reset(p, cached);
+  reset(p, fresh);
+  WashoutOutput oc, of;
+  for (int k = 0; k < 6000; ++k) {
+    WashoutInput in = input(4 * std::sin(k * 0.003), 3 * std::cos(k * 0.0021), kG + std::sin(k * 0.01));
+    in.angular_rate_radps = {0.3 * std::sin(k * 0.004), 0.2 * std::cos(k * 0.0017), -0.4 * std::cos(k * 0.001)};
+    const double dt = k % 97 == 0 ? 2.5e-3 : (k % 89 == 0 ? 0.7e-3 : kDt);
+    fresh.derived.h_s = 0.0;
+    fresh.trig_roll_rad = std::numeric_limits<double>::quiet_NaN();
+    fresh.envelope.axis_constants[0].h_s = 0.0;
+    step(p, cached, in, dt, oc);
+    step(p, fresh, in, dt, of);
+    ASSERT_EQ(std::memcmp(oc.pose.data(), of.pose.data(), sizeof oc.pose), 0) << "step " << k;
+    ASSERT_EQ(std::memcmp(oc.velocity.data(), of.velocity.data(), sizeof oc.velocity), 0);
+    ASSERT_EQ(std::memcmp(oc.accel.data(), of.accel.data(), sizeof oc.accel), 0);
+    ASSERT_EQ(oc.limited_mask, of.limited_mask) << "step " << k;
+    for (int i = 0; i < 3; ++i) {
+      ASSERT_EQ(oc.platform_specific_force_mps2[i], of.platform_specific_force_mps2[i]);
+    }
+  }
 }

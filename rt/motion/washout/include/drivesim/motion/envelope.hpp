@@ -70,6 +70,10 @@ struct EnvelopeState {
   Pose6 command_prev{};  // last command (the reset pose at first), for its velocity
   std::array<std::uint64_t, kPoseAxes> limited_ticks{};  // ticks each axis was shaped by a limit
   std::uint64_t invalid_commands = 0;                    // non-finite commands seen
+  // Each axis's limit3 parameters and their constants for the last step size (derived from the
+  // parameters when the step size changes, arithmetic only; reset after changing parameters).
+  std::array<Limit3Params, kPoseAxes> axis_params{};
+  std::array<Limit3Constants, kPoseAxes> axis_constants{};
 };
 
 struct EnvelopeOutput {

@@ -103,6 +103,24 @@ struct Limit3State {
   bool rate_prev_valid = false;  // … and whether it was the target's own (not clamped/invalid)
 };
 
+// The constants limit3_step derives from Limit3Params for one step size. A caller that steps at
+// a fixed size computes them once (limit3_constants) instead of every step: the same expressions,
+// so the same results.
+struct Limit3Constants {
+  double h_s = 0.0;           // the step size they are for [s]; 0: not computed yet
+  double braking = 0.0;       // min(braking_accel, amax) [unit/s²]
+  double far = 0.0;           // beyond this from a range end the braking curve allows > vmax
+  double dv = 0.0;            // amax·h [unit/s]
+  double rejoin_dv = 0.0;     // min(track_accel, amax)·h [unit/s]
+  double linear = 0.0;        // sqrt_controller's linear zone track_accel/track_gain² [unit]
+  bool plain_feedback = true;  // track_accel or track_gain ≤ 0: linear feedback only
+  double on_target_tol = 0.0;  // 1e-9 of the range [unit]
+  // The braking curve's lower bound may stand in for the curve (see limit3_step): the limits
+  // are positive and finite, dv ≤ vmax, and vmax/(braking·h) < 1e6.
+  bool bound_ok = false;
+};
+Limit3Constants limit3_constants(const Limit3Params& p, double h_s) noexcept;
+
 // Follows `target` moving at `target_rate` (feed-forward), with feedback through
 // sqrt_controller(track_gain_per_s, track_accel). On the target's path the acceleration may reach
 // amax, so a target that stays inside all limits is followed exactly; after a limit shaped the
@@ -111,5 +129,18 @@ struct Limit3State {
 // when a limit (range, braking curve, velocity or acceleration) shaped the step.
 bool limit3_step(const Limit3Params& p, Limit3State& s, double target, double target_rate,
                  double h_s) noexcept;
+// The same with the constants for c.h_s (> 0) computed beforehand.
+bool limit3_step(const Limit3Params& p, const Limit3Constants& c, Limit3State& s, double target,
+                 double target_rate) noexcept;
+
+namespace detail {
+// True when braking_velocity(d, a, h_s) ≥ v is certain without evaluating it: for v ≤ 0 (the
+// curve is never negative), and for d ≥ v²/(2a) + v·h + a·h². In exact arithmetic the curve
+// reaches v within v²/(2a) + v·h/2 + a·h²/8; the larger margin (a relative 1/K in distance,
+// K = v/(a·h)) covers the rounding of both sides for K < 1e6 (tested).
+inline bool braking_velocity_at_least(double d, double v, double a, double h_s) noexcept {
+  return v <= 0.0 || d >= v * v / (2.0 * a) + v * h_s + a * h_s * h_s;
+}
+}  // namespace detail
 
 }  // namespace drivesim::motion

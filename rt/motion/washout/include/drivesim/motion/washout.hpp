@@ -188,6 +188,20 @@ struct WashoutState {
   WashoutInput last_input;                      // for interpolation across substeps
   std::uint64_t steps = 0;
   std::uint64_t rejected_inputs = 0;            // non-finite inputs (the last valid one is held)
+  // Derived from the parameters for the last substep size (computed when it changes, arithmetic
+  // only, like the filters' discretisations; reset after changing parameters).
+  struct Derived {
+    double h_s = 0.0;  // 0: not computed yet
+    std::array<CompanionModel, 3> translational{}, rotational{};
+    CompanionModel tilt_lp{};
+    Limit3Params tilt{};
+    Limit3Constants tilt_constants{};
+    double sin_max_tilt = 0.0;  // sin(tilt.max_angle_rad)
+  } derived;
+  // sin/cos of the roll and cos of the pitch platform_rotation was made from, for the Euler
+  // rates of the next substep (the same libm results, not computed twice).
+  double trig_roll_rad = 0.0, trig_pitch_rad = 0.0;
+  double sin_roll = 0.0, cos_roll = 1.0, cos_pitch = 1.0;
 };
 
 struct WashoutOutput {
