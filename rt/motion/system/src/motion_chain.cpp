@@ -11,7 +11,13 @@ namespace {
 
 Pose to_pose(const Pose6& p) noexcept { return make_pose(p[0], p[1], p[2], p[3], p[4], p[5]); }
 
-bool finite6(const ActuatorArray& a) noexcept { return all_finite(a.data(), kActuatorCount); }
+// all_finite over six, without the call and the early exit: x·0 is 0 for a finite x and NaN
+// otherwise, so the sum is 0 exactly when all six are finite (the same answer).
+bool finite6(const ActuatorArray& a) noexcept {
+  const double z = ((a[0] * 0.0 + a[1] * 0.0) + (a[2] * 0.0 + a[3] * 0.0)) +
+                   (a[4] * 0.0 + a[5] * 0.0);
+  return z == 0.0;
+}
 
 void fill_rates(const ActuatorArray& now, const ActuatorArray& before, double dt_s,
                 ActuatorArray& rate) noexcept {
@@ -240,7 +246,8 @@ void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput
   s.setpoint_m = sp;
   s.setpoint_rate_mps = sp_rate;
 
-  // 5. One PID per strut.
+  // 5. One PID per strut (the filter coefficients shared).
+  const PidCoefficients pc = pid_coefficients(ac.pid, dt_s);
   for (int i = 0; i < kActuatorCount; ++i) {
     PidState& pid = s.pid[i];
     if (so.valves_closed) {
@@ -254,7 +261,7 @@ void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput
     pi.measured_m = in.measured_length_m[i];
     pi.measured_force_n = in.measured_force_n[i];
     pi.track_output = 0.0;
-    const PidOutput u = pid_step(ac.pid, pid, pi, dt_s);
+    const PidOutput u = pid_step(ac.pid, pc, pid, pi);
     out.valve_command[i] = so.valves_closed || !u.valid ? 0.0 : u.command;
   }
   out.setpoint_m = sp;
@@ -359,6 +366,7 @@ DaqFailsafeOutput step(const MotionChainModel& m, DaqFailsafeState& s, double ti
     plan_homing(ac.homing, measured_length_m, rate, m.neutral_lengths_m, s.homing);
     for (auto& pid : s.pid) pid_enable(pid);
   }
+  const PidCoefficients pc = pid_coefficients(ac.pid, dt_s);  // shared by the six
   if (!s.engaged) {
     for (int i = 0; i < kActuatorCount; ++i) {
       // Tracking the core: setpoint on the measurement and its rate as the feed-forward — what
@@ -369,7 +377,7 @@ DaqFailsafeOutput step(const MotionChainModel& m, DaqFailsafeState& s, double ti
       pi.measured_m = measured_length_m[i];
       pi.measured_force_n = measured_force_n[i];
       pi.track_output = std::isfinite(core_valve_command[i]) ? core_valve_command[i] : 0.0;
-      pid_step(ac.pid, s.pid[i], pi, dt_s);
+      pid_step(ac.pid, pc, s.pid[i], pi);
       out.valve_command[i] = pi.track_output;
     }
     return out;
@@ -381,7 +389,7 @@ DaqFailsafeOutput step(const MotionChainModel& m, DaqFailsafeState& s, double ti
     pi.setpoint_rate_mps = h.rate_mps[i];
     pi.measured_m = measured_length_m[i];
     pi.measured_force_n = measured_force_n[i];
-    const PidOutput u = pid_step(ac.pid, s.pid[i], pi, dt_s);
+    const PidOutput u = pid_step(ac.pid, pc, s.pid[i], pi);
     out.valve_command[i] = u.valid ? u.command : 0.0;
   }
   out.engaged = true;

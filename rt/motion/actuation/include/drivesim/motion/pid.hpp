@@ -28,6 +28,8 @@
 // applied (PidInput::track_output); enabling therefore continues from that value. pid_enable()
 // with an explicit current output does the same preload for a controller that was not tracking.
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 
 namespace drivesim::config {
@@ -82,6 +84,108 @@ struct PidOutput {
 
 // One control step. Enabled: closed loop. Disabled: output = track_output, integrator preloaded.
 PidOutput pid_step(const PidParams& p, PidState& s, const PidInput& in, double dt_s) noexcept;
+
+// The two filter coefficients pid_step derives from the parameters and the step size. A caller
+// stepping several controllers with the same parameters and step computes them once.
+struct PidCoefficients {
+  double dt_s = 0.0;
+  double rate_alpha = 0.0;   // dt/(derivative_filter_s + dt)
+  double force_alpha = 0.0;  // force_feedback_highpass_s/(force_feedback_highpass_s + dt)
+};
+inline PidCoefficients pid_coefficients(const PidParams& p, double dt_s) noexcept {
+  return {dt_s, dt_s / (p.derivative_filter_s + dt_s),
+          p.force_feedback_highpass_s / (p.force_feedback_highpass_s + dt_s)};
+}
+
+// pid_step with the coefficients for c.dt_s computed beforehand: the same arithmetic, the same
+// results. Inline so that a caller's loop over the struts drops the terms it does not read.
+inline PidOutput pid_step(const PidParams& p, const PidCoefficients& c, PidState& s,
+                          const PidInput& in) noexcept {
+  const double dt_s = c.dt_s;
+  const auto clamp_integral = [&p](double i) noexcept {
+    return p.anti_windup == AntiWindup::kNone ? i
+                                              : std::clamp(i, -p.integrator_limit,
+                                                           p.integrator_limit);
+  };
+  PidOutput o;
+  if (!(std::isfinite(in.setpoint_m) && std::isfinite(in.setpoint_rate_mps) &&
+        std::isfinite(in.measured_m) && std::isfinite(in.measured_force_n)) ||
+      !std::isfinite(dt_s) || dt_s < 0.0) {
+    // Keep the state; command null (or what is being applied while disabled).
+    o.valid = false;
+    o.command = (!s.enabled && std::isfinite(in.track_output))
+                    ? std::clamp(in.track_output, p.output_min, p.output_max)
+                    : 0.0;
+    return o;
+  }
+  // P, D (on the measurement, filtered) and FF; the filters advance.
+  double rate = s.rate_filtered_mps;
+  if (s.primed && dt_s > 0.0) {
+    const double raw = (in.measured_m - s.prev_measured_m) / dt_s;
+    rate += c.rate_alpha * (raw - rate);  // backward Euler: stable for any dt
+  }
+  double hp = s.force_highpass_n;
+  if (s.primed) {
+    hp = c.force_alpha * (hp + in.measured_force_n - s.prev_force_n);
+  } else {
+    hp = 0.0;
+  }
+  s.force_highpass_n = hp;
+  s.prev_force_n = in.measured_force_n;
+  s.rate_filtered_mps = rate;
+  s.prev_measured_m = in.measured_m;
+  s.primed = true;
+  const double e = in.setpoint_m - in.measured_m;
+  const double kff = in.setpoint_rate_mps >= 0.0 ? p.ff_extend_s_per_m : p.ff_retract_s_per_m;
+  o.p = p.kp_per_m * e;
+  o.d = -p.kd_s_per_m * rate;
+  o.ff = kff * in.setpoint_rate_mps;
+  o.pf = -p.force_feedback_per_n * hp;
+  const double sum = o.p + o.d + o.ff + o.pf;
+
+  if (!s.enabled) {
+    // Tracking: the integrator holds whatever makes the sum equal the applied command, so the
+    // first enabled step continues from it.
+    const double track = std::isfinite(in.track_output)
+                             ? std::clamp(in.track_output, p.output_min, p.output_max)
+                             : 0.0;
+    s.integral = clamp_integral(track - sum);
+    s.output = track;
+    o.i = s.integral;
+    o.command = track;
+    return o;
+  }
+
+  double integral = s.integral;
+  switch (p.anti_windup) {
+    case AntiWindup::kNone:
+      integral += p.ki_per_m_s * e * dt_s;
+      break;
+    case AntiWindup::kConditional: {
+      // Integrate unless the output is (or would be) saturated and the error pushes further out.
+      const double candidate = clamp_integral(integral + p.ki_per_m_s * e * dt_s);
+      const double raw = sum + candidate;
+      const bool high = raw > p.output_max && e > 0.0;
+      const bool low = raw < p.output_min && e < 0.0;
+      if (!high && !low) integral = candidate;
+      break;
+    }
+    case AntiWindup::kBackCalculation: {
+      const double raw = sum + integral;
+      const double sat = std::clamp(raw, p.output_min, p.output_max);
+      integral =
+          clamp_integral(integral + (p.ki_per_m_s * e + (sat - raw) / p.tracking_time_s) * dt_s);
+      break;
+    }
+  }
+  s.integral = integral;
+  const double raw = sum + integral;
+  o.command = std::clamp(raw, p.output_min, p.output_max);
+  o.saturated = raw > p.output_max || raw < p.output_min;
+  o.i = integral;
+  s.output = o.command;
+  return o;
+}
 
 // Bumpless enable of a controller that was tracking (its integrator is already preloaded).
 void pid_enable(PidState& s) noexcept;
