@@ -24,6 +24,24 @@ void fill_rates(const ActuatorArray& now, const ActuatorArray& before, double dt
   for (int i = 0; i < kActuatorCount; ++i) rate[i] = dt_s > 0 ? (now[i] - before[i]) / dt_s : 0.0;
 }
 
+// forward_kinematics(k, target, hint, opt) when the hint already matches: the same checks and
+// the same lengths (strut_lengths forms them with FK's expressions; tested bit for bit) without
+// the Jacobian FK evaluates alongside. False where FK would do more than accept the hint; the
+// caller then runs FK itself, as before.
+bool confirm_pose(const KinematicsParams& k, const StrutLengths& target, const Pose& hint,
+                  const FkOptions& opt, FkResult& res) noexcept {
+  if (!target.allFinite() || (target.array() <= 0).any() || !hint.allFinite()) return false;
+  const StrutLengths l = strut_lengths(k, hint);
+  const double err = (l - target).cwiseAbs().maxCoeff();
+  if (!(err <= opt.divergence_m) || !(err <= opt.tolerance_m)) return false;
+  if (!(k.neutral_height_m + hint[kHeave] > 0)) return false;
+  res.pose = hint;
+  res.status = FkStatus::kConverged;
+  res.iterations = 0;
+  res.max_error_m = err;
+  return true;
+}
+
 }  // namespace
 
 double soft_clamp(double x, double lo, double hi, double knee, double* slope) noexcept {
@@ -151,7 +169,8 @@ void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput
   // The in-process rig hands over the pose it solved for these very lengths: FK from it
   // confirms it in one evaluation.
   FkResult fk{s.measured_pose, FkStatus::kInvalidLengths, 0, 0};
-  if (in.feedback_ok && in.measured_pose_hint)
+  if (in.feedback_ok && in.measured_pose_hint &&
+      !confirm_pose(m.kinematics, meas, *in.measured_pose_hint, m.fk, fk))
     fk = forward_kinematics(m.kinematics, meas, *in.measured_pose_hint, m.fk);
   const bool extrapolate =
       in.feedback_ok && in.measurement_fresh && s.pose_history >= 2 && !fk.ok();

@@ -44,9 +44,7 @@ void companion_settle(const CompanionModel& m, CompanionState& s, double u0) noe
   s.u_prev = u0;
 }
 
-namespace {
-
-void discretise(const CompanionModel& m, CompanionState& s, double h_s) noexcept {
+void companion_discretise(const CompanionModel& m, CompanionState& s, double h_s) noexcept {
   double h = h_s;
   if (m.prewarp_radps > 0.0) {
     const double half = 0.5 * m.prewarp_radps * h_s;
@@ -65,24 +63,6 @@ void discretise(const CompanionModel& m, CompanionState& s, double h_s) noexcept
   s.M = Pinv * (I + 0.5 * h * A);
   s.N = Pinv * B * (0.5 * h);
   s.h_s = h_s;
-}
-
-}  // namespace
-
-void companion_step(const CompanionModel& m, CompanionState& s, double u, double h_s) noexcept {
-  if (m.order < 1 || m.order > 3 || !(h_s > 0.0)) return;
-  if (h_s != s.h_s) discretise(m, s, h_s);
-  const Eigen::Vector3d next = s.M * s.x + s.N * (u + s.u_prev);
-  s.x = next;
-  s.u_prev = u;
-}
-
-double companion_output(const CompanionModel& m, const CompanionState& s, int k) noexcept {
-  if (k < 0 || k > m.order) return 0.0;
-  if (k < m.order) return s.x[k];
-  double y = s.u_prev;
-  for (int j = 0; j < m.order; ++j) y -= m.c[static_cast<std::size_t>(j)] * s.x[j];
-  return y;
 }
 
 double soft_limit(double x, double knee, double limit) noexcept {

@@ -2,6 +2,7 @@
 add_executable(rt_motion_system_test
   motion_chain_test.cpp
   pid_coefficients_test.cpp
+  fk_confirm_test.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/../../../support/alloc_counter.cpp)
 target_link_libraries(rt_motion_system_test PRIVATE drivesim_motion_system GTest::gtest_main)
 target_include_directories(rt_motion_system_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../../support)

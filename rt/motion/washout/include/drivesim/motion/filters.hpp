@@ -58,11 +58,28 @@ void companion_reset(CompanionState& s, double u0 = 0.0) noexcept;
 // Puts the state in the equilibrium for a constant input u0: ξ = u0/c[0], derivatives 0.
 void companion_settle(const CompanionModel& m, CompanionState& s, double u0) noexcept;
 
-// One step of h_s seconds to the new input u (h_s > 0).
-void companion_step(const CompanionModel& m, CompanionState& s, double u, double h_s) noexcept;
+// Makes s.M, s.N for h_s (companion_step calls it when the step size changes).
+void companion_discretise(const CompanionModel& m, CompanionState& s, double h_s) noexcept;
+
+// One step of h_s seconds to the new input u (h_s > 0). Inline: the step itself is a 3×3
+// product, smaller than a call.
+inline void companion_step(const CompanionModel& m, CompanionState& s, double u,
+                           double h_s) noexcept {
+  if (m.order < 1 || m.order > 3 || !(h_s > 0.0)) return;
+  if (h_s != s.h_s) companion_discretise(m, s, h_s);
+  const Eigen::Vector3d next = s.M * s.x + s.N * (u + s.u_prev);
+  s.x = next;
+  s.u_prev = u;
+}
 
 // ξ⁽ᵏ⁾ after the last step (k = 0 … order); for k = order, u − c·x with the last input.
-double companion_output(const CompanionModel& m, const CompanionState& s, int k) noexcept;
+inline double companion_output(const CompanionModel& m, const CompanionState& s, int k) noexcept {
+  if (k < 0 || k > m.order) return 0.0;
+  if (k < m.order) return s.x[k];
+  double y = s.u_prev;
+  for (int j = 0; j < m.order; ++j) y -= m.c[static_cast<std::size_t>(j)] * s.x[j];
+  return y;
+}
 
 // Soft limiter, C¹-continuous and odd: passes |x| ≤ knee unchanged, then approaches ±limit as
 //   knee + (limit − knee)·tanh((|x| − knee)/(limit − knee)).
