@@ -1,5 +1,9 @@
 # Real-time side: configuration, the vehicle model, the loop runtime and the core process.
 
+# Which variant of a hot loop runs on this CPU (header only: drivesim/rt/cpu_features.hpp).
+add_library(drivesim_cpu INTERFACE)
+target_include_directories(drivesim_cpu INTERFACE runtime/include)
+
 # Vehicle subsystems, each a library of pure steps.
 add_subdirectory(vehicle/integrators)
 add_subdirectory(vehicle/wheel)

@@ -9,4 +9,4 @@ add_library(drivesim_wheel STATIC
 target_include_directories(drivesim_wheel PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(drivesim_wheel PUBLIC Eigen3::Eigen drivesim_config)
 # glibc's vector maths (libmvec) for the Magic Formula's paired atan/sin/cos (atan_pair.hpp).
-target_link_libraries(drivesim_wheel PRIVATE mvec m)
+target_link_libraries(drivesim_wheel PRIVATE mvec m drivesim_cpu)

@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "drivesim/motion/detail/tanh_exp_pair.hpp"
+#include "drivesim/rt/cpu_features.hpp"
 
 namespace drivesim::motion {
 
@@ -355,6 +356,8 @@ ActuatorOutput actuator_step(const ActuatorModel& m, HydraulicActuatorState& s, 
 
 // ---- Six actuators together -------------------------------------------------------------------
 
+namespace {
+
 // std::clamp's result as a select of values (std::clamp returns a reference, which keeps GCC's
 // if-conversion, hence the vectoriser, out of the loop).
 inline double clamp_sel(double x, double lo, double hi) noexcept {
@@ -364,13 +367,16 @@ inline double clamp_sel(double x, double lo, double hi) noexcept {
 
 // The sub-step of step_impl above, for the six struts at once. Each lane loop holds only
 // arithmetic and selects (no branch, no call) so GCC vectorises it, two struts per SSE2
-// instruction; the β table look-ups (a gather) stay scalar and the friction goes by pairs
-// (libmvec's tanh/exp). Both sides of every select are computed (as the vectoriser would), and the
-// lanes keep step_impl's expressions in its order, so every lane gives step_impl's bits.
-void actuator_step(const ActuatorModel& m, std::array<HydraulicActuatorState, kActuatorCount>& s,
-                   const std::array<double, kActuatorCount>& command,
-                   const std::array<ActuatorLoad, kActuatorCount>& load, double dt_s,
-                   std::array<ActuatorOutput, kActuatorCount>& out) noexcept {
+// instruction (four per AVX2 instruction in six_strut_step_avx2 below); the β table look-ups (a
+// gather) stay scalar and the friction goes by pairs (libmvec's tanh/exp, the same 2-lane calls
+// in either variant). Both sides of every select are computed (as the vectoriser would), and the
+// lanes keep step_impl's expressions in its order, so every lane gives step_impl's bits whatever
+// the vector width (no FMA: AVX2 alone does not contract a·b + c).
+[[gnu::always_inline]] inline void six_strut_step(
+    const ActuatorModel& m, std::array<HydraulicActuatorState, kActuatorCount>& s,
+    const std::array<double, kActuatorCount>& command,
+    const std::array<ActuatorLoad, kActuatorCount>& load, double dt_s,
+    std::array<ActuatorOutput, kActuatorCount>& out) noexcept {
   constexpr int kN = kActuatorCount;
   static_assert(kN % 2 == 0, "the friction goes by pairs of struts");
   const HydraulicActuatorParams& p = m.params;
@@ -562,6 +568,36 @@ void actuator_step(const ActuatorModel& m, std::array<HydraulicActuatorState, kA
     o.end_stop_force_n = stop_force[i];
     o.spool = xv[i];
     o.status = status[i];
+  }
+}
+
+// The same step compiled twice: for AVX2 (where the CPU has it, rt::kUseAvx2) and for the
+// baseline x86-64. The results are the same to the bit (tested with DRIVESIM_NO_AVX2=1 as well).
+__attribute__((target("avx2"))) void six_strut_step_avx2(
+    const ActuatorModel& m, std::array<HydraulicActuatorState, kActuatorCount>& s,
+    const std::array<double, kActuatorCount>& command,
+    const std::array<ActuatorLoad, kActuatorCount>& load, double dt_s,
+    std::array<ActuatorOutput, kActuatorCount>& out) noexcept {
+  six_strut_step(m, s, command, load, dt_s, out);
+}
+void six_strut_step_sse2(const ActuatorModel& m,
+                         std::array<HydraulicActuatorState, kActuatorCount>& s,
+                         const std::array<double, kActuatorCount>& command,
+                         const std::array<ActuatorLoad, kActuatorCount>& load, double dt_s,
+                         std::array<ActuatorOutput, kActuatorCount>& out) noexcept {
+  six_strut_step(m, s, command, load, dt_s, out);
+}
+
+}  // namespace
+
+void actuator_step(const ActuatorModel& m, std::array<HydraulicActuatorState, kActuatorCount>& s,
+                   const std::array<double, kActuatorCount>& command,
+                   const std::array<ActuatorLoad, kActuatorCount>& load, double dt_s,
+                   std::array<ActuatorOutput, kActuatorCount>& out) noexcept {
+  if (rt::kUseAvx2) {
+    six_strut_step_avx2(m, s, command, load, dt_s, out);
+  } else {
+    six_strut_step_sse2(m, s, command, load, dt_s, out);
   }
 }
 

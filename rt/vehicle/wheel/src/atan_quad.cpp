@@ -1,10 +1,9 @@
 // The AVX2 side of atan_quad() and cos_quad() (atan_pair.hpp): glibc's 4-lane AVX2 arctangent
-// and cosine, and the start-up test whether the CPU has AVX2. Only these small wrappers are
+// and cosine, and whether they run (rt/cpu_features.hpp). Only these small wrappers are
 // compiled for AVX2 (a function target attribute), so the rest of the binary runs on any
 // x86-64; they are called only when kAtanQuadAvx2 is set.
 
-#include <cstdlib>
-
+#include "drivesim/rt/cpu_features.hpp"
 #include "drivesim/vehicle/atan_pair.hpp"
 
 #if defined(__SSE2__) && defined(__GLIBC__) && defined(__x86_64__)
@@ -26,19 +25,10 @@ __attribute__((target("avx2"))) Double2x2 split(__m256d y) noexcept {
           static_cast<Double2>(_mm256_extractf128_pd(y, 1))};
 }
 
-// DRIVESIM_NO_AVX2=1 forces the pair path: the bits a CPU without AVX2 gives, to compare runs
-// across machines (and how the tests cover that path on an AVX2 machine). Without AVX2 (the CPU
-// or the OS lacks it, which __builtin_cpu_supports checks) the pair path is taken.
-bool detect_avx2() noexcept {
-  const char* off = std::getenv("DRIVESIM_NO_AVX2");
-  if (off != nullptr && off[0] == '1') return false;
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2");
-}
-
 }  // namespace
 
-const bool kAtanQuadAvx2 = detect_avx2();
+// The CPU check and DRIVESIM_NO_AVX2=1 (which forces the pair path): rt/cpu_features.hpp.
+const bool kAtanQuadAvx2 = rt::detect_avx2();
 
 __attribute__((target("avx2"))) Double2x2 atan_quad_avx2(Double2 a, Double2 b) noexcept {
   return split(_ZGVdN4v_atan(_mm256_set_m128d(static_cast<__m128d>(b), static_cast<__m128d>(a))));

@@ -14,6 +14,10 @@ target_link_libraries(rt_motion_actuation_test PRIVATE drivesim_motion_actuation
 target_include_directories(rt_motion_actuation_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../../support)
 target_compile_definitions(rt_motion_actuation_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 gtest_discover_tests(rt_motion_actuation_test TEST_PREFIX "motion_actuation." DISCOVERY_TIMEOUT 30)
+# The six-strut step's SSE2 variant (what a CPU without AVX2 runs; rt/cpu_features.hpp) against
+# the one-strut step as well.
+gtest_discover_tests(rt_motion_actuation_test TEST_PREFIX "motion_actuation.no_avx2." DISCOVERY_TIMEOUT 30
+                     TEST_FILTER "DerivedModel.*" PROPERTIES ENVIRONMENT "DRIVESIM_NO_AVX2=1")
 
 # Benchmark (run: build/bin/motion_actuation_bench; figures in docs/motion/actuation.md).
 add_executable(motion_actuation_bench ${PROJECT_SOURCE_DIR}/bench/motion_actuation_bench.cpp)
