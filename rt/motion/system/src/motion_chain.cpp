@@ -44,23 +44,6 @@ bool confirm_pose(const KinematicsParams& k, const StrutLengths& target, const P
 
 }  // namespace
 
-double soft_clamp(double x, double lo, double hi, double knee, double* slope) noexcept {
-  if (slope) *slope = 1.0;
-  if (!(hi - lo > 2.0 * knee) || !(knee > 0)) return std::clamp(x, lo, hi);
-  const double up = hi - knee, down = lo + knee;
-  if (x > up) {
-    const double th = std::tanh((x - up) / knee);
-    if (slope) *slope = 1.0 - th * th;
-    return up + knee * th;
-  }
-  if (x < down) {
-    const double th = std::tanh((down - x) / knee);
-    if (slope) *slope = 1.0 - th * th;
-    return down - knee * th;
-  }
-  return x;
-}
-
 void derive_motion_chain(MotionChainModel& m) {
   const IkResult ik = inverse_kinematics(m.kinematics, Pose::Zero());
   const HydraulicActuatorParams& a = m.actuation.actuator;

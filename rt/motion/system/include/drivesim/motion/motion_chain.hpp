@@ -19,7 +19,9 @@
 // no allocation, no I/O, no clock (time comes in), fixed-size Eigen types only.
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <filesystem>
 
@@ -51,7 +53,23 @@ struct StrutLimiterParams {
 };
 
 // Smooth saturation of x into (lo, hi), identity within knee of the ends; `slope` gets dy/dx.
-double soft_clamp(double x, double lo, double hi, double knee, double* slope) noexcept;
+// Inline: the chain calls it for each strut every tick, mostly in the identity zone.
+inline double soft_clamp(double x, double lo, double hi, double knee, double* slope) noexcept {
+  if (slope) *slope = 1.0;
+  if (!(hi - lo > 2.0 * knee) || !(knee > 0)) return std::clamp(x, lo, hi);
+  const double up = hi - knee, down = lo + knee;
+  if (x > up) {
+    const double th = std::tanh((x - up) / knee);
+    if (slope) *slope = 1.0 - th * th;
+    return up + knee * th;
+  }
+  if (x < down) {
+    const double th = std::tanh((down - x) / knee);
+    if (slope) *slope = 1.0 - th * th;
+    return down - knee * th;
+  }
+  return x;
+}
 
 struct MotionChainModel {
   WashoutParams washout;
