@@ -61,6 +61,13 @@ target_compile_definitions(integration_core_test PRIVATE
 add_dependencies(integration_core_test drivesim-core drivesim-driver drivesim)
 gtest_discover_tests(integration_core_test DISCOVERY_TIMEOUT 30 PROPERTIES RUN_SERIAL TRUE)
 
+# A run on a CPU without AVX2 gives the same results to rounding (rt/cpu_features.hpp).
+add_test(NAME cpu_variants.offline_runs_agree
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/cpu_variants_test.sh
+          $<TARGET_FILE:drivesim> ${PROJECT_SOURCE_DIR})
+set_tests_properties(cpu_variants.offline_runs_agree PROPERTIES SKIP_RETURN_CODE 77
+                     TIMEOUT 300)
+
 # The whole rig in simulation as scripts/demo and scripts/fault-drill run it (every process,
 # under drivesim launch), on this build tree: about a minute each, so one at a time.
 foreach(script demo fault-drill)
@@ -77,6 +84,10 @@ add_executable(rt_core_batch_test rt/core/batch_test.cpp rt/core/daq_link_test.c
 target_link_libraries(rt_core_batch_test PRIVATE drivesim_batch GTest::gtest_main)
 target_compile_definitions(rt_core_batch_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_SOURCE_DIR}")
 gtest_discover_tests(rt_core_batch_test DISCOVERY_TIMEOUT 30)
+# The same on the baseline x86-64 variants of the hot steps (what a CPU without AVX2 runs;
+# rt/cpu_features.hpp).
+gtest_discover_tests(rt_core_batch_test DISCOVERY_TIMEOUT 30 TEST_PREFIX "no_avx2."
+                     PROPERTIES ENVIRONMENT "DRIVESIM_NO_AVX2=1")
 
 # Benchmark of one core tick per chassis model, with and without the motion chain
 # (run: build/bin/core_pipeline_bench).

@@ -6,6 +6,7 @@ add_library(drivesim_lumped16 STATIC
 target_include_directories(drivesim_lumped16 PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(drivesim_lumped16 PUBLIC drivesim_wheel drivesim_powertrain drivesim_road
                       drivesim_integrators drivesim_vehicle drivesim_config Eigen3::Eigen)
+target_link_libraries(drivesim_lumped16 PRIVATE drivesim_cpu)
 # The step's per-corner loops run over arrays (two corners per SSE2 instruction): a square root
 # that need not set errno and a division that is not a trap to keep in its branch let GCC
 # vectorise them. Neither flag changes a value (no -ffast-math: the step relies on isfinite).

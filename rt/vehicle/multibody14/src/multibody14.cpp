@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "drivesim/rt/cpu_features.hpp"
 #include "drivesim/vehicle/brakes.hpp"
 #include "drivesim/vehicle/body_attitude.hpp"
 #include "drivesim/vehicle/sincos_step.hpp"
@@ -572,8 +573,12 @@ Multibody14State initial_multibody14_state(const Multibody14Model& m, const road
   return s;
 }
 
-StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody14Inputs& in,
-                const road::Road& road, double dt_s) noexcept {
+namespace {
+
+// The step, compiled twice below (AVX2 and baseline x86-64).
+[[gnu::always_inline]] inline StepStatus step_body(const Multibody14Model& m, Multibody14State& s,
+                                                   const Multibody14Inputs& in,
+                                                   const road::Road& road, double dt_s) noexcept {
   if (!(dt_s > 0.0 && dt_s <= 0.1) || !std::isfinite(in.steering_wheel_angle_rad) ||
       !std::isfinite(in.throttle) || !std::isfinite(in.brake) || !all_finite(s.x)) {
     ++s.non_finite_steps;
@@ -755,6 +760,37 @@ StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody1
   n.time_s += dt_s;
   return StepStatus::kOk;
 }
+
+// The step with everything it calls in this file inlined (flatten), for AVX2 (the corner loops
+// four corners per instruction, where the CPU has it: rt::kUseAvx2) and for the baseline x86-64.
+// No FMA either way, so both give the same bits (tested with DRIVESIM_NO_AVX2=1 as well).
+__attribute__((target("avx2"), flatten)) StepStatus step_avx2(const Multibody14Model& m,
+                                                              Multibody14State& s,
+                                                              const Multibody14Inputs& in,
+                                                              const road::Road& road,
+                                                              double dt_s) noexcept {
+  return step_body(m, s, in, road, dt_s);
+}
+__attribute__((flatten)) StepStatus step_sse2(const Multibody14Model& m, Multibody14State& s,
+                                              const Multibody14Inputs& in, const road::Road& road,
+                                              double dt_s) noexcept {
+  return step_body(m, s, in, road, dt_s);
+}
+
+}  // namespace
+
+StepStatus step(const Multibody14Model& m, Multibody14State& s, const Multibody14Inputs& in,
+                const road::Road& road, double dt_s) noexcept {
+  return rt::kUseAvx2 ? step_avx2(m, s, in, road, dt_s) : step_sse2(m, s, in, road, dt_s);
+}
+
+namespace detail {
+StepStatus step_variant(const Multibody14Model& m, Multibody14State& s, const Multibody14Inputs& in,
+                        const road::Road& road, double dt_s, bool avx2) noexcept {
+  return avx2 && rt::cpu_has_avx2() ? step_avx2(m, s, in, road, dt_s)
+                                    : step_sse2(m, s, in, road, dt_s);
+}
+}  // namespace detail
 
 Eigen::Vector3d specific_force_at(const Multibody14State& s,
                                   const Eigen::Vector3d& point_body) noexcept {

@@ -4,11 +4,15 @@
 add_executable(rt_vehicle_lumped16_test
   lumped16_test.cpp
   ${PROJECT_SOURCE_DIR}/tests/support/alloc_counter.cpp)
-target_link_libraries(rt_vehicle_lumped16_test PRIVATE drivesim_lumped16 GTest::gtest_main)
+target_link_libraries(rt_vehicle_lumped16_test PRIVATE drivesim_lumped16 drivesim_cpu GTest::gtest_main)
 target_include_directories(rt_vehicle_lumped16_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_compile_definitions(rt_vehicle_lumped16_test PRIVATE
   DRIVESIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(rt_vehicle_lumped16_test DISCOVERY_TIMEOUT 30)
+# The same on the baseline x86-64 variants of the hot steps (what a CPU without AVX2 runs;
+# rt/cpu_features.hpp).
+gtest_discover_tests(rt_vehicle_lumped16_test DISCOVERY_TIMEOUT 30 TEST_PREFIX "no_avx2."
+                     PROPERTIES ENVIRONMENT "DRIVESIM_NO_AVX2=1")
 
 # Cost per step of lumped16 and of the single-track model with each integrator.
 # Run: build/bin/vehicle_models_bench (figures in docs/vehicle/lumped16.md).

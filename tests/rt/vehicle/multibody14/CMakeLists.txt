@@ -7,11 +7,15 @@ include(GoogleTest)
 add_executable(rt_vehicle_multibody14_test
   multibody14_test.cpp
   ${PROJECT_SOURCE_DIR}/tests/support/alloc_counter.cpp)
-target_link_libraries(rt_vehicle_multibody14_test PRIVATE drivesim_multibody14 GTest::gtest_main)
+target_link_libraries(rt_vehicle_multibody14_test PRIVATE drivesim_multibody14 drivesim_cpu GTest::gtest_main)
 target_include_directories(rt_vehicle_multibody14_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_compile_definitions(rt_vehicle_multibody14_test PRIVATE
   DRIVESIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(rt_vehicle_multibody14_test DISCOVERY_TIMEOUT 30)
+# The same on the baseline x86-64 variants of the hot steps (what a CPU without AVX2 runs;
+# rt/cpu_features.hpp).
+gtest_discover_tests(rt_vehicle_multibody14_test DISCOVERY_TIMEOUT 30 TEST_PREFIX "no_avx2."
+                     PROPERTIES ENVIRONMENT "DRIVESIM_NO_AVX2=1")
 
 # Cost per 1 ms step, per integrator. Run: build/bin/vehicle_multibody14_bench
 add_executable(vehicle_multibody14_bench ${PROJECT_SOURCE_DIR}/bench/vehicle_multibody14_bench.cpp)

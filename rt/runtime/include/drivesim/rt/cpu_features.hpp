@@ -9,15 +9,21 @@
 
 namespace drivesim::rt {
 
-inline bool detect_avx2() noexcept {
+// Whether this CPU (and OS) can run the AVX2 variants at all.
+inline bool cpu_has_avx2() noexcept {
 #if defined(__x86_64__) && defined(__GNUC__)
-  const char* off = std::getenv("DRIVESIM_NO_AVX2");
-  if (off != nullptr && off[0] == '1') return false;
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx2");
 #else
   return false;
 #endif
+}
+
+// Whether they run: the CPU has AVX2 and DRIVESIM_NO_AVX2=1 is not set.
+inline bool detect_avx2() noexcept {
+  const char* off = std::getenv("DRIVESIM_NO_AVX2");
+  if (off != nullptr && off[0] == '1') return false;
+  return cpu_has_avx2();
 }
 
 // The decision, taken once per process.

@@ -181,6 +181,14 @@ Lumped16State initial_lumped16_state(const Lumped16Model& m, const road::Road& r
 StepStatus step(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& in,
                 const road::Road& road, double dt_s) noexcept;
 
+namespace detail {
+// step() is compiled twice, for AVX2 and for the baseline x86-64, and picks one once at start-up
+// (rt/cpu_features.hpp). This runs the one asked for (the baseline where the CPU lacks AVX2),
+// for the test that both give the same bits.
+StepStatus step_variant(const Lumped16Model& m, Lumped16State& s, const Lumped16Inputs& in,
+                        const road::Road& road, double dt_s, bool avx2) noexcept;
+}  // namespace detail
+
 // Specific force (acceleration minus gravity) at a point fixed to the sprung body, body frame
 // [m/s²] (at rest on flat ground: (0, 0, +g)). point_body: from the sprung CG [m]. Uses the last
 // step's accelerations (rt-safe).
