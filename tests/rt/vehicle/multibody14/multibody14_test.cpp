@@ -9,7 +9,7 @@
 
 #include <gtest/gtest.h>
 
-#include "drivesim/rt/cpu_features.hpp"
+#include "step_variants.hpp"
 
 #include <Eigen/Geometry>
 #include <Eigen/QR>
@@ -742,15 +742,7 @@ TEST(Multibody14, HardManoeuvresOnASlopedRoadStayFiniteAndWithinTheTravel) {
   // unload), full lock at walking pace in D, reversing with lock, over a road with a grade
   // change (vertical curve) and cross-slope. Every step must succeed, the travel stay inside the
   // table (±0.12 m), the loads non-negative, and the car come to rest when braked.
-  drivesim::road::RoadSpec spec;
-  spec.start.x_m = -50.0;
-  spec.segments.push_back({});
-  spec.segments.back().length_m = 2000.0;
-  spec.lanes = 16;  // wide: the manoeuvres leave the reference line
-  spec.off_road_mu = 1.0;
-  spec.grades.push_back({150.0, 0.06, 40.0});
-  spec.cross_slope = 0.03;
-  const road::Road rd = road::Road::build(spec);
+  const road::Road rd = drivesim::test::sloped_test_road();
   const Multibody14Model& m = tsx();
   struct Case {
     const char* name;
@@ -972,43 +964,16 @@ TEST(Multibody14, CarriedAttitudeAndSteerSinesStayWithinTheirBoundOfLibm) {
 
 TEST(Multibody14, AvxAndBaselineVariantsOfTheStepGiveTheSameBits) {
   // step() runs its AVX2 variant where the CPU has it and the baseline x86-64 one elsewhere: the
-  // same expressions without FMA, so the same bits. A limit step steer at 25 m/s with throttle,
-  // then hard braking, over a road with a grade change and a cross-slope: the two variants'
-  // states and outputs must be equal to the bit at every step (the tyre's own paths are the same
-  // for both: they are chosen per process).
-  if (!drivesim::rt::cpu_has_avx2()) {
-    GTEST_SKIP() << "this CPU has no AVX2: only the baseline variant runs, nothing to compare";
-  }
-  drivesim::road::RoadSpec spec;
-  spec.start.x_m = -50.0;
-  spec.segments.push_back({});
-  spec.segments.back().length_m = 2000.0;
-  spec.lanes = 16;
-  spec.off_road_mu = 1.0;
-  spec.grades.push_back({150.0, 0.06, 40.0});
-  spec.cross_slope = 0.03;
-  const road::Road rd = road::Road::build(spec);
+  // same expressions without FMA, so the same bits (the tyre's own paths are the same for both:
+  // they are chosen per process). A limit manoeuvre over the sloped road, step by step.
+  const road::Road rd = drivesim::test::sloped_test_road();
   const Multibody14Model& m = tsx();
-  Multibody14State a = initial_multibody14_state(m, rd, 0, 0, 0, 25.0, Selector::D);
-  Multibody14State b = a;
   Multibody14Inputs in;
   in.selector = Selector::D;
-  for (int i = 0; i < 6000; ++i) {
-    const double t = i * kDt;
-    in.steering_wheel_angle_rad = t > 0.2 ? 2.5 : 0.0;
-    in.throttle = t < 3.0 ? 0.4 : 0.0;
-    in.brake = t < 3.0 ? 0.0 : 0.8;
-    ASSERT_EQ(detail::step_variant(m, a, in, rd, kDt, true), StepStatus::kOk) << "t = " << t;
-    ASSERT_EQ(detail::step_variant(m, b, in, rd, kDt, false), StepStatus::kOk) << "t = " << t;
-    ASSERT_TRUE((a.x.array() == b.x.array()).all()) << "state differs at t = " << t;
-    for (int k = 0; k < kCorners; ++k) {
-      ASSERT_EQ(a.wheel_load_n[k], b.wheel_load_n[k]) << "t = " << t << ", corner " << k;
-      ASSERT_EQ(a.tyre[k].fx_n, b.tyre[k].fx_n) << "t = " << t << ", corner " << k;
-      ASSERT_EQ(a.tyre[k].fy_n, b.tyre[k].fy_n) << "t = " << t << ", corner " << k;
-      ASSERT_EQ(a.wheel[k].omega_radps, b.wheel[k].omega_radps) << "t = " << t;
-    }
-    ASSERT_TRUE((a.accel_body_mps2.array() == b.accel_body_mps2.array()).all()) << "t = " << t;
-  }
-  // The manoeuvre did something: the car turned and braked.
-  EXPECT_GT(std::abs(a.x(kMYaw)), 0.5);
+  drivesim::test::expect_variants_give_the_same_bits(
+      initial_multibody14_state(m, rd, 0, 0, 0, 25.0, Selector::D), in,
+      [&](Multibody14State& s, const Multibody14Inputs& u, double dt, bool avx2) {
+        return detail::step_variant(m, s, u, rd, dt, avx2) == StepStatus::kOk;
+      },
+      [](const Multibody14State& s) { return s.x(kMYaw); });
 }
