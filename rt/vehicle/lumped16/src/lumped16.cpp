@@ -8,8 +8,8 @@
 #include <cmath>
 
 #include "drivesim/rt/cpu_features.hpp"
-#include "drivesim/vehicle/brakes.hpp"
 #include "drivesim/vehicle/body_attitude.hpp"
+#include "drivesim/vehicle/brakes.hpp"
 #include "drivesim/vehicle/sincos_step.hpp"
 #include "drivesim/vehicle/steering.hpp"
 
@@ -125,7 +125,7 @@ std::array<double, kCorners> suspension_forces(const Lumped16Model& m, const Cor
   for (int ax = 0; ax < 2; ++ax) {
     const int l = 2 * ax, r = 2 * ax + 1;
     const double farb = axle(m, l).anti_roll_n_per_m * (k.travel_m[static_cast<std::size_t>(l)] -
-                                                          k.travel_m[static_cast<std::size_t>(r)]);
+                                                        k.travel_m[static_cast<std::size_t>(r)]);
     f[l] += farb;
     f[r] -= farb;
   }
@@ -185,8 +185,8 @@ void derivative(const Lumped16Model& m, const Lumped16Vector& x, const Held& h, 
     dx(kLWheelZ + i) = x(kLWheelVz + i);
     dx(kLWheelVz + i) = wheel_acc[static_cast<std::size_t>(i)];
   }
-  double f_hx = 0.0, f_hy = 0.0;  // horizontal forces on the car, earth [N]
-  double f_z_body = -ms * kG;     // vertical force on the sprung mass [N]
+  double f_hx = 0.0, f_hy = 0.0;        // horizontal forces on the car, earth [N]
+  double f_z_body = -ms * kG;           // vertical force on the sprung mass [N]
   double mx = 0.0, my = 0.0, mz = 0.0;  // moment about the sprung CG, earth [N·m]
   for (std::size_t j = 0; j < kCorners; ++j) {
     // Body: the horizontal part enters at the roll-centre point, the suspension at the corner
@@ -440,8 +440,8 @@ namespace {
 
 // The step, compiled twice below (AVX2 and baseline x86-64).
 [[gnu::always_inline]] inline StepStatus step_body(const Lumped16Model& m, Lumped16State& s,
-                                                   const Lumped16Inputs& in,
-                                                   const road::Road& road, double dt_s) noexcept {
+                                                   const Lumped16Inputs& in, const road::Road& road,
+                                                   double dt_s) noexcept {
   // Refuse (and count) a bad step or non-finite driver inputs: nothing of them enters the state.
   if (!(dt_s > 0.0 && dt_s <= 0.1) || !std::isfinite(in.steering_wheel_angle_rad) ||
       !std::isfinite(in.throttle) || !std::isfinite(in.brake)) {

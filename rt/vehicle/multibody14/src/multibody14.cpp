@@ -8,8 +8,8 @@
 #include <cmath>
 
 #include "drivesim/rt/cpu_features.hpp"
-#include "drivesim/vehicle/brakes.hpp"
 #include "drivesim/vehicle/body_attitude.hpp"
+#include "drivesim/vehicle/brakes.hpp"
 #include "drivesim/vehicle/sincos_step.hpp"
 #include "drivesim/vehicle/steering.hpp"
 
@@ -54,8 +54,8 @@ struct Held {
   // The same planes and the design points side by side (arrays indexed by corner), for the
   // corner loops that step two corners per SSE2 instruction.
   C4 plane_x0{}, plane_y0{}, plane_z0{}, plane_dzdx{}, plane_dzdy{};
-  C4 nx{}, ny{}, nz{};       // road normals, earth
-  C4 abx{}, aby{}, abz{};    // design wheel centres from the sprung CG, body [m]
+  C4 nx{}, ny{}, nz{};        // road normals, earth
+  C4 abx{}, aby{}, abz{};     // design wheel centres from the sprung CG, body [m]
   C4 cbx0{}, cby0{}, cbz0{};  // design contact points from the sprung CG, body [m]
   std::array<double, kCorners> steer_cos{}, steer_sin{};  // wheel heading in the body x-y plane
   std::array<double, kCorners> steer_rad{};               // total steer to the body, + left [rad]
@@ -93,8 +93,8 @@ Attitude start_attitude(const Multibody14State& s, std::uint32_t& carried) noexc
 
 // The four corners' geometry at a state point, side by side (arrays indexed by corner).
 struct Corners {
-  C4 travel_m{};         // + bump [m]
-  C4 travel_rate_mps{};  // [m/s]
+  C4 travel_m{};           // + bump [m]
+  C4 travel_rate_mps{};    // [m/s]
   C4 cbx{}, cby{}, cbz{};  // contact point, body [m]
   C4 crx{}, cry{}, crz{};  // contact point from the CG, earth (R·contact_b) [m]
   C4 arx{}, ary{}, arz{};  // design wheel centre from the CG, earth (R·attach_body) [m]
@@ -258,14 +258,14 @@ void derivative(const Multibody14Model& m, const Multibody14Vector& x, const Hel
     // Fx works on the wheel centre's path (anti-squat / anti-lift from the geometry).
     const double drive_path_dx = dwx[j] - dcx[j];
     const double tx_dot_x = tx * r00 + ty * r10 + tz * r20;
-    jack[j] = ftx[j] * path_ex + fty[j] * path_ey +
-              scale * h.drive_fx_n[j] * drive_path_dx * tx_dot_x;
+    jack[j] =
+        ftx[j] * path_ex + fty[j] * path_ey + scale * h.drive_fx_n[j] * drive_path_dx * tx_dot_x;
     smz[j] = scale * h.mz_nm[j];
   }
 
   const double ms = m.d.sprung_mass_kg;
-  double f_hx = 0.0, f_hy = 0.0;  // horizontal forces on the car, earth [N]
-  double f_z_body = -ms * kG;     // vertical force on the sprung mass [N]
+  double f_hx = 0.0, f_hy = 0.0;        // horizontal forces on the car, earth [N]
+  double f_z_body = -ms * kG;           // vertical force on the sprung mass [N]
   double mx = 0.0, my = 0.0, mz = 0.0;  // moment about the sprung CG, earth [N·m]
   for (std::size_t j = 0; j < kCorners; ++j) {
     f_hx += ftx[j];
@@ -800,7 +800,8 @@ Eigen::Vector3d specific_force_at(const Multibody14State& s,
   // Gravity in body axes, Rᵀ·(0, 0, g) = g·(third row of R): roll and pitch only. The step
   // leaves the end-of-step sines and cosines in the state (the next step starts from them);
   // libm's only when x no longer holds their angles.
-  const bool held = s.attitude_angle_rad[0] == s.x(kMRoll) && s.attitude_angle_rad[1] == s.x(kMPitch);
+  const bool held =
+      s.attitude_angle_rad[0] == s.x(kMRoll) && s.attitude_angle_rad[1] == s.x(kMPitch);
   const SinCos r = held ? SinCos{s.attitude_sin[0], s.attitude_cos[0]} : sincos_of(s.x(kMRoll));
   const SinCos p = held ? SinCos{s.attitude_sin[1], s.attitude_cos[1]} : sincos_of(s.x(kMPitch));
   return a + kG * Eigen::Vector3d(-p.s, p.c * r.s, p.c * r.c);

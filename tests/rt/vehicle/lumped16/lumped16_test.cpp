@@ -7,8 +7,6 @@
 
 #include <gtest/gtest.h>
 
-#include "step_variants.hpp"
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -22,6 +20,7 @@
 #include "alloc_counter.hpp"
 #include "drivesim/config/reader.hpp"
 #include "drivesim/vehicle/steering.hpp"
+#include "step_variants.hpp"
 
 namespace {
 

@@ -9,8 +9,6 @@
 
 #include <gtest/gtest.h>
 
-#include "step_variants.hpp"
-
 #include <Eigen/Geometry>
 #include <Eigen/QR>
 #include <algorithm>
@@ -24,6 +22,7 @@
 
 #include "alloc_counter.hpp"
 #include "drivesim/config/reader.hpp"
+#include "step_variants.hpp"
 
 namespace {
 
