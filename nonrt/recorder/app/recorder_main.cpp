@@ -38,8 +38,9 @@ embedded (Foxglove and PlotJuggler open the file as it is), a gap record wheneve
 sequence jumps, and the run's metadata (participant, notes, scenario, rig files with SHA-256,
 software version, start time). Chunks are written and synced every 0.5 s of recording, so a
 crash loses at most the last second. It reads the telemetry ring through a tap: it takes nothing
-from the ring's consumer and cannot slow the core. Stops when the core stops, or on SIGINT or
-SIGTERM, and closes the file properly. `drivesim export DIR --csv` converts the recording.
+from the ring's consumer and cannot slow the core. Stops when the core stops (with --stay: waits
+for the next core and goes on in the same file), or on SIGINT or SIGTERM, and closes the file
+properly. `drivesim export DIR --csv` converts the recording.
 
 options:
   -o, --out DIR          output folder, created if missing (required)
@@ -53,6 +54,10 @@ options:
       --from WHERE       oldest: begin with the oldest tick the ring still holds (default; the
                          ring holds 8 s); now: only ticks after the recorder attached
       --wait S           wait up to S seconds for the core to appear (default: 10)
+      --stay             when the core stops, wait for the next core under the same instance
+                         (its restart under drivesim launch or systemd) and record it into the
+                         same file: a drivesim.core_restart metadata record and a core_restart
+                         gap mark the change; ends on SIGINT or SIGTERM
   -q, --quiet            no progress line, only errors and the final line
   -h, --help             this text
       --version          print the version
@@ -74,7 +79,7 @@ std::int64_t now_ns(clockid_t clk) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  enum { kInstance = 256, kParticipant, kNotes, kScenario, kFrom, kWait, kVersion };
+  enum { kInstance = 256, kParticipant, kNotes, kScenario, kFrom, kWait, kStay, kVersion };
   static const option longopts[] = {{"out", required_argument, nullptr, 'o'},
                                     {"instance", required_argument, nullptr, kInstance},
                                     {"participant", required_argument, nullptr, kParticipant},
@@ -83,6 +88,7 @@ int main(int argc, char** argv) {
                                     {"config", required_argument, nullptr, 'c'},
                                     {"from", required_argument, nullptr, kFrom},
                                     {"wait", required_argument, nullptr, kWait},
+                                    {"stay", no_argument, nullptr, kStay},
                                     {"quiet", no_argument, nullptr, 'q'},
                                     {"help", no_argument, nullptr, 'h'},
                                     {"version", no_argument, nullptr, kVersion},
@@ -91,7 +97,7 @@ int main(int argc, char** argv) {
   rec::RunInfo info;
   info.source = "live";
   info.instance = "default";
-  bool quiet = false, from_oldest = true;
+  bool quiet = false, from_oldest = true, stay = false;
   double wait_s = 10;
   opterr = 0;
   int c;
@@ -135,6 +141,9 @@ int main(int argc, char** argv) {
         }
         break;
       }
+      case kStay:
+        stay = true;
+        break;
       case 'q':
         quiet = true;
         break;
@@ -232,7 +241,37 @@ int main(int argc, char** argv) {
       if (!any) {
         if (!drivesim::nonrt::core_running(*seg)) {
           drain();
-          break;
+          if (!stay) break;
+          // --stay: wait for the next core under this instance (another writer or a new
+          // segment), then go on in the same file from its oldest tick.
+          w.flush();
+          if (!quiet) std::cerr << "\ndrivesim-recorder: the core stopped; waiting for the next\n";
+          std::optional<shm::Segment> next;
+          while (!g_stop.load()) {
+            try {
+              shm::Segment cand = drivesim::nonrt::attach_core(info.instance, 0.0, false);
+              const shm::SegmentHeader& a = seg->header();
+              const shm::SegmentHeader& b = cand.header();
+              if ((a.writer_pid != b.writer_pid || a.creation_time_ns != b.creation_time_ns) &&
+                  drivesim::nonrt::core_running(cand)) {
+                next.emplace(std::move(cand));
+                break;
+              }
+            } catch (const std::exception&) {  // not there yet
+            }
+            timespec ts{0, 100000000};  // 100 ms
+            nanosleep(&ts, nullptr);
+          }
+          if (!next) continue;  // signalled: the loop's top closes the file
+          tap.reset();
+          seg = std::move(next);
+          tap.emplace(seg->as<shm::CoreSegment>().telemetry, Tap::Start::kOldest);
+          last_lost = tap->lost();
+          w.core_restarted(seg->header().writer_pid);
+          std::fprintf(stderr, "drivesim-recorder: a new core (pid %d) runs; recording on (%llu)\n",
+                       static_cast<int>(seg->header().writer_pid),
+                       static_cast<unsigned long long>(w.restarts()));
+          continue;
         }
         timespec ts{0, 5000000};  // 5 ms: the ring holds 8 s at 1 kHz
         nanosleep(&ts, nullptr);
@@ -258,11 +297,14 @@ int main(int argc, char** argv) {
     }
     if (!quiet && tty) std::fputc('\n', stderr);
     w.close(ended);
-    std::fprintf(
-        stderr, "drivesim-recorder: %s: %llu ticks, %llu gaps (%llu ticks lost), %.1f MB (%s)\n",
-        file.c_str(), static_cast<unsigned long long>(w.ticks()),
-        static_cast<unsigned long long>(w.gaps()), static_cast<unsigned long long>(w.lost()),
-        1e-6 * static_cast<double>(w.bytes_written()), ended.c_str());
+    std::fprintf(stderr,
+                 "drivesim-recorder: %s: %llu ticks, %llu gaps (%llu ticks lost), %llu core "
+                 "restarts, %.1f MB (%s)\n",
+                 file.c_str(), static_cast<unsigned long long>(w.ticks()),
+                 static_cast<unsigned long long>(w.gaps()),
+                 static_cast<unsigned long long>(w.lost()),
+                 static_cast<unsigned long long>(w.restarts()),
+                 1e-6 * static_cast<double>(w.bytes_written()), ended.c_str());
   } catch (const std::exception& e) {
     std::cerr << "drivesim-recorder: " << e.what() << "\n";
     return 1;

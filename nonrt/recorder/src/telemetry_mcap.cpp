@@ -623,7 +623,11 @@ void TelemetryWriter::write_gap(const Gap& g, std::uint64_t log_time) {
 void TelemetryWriter::write(const shm::TelemetrySample& s, std::uint64_t lost_before) {
   const std::uint64_t t = log_time_of(time_base_ns_, s);
   const std::uint64_t tick = s.state.tick;
-  if (!last_tick_) {
+  if (restart_pending_) {
+    // A new core's ticks begin again at 0: those before this one are not in the file.
+    write_gap({0, tick, "core_restart", lost_before}, t);
+    restart_pending_ = false;
+  } else if (!last_tick_) {
     if (tick > 0) write_gap({0, tick, "before_start", lost_before}, t);
   } else if (tick != *last_tick_ + 1) {
     if (tick > *last_tick_ + 1) {
@@ -643,6 +647,18 @@ void TelemetryWriter::write(const shm::TelemetrySample& s, std::uint64_t lost_be
   ++ticks_;
 }
 
+void TelemetryWriter::core_restarted(std::int64_t new_core_pid) {
+  ++restarts_;
+  mcap::StringMap m;
+  m["core_pid"] = std::to_string(new_core_pid);
+  m["after_tick"] = last_tick_ ? std::to_string(*last_tick_) : "";
+  m["restart"] = std::to_string(restarts_);
+  w_.close_chunk();
+  w_.write_metadata(kCoreRestartMetadataName, m);
+  last_tick_.reset();
+  restart_pending_ = true;
+}
+
 void TelemetryWriter::close(const std::string& how_it_ended) {
   if (!w_.open()) return;
   mcap::StringMap end;
@@ -651,6 +667,7 @@ void TelemetryWriter::close(const std::string& how_it_ended) {
   end["gaps"] = std::to_string(gaps_);
   end["ticks_lost"] = std::to_string(lost_);
   if (last_tick_) end["last_tick"] = std::to_string(*last_tick_);
+  if (restarts_ > 0) end["core_restarts"] = std::to_string(restarts_);
   w_.close_chunk();
   w_.write_metadata(kEndMetadataName, end);
   w_.close();

@@ -99,10 +99,10 @@ class RecorderProcess : public ::testing::Test {
            " --duration " + std::to_string(duration_s) + " --histogram-out " +
            (dir_ / "latency.hist").string() + " > " + (dir_ / "core.log").string() + " 2>&1";
   }
-  std::string recorder_cmd(const fs::path& out) const {
+  std::string recorder_cmd(const fs::path& out, const std::string& extra = "") const {
     return kBin + "/drivesim-recorder --instance " + instance_ + " --config " + kRig +
            " --participant P01 --notes 'process test' --scenario " + kSrc +
-           "/config/scenarios/demo.toml --out " + out.string() + " > " +
+           "/config/scenarios/demo.toml --out " + out.string() + extra + " > " +
            (dir_ / "recorder.log").string() + " 2>&1";
   }
   std::uint64_t core_ticks() const {  // from the core's saved histogram: every tick it ran
@@ -265,6 +265,51 @@ TEST_F(RecorderProcess, AKilledRecorderLosesAtMostTheLastSecond) {
   EXPECT_NE(err.find("incomplete"), std::string::npos) << err;
   EXPECT_NE(err.find(std::to_string(s.ticks) + " tick(s)"), std::string::npos) << err;
   keep(out / "recording.mcap", "killed", "--stream --no-gaps");
+}
+
+TEST_F(RecorderProcess, WithStayARestartedCoreGoesOnInTheSameFile) {
+  // --stay: the core stops, a new core starts under the same instance (its restart), and the
+  // recorder follows it into the same file: every tick of both runs, the change marked by a
+  // drivesim.core_restart metadata record and a core_restart gap of size 0; SIGTERM ends it.
+  const fs::path out = dir_ / "stay";
+  Proc first(core_cmd(2));
+  Proc recorder(recorder_cmd(out, " --stay"));
+  ASSERT_EQ(first.wait(), 0) << logs();
+  const std::uint64_t ticks1 = core_ticks();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // a pause between the two
+  Proc second(core_cmd(2));
+  ASSERT_EQ(second.wait(), 0) << logs();
+  const std::uint64_t ticks2 = core_ticks();
+  // The recorder outlives the second core too (--stay), draining its ring meanwhile.
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (drivesim::test::slurp(dir_ / "recorder.log").find("a new core") == std::string::npos &&
+         std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  recorder.signal(SIGTERM);
+  ASSERT_EQ(recorder.wait(), 0) << logs();
+
+  Seen s;
+  const rec::Recording r = read_all(out / "recording.mcap", s);
+  EXPECT_TRUE(r.complete) << r.incomplete_reason;
+  EXPECT_EQ(s.first, 0u);
+  EXPECT_EQ(s.ticks, ticks1 + ticks2) << "every tick of both cores is in the recording";
+  EXPECT_EQ(s.last + 1, ticks2);
+  EXPECT_EQ(s.jumps, 0u);
+  EXPECT_EQ(s.backwards, 1u) << "the second core's tick 0 after the first core's last tick";
+  ASSERT_EQ(r.gap_records.size(), 1u);
+  EXPECT_EQ(r.gap_records[0].reason, "core_restart");
+  EXPECT_EQ(r.gap_records[0].first_missing_tick, 0u);
+  EXPECT_EQ(r.gap_records[0].count, 0u) << "the recorder saw the new core's first tick";
+  ASSERT_EQ(r.metadata.size(), 3u);
+  EXPECT_EQ(r.metadata[1].name, rec::kCoreRestartMetadataName);
+  EXPECT_EQ(r.metadata[1].metadata.at("core_pid"), std::to_string(second.pid()));
+  EXPECT_EQ(r.metadata[1].metadata.at("after_tick"), std::to_string(ticks1 - 1));
+  EXPECT_EQ(r.metadata[2].metadata.at("ended"), "signalled");
+  EXPECT_EQ(r.metadata[2].metadata.at("core_restarts"), "1");
+  std::printf("stay: %llu + %llu ticks of two cores in one file\n",
+              static_cast<unsigned long long>(ticks1), static_cast<unsigned long long>(ticks2));
 }
 
 TEST_F(RecorderProcess, HelpAndBadUsage) {

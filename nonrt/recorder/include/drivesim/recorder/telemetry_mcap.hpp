@@ -26,6 +26,7 @@ inline constexpr const char* kTopicTiming = "/drivesim/timing";
 inline constexpr const char* kTopicGap = "/drivesim/gap";
 inline constexpr const char* kRunMetadataName = "drivesim.run";
 inline constexpr const char* kEndMetadataName = "drivesim.recording_end";
+inline constexpr const char* kCoreRestartMetadataName = "drivesim.core_restart";
 inline constexpr const char* kProfile = "x-drivesim";
 
 // What the run was; becomes the "drivesim.run" metadata record.
@@ -54,7 +55,7 @@ mcap::StringMap run_metadata(const RunInfo& info);
 struct Gap {
   std::uint64_t first_missing_tick = 0;
   std::uint64_t count = 0;
-  std::string reason;               // "lapped", "before_start", "source"
+  std::string reason;               // "lapped", "before_start", "source", "core_restart"
   std::uint64_t lost_reported = 0;  // what the ring reader itself counted as lost for this gap
 };
 
@@ -71,6 +72,12 @@ class TelemetryWriter {
   TelemetryWriter(const TelemetryWriter&) = delete;
   TelemetryWriter& operator=(const TelemetryWriter&) = delete;
   void write(const shm::TelemetrySample& s, std::uint64_t lost_before);
+  // A new core took over under the same instance (a restart): the next sample begins that core's
+  // ticks. Writes a "drivesim.core_restart" metadata record (the new core's pid, the last tick of
+  // the old one, the restarts so far); the next write() puts a "core_restart" gap before it,
+  // counting the new core's ticks that are not in the file (0 when the recorder saw its first).
+  void core_restarted(std::int64_t new_core_pid);
+  std::uint64_t restarts() const noexcept { return restarts_; }
   void flush() { w_.close_chunk(); }
   bool pending() const noexcept { return !w_.chunk_empty(); }  // ticks not yet on disk
   // Adds the "drivesim.recording_end" metadata (counts, how it ended) and closes the file.
@@ -89,7 +96,8 @@ class TelemetryWriter {
   std::int64_t time_base_ns_;
   std::uint16_t ch_vehicle_ = 0, ch_motion_ = 0, ch_input_ = 0, ch_timing_ = 0, ch_gap_ = 0;
   std::optional<std::uint64_t> last_tick_;
-  std::uint64_t ticks_ = 0, gaps_ = 0, lost_ = 0;
+  bool restart_pending_ = false;
+  std::uint64_t ticks_ = 0, gaps_ = 0, lost_ = 0, restarts_ = 0;
   std::string buf_;
 };
 
