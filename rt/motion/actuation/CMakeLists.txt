@@ -9,8 +9,10 @@ add_library(drivesim_motion_actuation STATIC
   src/actuation_config.cpp)
 target_include_directories(drivesim_motion_actuation PUBLIC include)
 target_link_libraries(drivesim_motion_actuation PUBLIC Eigen3::Eigen drivesim_config)
-# glibc's vector maths (libmvec) for the friction's paired tanh/exp (detail/tanh_exp_pair.hpp).
-target_link_libraries(drivesim_motion_actuation PRIVATE mvec m drivesim_cpu)
+# glibc's vector maths (libmvec) for the friction's paired tanh/exp (detail/tanh_exp_pair.hpp, rt/vector_math.hpp).
+target_link_libraries(drivesim_motion_actuation PRIVATE mvec m)
+# rt/cpu_features.hpp and rt/vector_math.hpp (detail/tanh_exp_pair.hpp includes the latter).
+target_link_libraries(drivesim_motion_actuation PUBLIC drivesim_cpu)
 # The six-strut actuator step's lane loops vectorise (SSE2, two struts) only when sqrt need not
 # set errno and a comparison or division is not a trap to keep in its branch. Neither flag
 # changes a value (no -ffast-math: the step relies on isfinite, and the tests compare it bit for

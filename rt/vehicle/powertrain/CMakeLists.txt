@@ -8,5 +8,5 @@ add_library(drivesim_powertrain STATIC
   src/powertrain_config.cpp)
 target_include_directories(drivesim_powertrain PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(drivesim_powertrain PUBLIC drivesim_config Eigen3::Eigen)
-# glibc's vector maths (libmvec) for the steering's paired Ackermann arctangents (steering.cpp).
-target_link_libraries(drivesim_powertrain PRIVATE mvec m)
+# glibc's vector maths (libmvec) for the steering's paired Ackermann arctangents (steering.cpp, rt/vector_math.hpp).
+target_link_libraries(drivesim_powertrain PRIVATE mvec m drivesim_cpu)

@@ -8,5 +8,7 @@ add_library(drivesim_wheel STATIC
   src/wheel.cpp)
 target_include_directories(drivesim_wheel PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(drivesim_wheel PUBLIC Eigen3::Eigen drivesim_config)
-# glibc's vector maths (libmvec) for the Magic Formula's paired atan/sin/cos (atan_pair.hpp).
-target_link_libraries(drivesim_wheel PRIVATE mvec m drivesim_cpu)
+# glibc's vector maths (libmvec) for the Magic Formula's paired atan/sin/cos (atan_pair.hpp, rt/vector_math.hpp).
+target_link_libraries(drivesim_wheel PRIVATE mvec m)
+# rt/cpu_features.hpp and rt/vector_math.hpp, which atan_pair.hpp includes.
+target_link_libraries(drivesim_wheel PUBLIC drivesim_cpu)

@@ -3,29 +3,21 @@
 #include <algorithm>
 #include <cmath>
 
-#if defined(__SSE2__) && defined(__GLIBC__)
-#include <emmintrin.h>
-// glibc's vector maths (libmvec, the x86-64 vector function ABI's 2-lane SSE atan; linked by
-// rt/vehicle/powertrain/CMakeLists.txt), as the tyre's atan pairs use it
-// (rt/vehicle/wheel/include/drivesim/vehicle/atan_pair.hpp): two arctangents for about the cost
-// of one scalar call, at most 4 ulp (tests/rt/vehicle/powertrain/steering_test.cpp bounds it).
-extern "C" __m128d _ZGVbN2v_atan(__m128d);
-#endif
+// glibc's vector maths (libmvec, rt/vector_math.hpp; linked by
+// rt/vehicle/powertrain/CMakeLists.txt), as the tyre's atan pairs use it: two arctangents for about
+// the cost of one scalar call, at most 4 ulp (tests/rt/vehicle/powertrain/steering_test.cpp bounds
+// it).
+#include "drivesim/rt/vector_math.hpp"
 
 namespace drivesim::vehicle {
 
 namespace {
 
-// atan of two arguments at once (libmvec where available, else libm per lane).
+// atan of two arguments at once (rt::atan_pair).
 void atan_pair(double a, double b, double& atan_a, double& atan_b) noexcept {
-#if defined(__SSE2__) && defined(__GLIBC__)
-  const __m128d r = _ZGVbN2v_atan(_mm_set_pd(b, a));
-  atan_a = _mm_cvtsd_f64(r);
-  atan_b = _mm_cvtsd_f64(_mm_unpackhi_pd(r, r));
-#else
-  atan_a = std::atan(a);
-  atan_b = std::atan(b);
-#endif
+  const rt::Double2 r = rt::atan_pair(rt::Double2{a, b});
+  atan_a = r[0];
+  atan_b = r[1];
 }
 
 struct WheelAngles {

@@ -1,9 +1,8 @@
 // The AVX2 side of atan_quad() and cos_quad() (atan_pair.hpp): glibc's 4-lane AVX2 arctangent
-// and cosine, and whether they run (rt/cpu_features.hpp). Only these small wrappers are
+// and cosine (whether they run: rt/cpu_features.hpp). Only these small wrappers are
 // compiled for AVX2 (a function target attribute), so the rest of the binary runs on any
-// x86-64; they are called only when kAtanQuadAvx2 is set.
+// x86-64; they are called only when rt::kUseAvx2 is set.
 
-#include "drivesim/rt/cpu_features.hpp"
 #include "drivesim/vehicle/atan_pair.hpp"
 
 #if defined(__SSE2__) && defined(__GLIBC__) && defined(__x86_64__)
@@ -27,9 +26,6 @@ __attribute__((target("avx2"))) Double2x2 split(__m256d y) noexcept {
 
 }  // namespace
 
-// The CPU check and DRIVESIM_NO_AVX2=1 (which forces the pair path): rt/cpu_features.hpp.
-const bool kAtanQuadAvx2 = rt::detect_avx2();
-
 __attribute__((target("avx2"))) Double2x2 atan_quad_avx2(Double2 a, Double2 b) noexcept {
   return split(_ZGVdN4v_atan(_mm256_set_m128d(static_cast<__m128d>(b), static_cast<__m128d>(a))));
 }
@@ -37,8 +33,7 @@ __attribute__((target("avx2"))) Double2x2 cos_quad_avx2(Double2 a, Double2 b) no
   return split(_ZGVdN4v_cos(_mm256_set_m128d(static_cast<__m128d>(b), static_cast<__m128d>(a))));
 }
 #else
-const bool kAtanQuadAvx2 = false;
-// Never called (kAtanQuadAvx2 is false): the pair path, for completeness.
+// Never called (rt::kUseAvx2 is false without x86-64): the pair path, for completeness.
 Double2x2 atan_quad_avx2(Double2 a, Double2 b) noexcept { return {atan_pair(a), atan_pair(b)}; }
 Double2x2 cos_quad_avx2(Double2 a, Double2 b) noexcept { return {cos_pair(a), cos_pair(b)}; }
 #endif
