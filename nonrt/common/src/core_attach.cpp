@@ -91,22 +91,73 @@ constexpr char kDigitPairs[] =
     "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
     "8081828384858687888990919293949596979899";
 
-// The n decimal digits of u < 10^9 into d[0, n), two at a time.
-void write_digits(char* d, std::uint32_t u, int n) noexcept {
-  while (u >= 100) {
-    n -= 2;
-    std::memcpy(d + n, kDigitPairs + 2 * (u % 100), 2);
-    u /= 100;
+}  // namespace
+
+// The nine decimal digits of 10^8 <= u < 10^9 into d[0, 9), with no division: u / 10^8 as a
+// 32.32 fixed-point number (rounded up, off by less than 9 · 2^-32), whose integer part is the
+// first digit; each multiplication of the fraction by 100 brings the next two into the integer
+// part. The error grows by 100 each time and stays below 2^-32 · 9e8 < 1 unit of the last pair,
+// so every digit is exact (checked for every u in the range by the tests).
+void detail::write_nine_digits(char* d, std::uint32_t u) noexcept {
+  std::uint64_t f = ((std::uint64_t{u} * 1441151881u) >> 25) + 1;  // 1441151881 = ⌈2^57 / 10^8⌉
+  d[0] = static_cast<char>('0' + (f >> 32));
+#pragma GCC unroll 4
+  for (int i = 1; i < 9; i += 2) {
+    f = (f & 0xffffffffu) * 100;
+    std::memcpy(d + i, kDigitPairs + 2 * (f >> 32), 2);
   }
-  if (u >= 10) {
-    std::memcpy(d, kDigitPairs + 2 * u, 2);
-  } else {
-    d[0] = static_cast<char>('0' + u);
-  }
+}
+
+namespace {
+
+// How many of the nine digits are left without the trailing zeros (the first is never 0): the
+// last eight read as one word, whose high zero bytes (after subtracting '0's) are those zeros.
+int nine_digits_length(const char* d) noexcept {
+  std::uint64_t w;
+  std::memcpy(&w, d + 1, 8);
+  w ^= 0x3030303030303030u;  // '0' -> 0
+  static_assert(std::endian::native == std::endian::little, "the last digit is the high byte");
+  return w == 0 ? 1 : 9 - std::countl_zero(w) / 8;
 }
 
 char* to_chars_g9(char* first, char* last, double v) noexcept {
   return std::to_chars(first, last, v, std::chars_format::general, 9).ptr;
+}
+
+// The powers of ten a double holds exactly (10^22 < 2^53 · 2^22).
+constexpr double kPow10Exact[] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
+                                  1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+                                  1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+
+// a * 10^k in one correctly rounded operation, for |k| <= 22 (10^|k| exact).
+inline double scale_pow10(double a, int k) noexcept {
+  return k >= 0 ? a * kPow10Exact[k] : a / kPow10Exact[-k];
+}
+
+// The 9 significant digits of a normal a > 0, correctly rounded, as sig (10^8 <= sig <= 10^9)
+// times 10^e, from one scaling y = a · 10^(8-x) into [10^8, 10^9) (x the decimal exponent of a)
+// when 10^(8-x) is exact: y is then within half an ulp of the exact product, at most 2^-24 for
+// y < 2^30, and the exact product rounds to the integer y rounds to unless y lies within that
+// of a half-integer. Then (about one value in 10^7) and outside |8-x| <= 22 (|a| below ~1e-14
+// or above ~1e30) it returns false and the caller takes the shortest digits instead.
+bool nine_digits_by_scaling(double a, std::uint64_t& sig, int& e) noexcept {
+  const int e2 = static_cast<int>((std::bit_cast<std::uint64_t>(a) >> 52) & 0x7ff) - 1023;
+  // x0 = floor(e2 · log10 2) <= log10 a < x0 + 1 + log10 2 (Dragonbox's floor_log10_pow2).
+  int x = (e2 * 315653) >> 20;
+  int k = 8 - x;
+  if (k < -22 || k > 22) return false;
+  double y = scale_pow10(a, k);  // >= 10^8 since a >= 2^e2 >= 10^x
+  if (y >= 1e9) {                // a >= 10^(x+1): one digit fewer after the point
+    ++x;
+    if (--k < -22) return false;
+    y = scale_pow10(a, k);
+  }
+  const auto whole = static_cast<std::uint64_t>(y);    // y < 10^9: truncation is floor
+  const double frac = y - static_cast<double>(whole);  // exact: both within a factor of 2
+  if (std::fabs(frac - 0.5) <= 0x1p-22) return false;  // a 9-digit midpoint is too close to call
+  sig = whole + (frac > 0.5 ? 1 : 0);  // 10^9 when y rounds up past 999999999 (the caller's)
+  e = x - 8;
+  return true;
 }
 
 }  // namespace
@@ -120,45 +171,51 @@ char* to_chars_g9(char* first, char* last, double v) noexcept {
 // (fewer digits, or as few and closer). So only s == M itself is undecided: then v is just above,
 // below or on M, and to_chars (exact) decides, half to even as printf.
 char* format_g9(char* first, char* last, double v) noexcept {
-  // Subnormals too: their ulp is no longer small against the 9-digit spacing (see above).
-  if (last - first < kG9MaxChars || !std::isfinite(v) ||
-      (v != 0 && std::fabs(v) < std::numeric_limits<double>::min())) {
+  // One test of the exponent field for what is not a normal number: 0 (zeros and subnormals)
+  // and 0x7ff (infinities and NaNs).
+  const auto bits = std::bit_cast<std::uint64_t>(v);
+  const auto biased_exponent = static_cast<unsigned>((bits >> 52) & 0x7ff);
+  if (last - first < kG9MaxChars || biased_exponent - 1 >= 0x7fe) {
+    if (last - first >= kG9MaxChars && (bits << 1) == 0) {  // ±0
+      char* p = first;
+      if (bits != 0) *p++ = '-';
+      *p++ = '0';
+      return p;
+    }
+    // Subnormals too: their ulp is no longer small against the 9-digit spacing (see above).
     return to_chars_g9(first, last, v);
   }
   char* p = first;
-  if (std::signbit(v)) *p++ = '-';
-  if (v == 0) {
-    *p++ = '0';
-    return p;
+  if (bits >> 63) *p++ = '-';
+  std::uint64_t sig;  // |v| ~ sig * 10^e
+  int e;
+  if (!nine_digits_by_scaling(std::fabs(v), sig, e)) {
+    const auto d =
+        jkj::dragonbox::to_decimal(std::fabs(v), jkj::dragonbox::policy::trailing_zero::remove);
+    sig = d.significand;
+    e = d.exponent;
+    const int n = decimal_digits(sig);
+    if (n > 9) {
+      const std::uint64_t div = kPow10[n - 9], rem = sig % div, half = div / 2;
+      if (rem == half) return to_chars_g9(first, last, v);
+      sig = sig / div + (rem > half ? 1 : 0);
+      e += n - 9;
+    } else {  // fewer digits: padded with zeros to nine (dropped again below)
+      sig *= kPow10[9 - n];
+      e -= 9 - n;
+    }
   }
-  const auto d =
-      jkj::dragonbox::to_decimal(std::fabs(v), jkj::dragonbox::policy::trailing_zero::remove);
-  std::uint64_t sig = d.significand;  // v ~ sig * 10^e
-  int e = d.exponent;
-  int n = decimal_digits(sig);
-  if (n > 9) {
-    const std::uint64_t div = kPow10[n - 9], rem = sig % div, half = div / 2;
-    if (rem == half) return to_chars_g9(first, last, v);
-    sig /= div;
-    e += n - 9;
-    n = 9;
-    if (rem > half) ++sig;
-    if (sig == kPow10[9]) {  // 999999999|6 rounds up to 1000000000 = 100000000e1
-      sig = kPow10[8];
-      ++e;
-    }
-    while (sig % 10 == 0) {  // %g drops trailing zeros
-      sig /= 10;
-      ++e;
-      --n;
-    }
+  if (sig == kPow10[9]) {  // 999999999|6 rounds up to 1000000000 = 100000000e1
+    sig = kPow10[8];
+    ++e;
   }
   // From here on fixed-size blocks are copied (cheaper than copies of the exact length) and p
   // moves by the real length: at most 18 bytes from `first` are touched, within kG9MaxChars.
-  char digits[24] = {};
-  write_digits(digits, static_cast<std::uint32_t>(sig), n);
-  const int x = e + n - 1;  // the exponent of the leading digit, as %g decides on it
-  if (x < -4 || x >= 9) {   // d.ddddddddde+XX
+  char digits[16] = {};
+  detail::write_nine_digits(digits, static_cast<std::uint32_t>(sig));
+  const int n = nine_digits_length(digits);  // %g drops trailing zeros
+  const int x = e + 8;     // the exponent of the leading digit, as %g decides on it
+  if (x < -4 || x >= 9) {  // d.ddddddddde+XX
     *p++ = digits[0];
     if (n > 1) {
       *p++ = '.';
@@ -202,7 +259,7 @@ struct Column {
   bool integer;
 };
 
-#define COLUMN(name, expr, integer)                                   \
+#define COLUMN(name, expr, integer)                                    \
   {                                                                    \
     name,                                                              \
         [](const shm::TelemetrySample& s, std::uint64_t g) -> double { \

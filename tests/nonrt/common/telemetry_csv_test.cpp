@@ -179,6 +179,49 @@ TEST(FormatG9, RandomDoublesOverTheWholeRangeMatchToChars) {
   EXPECT_EQ(check.bad, 0u);
 }
 
+// The digits without division, for every one of the 9·10^8 nine-digit numbers (an odometer of
+// characters is the reference).
+TEST(FormatG9, EveryNineDigitNumberGetsItsDigits) {
+  char want[9] = {'1', '0', '0', '0', '0', '0', '0', '0', '0'};
+  std::uint64_t bad = 0;
+  for (std::uint32_t u = 100000000; u < 1000000000; ++u) {
+    char got[16];
+    drivesim::nonrt::detail::write_nine_digits(got, u);
+    if (std::memcmp(got, want, 9) != 0 && ++bad <= 10) {
+      ADD_FAILURE() << u << ": '" << std::string_view(got, 9) << "'";
+    }
+    for (int i = 8; i >= 0 && ++want[i] > '9'; --i) want[i] = '0';  // the next number
+  }
+  EXPECT_EQ(bad, 0u);
+}
+
+// The values format_g9 scales by an exact power of ten (magnitudes ~1e-14 … 1e30): across every
+// decade, at its edges (where the first estimate of the decimal exponent is one too small), and
+// around the 9-digit midpoints it must leave to to_chars, over many mantissas.
+TEST(FormatG9, ScaledValuesMatchToCharsInEveryDecade) {
+  Checker check;
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> unit(1.0, 10.0);
+  std::uniform_int_distribution<std::uint64_t> nine(100000000, 999999999);
+  for (int x = -16; x <= 32; ++x) {
+    const double decade = std::pow(10.0, x);
+    check.around(decade);
+    check.around(decade * 9.999999995);  // rounds up to the next decade
+    check.around(decade * 9.999999994);
+    for (int i = 0; i < 20000; ++i) check(unit(rng) * decade);
+    for (int i = 0; i < 2000; ++i) {
+      // Near a midpoint d.dddddddd5 (not exact in binary: the nearest double and its neighbours).
+      const double m = (static_cast<double>(nine(rng)) + 0.5) * 1e-8;
+      check.around(m * decade);
+    }
+  }
+  // Powers of two across the same range: where the binary exponent's estimate of the decimal
+  // one is off by one.
+  for (int k = -50; k <= 100; ++k) check.around(std::ldexp(1.0, k));
+  EXPECT_EQ(check.bad, 0u);
+  std::printf("checked %llu values\n", static_cast<unsigned long long>(check.checked));
+}
+
 TEST(FormatG9, WithLittleRoomItDefersToToChars) {
   char b[kG9MaxChars];
   for (double v : {1.25, -4.94065646e-324, 1e300}) {

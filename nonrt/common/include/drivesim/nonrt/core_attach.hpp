@@ -30,13 +30,21 @@ std::vector<bool> telemetry_integer_columns();
 
 // Writes v as printf's "%.9g" into [first, last) and returns the end of the text: byte for byte
 // what std::to_chars(first, last, v, std::chars_format::general, 9) writes (-0, 1e-05, inf, -nan
-// included), at about a third of its cost (~250 against ~690 instructions for a 9-digit value).
-// The shortest round-trip digits come from Dragonbox (libdragonbox-dev) and are rounded to 9 as
-// an integer; what they cannot decide (digits ending exactly on a rounding midpoint), subnormals,
-// non-finite values and less than kG9MaxChars of room go to to_chars itself. Bytes between the
-// returned end and first + kG9MaxChars may be overwritten (it copies fixed-size blocks).
+// included), at about a fifth of its cost (~150 against ~690 instructions for a 9-digit value).
+// For magnitudes ~1e-14 … 1e30 the nine digits come from one multiplication (or division) by an
+// exact power of ten, correctly rounded, and an error bound that says when that cannot decide;
+// then, and outside that range, the shortest round-trip digits from Dragonbox (libdragonbox-dev)
+// are rounded to 9 as an integer. What neither decides (digits ending exactly on a rounding
+// midpoint), subnormals, non-finite values and less than kG9MaxChars of room go to to_chars
+// itself. Bytes between the returned end and first + kG9MaxChars may be overwritten (it copies
+// fixed-size blocks).
 inline constexpr std::ptrdiff_t kG9MaxChars = 24;
 char* format_g9(char* first, char* last, double v) noexcept;
+
+namespace detail {
+// format_g9's digits: the nine decimal digits of 10^8 <= u < 10^9 into d[0, 9) (for its test).
+void write_nine_digits(char* d, std::uint32_t u) noexcept;
+}  // namespace detail
 
 // One row per telemetry sample. `gap_before` is the number of ticks lost right before this row
 // (a slow reader lapped by the ring), so a gap is recorded with its size, never silently.
