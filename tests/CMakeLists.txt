@@ -39,6 +39,10 @@ target_compile_definitions(rt_core_test PRIVATE DRIVESIM_SOURCE_DIR="${DRIVESIM_
 target_include_directories(rt_core_test PRIVATE support)
 gtest_discover_tests(rt_core_test DISCOVERY_TIMEOUT 30)
 
+add_executable(rt_core_block_worker_test rt/core/block_worker_test.cpp)
+target_link_libraries(rt_core_block_worker_test PRIVATE drivesim_core GTest::gtest_main)
+gtest_discover_tests(rt_core_block_worker_test DISCOVERY_TIMEOUT 30)
+
 add_executable(nonrt_driver_test nonrt/driver/scenario_test.cpp nonrt/driver/virtual_driver_test.cpp
                support/alloc_counter.cpp)
 target_link_libraries(nonrt_driver_test PRIVATE drivesim_driver GTest::gtest_main)

@@ -38,16 +38,22 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Formatting CSV (and MCAP) costs about a third of a tick's work, so it runs on a second thread:
+// Formatting CSV (and MCAP) costs about a sixth of a tick's work, so it runs on its own thread:
 // the batch loop fills blocks of samples, the writer formats them, and a bounded pool of blocks
 // holds the loop back if the writer falls behind (memory stays bounded; the files are the same,
-// row for row). The CSV takes every `decimate`th tick, the MCAP recording every tick.
+// row for row). The writer runs at background priority: with a deep queue it can wait for a
+// core the pipeline's threads (the vehicle, the motion halves) leave idle, instead of taking a
+// share of theirs. The CSV takes every `decimate`th tick, the MCAP recording every tick.
 class AsyncSampleWriter {
  public:
   AsyncSampleWriter(nonrt::TelemetryCsv& csv, std::uint64_t decimate,
                     recorder::TelemetryWriter* mcap)
-      : csv_(csv), decimate_(decimate), mcap_(mcap),
-        worker_(2048, 8, [this](const Item& i) { consume(i.first, i.second); }) {}
+      : csv_(csv),
+        decimate_(decimate),
+        mcap_(mcap),
+        worker_(
+            2048, 8, [this](const Item& i) { consume(i.first, i.second); },
+            core::BlockWorker<Item>::Priority::kBackground) {}
 
   void write(const shm::TelemetrySample& s, std::uint64_t gap) { worker_.submit({s, gap}); }
   // Writes what is left and joins the thread; rethrows the writer's error, if any.
@@ -69,7 +75,7 @@ class AsyncSampleWriter {
   const std::uint64_t decimate_;
   recorder::TelemetryWriter* const mcap_;
   std::uint64_t n_ = 0, pending_gap_ = 0;  // writer thread only
-  core::BlockWorker<Item> worker_;          // last: its thread starts after the members above
+  core::BlockWorker<Item> worker_;         // last: its thread starts after the members above
 };
 
 constexpr const char* kUsage = R"(usage: drivesim offline [options] --out DIR
@@ -162,9 +168,15 @@ int offline_main(int argc, char** argv) {
   int c;
   while ((c = getopt_long(argc, argv, ":c:s:d:o:qh", longopts, nullptr)) != -1) {
     switch (c) {
-      case 'c': o.config = optarg; break;
-      case 's': o.scenario = optarg; break;
-      case kVehicle: o.vehicle = optarg; break;
+      case 'c':
+        o.config = optarg;
+        break;
+      case 's':
+        o.scenario = optarg;
+        break;
+      case kVehicle:
+        o.vehicle = optarg;
+        break;
       case 'd': {
         char* end = nullptr;
         o.duration_s = std::strtod(optarg, &end);
@@ -173,14 +185,16 @@ int offline_main(int argc, char** argv) {
                                             "' is not a positive number of seconds");
         break;
       }
-      case 'o': o.out = optarg; break;
+      case 'o':
+        o.out = optarg;
+        break;
       case kDecimate: {
         char* end = nullptr;
         errno = 0;
         o.decimate = std::strtol(optarg, &end, 10);
         if (errno || end == optarg || *end || o.decimate < 1 || o.decimate > 1000000)
-          return usage_error("offline", std::string("--decimate: '") + optarg +
-                                            "' is not an integer 1 … 1000000");
+          return usage_error(
+              "offline", std::string("--decimate: '") + optarg + "' is not an integer 1 … 1000000");
         break;
       }
       case kFault:
@@ -190,8 +204,12 @@ int offline_main(int argc, char** argv) {
           return usage_error("offline", std::string("--fault: ") + e.what());
         }
         break;
-      case kNoMotion: o.motion = false; break;
-      case kMcap: o.mcap = true; break;
+      case kNoMotion:
+        o.motion = false;
+        break;
+      case kMcap:
+        o.mcap = true;
+        break;
       case kThreads:
         if (std::strcmp(optarg, "1") == 0) {
           o.threads = 1;
@@ -201,11 +219,16 @@ int offline_main(int argc, char** argv) {
           return usage_error("offline", std::string("--threads: '") + optarg + "' is not 1 or 2");
         }
         break;
-      case 'q': o.quiet = true; break;
-      case 'h': std::cout << kUsage; return 0;
+      case 'q':
+        o.quiet = true;
+        break;
+      case 'h':
+        std::cout << kUsage;
+        return 0;
       case ':':
         return usage_error("offline", std::string("option ") + argv[optind - 1] + " needs a value");
-      default: return usage_error("offline", std::string("unknown option ") + argv[optind - 1]);
+      default:
+        return usage_error("offline", std::string("unknown option ") + argv[optind - 1]);
     }
   }
   if (optind != argc)
@@ -276,8 +299,9 @@ int offline_main(int argc, char** argv) {
     }
     AsyncSampleWriter writer(csv, static_cast<std::uint64_t>(o.decimate), mcap.get());
     // Overlapping the motion half pays only with a core for it (and nothing to overlap without).
-    const int threads =
-        !model.motion ? 1 : o.threads ? o.threads : (std::thread::hardware_concurrency() >= 2 ? 2 : 1);
+    const int threads = !model.motion ? 1
+                        : o.threads   ? o.threads
+                                      : (std::thread::hardware_concurrency() >= 2 ? 2 : 1);
     double last_t = -1;
     const bool show_progress = !o.quiet && ::isatty(STDERR_FILENO);
     const auto wall0 = std::chrono::steady_clock::now();
