@@ -170,7 +170,10 @@ bool nine_digits_by_scaling(double a, std::uint64_t& sig, int& e) noexcept {
 // between v and s, inside the interval, and closer to v than s: Dragonbox would have returned M
 // (fewer digits, or as few and closer). So only s == M itself is undecided: then v is just above,
 // below or on M, and to_chars (exact) decides, half to even as printf.
-char* format_g9(char* first, char* last, double v) noexcept {
+namespace {
+
+// format_g9's body, inlined into the row writer (a call per value costs ~10 instructions).
+[[gnu::always_inline]] inline char* format_g9_impl(char* first, char* last, double v) noexcept {
   // One test of the exponent field for what is not a normal number: 0 (zeros and subnormals)
   // and 0x7ff (infinities and NaNs).
   const auto bits = std::bit_cast<std::uint64_t>(v);
@@ -247,6 +250,12 @@ char* format_g9(char* first, char* last, double v) noexcept {
   *p++ = '.';
   std::memcpy(p, digits + x + 1, 8);
   return p + (n - x - 1);
+}
+
+}  // namespace
+
+char* format_g9(char* first, char* last, double v) noexcept {
+  return format_g9_impl(first, last, v);
 }
 
 namespace {
@@ -433,8 +442,8 @@ void TelemetryCsv::write(const shm::TelemetrySample& s, std::uint64_t gap_before
       p += cached.size;
       continue;
     }
-    char* const q =
-        c.integer ? std::to_chars(p, end, static_cast<long long>(v)).ptr : format_g9(p, end, v);
+    char* const q = c.integer ? std::to_chars(p, end, static_cast<long long>(v)).ptr
+                              : format_g9_impl(p, end, v);
     cached.bits = bits;
     cached.size = static_cast<std::uint32_t>(q - p);
     std::memcpy(cached.text, p, sizeof cached.text);  // whole block: within the buffer's slack
