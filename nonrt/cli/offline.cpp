@@ -74,8 +74,11 @@ class AsyncSampleWriter {
   nonrt::TelemetryCsv& csv_;
   const std::uint64_t decimate_;
   recorder::TelemetryWriter* const mcap_;
-  std::uint64_t n_ = 0, pending_gap_ = 0;  // writer thread only
-  core::BlockWorker<Item> worker_;         // last: its thread starts after the members above
+  // Writer thread only, on a cache line of its own (the loop's thread reads worker_'s members
+  // for every sample).
+  alignas(64) std::uint64_t n_ = 0;
+  std::uint64_t pending_gap_ = 0;
+  core::BlockWorker<Item> worker_;  // last: its thread starts after the members above
 };
 
 constexpr const char* kUsage = R"(usage: drivesim offline [options] --out DIR

@@ -13,11 +13,16 @@ namespace drivesim::core {
 
 const char* to_string(FaultInjection::Kind k) noexcept {
   switch (k) {
-    case FaultInjection::Kind::kNone: return "none";
-    case FaultInjection::Kind::kNan: return "nan";
-    case FaultInjection::Kind::kCoreStall: return "core-stall";
-    case FaultInjection::Kind::kFeedbackLoss: return "feedback-loss";
-    case FaultInjection::Kind::kEstop: return "estop";
+    case FaultInjection::Kind::kNone:
+      return "none";
+    case FaultInjection::Kind::kNan:
+      return "nan";
+    case FaultInjection::Kind::kCoreStall:
+      return "core-stall";
+    case FaultInjection::Kind::kFeedbackLoss:
+      return "feedback-loss";
+    case FaultInjection::Kind::kEstop:
+      return "estop";
   }
   return "?";
 }
@@ -29,10 +34,14 @@ FaultInjection parse_fault(const std::string& spec) {
   }
   const std::string kind = spec.substr(0, at), time = spec.substr(at + 1);
   FaultInjection f;
-  if (kind == "nan") f.kind = FaultInjection::Kind::kNan;
-  else if (kind == "core-stall") f.kind = FaultInjection::Kind::kCoreStall;
-  else if (kind == "feedback-loss") f.kind = FaultInjection::Kind::kFeedbackLoss;
-  else if (kind == "estop") f.kind = FaultInjection::Kind::kEstop;
+  if (kind == "nan")
+    f.kind = FaultInjection::Kind::kNan;
+  else if (kind == "core-stall")
+    f.kind = FaultInjection::Kind::kCoreStall;
+  else if (kind == "feedback-loss")
+    f.kind = FaultInjection::Kind::kFeedbackLoss;
+  else if (kind == "estop")
+    f.kind = FaultInjection::Kind::kEstop;
   else
     throw std::invalid_argument("'" + kind + "' is not a fault kind (nan, core-stall, " +
                                 "feedback-loss, estop)");
@@ -136,7 +145,8 @@ void CorePipeline::motion_tick(const TickHandoff& h) noexcept {
   if (link) {
     // The bridge's newest sample; fresh when its sequence moved within the timeout.
     shm::ActuatorFeedback fb{};
-    if (seg_.actuator_feedback.load(fb, 4) == shm::ReadStatus::kOk && fb.seq != data_.feedback.seq) {
+    if (seg_.actuator_feedback.load(fb, 4) == shm::ReadStatus::kOk &&
+        fb.seq != data_.feedback.seq) {
       // The interval the two samples span: the larger of their arrival times' difference (two
       // samples in one tick: the bridge published a late one and the next together) and the
       // ticks between them (two samples that arrived close together after a gap).
@@ -149,8 +159,8 @@ void CorePipeline::motion_tick(const TickHandoff& h) noexcept {
       data_.feedback = fb;
       data_.feedback_sim_ns = h.sim_ns;
     }
-    link_ok = data_.feedback.seq > 0 &&
-              h.sim_ns - data_.feedback_sim_ns <= model_.feedback_timeout_ns;
+    link_ok =
+        data_.feedback.seq > 0 && h.sim_ns - data_.feedback_sim_ns <= model_.feedback_timeout_ns;
     if (!link_ok) ++data_.feedback_timeouts;
     for (int i = 0; i < motion::kActuatorCount; ++i) {
       meas[i] = data_.feedback.length_m[i];
@@ -176,8 +186,9 @@ void CorePipeline::motion_tick(const TickHandoff& h) noexcept {
     // when the operator's RESUME is pending; the chain then re-homes from the measured lengths
     // with fresh PIDs, so its commands meet the bridge's at the park and the hand-back is smooth.
     const bool daq_holds = link && (data_.feedback.status & shm::kDaqWatchdogEngaged) != 0;
-    in.feedback_ok = link_ok && !daq_holds && !(f.kind == FaultInjection::Kind::kFeedbackLoss &&
-                                  t_s >= f.time_s && t_s < f.time_s + f.feedback_loss_s);
+    in.feedback_ok = link_ok && !daq_holds &&
+                     !(f.kind == FaultInjection::Kind::kFeedbackLoss && t_s >= f.time_s &&
+                       t_s < f.time_s + f.feedback_loss_s);
     in.measured_length_m = meas;
     in.measured_force_n = force;
     in.measurement_fresh = fresh;
@@ -187,9 +198,10 @@ void CorePipeline::motion_tick(const TickHandoff& h) noexcept {
     // Before the first run two latches are the power-up itself, not faults: feedback missing
     // (the DAQ link coming up after the core) and a limit breach (the rig rests on its end stops).
     const motion::SupervisorOutput& so = data_.motion_out.supervisor;
-    const bool start_up = !data_.motion_ran && (so.latched_cause == motion::FaultCause::kNone ||
-                                                so.latched_cause == motion::FaultCause::kFeedbackLost ||
-                                                so.latched_cause == motion::FaultCause::kLimitBreach);
+    const bool start_up =
+        !data_.motion_ran && (so.latched_cause == motion::FaultCause::kNone ||
+                              so.latched_cause == motion::FaultCause::kFeedbackLost ||
+                              so.latched_cause == motion::FaultCause::kLimitBreach);
     in.resume_request = model_.motion_auto_resume && !data_.operator_hold &&
                         so.state == motion::MotionState::kParked &&
                         (so.latched_cause == motion::FaultCause::kNone || start_up);
@@ -239,8 +251,8 @@ void CorePipeline::motion_tick(const TickHandoff& h) noexcept {
   }
   // The DAQ's side: its watchdog passes the core's commands through while the heartbeat
   // advances; the simulated rig moves under what the DAQ applies.
-  data_.daq_out = motion::step(m, data_.daq, t_s, data_.heartbeat,
-                               data_.motion_out.valve_command, meas, force, dt_s);
+  data_.daq_out = motion::step(m, data_.daq, t_s, data_.heartbeat, data_.motion_out.valve_command,
+                               meas, force, dt_s);
   motion::step(m, data_.rig, data_.daq_out.valve_command, dt_s);
   for (int i = 0; i < motion::kActuatorCount; ++i) {
     data_.measured_length_m[i] = data_.rig.out[i].length_m;
@@ -258,8 +270,8 @@ void CorePipeline::vehicle_half(const shm::TickTiming& timing, TickHandoff& h) n
   // longer step (bounded) and stays in step with the wall clock without bursting.
   const std::int64_t sim_ns = timing.scheduled_ns - data_.start_ns + model_.period_ns;
   std::int64_t dt_ns = sim_ns - data_.sim_ns;
-  dt_ns = std::clamp<std::int64_t>(dt_ns, model_.period_ns,
-                                   model_.period_ns * model_.max_step_periods);
+  dt_ns =
+      std::clamp<std::int64_t>(dt_ns, model_.period_ns, model_.period_ns * model_.max_step_periods);
   data_.sim_ns = sim_ns;
   const double t_s = static_cast<double>(sim_ns) * 1e-9;
   const double dt_s = static_cast<double>(dt_ns) * 1e-9;
@@ -306,9 +318,9 @@ void CorePipeline::vehicle_half(const shm::TickTiming& timing, TickHandoff& h) n
     }
 
     VehicleSimInput u;
-    u.steering_wheel_angle_rad =
-        std::isfinite(used.steering_wheel_angle_rad) ? used.steering_wheel_angle_rad
-                                                     : data_.vehicle.steering_wheel_angle_rad;
+    u.steering_wheel_angle_rad = std::isfinite(used.steering_wheel_angle_rad)
+                                     ? used.steering_wheel_angle_rad
+                                     : data_.vehicle.steering_wheel_angle_rad;
     u.throttle = std::isfinite(used.throttle) ? std::clamp(used.throttle, 0.0, 1.0) : 0.0;
     u.brake = std::isfinite(used.brake) ? std::clamp(used.brake, 0.0, 1.0) : 1.0;
     u.gear = used.gear;
@@ -360,7 +372,8 @@ void CorePipeline::motion_half(const TickHandoff& h) noexcept {
   if (model_.motion) {
     const motion::MotionChainOutput& mo = data_.motion_out;
     for (int a = 0; a < 6; ++a) ms.pose[a] = mo.washout.pose[static_cast<std::size_t>(a)];
-    for (int a = 0; a < 3; ++a) ms.specific_force_mps2[a] = mo.washout.platform_specific_force_mps2[a];
+    for (int a = 0; a < 3; ++a)
+      ms.specific_force_mps2[a] = mo.washout.platform_specific_force_mps2[a];
     for (int i = 0; i < motion::kActuatorCount; ++i) {
       ms.length_cmd_m[i] = mo.setpoint_m[i];
       ms.length_meas_m[i] = data_.measured_length_m[i];
@@ -376,8 +389,12 @@ void CorePipeline::motion_half(const TickHandoff& h) noexcept {
     ms.present = 1;
   }
   sample.timing = h.timing;
-  if (!telemetry_.push(sample)) ++data_.telemetry_dropped;
-  seg_.status.telemetry_dropped.store(data_.telemetry_dropped, std::memory_order_relaxed);
+  // Stored only when it changes: in a batch run this half runs on another thread than the
+  // vehicle half, whose counters share the status block's cache line.
+  if (!telemetry_.push(sample)) {
+    ++data_.telemetry_dropped;
+    seg_.status.telemetry_dropped.store(data_.telemetry_dropped, std::memory_order_relaxed);
+  }
   if (h.work) shm::bump_heartbeat(seg_.header);
 }
 

@@ -35,9 +35,9 @@ class BlockWorker {
   BlockWorker(std::size_t block_items, std::size_t blocks, std::function<void(const T&)> consume,
               Priority priority = Priority::kNormal)
       : block_items_(block_items), pool_(blocks), consume_(std::move(consume)) {
-    for (auto& b : pool_) {
-      b.reserve(block_items_);
-      free_.push_back(&b);
+    for (auto& slot : pool_) {
+      slot.items.reserve(block_items_);
+      free_.push_back(&slot.items);
     }
     fill_ = take_free();
     thread_ = std::thread([this, priority] {
@@ -120,8 +120,14 @@ class BlockWorker {
     }
   }
 
+  // Each block's vector on a cache line of its own: the submitter appends to one (its size
+  // changes with every item) while the worker reads and clears another.
+  struct alignas(64) PoolSlot {
+    Block items;
+  };
+
   const std::size_t block_items_;
-  std::vector<Block> pool_;
+  std::vector<PoolSlot> pool_;
   std::function<void(const T&)> consume_;
   std::vector<Block*> free_;
   std::deque<Block*> full_;

@@ -30,8 +30,8 @@ struct FaultInjection {
     kEstop = 4,         // the e-stop chain opens at T
   };
   Kind kind = Kind::kNone;
-  double time_s = 0;              // [s] of simulated time
-  double feedback_loss_s = 0.5;   // [s]
+  double time_s = 0;             // [s] of simulated time
+  double feedback_loss_s = 0.5;  // [s]
 };
 const char* to_string(FaultInjection::Kind k) noexcept;
 // "nan@12.5", "core-stall@3", "feedback-loss@4", "estop@10"; throws std::invalid_argument.
@@ -41,10 +41,10 @@ FaultInjection parse_fault(const std::string& spec);
 struct CoreModel {
   VehicleSimModel vehicle;
   std::shared_ptr<const motion::MotionChainModel> motion;  // null: no motion platform
-  std::int64_t period_ns = 1000000;          // nominal tick [ns]
-  std::int64_t input_timeout_ns = 50000000;  // stale input → safe inputs [ns]
-  double safe_brake = 0.3;                   // brake applied on lost input or e-stop [0 … 1]
-  int max_step_periods = 10;                 // longest single step after overruns [periods]
+  std::int64_t period_ns = 1000000;                        // nominal tick [ns]
+  std::int64_t input_timeout_ns = 50000000;                // stale input → safe inputs [ns]
+  double safe_brake = 0.3;    // brake applied on lost input or e-stop [0 … 1]
+  int max_step_periods = 10;  // longest single step after overruns [periods]
   // Motion: start parked at neutral (a rig already homed; batch runs) instead of resting on the
   // end stops (power-up), and RESUME automatically once parked (until the console's operator
   // RESUME exists, issue 7).
@@ -62,8 +62,8 @@ struct CoreModel {
 // Mutable, owned by the RT thread.
 struct CoreData {
   VehicleSimState vehicle;
-  shm::DriverInput input{};          // the last fresh input
-  std::int64_t input_sim_ns = 0;     // simulated time the last fresh input arrived [ns]
+  shm::DriverInput input{};       // the last fresh input
+  std::int64_t input_sim_ns = 0;  // simulated time the last fresh input arrived [ns]
   bool have_input = false;
   bool estop_latched = false;
   // Operator commands (operator_command()): pending until the motion chain can act on them.
@@ -71,40 +71,41 @@ struct CoreData {
   bool resume_pending = false;  // RESUME: hand the parked platform back once it is parked
   bool operator_hold = false;   // e-stop or safe home given: no automatic resume until RESUME
   std::uint64_t operator_commands = 0;
-  std::int64_t start_ns = 0;         // first deadline [ns]
-  std::int64_t sim_ns = 0;           // simulated time at the end of the last tick [ns]
+  std::int64_t start_ns = 0;  // first deadline [ns]
+  std::int64_t sim_ns = 0;    // simulated time at the end of the last tick [ns]
   std::uint64_t tick = 0;
   std::uint64_t model_faults = 0;
   std::uint64_t input_timeouts = 0;
   std::uint64_t inputs_received = 0;
   std::uint64_t telemetry_dropped = 0;
-  // Motion (when the model has a platform).
-  motion::MotionChainState motion;
+  // Motion (when the model has a platform). The motion half's fields start and end on a cache
+  // line of their own: a batch run steps the two halves on two threads at once.
+  alignas(64) motion::MotionChainState motion;
   motion::MotionChainOutput motion_out;
-  motion::RigPlantState rig;         // the simulated rig (DAQ side)
-  motion::DaqFailsafeState daq;      // the DAQ's watchdog (DAQ side)
+  motion::RigPlantState rig;     // the simulated rig (DAQ side)
+  motion::DaqFailsafeState daq;  // the DAQ's watchdog (DAQ side)
   motion::DaqFailsafeOutput daq_out;
   motion::ActuatorArray measured_length_m{};  // as the chain saw them: the rig's, or the DAQ's
-  std::uint64_t heartbeat = 0;       // the core's own, seen by the DAQ
-  bool motion_ran = false;           // the platform has followed the cue (RUN) at least once
+  std::uint64_t heartbeat = 0;                // the core's own, seen by the DAQ
+  bool motion_ran = false;  // the platform has followed the cue (RUN) at least once
   // DAQ link (rig_link kDaq): the newest feedback and when it arrived.
   shm::ActuatorFeedback feedback{};
   std::int64_t feedback_sim_ns = 0;
   std::uint64_t feedback_timeouts = 0;  // ticks run without fresh feedback
-  bool stalled = false;              // fault injection: the core's work has stopped
-  shm::VehicleState last_state{};    // published last tick
+  alignas(64) bool stalled = false;     // fault injection: the core's work has stopped
+  shm::VehicleState last_state{};       // published last tick
 };
 
 // What the vehicle half of a tick hands to its motion half (see CorePipeline::vehicle_half).
 struct TickHandoff {
   shm::TickTiming timing{};
-  std::int64_t sim_ns = 0;       // simulated time at the end of the tick [ns]
-  double t_s = 0, dt_s = 0;      // the same [s], and the step [s]
-  bool work = true;              // false: the core's work is stalled (fault injection)
+  std::int64_t sim_ns = 0;   // simulated time at the end of the tick [ns]
+  double t_s = 0, dt_s = 0;  // the same [s], and the step [s]
+  bool work = true;          // false: the core's work is stalled (fault injection)
   bool estop_latched = false;
-  std::int64_t input_time_ns = 0;   // the used input's source stamp (0: none yet)
-  shm::VehicleState state{};     // published this tick (the cue for the chain)
-  shm::DriverInput input{};      // the input the tick used
+  std::int64_t input_time_ns = 0;  // the used input's source stamp (0: none yet)
+  shm::VehicleState state{};       // published this tick (the cue for the chain)
+  shm::DriverInput input{};        // the input the tick used
 };
 
 class CorePipeline {
