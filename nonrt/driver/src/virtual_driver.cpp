@@ -73,7 +73,8 @@ namespace {
 constexpr double kH = 0.5;  // half the chord for the path's heading and curvature [m]
 
 // The target path is the reference line shifted by the target offset. Each of the three points
-// the step looks at needs something else, so each gets only the road queries it needs.
+// the step looks at needs something else, so each gets only the road queries it needs (all of
+// them positions only: Road::point_at, not the whole pose).
 struct PathPoint {
   double x, y;
 };
@@ -81,7 +82,7 @@ struct PathPoint {
 // The point at station s (the pursuit target).
 PathPoint path_position(const road::Road& road, const VirtualDriverParams& p, double s,
                         road::RoadHint& hint, std::size_t& knot) noexcept {
-  const road::RoadPose b = road.pose_at(s, offset_at(p, s, knot), hint);
+  const road::RoadPoint b = road.point_at(s, offset_at(p, s, knot), hint);
   return {b.x_m, b.y_m};
 }
 
@@ -95,10 +96,10 @@ struct PathPose {
 // either side, as a unit vector (what the step uses; no atan2 and sincos round trip).
 PathPose path_pose(const road::Road& road, const VirtualDriverParams& p, double s,
                    road::RoadHint& hint, std::size_t& knot) noexcept {
-  const road::RoadPose a = road.pose_at(s - kH, offset_at(p, s - kH, knot), hint);
+  const road::RoadPoint a = road.point_at(s - kH, offset_at(p, s - kH, knot), hint);
   const double offset = offset_at(p, s, knot);
-  const road::RoadPose b = road.pose_at(s, offset, hint);
-  const road::RoadPose c = road.pose_at(s + kH, offset_at(p, s + kH, knot), hint);
+  const road::RoadPoint b = road.point_at(s, offset, hint);
+  const road::RoadPoint c = road.point_at(s + kH, offset_at(p, s + kH, knot), hint);
   const double dx = c.x_m - a.x_m, dy = c.y_m - a.y_m;
   const double len = std::sqrt(dx * dx + dy * dy);
   if (!(len > 0)) return {b.x_m, b.y_m, 1.0, 0.0, offset};  // as atan2(0, 0) = 0
@@ -108,9 +109,9 @@ PathPose path_pose(const road::Road& road, const VirtualDriverParams& p, double 
 // The path's curvature at station s: the circle through the points at s and 0.5 m either side.
 double path_curvature(const road::Road& road, const VirtualDriverParams& p, double s,
                       road::RoadHint& hint, std::size_t& knot) noexcept {
-  const road::RoadPose a = road.pose_at(s - kH, offset_at(p, s - kH, knot), hint);
-  const road::RoadPose b = road.pose_at(s, offset_at(p, s, knot), hint);
-  const road::RoadPose c = road.pose_at(s + kH, offset_at(p, s + kH, knot), hint);
+  const road::RoadPoint a = road.point_at(s - kH, offset_at(p, s - kH, knot), hint);
+  const road::RoadPoint b = road.point_at(s, offset_at(p, s, knot), hint);
+  const road::RoadPoint c = road.point_at(s + kH, offset_at(p, s + kH, knot), hint);
   const double ux = b.x_m - a.x_m, uy = b.y_m - a.y_m, wx = c.x_m - b.x_m, wy = c.y_m - b.y_m;
   const double cross = ux * wy - uy * wx;
   const double lx = c.x_m - a.x_m, ly = c.y_m - a.y_m;

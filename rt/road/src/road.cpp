@@ -439,6 +439,13 @@ RoadPose Road::pose_at(double s, double d, RoadHint& hint) const noexcept {
   return p;
 }
 
+RoadPoint Road::point_at(double s, double d, RoadHint& hint) const noexcept {
+  hint.segment = locate(s, hint.segment);
+  hint.s_m = s;
+  const Frame f = eval(hint.segment, s);
+  return {f.x - d * f.s, f.y + d * f.c};  // pose_at()'s arithmetic
+}
+
 RoadPose Road::pose_at(double s, double d) const noexcept {
   RoadHint h;
   return pose_at(s, d, h);

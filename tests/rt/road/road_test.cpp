@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <cmath>
 #include <filesystem>
 #include <string>
@@ -212,6 +214,32 @@ TEST(RoadProjection, RoundTripWithinAMillimetreOnEveryShippedRoad) {
       const auto back = r.pose_at(q.s_m, q.offset_m);
       EXPECT_LT(std::hypot(back.x_m - p.x_m, back.y_m - p.y_m), 1e-3) << name << " s=" << s;
     }
+  }
+}
+
+TEST(RoadPoint, PointAtIsPoseAtsPositionBitForBitOnEveryShippedRoad) {
+  // point_at() is the position-only part of pose_at() (the virtual driver's path points): the
+  // same bits on straights, arcs, clothoids and beyond both ends, with and without a road, and
+  // the hint it leaves serves the next query as pose_at()'s does.
+  auto roads = shipped_roads();
+  roads.emplace_back("flat plane", Road());
+  for (const auto& [name, r] : roads) {
+    RoadHint pose_hint, point_hint;
+    int n = 0;
+    for (double d : {-4.1, 0.0, 1.75}) {
+      for (double s = -30; s <= r.length_m() + 30; s += 0.61) {
+        const road::RoadPose p = r.pose_at(s, d, pose_hint);
+        const road::RoadPoint q = r.point_at(s, d, point_hint);
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(q.x_m), std::bit_cast<std::uint64_t>(p.x_m))
+            << name << " s=" << s << " d=" << d;
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(q.y_m), std::bit_cast<std::uint64_t>(p.y_m))
+            << name << " s=" << s << " d=" << d;
+        ASSERT_EQ(point_hint.segment, pose_hint.segment) << name << " s=" << s;
+        ASSERT_EQ(point_hint.s_m, pose_hint.s_m) << name << " s=" << s;
+        ++n;
+      }
+    }
+    EXPECT_GT(n, 100) << name;
   }
 }
 

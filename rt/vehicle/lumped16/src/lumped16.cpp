@@ -456,8 +456,12 @@ namespace {
   // 1. Rack: first-order follow of the command (exact for a held command).
   const SteeringParams& sp = m.powertrain.steering;
   const double rack_cmd = sp.rack_per_rad_m * in.steering_wheel_angle_rad;
-  const double follow = 1.0 - std::exp(-dt_s / std::max(1e-6, m.rack_time_constant_s));
-  n.rack_travel_m += follow * (rack_cmd - n.rack_travel_m);
+  if (dt_s != n.rack_follow_dt_s || m.rack_time_constant_s != n.rack_follow_tau_s) {
+    n.rack_follow_dt_s = dt_s;
+    n.rack_follow_tau_s = m.rack_time_constant_s;
+    n.rack_follow = 1.0 - std::exp(-dt_s / std::max(1e-6, m.rack_time_constant_s));
+  }
+  n.rack_travel_m += n.rack_follow * (rack_cmd - n.rack_travel_m);
   n.rack_travel_m = std::clamp(n.rack_travel_m, -sp.rack_travel_max_m, sp.rack_travel_max_m);
   const SteeringKinematics kin = steering_kinematics(sp, n.rack_travel_m / sp.rack_per_rad_m);
   const Attitude at0 = attitude(n.x);
@@ -472,9 +476,12 @@ namespace {
   Held h;
   h.steer_rad = {kin.left_angle_rad + delta_c[0], kin.right_angle_rad + delta_c[0], delta_c[1],
                  delta_c[1]};
-  for (int i = 0; i < kCorners; ++i) {  // held over the step: once, not in every RK4 stage
-    ::sincos(h.steer_rad[i], &h.steer_sin[i], &h.steer_cos[i]);
-  }
+  // Held over the step: once, not in every RK4 stage; the rear wheels share one angle.
+  ::sincos(h.steer_rad[kFl], &h.steer_sin[kFl], &h.steer_cos[kFl]);
+  ::sincos(h.steer_rad[kFr], &h.steer_sin[kFr], &h.steer_cos[kFr]);
+  ::sincos(h.steer_rad[kRl], &h.steer_sin[kRl], &h.steer_cos[kRl]);
+  h.steer_sin[kRr] = h.steer_sin[kRl];
+  h.steer_cos[kRr] = h.steer_cos[kRl];
 
   // 2. Road planes and the corner kinematics at the tick start (also the first stage's).
   const Eigen::Vector3d v_b = n.x.segment<3>(kLVx);

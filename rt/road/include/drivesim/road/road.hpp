@@ -186,6 +186,11 @@ struct RoadPose {
   double cross_slope;       // dz/dd [-]
 };
 
+// A point of the road's surface plan alone (what pose_at() gives as x_m, y_m).
+struct RoadPoint {
+  double x_m, y_m;  // [m]
+};
+
 struct Projection {
   double s_m;               // station of the nearest reference-line point [m]
   double offset_m;          // signed lateral distance, positive left [m]
@@ -215,6 +220,10 @@ class Road {
   // rt-safe queries. The hint is read and updated.
   RoadPose pose_at(double s_m, double offset_m, RoadHint& hint) const noexcept;
   RoadPose pose_at(double s_m, double offset_m) const noexcept;  // O(log n), no hint
+  // The point at (s, d) alone, bit for bit pose_at()'s x_m and y_m, without the vertical profile,
+  // cross-slope and curvature (for callers that only need where the point is, as the virtual
+  // driver's path points). Moves hint.segment and hint.s_m as pose_at() does.
+  RoadPoint point_at(double s_m, double offset_m, RoadHint& hint) const noexcept;
   // Nearest reference-line point, starting on the hint's segment (O(1)); with no hint a global
   // scan first (O(length)). Closed form on straights and arcs (the lap of an arc nearest the
   // hint), safeguarded Newton on clothoids; when the foot point lies beyond the segment the

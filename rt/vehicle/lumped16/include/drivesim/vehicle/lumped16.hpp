@@ -146,6 +146,9 @@ struct Lumped16State {
   DrivelineState driveline{};
   double rack_travel_m = 0;  // rack position, positive steers left [m] (state)
   std::array<road::RoadHint, kCorners> hint{};
+  // The rack follow's factor 1 − exp(−dt/τ) and the dt and τ it is for (a cache: the ticks are
+  // all alike, so one exp per run, not one per tick; 0/0 until the first step).
+  double rack_follow_dt_s = 0, rack_follow_tau_s = 0, rack_follow = 0;
 
   // Outputs of the last step.
   std::array<double, kCorners> wheel_load_n{};          // tyre normal loads [N]
