@@ -55,6 +55,53 @@ void BM_ActuatorStepDerivedModel(benchmark::State& st) {
 }
 BENCHMARK(BM_ActuatorStepDerivedModel);
 
+// The six-strut step over the derived model (what the simulated rig runs each tick), the struts
+// moving slowly enough (a few cm/s, as in the ISO 3888 run) that the friction's tanh/exp are
+// evaluated on most sub-steps.
+void BM_SixStrutStepDerivedModel(benchmark::State& st) {
+  static const ActuatorModel m = make_actuator_model(HydraulicActuatorParams{});
+  std::array<HydraulicActuatorState, 6> s;
+  std::array<ActuatorLoad, 6> load;
+  std::array<ActuatorOutput, 6> out;
+  std::array<double, 6> u{};
+  for (int i = 0; i < 6; ++i) {
+    load[i] = {150.0 + 80.0 * i, -1300.0 - 20.0 * i};
+    s[i] = actuator_rest_state(m.params, m.params.neutral_length_m, load[i].force_n);
+  }
+  int k = 0;
+  for (auto _ : st) {
+    const double t = kDt * (k++ % 6283);
+    for (int i = 0; i < 6; ++i) {
+      // A position loop around a slow sine (±2 cm/s), so the struts stay mid-stroke.
+      const double target = m.params.neutral_length_m + 0.01 * std::sin(2.0 * t + i);
+      u[i] = 20.0 * (target - s[i].length_m) - 0.5 * s[i].velocity_mps;
+    }
+    actuator_step(m, s, u, load, kDt, out);
+    benchmark::DoNotOptimize(out);
+  }
+}
+BENCHMARK(BM_SixStrutStepDerivedModel);
+
+// The payload's loads on the struts (the rig's per-tick 6×6 inverse, diagonal mass, forces),
+// over a well-conditioned Jacobian that changes each call.
+void BM_StrutLoads(benchmark::State& st) {
+  Matrix6d j, mass = Matrix6d::Identity() * 700.0;
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < 6; ++c) j(r, c) = (r == c ? 1.0 : 0.0) + 0.3 * std::sin(7.0 * r + 3.0 * c);
+  mass(0, 4) = mass(4, 0) = 420.0;
+  mass(1, 3) = mass(3, 1) = -420.0;
+  Vector6d g = Vector6d::Zero();
+  g[2] = 700.0 * 9.81;
+  Matrix6d jinv;
+  int k = 0;
+  for (auto _ : st) {
+    j(0, 0) = 1.0 + 1e-3 * (k++ % 100);
+    benchmark::DoNotOptimize(strut_loads(j, mass, g, &jinv));
+    benchmark::DoNotOptimize(jinv);
+  }
+}
+BENCHMARK(BM_StrutLoads);
+
 // The simulated rig's tick: six PIDs and six actuators.
 void BM_SixActuatorPidPlusActuatorStep(benchmark::State& st) {
   const HydraulicActuatorParams a;

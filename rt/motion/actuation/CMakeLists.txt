@@ -13,9 +13,13 @@ target_link_libraries(drivesim_motion_actuation PUBLIC Eigen3::Eigen drivesim_co
 target_link_libraries(drivesim_motion_actuation PRIVATE mvec m)
 # rt/cpu_features.hpp and rt/vector_math.hpp (detail/tanh_exp_pair.hpp includes the latter).
 target_link_libraries(drivesim_motion_actuation PUBLIC drivesim_cpu)
-# The six-strut actuator step's lane loops vectorise (SSE2, two struts) only when sqrt need not
-# set errno and a comparison or division is not a trap to keep in its branch. Neither flag
-# changes a value (no -ffast-math: the step relies on isfinite, and the tests compare it bit for
-# bit with the one-strut step); `-fopt-info-vec` on this file shows the two loops vectorised.
+# The six-strut actuator step's square roots are one sqrtpd per vector only when sqrt need not
+# set errno, and strut_loads' row loops vectorise only when a comparison or division is not a
+# trap to keep in its branch. Neither flag changes a value (no -ffast-math: the steps rely on
+# isfinite, and the tests compare the six-strut step bit for bit with the one-strut step).
+# -ffp-contract=off: the six-strut step's variants must not contract a·b + c to an FMA (neither
+# target has FMA today; this keeps it so should one be added), so that they keep the same bits.
+# -Wno-psabi: GCC notes that a 32-byte vector value would be passed differently without AVX;
+# none crosses a call (the lane helpers are always inlined into one function per variant).
 set_source_files_properties(src/hydraulic_actuator.cpp PROPERTIES
-  COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math")
+  COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-ffp-contract=off;-Wno-psabi")

@@ -3,6 +3,8 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <limits>
 
 #include "drivesim/motion/detail/tanh_exp_pair.hpp"
@@ -358,20 +360,362 @@ ActuatorOutput actuator_step(const ActuatorModel& m, HydraulicActuatorState& s, 
 
 namespace {
 
-// std::clamp's result as a select of values (std::clamp returns a reference, which keeps GCC's
-// if-conversion, hence the vectoriser, out of the loop).
-inline double clamp_sel(double x, double lo, double hi) noexcept {
-  const double a = x < lo ? lo : x;
-  return hi < x ? hi : a;
+// The six-strut step in explicit lanes (GCC's vector extensions): a Pack holds the struts as K
+// native vectors of W lanes (AVX2: two of four, the last two lanes padding; SSE2: three of
+// two), and each operation on a Pack is K adjacent instructions on independent values, so the
+// long division and square-root chains of the K parts overlap. Every lane goes through
+// step_impl's expressions in step_impl's order, both sides of every select computed, no FMA
+// (the file is compiled with -ffp-contract=off and neither target has FMA anyway), so every
+// lane gives step_impl's bits whatever the vector width.
+typedef double Double2v __attribute__((vector_size(16)));
+typedef double Double4v __attribute__((vector_size(32)));
+typedef std::int64_t Mask2v __attribute__((vector_size(16)));
+typedef std::int64_t Mask4v __attribute__((vector_size(32)));
+typedef int Int2v __attribute__((vector_size(8)));
+typedef int Int4v __attribute__((vector_size(16)));
+template <class V>
+struct Native;
+template <>
+struct Native<Double2v> {
+  static constexpr int kWidth = 2;
+  using Mask = Mask2v;
+  using Index = Int2v;
+};
+template <>
+struct Native<Double4v> {
+  static constexpr int kWidth = 4;
+  using Mask = Mask4v;
+  using Index = Int4v;
+};
+
+template <class V, int K>
+struct Pack {
+  static constexpr int kWidth = Native<V>::kWidth, kLanes = K * kWidth;
+  V part[K];
+};
+template <class V, int K>
+struct MaskPack {
+  typename Native<V>::Mask part[K];
+};
+
+// Part-wise operators: a Pack with a Pack or a scalar (the scalar in every lane).
+#define DRIVESIM_PACK_OP(op)                                                                     \
+  template <class V, int K>                                                                      \
+  [[gnu::always_inline]] inline Pack<V, K> operator op(const Pack<V, K>& a,                      \
+                                                       const Pack<V, K>& b) noexcept {           \
+    Pack<V, K> r;                                                                                \
+    for (int k = 0; k < K; ++k) r.part[k] = a.part[k] op b.part[k];                              \
+    return r;                                                                                    \
+  }                                                                                              \
+  template <class V, int K>                                                                      \
+  [[gnu::always_inline]] inline Pack<V, K> operator op(const Pack<V, K>& a, double b) noexcept { \
+    Pack<V, K> r;                                                                                \
+    for (int k = 0; k < K; ++k) r.part[k] = a.part[k] op b;                                      \
+    return r;                                                                                    \
+  }                                                                                              \
+  template <class V, int K>                                                                      \
+  [[gnu::always_inline]] inline Pack<V, K> operator op(double a, const Pack<V, K>& b) noexcept { \
+    Pack<V, K> r;                                                                                \
+    for (int k = 0; k < K; ++k) r.part[k] = a op b.part[k];                                      \
+    return r;                                                                                    \
+  }
+DRIVESIM_PACK_OP(+)
+DRIVESIM_PACK_OP(-)
+DRIVESIM_PACK_OP(*)
+DRIVESIM_PACK_OP(/)
+#undef DRIVESIM_PACK_OP
+#define DRIVESIM_PACK_CMP(op)                                                              \
+  template <class V, int K>                                                                \
+  [[gnu::always_inline]] inline MaskPack<V, K> operator op(const Pack<V, K>& a,            \
+                                                           const Pack<V, K>& b) noexcept { \
+    MaskPack<V, K> r;                                                                      \
+    for (int k = 0; k < K; ++k) r.part[k] = a.part[k] op b.part[k];                        \
+    return r;                                                                              \
+  }                                                                                        \
+  template <class V, int K>                                                                \
+  [[gnu::always_inline]] inline MaskPack<V, K> operator op(const Pack<V, K>& a,            \
+                                                           double b) noexcept {            \
+    MaskPack<V, K> r;                                                                      \
+    for (int k = 0; k < K; ++k) r.part[k] = a.part[k] op b;                                \
+    return r;                                                                              \
+  }
+DRIVESIM_PACK_CMP(<)
+DRIVESIM_PACK_CMP(>)
+DRIVESIM_PACK_CMP(>=)
+#undef DRIVESIM_PACK_CMP
+template <class V, int K>
+[[gnu::always_inline]] inline Pack<V, K> operator-(const Pack<V, K>& a) noexcept {
+  Pack<V, K> r;
+  for (int k = 0; k < K; ++k) r.part[k] = -a.part[k];
+  return r;
+}
+template <class V, int K>
+[[gnu::always_inline]] inline Pack<V, K>& operator+=(Pack<V, K>& a, const Pack<V, K>& b) noexcept {
+  a = a + b;
+  return a;
+}
+template <class V, int K>
+[[gnu::always_inline]] inline MaskPack<V, K> operator&(const MaskPack<V, K>& a,
+                                                       const MaskPack<V, K>& b) noexcept {
+  MaskPack<V, K> r;
+  for (int k = 0; k < K; ++k) r.part[k] = a.part[k] & b.part[k];
+  return r;
+}
+template <class V, int K>
+[[gnu::always_inline]] inline MaskPack<V, K> operator|(const MaskPack<V, K>& a,
+                                                       const MaskPack<V, K>& b) noexcept {
+  MaskPack<V, K> r;
+  for (int k = 0; k < K; ++k) r.part[k] = a.part[k] | b.part[k];
+  return r;
+}
+template <class V, int K>
+[[gnu::always_inline]] inline MaskPack<V, K> operator~(const MaskPack<V, K>& a) noexcept {
+  MaskPack<V, K> r;
+  for (int k = 0; k < K; ++k) r.part[k] = ~a.part[k];
+  return r;
+}
+// m ? a : b per lane (both computed, as the scalar step's selects).
+template <class V, int K>
+[[gnu::always_inline]] inline Pack<V, K> sel(const MaskPack<V, K>& m, const Pack<V, K>& a,
+                                             const Pack<V, K>& b) noexcept {
+  Pack<V, K> r;
+  for (int k = 0; k < K; ++k) r.part[k] = m.part[k] ? a.part[k] : b.part[k];
+  return r;
+}
+template <class P>
+[[gnu::always_inline]] inline P splat(double x) noexcept {
+  P r;
+  for (auto& v : r.part)
+    for (int j = 0; j < P::kWidth; ++j) v[j] = x;
+  return r;
+}
+template <class P>
+[[gnu::always_inline]] inline P load(const double* p) noexcept {
+  P r;
+  std::memcpy(r.part, p, sizeof r.part);
+  return r;
+}
+template <class P>
+[[gnu::always_inline]] inline void store(double* p, const P& x) noexcept {
+  std::memcpy(p, x.part, sizeof x.part);
+}
+template <class V, int K>
+[[gnu::always_inline]] inline Pack<V, K> sqrt(const Pack<V, K>& x) noexcept {
+  Pack<V, K> r;
+  for (int k = 0; k < K; ++k)
+    for (int j = 0; j < Pack<V, K>::kWidth; ++j)
+      r.part[k][j] = std::sqrt(x.part[k][j]);  // one sqrtpd a part (-fno-math-errno)
+  return r;
+}
+// std::abs(x) and std::copysign(1.0, x) on the bits (what they do).
+template <class V, int K>
+[[gnu::always_inline]] inline Pack<V, K> abs(const Pack<V, K>& x) noexcept {
+  using Mv = typename Native<V>::Mask;
+  Pack<V, K> r;
+  for (int k = 0; k < K; ++k)
+    r.part[k] = reinterpret_cast<V>(reinterpret_cast<Mv>(x.part[k]) & INT64_MAX);
+  return r;
+}
+template <class V, int K>
+[[gnu::always_inline]] inline Pack<V, K> sign_of(const Pack<V, K>& x) noexcept {
+  using Mv = typename Native<V>::Mask;
+  const Mv one = reinterpret_cast<Mv>(splat<Pack<V, 1>>(1.0).part[0]);
+  Pack<V, K> r;
+  for (int k = 0; k < K; ++k)
+    r.part[k] = reinterpret_cast<V>((reinterpret_cast<Mv>(x.part[k]) & INT64_MIN) | one);
+  return r;
+}
+// std::clamp(x, lo, hi) as selects (the value std::clamp returns).
+template <class P>
+[[gnu::always_inline]] inline P clamp(const P& x, const P& lo, const P& hi) noexcept {
+  const P a = sel(x < lo, lo, x);
+  return sel(hi < x, hi, a);
 }
 
-// The sub-step of step_impl above, for the six struts at once. Each lane loop holds only
-// arithmetic and selects (no branch, no call) so GCC vectorises it, two struts per SSE2
-// instruction (four per AVX2 instruction in six_strut_step_avx2 below); the β table look-ups (a
-// gather) stay scalar and the friction goes by pairs (libmvec's tanh/exp, the same 2-lane calls
-// in either variant). Both sides of every select are computed (as the vectoriser would), and the
-// lanes keep step_impl's expressions in its order, so every lane gives step_impl's bits whatever
-// the vector width (no FMA: AVX2 alone does not contract a·b + c).
+// The struts of one step in structure-of-arrays form, padded to eight lanes (lanes 6 and 7
+// repeat strut 5, so they are as valid as a real strut and are never written back).
+constexpr int kPadded = 8;
+struct SixStrutLanes {
+  alignas(64) double u[kPadded], mass[kPadded], load_force[kPadded];
+  alignas(64) double xv[kPadded], pa[kPadded], pb[kPadded], len[kPadded], v[kPadded];
+  alignas(64) double friction_force[kPadded], stop_force[kPadded];
+  alignas(64) double th[kPadded], ex[kPadded];  // the sub-step's tanh(v/v_s), exp(−v²/v_st²)
+};
+
+// The friction's libmvec pairs for the six struts at the sub-step's (old) velocities:
+// friction_pair()'s calls, each skipped when both of its struts are past the speed it matters
+// at (the lanes' selects then ignore the value). All six first, from memory: a call clobbers
+// every vector register, so nothing else is live across them.
+[[gnu::always_inline]] inline void friction_calls(const ActuatorModel& m,
+                                                  SixStrutLanes& a) noexcept {
+  const double vs = m.params.friction_smoothing_m_per_s, vst = m.params.stribeck_velocity_m_per_s;
+  for (int i = 0; i < kActuatorCount; i += 2) {
+    const double v0 = a.v[i], v1 = a.v[i + 1];
+    detail::Double2 t2{0.0, 0.0}, e2{0.0, 0.0};
+    if (!((std::abs(v0) >= m.k.tanh_saturated_mps) & (std::abs(v1) >= m.k.tanh_saturated_mps)))
+      t2 = detail::tanh_pair(detail::Double2{v0 / vs, v1 / vs});
+    if (!((v0 * v0 >= m.k.stribeck_negligible_m2ps2) & (v1 * v1 >= m.k.stribeck_negligible_m2ps2)))
+      e2 = detail::exp_pair(detail::Double2{-(v0 * v0) / (vst * vst), -(v1 * v1) / (vst * vst)});
+    a.th[i] = t2[0];
+    a.th[i + 1] = t2[1];
+    a.ex[i] = e2[0];
+    a.ex[i + 1] = e2[1];
+  }
+}
+
+// β from the table for chambers whose pressures are inside its range (table_lookup() in
+// lanes): the index in lanes, each lane's four coefficients loaded as one row and transposed
+// into four coefficient vectors. A NaN pressure reads row 0 and stays NaN (the step then
+// rejects its state).
+template <class V, int K>
+[[gnu::always_inline]] inline Pack<V, K> table_lookup_lanes(const BulkModulusTable& t,
+                                                            const Pack<V, K>& pr) noexcept {
+  using P = Pack<V, K>;
+  using Index = typename Native<V>::Index;
+  const P s = (sqrt(pr + t.p_atm_pa) - t.w0) * t.inv_dw;
+  // s ≥ 0 here (sqrt is monotonic and p ≥ 0); only p = p_max lands on the last node.
+  const P s0 = sel(s >= 0.0, s, splat<P>(0.0));  // (a NaN to 0: an index in the table)
+  const auto row = [&t](int k) noexcept {
+    Double4v r;
+    std::memcpy(&r, t.c[static_cast<std::size_t>(k)].data(), sizeof r);
+    return r;
+  };
+  P c0, c1, c2, c3, fi;
+  for (int k = 0; k < K; ++k) {
+    Index i = __builtin_convertvector(s0.part[k], Index);
+    i = i < BulkModulusTable::kIntervals - 1 ? i : BulkModulusTable::kIntervals - 1;
+    fi.part[k] = __builtin_convertvector(i, V);
+    if constexpr (P::kWidth == 2) {
+      const Double4v r0 = row(i[0]), r1 = row(i[1]);
+      c0.part[k] = __builtin_shufflevector(r0, r1, 0, 4);
+      c1.part[k] = __builtin_shufflevector(r0, r1, 1, 5);
+      c2.part[k] = __builtin_shufflevector(r0, r1, 2, 6);
+      c3.part[k] = __builtin_shufflevector(r0, r1, 3, 7);
+    } else {
+      static_assert(P::kWidth == 4);
+      // Rows (c0, c1, c2, c3) of lanes 0…3 to the columns c_k over the lanes.
+      const Double4v r0 = row(i[0]), r1 = row(i[1]), r2 = row(i[2]), r3 = row(i[3]);
+      const Double4v t0 = __builtin_shufflevector(r0, r1, 0, 4, 2, 6);
+      const Double4v t1 = __builtin_shufflevector(r0, r1, 1, 5, 3, 7);
+      const Double4v t2 = __builtin_shufflevector(r2, r3, 0, 4, 2, 6);
+      const Double4v t3 = __builtin_shufflevector(r2, r3, 1, 5, 3, 7);
+      c0.part[k] = __builtin_shufflevector(t0, t2, 0, 1, 4, 5);
+      c1.part[k] = __builtin_shufflevector(t1, t3, 0, 1, 4, 5);
+      c2.part[k] = __builtin_shufflevector(t0, t2, 2, 3, 6, 7);
+      c3.part[k] = __builtin_shufflevector(t1, t3, 2, 3, 6, 7);
+    }
+  }
+  const P x = s - fi;
+  return c0 + x * (c1 + x * (c2 + x * c3));
+}
+
+// One sub-step h for the struts in the Pack (step_impl's loop body). in_table: every chamber's
+// pressure was inside the β table's range on entry, so it stays inside (the sub-steps clamp the
+// pressures to [0, relief], the table's range) and bulk_modulus_tabulated_pa's check is not
+// needed; otherwise each chamber takes it. Either way each gets its bits.
+template <class P>
+[[gnu::always_inline]] inline void substep_lanes(const ActuatorModel& m, SixStrutLanes& a, double h,
+                                                 double spool_decay, bool in_table) noexcept {
+  const HydraulicActuatorParams& p = m.params;
+  const ActuatorConstants& d = m.k;
+  const P zero = splat<P>(0.0);
+  const double ps = p.supply_pressure_pa, pt = p.tank_pressure_pa;
+  const double cl = p.valve_leakage_m3_per_s_pa, ci = p.piston_leakage_m3_per_s_pa;
+  const P pmax = splat<P>(p.relief_pressure_pa), stroke = splat<P>(p.stroke_m);
+  const double aa = d.area_a_m2, ab = d.area_b_m2, gain = d.valve_gain;
+  const double ptr2 = d.transition2_pa2;
+  const double kstop = p.end_stop_stiffness_n_per_m, cstop = p.end_stop_damping_n_s_per_m;
+  const double vs = p.friction_smoothing_m_per_s;
+  const P u = load<P>(a.u), mass = load<P>(a.mass), load_force = load<P>(a.load_force);
+  P xv = load<P>(a.xv), pa = load<P>(a.pa), pb = load<P>(a.pb), len = load<P>(a.len);
+  P v = load<P>(a.v);
+
+  // Friction at the old velocity (friction_pair()'s expressions).
+  const auto saturated = abs(v) >= d.tanh_saturated_mps;
+  const auto negligible = v * v >= d.stribeck_negligible_m2ps2;
+  const P t = sel(saturated, sign_of(v), load<P>(a.th));
+  const P peak_full = (p.static_friction_n - p.coulomb_friction_n) * load<P>(a.ex);
+  const P peak = sel(negligible, zero, peak_full);
+  const P level = p.coulomb_friction_n + peak;
+  const P fr_force = p.viscous_friction_n_s_per_m * v + level * t;
+  const P smooth = level * (1.0 - t * t) / vs;
+  const P fr_slope = p.viscous_friction_n_s_per_m + sel(saturated, zero, smooth);
+
+  // Spool, openings, volumes and the two open edges' characteristics (orifice() inlined).
+  xv = u + (xv - u) * spool_decay;
+  const auto pos = xv > 0.0, neg = xv < 0.0;
+  const P open_pos = sel(pos, gain * xv, zero);
+  const P open_neg = sel(neg, -gain * xv, zero);
+  const P x = len - d.min_length_m;
+  const P xc = clamp(x, zero, stroke);
+  const P va = p.dead_volume_a_m3 + aa * xc;
+  const P vb = p.dead_volume_b_m3 + ab * (stroke - xc);
+  const P dpa = sel(pos, ps - pa, pa - pt);
+  const P dpb = sel(pos, pb - pt, ps - pb);
+  const P sa = dpa * dpa + ptr2, sb = dpb * dpb + ptr2;
+  const P ra = sqrt(sqrt(sa)), rb = sqrt(sqrt(sb));
+  const auto open = pos | neg;  // a closed spool: no orifice flow (step_impl's {0, 0})
+  const P fa = sel(open, dpa / ra, zero),
+          dfa = sel(open, (0.5 * dpa * dpa + ptr2) / (sa * ra), zero);
+  const P fb = sel(open, dpb / rb, zero),
+          dfb = sel(open, (0.5 * dpb * dpb + ptr2) / (sb * rb), zero);
+
+  // β at the old pressures.
+  P beta_a, beta_b;
+  if (in_table) {
+    beta_a = table_lookup_lanes(m.bulk, pa);
+    beta_b = table_lookup_lanes(m.bulk, pb);
+  } else {
+    for (int k = 0; k < static_cast<int>(std::size(pa.part)); ++k) {
+      for (int j = 0; j < P::kWidth; ++j) {
+        beta_a.part[k][j] = bulk_modulus_tabulated_pa(m, pa.part[k][j]);
+        beta_b.part[k][j] = bulk_modulus_tabulated_pa(m, pb.part[k][j]);
+      }
+    }
+  }
+
+  // Chambers (b sees a's new pressure across the piston, as in step_impl), then the rod.
+  {
+    const P q = sel(pos, open_pos * fa, -(open_neg * fa)) + cl * (ps - pa) - cl * (pa - pt) -
+                ci * (pa - pb);
+    const P dq = -(open_pos + open_neg) * dfa - 2.0 * cl - ci;
+    const P g = beta_a / va;
+    const P rate = g * (q - aa * v);
+    pa += h * rate / (1.0 - h * g * dq);
+  }
+  {
+    const P q = sel(neg, open_neg * fb, -(open_pos * fb)) + cl * (ps - pb) - cl * (pb - pt) +
+                ci * (pa - pb);
+    const P dq = -(open_pos + open_neg) * dfb - 2.0 * cl - ci;
+    const P g = beta_b / vb;
+    const P rate = g * (q + ab * v);
+    pb += h * rate / (1.0 - h * g * dq);
+  }
+  pa = clamp(pa, zero, pmax);
+  pb = clamp(pb, zero, pmax);
+  // end_stop() as selects: at most one of the two ends is in contact.
+  const P f_lo = kstop * (-x) - cstop * v;
+  const P over = x - stroke;
+  const P f_hi = kstop * over + cstop * v;
+  const auto lo = x < 0.0, hi = ~lo & (over > 0.0);
+  const auto lo_push = lo & (f_lo > 0.0), hi_push = hi & (f_hi > 0.0);
+  const P st_force = sel(lo_push, f_lo, sel(hi_push, -f_hi, zero));
+  const P st_damping = sel(lo_push | hi_push, splat<P>(cstop), zero);
+  const P force = pa * aa - pb * ab + load_force - fr_force + st_force;
+  v += h * force / (mass + h * (fr_slope + st_damping));
+  len += h * v;
+  store(a.xv, xv);
+  store(a.pa, pa);
+  store(a.pb, pb);
+  store(a.len, len);
+  store(a.v, v);
+  store(a.friction_force, fr_force);
+  store(a.stop_force, st_force);
+}
+
+// The sub-step of step_impl above, for the six struts at once: the entry checks and the exit
+// strut by strut, the sub-steps in lane groups (Groups: the widths, e.g. 4 then 2 for AVX2).
+template <class P>
 [[gnu::always_inline]] inline void six_strut_step(
     const ActuatorModel& m, std::array<HydraulicActuatorState, kActuatorCount>& s,
     const std::array<double, kActuatorCount>& command,
@@ -379,6 +723,7 @@ inline double clamp_sel(double x, double lo, double hi) noexcept {
     std::array<ActuatorOutput, kActuatorCount>& out) noexcept {
   constexpr int kN = kActuatorCount;
   static_assert(kN % 2 == 0, "the friction goes by pairs of struts");
+  static_assert(P::kLanes >= kN && P::kLanes <= kPadded, "a Pack holds the six struts");
   const HydraulicActuatorParams& p = m.params;
   const ActuatorConstants& d = m.k;
   if (!(dt_s > 0.0) || !finite(dt_s)) {
@@ -388,204 +733,90 @@ inline double clamp_sel(double x, double lo, double hi) noexcept {
     }
     return;
   }
-  alignas(16) double u[kN], mass[kN], load_force[kN];
-  alignas(16) double xv[kN], pa[kN], pb[kN], len[kN], v[kN];
-  alignas(16) double friction_force[kN], stop_force[kN];
+  SixStrutLanes a;
   ActuatorStatus status[kN];
-  for (int i = 0; i < kN; ++i) {
-    status[i] = ActuatorStatus::kOk;
-    double c = command[i];
+  for (int i = 0; i < kPadded; ++i) {
+    const int si = std::min(i, kN - 1);  // the padding lanes repeat strut 5
+    if (i < kN) status[i] = ActuatorStatus::kOk;
+    double c = command[si];
     if (!finite(c)) {
       c = 0.0;
-      status[i] = ActuatorStatus::kNonFiniteInput;
+      if (i < kN) status[i] = ActuatorStatus::kNonFiniteInput;
     }
-    double lm = load[i].effective_mass_kg, lf = load[i].force_n;
+    double lm = load[si].effective_mass_kg, lf = load[si].force_n;
     if (!finite(lm) || !finite(lf)) {
       lm = 0.0;
       lf = 0.0;
-      status[i] = ActuatorStatus::kNonFiniteInput;
+      if (i < kN) status[i] = ActuatorStatus::kNonFiniteInput;
     }
-    u[i] = std::clamp(c, -1.0, 1.0);
-    mass[i] = p.rod_mass_kg + std::max(lm, 0.0);
-    load_force[i] = lf;
-    xv[i] = s[i].spool;
-    pa[i] = s[i].pressure_a_pa;
-    pb[i] = s[i].pressure_b_pa;
-    len[i] = s[i].length_m;
-    v[i] = s[i].velocity_mps;
-    friction_force[i] = stop_force[i] = 0.0;
+    a.u[i] = std::clamp(c, -1.0, 1.0);
+    a.mass[i] = p.rod_mass_kg + std::max(lm, 0.0);
+    a.load_force[i] = lf;
+    a.xv[i] = s[si].spool;
+    a.pa[i] = s[si].pressure_a_pa;
+    a.pb[i] = s[si].pressure_b_pa;
+    a.len[i] = s[si].length_m;
+    a.v[i] = s[si].velocity_mps;
+    a.friction_force[i] = a.stop_force[i] = 0.0;
   }
   int n = static_cast<int>(std::ceil(dt_s / p.substep_s - 1e-9));
   n = std::clamp(n, 1, std::max(p.max_substeps, 1));
   const double h = dt_s / n;
   const double spool_decay =
       h == d.tick_substep_s ? d.tick_spool_decay : std::exp(-h / d.spool_tau_s);
-  const double ps = p.supply_pressure_pa, pt = p.tank_pressure_pa;
-  const double cl = p.valve_leakage_m3_per_s_pa, ci = p.piston_leakage_m3_per_s_pa;
-  const double pmax = p.relief_pressure_pa, stroke = p.stroke_m;
-  const double aa = d.area_a_m2, ab = d.area_b_m2, gain = d.valve_gain, ptr2 = d.transition2_pa2;
-  const double kstop = p.end_stop_stiffness_n_per_m, cstop = p.end_stop_damping_n_s_per_m;
+  // The β table's range check once for the step (see substep_lanes).
   const BulkModulusTable& tab = m.bulk;
-  const double vs = p.friction_smoothing_m_per_s, vst = p.stribeck_velocity_m_per_s;
-
+  bool in_table = tab.built && tab.p_max_pa >= p.relief_pressure_pa;
+  for (int i = 0; i < kN; ++i)
+    in_table &=
+        (a.pa[i] >= 0.0) & (a.pa[i] <= tab.p_max_pa) & (a.pb[i] >= 0.0) & (a.pb[i] <= tab.p_max_pa);
   for (int k = 0; k < n; ++k) {
-    alignas(16) double x[kN], va[kN], vb[kN], open_pos[kN], open_neg[kN];
-    alignas(16) double fa[kN], dfa[kN], fb[kN], dfb[kN], beta_a[kN], beta_b[kN];
-    alignas(16) double fr_force[kN], fr_slope[kN];
-    // Spool, openings, volumes and the two open edges' characteristics (orifice() inlined).
-    for (int i = 0; i < kN; ++i) {
-      xv[i] = u[i] + (xv[i] - u[i]) * spool_decay;
-      const bool pos = xv[i] > 0.0, neg = xv[i] < 0.0;
-      const double gx = gain * xv[i], ngx = -gain * xv[i];
-      open_pos[i] = pos ? gx : 0.0;
-      open_neg[i] = neg ? ngx : 0.0;
-      x[i] = len[i] - d.min_length_m;
-      const double xc = clamp_sel(x[i], 0.0, stroke);
-      va[i] = p.dead_volume_a_m3 + aa * xc;
-      vb[i] = p.dead_volume_b_m3 + ab * (stroke - xc);
-      const double dpa = pos ? ps - pa[i] : pa[i] - pt;
-      const double dpb = pos ? pb[i] - pt : ps - pb[i];
-      const double sa = dpa * dpa + ptr2, sb = dpb * dpb + ptr2;
-      const double ra = std::sqrt(std::sqrt(sa)), rb = std::sqrt(std::sqrt(sb));
-      const double fa_i = dpa / ra, dfa_i = (0.5 * dpa * dpa + ptr2) / (sa * ra);
-      const double fb_i = dpb / rb, dfb_i = (0.5 * dpb * dpb + ptr2) / (sb * rb);
-      const bool open = pos | neg;  // a closed spool: no orifice flow (step_impl's {0, 0})
-      fa[i] = open ? fa_i : 0.0;
-      dfa[i] = open ? dfa_i : 0.0;
-      fb[i] = open ? fb_i : 0.0;
-      dfb[i] = open ? dfb_i : 0.0;
-    }
-    // Table look-ups strut by strut, friction by pairs (the old pressures and velocity). After
-    // the first sub-step the pressures are the last one's clamped ones, inside the table's
-    // range, so bulk_modulus_tabulated_pa's range check is made once for all twelve chambers
-    // (and fails for a NaN); an entry state from outside the range or no table takes it per
-    // chamber.
-    bool in_table = tab.built;
-    for (int i = 0; i < kN; ++i)
-      in_table &=
-          (pa[i] >= 0.0) & (pa[i] <= tab.p_max_pa) & (pb[i] >= 0.0) & (pb[i] <= tab.p_max_pa);
-    if (in_table) {
-      for (int i = 0; i < kN; ++i) {
-        beta_a[i] = table_lookup(tab, pa[i]);
-        beta_b[i] = table_lookup(tab, pb[i]);
-      }
-    } else {
-      for (int i = 0; i < kN; ++i) {
-        beta_a[i] = bulk_modulus_tabulated_pa(m, pa[i]);
-        beta_b[i] = bulk_modulus_tabulated_pa(m, pb[i]);
-      }
-    }
-    // Friction (the old velocity): friction_pair()'s expressions in lane loops around its pair
-    // calls, each call skipped when both of its struts are past the speed it matters at.
-    alignas(16) double targ[kN], earg[kN], th[kN], ex[kN];
-    for (int i = 0; i < kN; ++i) {
-      targ[i] = v[i] / vs;
-      earg[i] = -(v[i] * v[i]) / (vst * vst);
-    }
-    for (int i = 0; i < kN; i += 2) {
-      detail::Double2 t2{0.0, 0.0}, e2{0.0, 0.0};
-      if (!((std::abs(v[i]) >= d.tanh_saturated_mps) &
-            (std::abs(v[i + 1]) >= d.tanh_saturated_mps)))
-        t2 = detail::tanh_pair(detail::Double2{targ[i], targ[i + 1]});
-      if (!((v[i] * v[i] >= d.stribeck_negligible_m2ps2) &
-            (v[i + 1] * v[i + 1] >= d.stribeck_negligible_m2ps2)))
-        e2 = detail::exp_pair(detail::Double2{earg[i], earg[i + 1]});
-      th[i] = t2[0];
-      th[i + 1] = t2[1];
-      ex[i] = e2[0];
-      ex[i + 1] = e2[1];
-    }
-    for (int i = 0; i < kN; ++i) {
-      const bool saturated = std::abs(v[i]) >= d.tanh_saturated_mps;
-      const bool negligible = v[i] * v[i] >= d.stribeck_negligible_m2ps2;
-      const double sign = std::copysign(1.0, v[i]);
-      const double t = saturated ? sign : th[i];
-      const double peak_full = (p.static_friction_n - p.coulomb_friction_n) * ex[i];
-      const double peak = negligible ? 0.0 : peak_full;
-      const double level = p.coulomb_friction_n + peak;
-      fr_force[i] = p.viscous_friction_n_s_per_m * v[i] + level * t;
-      const double smooth = level * (1.0 - t * t) / vs;
-      fr_slope[i] = p.viscous_friction_n_s_per_m + (saturated ? 0.0 : smooth);
-    }
-    // Chambers (b sees a's new pressure across the piston, as in step_impl), then the rod.
-    for (int i = 0; i < kN; ++i) {
-      const bool pos = xv[i] > 0.0, neg = xv[i] < 0.0;
-      {
-        const double in = open_pos[i] * fa[i], out_ = -(open_neg[i] * fa[i]);
-        const double q =
-            (pos ? in : out_) + cl * (ps - pa[i]) - cl * (pa[i] - pt) - ci * (pa[i] - pb[i]);
-        const double dq = -(open_pos[i] + open_neg[i]) * dfa[i] - 2.0 * cl - ci;
-        const double g = beta_a[i] / va[i];
-        const double rate = g * (q - aa * v[i]);
-        pa[i] += h * rate / (1.0 - h * g * dq);
-      }
-      {
-        const double in = open_neg[i] * fb[i], out_ = -(open_pos[i] * fb[i]);
-        const double q =
-            (neg ? in : out_) + cl * (ps - pb[i]) - cl * (pb[i] - pt) + ci * (pa[i] - pb[i]);
-        const double dq = -(open_pos[i] + open_neg[i]) * dfb[i] - 2.0 * cl - ci;
-        const double g = beta_b[i] / vb[i];
-        const double rate = g * (q + ab * v[i]);
-        pb[i] += h * rate / (1.0 - h * g * dq);
-      }
-      pa[i] = clamp_sel(pa[i], 0.0, pmax);
-      pb[i] = clamp_sel(pb[i], 0.0, pmax);
-      // end_stop() as selects: at most one of the two ends is in contact.
-      const double f_lo = kstop * (-x[i]) - cstop * v[i];
-      const double over = x[i] - stroke;
-      const double f_hi = kstop * over + cstop * v[i];
-      // (| and & rather than || and &&: every comparison made, no branch for the vectoriser)
-      const bool lo = x[i] < 0.0, hi = !lo & (over > 0.0);
-      const bool lo_push = lo & (f_lo > 0.0), hi_push = hi & (f_hi > 0.0);
-      const double st_force = lo_push ? f_lo : (hi_push ? -f_hi : 0.0);
-      const double st_damping = lo_push | hi_push ? cstop : 0.0;
-      const double force = pa[i] * aa - pb[i] * ab + load_force[i] - fr_force[i] + st_force;
-      v[i] += h * force / (mass[i] + h * (fr_slope[i] + st_damping));
-      len[i] += h * v[i];
-      friction_force[i] = fr_force[i];
-      stop_force[i] = st_force;
-    }
+    friction_calls(m, a);
+    substep_lanes<P>(m, a, h, spool_decay, in_table);
   }
 
+  const double aa = d.area_a_m2, ab = d.area_b_m2;
   for (int i = 0; i < kN; ++i) {
-    if (!finite(xv[i]) || !finite(pa[i]) || !finite(pb[i]) || !finite(len[i]) || !finite(v[i])) {
+    if (!finite(a.xv[i]) || !finite(a.pa[i]) || !finite(a.pb[i]) || !finite(a.len[i]) ||
+        !finite(a.v[i])) {
       out[i] = actuator_output(p, s[i]);  // the state is left as it was
       out[i].status = ActuatorStatus::kNonFiniteState;
       continue;
     }
-    s[i].spool = xv[i];
-    s[i].pressure_a_pa = pa[i];
-    s[i].pressure_b_pa = pb[i];
-    s[i].length_m = len[i];
-    s[i].velocity_mps = v[i];
+    s[i].spool = a.xv[i];
+    s[i].pressure_a_pa = a.pa[i];
+    s[i].pressure_b_pa = a.pb[i];
+    s[i].length_m = a.len[i];
+    s[i].velocity_mps = a.v[i];
     ActuatorOutput& o = out[i];
-    o.length_m = len[i];
-    o.velocity_mps = v[i];
-    o.pressure_a_pa = pa[i];
-    o.pressure_b_pa = pb[i];
-    o.force_n = pa[i] * aa - pb[i] * ab;
-    o.friction_force_n = friction_force[i];
-    o.end_stop_force_n = stop_force[i];
-    o.spool = xv[i];
+    o.length_m = a.len[i];
+    o.velocity_mps = a.v[i];
+    o.pressure_a_pa = a.pa[i];
+    o.pressure_b_pa = a.pb[i];
+    o.force_n = a.pa[i] * aa - a.pb[i] * ab;
+    o.friction_force_n = a.friction_force[i];
+    o.end_stop_force_n = a.stop_force[i];
+    o.spool = a.xv[i];
     o.status = status[i];
   }
 }
 
-// The same step compiled twice: for AVX2 (where the CPU has it, rt::kUseAvx2) and for the
-// baseline x86-64. The results are the same to the bit (tested with DRIVESIM_NO_AVX2=1 as well).
+// The same step compiled twice: for AVX2 (where the CPU has it, rt::kUseAvx2; two 4-lane
+// vectors) and for the baseline x86-64 (three 2-lane vectors). The results are the same to the
+// bit (tested with DRIVESIM_NO_AVX2=1 as well).
 __attribute__((target("avx2"))) void six_strut_step_avx2(
     const ActuatorModel& m, std::array<HydraulicActuatorState, kActuatorCount>& s,
     const std::array<double, kActuatorCount>& command,
     const std::array<ActuatorLoad, kActuatorCount>& load, double dt_s,
     std::array<ActuatorOutput, kActuatorCount>& out) noexcept {
-  six_strut_step(m, s, command, load, dt_s, out);
+  six_strut_step<Pack<Double4v, 2>>(m, s, command, load, dt_s, out);
 }
 void six_strut_step_sse2(const ActuatorModel& m,
                          std::array<HydraulicActuatorState, kActuatorCount>& s,
                          const std::array<double, kActuatorCount>& command,
                          const std::array<ActuatorLoad, kActuatorCount>& load, double dt_s,
                          std::array<ActuatorOutput, kActuatorCount>& out) noexcept {
-  six_strut_step(m, s, command, load, dt_s, out);
+  six_strut_step<Pack<Double2v, 3>>(m, s, command, load, dt_s, out);
 }
 
 }  // namespace
@@ -722,33 +953,110 @@ bool strut_forces(const Matrix6d& J, const Matrix6d& M, const Vector6d& gravity_
   return true;
 }
 
+namespace {
+
+// What strut_loads() computes, on plain arrays so that the compiler vectorises the row
+// operations (an AVX2 variant measured no faster):
+// - J^{-1} by Gauss–Jordan elimination with partial pivoting on [Jᵀ | I], whose rows are J's
+//   columns as Eigen stores them: one pass over six 12-wide rows instead of a factorisation
+//   through Eigen's run-time-sized kernel and six solves. The right half ends as (Jᵀ)^{-1}, whose
+//   rows are J^{-1}'s columns x_i, again in Eigen's order;
+// - the exact 1-norm reciprocal condition number 1/(‖J‖₁·‖J^{-1}‖₁) (PartialPivLU::rcond() would
+//   estimate it at the cost of a factorisation);
+// - diag(J^{-T}·M·J^{-1}): entry i is x_iᵀ·M·x_i (the off-diagonal entries are not used, so the
+//   second product is not formed), and J^{-T}·g: entry i is x_iᵀ·g.
+// False when a pivot is zero or not finite, or the condition number is below 1e-12.
+struct LoadsCore {
+  alignas(32) double x[6][6];  // x[i] = column i of J^{-1}
+  alignas(32) double mass[6];
+  alignas(32) double force[6];  // J^{-T}·g
+};
+bool loads_core(const Matrix6d& J, const Matrix6d& M, const Vector6d& g, LoadsCore& o) noexcept {
+  alignas(32) double a[6][12];
+  double norm_j = 0.0;
+  for (int r = 0; r < 6; ++r) {
+    double sum = 0.0;  // column r of J: the 1-norm's column sum
+    for (int c = 0; c < 6; ++c) {
+      a[r][c] = J(c, r);
+      a[r][6 + c] = r == c ? 1.0 : 0.0;
+      sum += std::abs(a[r][c]);
+    }
+    norm_j = std::max(norm_j, sum);
+  }
+  for (int c = 0; c < 6; ++c) {
+    int p = c;
+    double best = std::abs(a[c][c]);
+    for (int r = c + 1; r < 6; ++r) {
+      const double m = std::abs(a[r][c]);
+      if (m > best) {
+        best = m;
+        p = r;
+      }
+    }
+    if (!(best > 0.0) || !finite(best)) return false;
+    if (p != c) {
+      for (int k = 0; k < 12; ++k) std::swap(a[c][k], a[p][k]);
+    }
+    const double inv = 1.0 / a[c][c];
+    for (int k = 0; k < 12; ++k) a[c][k] *= inv;
+    for (int r = 0; r < 6; ++r) {
+      if (r == c) continue;
+      const double f = a[r][c];
+      for (int k = 0; k < 12; ++k) a[r][k] -= f * a[c][k];
+    }
+  }
+  double norm_jinv = 0.0;
+  for (int i = 0; i < 6; ++i) {
+    double sum = 0.0;
+    for (int k = 0; k < 6; ++k) {
+      o.x[i][k] = a[i][6 + k];
+      sum += std::abs(o.x[i][k]);
+    }
+    norm_jinv = std::max(norm_jinv, sum);
+  }
+  if (!(1.0 / (norm_j * norm_jinv) > 1e-12)) return false;
+  for (int i = 0; i < 6; ++i) {
+    alignas(32) double y[6];  // M·x_i, M column by column
+    for (int r = 0; r < 6; ++r) y[r] = M(r, 0) * o.x[i][0];
+    for (int k = 1; k < 6; ++k)
+      for (int r = 0; r < 6; ++r) y[r] += M(r, k) * o.x[i][k];
+    double mass = o.x[i][0] * y[0], force = o.x[i][0] * g[0];
+    for (int r = 1; r < 6; ++r) {
+      mass += o.x[i][r] * y[r];
+      force += o.x[i][r] * g[r];
+    }
+    o.mass[i] = mass;
+    o.force[i] = force;
+  }
+  return true;
+}
+
+}  // namespace
+
 StrutLoads strut_loads(const Matrix6d& J, const Matrix6d& M, const Vector6d& gravity_wrench,
                        Matrix6d* j_inverse) noexcept {
   StrutLoads out;
-  if (!all_finite(J) || !all_finite(M) || !all_finite(gravity_wrench)) return out;
-  const Eigen::PartialPivLU<Matrix6d> lu(J);
-  // X = J^{-1} column by column (Eigen's inverse() of a fixed 6×6 takes its general blocked
-  // path, twice the cost of six vector solves).
-  Matrix6d jinv;
-  for (int i = 0; i < 6; ++i) jinv.col(i) = lu.solve(Vector6d::Unit(i));
-  // With the inverse at hand the reciprocal condition number in the 1-norm is exact and cheap
-  // (1/(‖J‖₁·‖J^{-1}‖₁)), where PartialPivLU::rcond() would estimate it at the cost of a
-  // factorisation.
-  const double norm_j = J.cwiseAbs().colwise().sum().maxCoeff();
-  const double norm_jinv = jinv.cwiseAbs().colwise().sum().maxCoeff();
-  if (!(1.0 / (norm_j * norm_jinv) > 1e-12)) return out;
-  // diag(J^{-T}·M·J^{-1}): entry i is x_iᵀ·M·x_i with x_i column i of J^{-1}; the off-diagonal
-  // entries are not used, so the second product is not formed.
-  const Matrix6d mx = M * jinv;
-  for (int i = 0; i < 6; ++i) out.effective_mass_kg[i] = jinv.col(i).dot(mx.col(i));
-  const Vector6d f = jinv.transpose() * gravity_wrench;
-  if (!all_finite(out.effective_mass_kg) || !all_finite(f)) {
+  // all_finite of the three without the early exits: x·0 is 0 for a finite x and NaN otherwise,
+  // so the sum is 0 exactly when every entry is finite (the same answer).
+  const double z =
+      (J.array() * 0.0).sum() + (M.array() * 0.0).sum() + (gravity_wrench.array() * 0.0).sum();
+  if (!(z == 0.0)) return out;
+  LoadsCore core;
+  if (!loads_core(J, M, gravity_wrench, core)) return out;
+  for (int i = 0; i < 6; ++i) {
+    out.effective_mass_kg[i] = core.mass[i];
+    out.force_n[i] = -core.force[i];
+  }
+  if (!((out.effective_mass_kg.array() * 0.0).sum() + (out.force_n.array() * 0.0).sum() == 0.0)) {
     out.effective_mass_kg.setZero();
+    out.force_n.setZero();
     return out;
   }
-  out.force_n = -f;
   out.ok = true;
-  if (j_inverse) *j_inverse = jinv;
+  if (j_inverse) {
+    for (int c = 0; c < 6; ++c)
+      for (int r = 0; r < 6; ++r) (*j_inverse)(r, c) = core.x[c][r];
+  }
   return out;
 }
 

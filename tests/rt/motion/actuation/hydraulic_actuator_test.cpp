@@ -4,12 +4,14 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/LU>
 #include <algorithm>
 #include <array>
 #include <bit>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <random>
 
 #include "drivesim/motion/detail/tanh_exp_pair.hpp"
@@ -484,6 +486,57 @@ TEST(StrutForces, LoadsMatchTheWrittenOutFormula) {
   js = pl.J;
   js.row(1) = js.row(0) + 1e-14 * js.row(2);  // nearly singular: below 1e-12 reciprocal condition
   EXPECT_FALSE(strut_loads(js, pl.M, pl.gravity).ok);
+}
+
+// strut_loads' own Gauss–Jordan inverse against Eigen's full-pivoting LU over random Jacobians
+// that need row exchanges (a permutation times a well-conditioned matrix, plus ill-conditioned
+// ones), and its refusal of non-finite input in J, M or g.
+TEST(StrutForces, InverseMatchesEigenOverRandomJacobians) {
+  const test::Platform pl = test::representative_platform();
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  double worst = 0.0;
+  int refused = 0;
+  for (int k = 0; k < 2000; ++k) {
+    Matrix6d a;
+    for (int r = 0; r < 6; ++r)
+      for (int c = 0; c < 6; ++c) a(r, c) = unit(rng);
+    if (k % 2 == 0) a += 3.0 * Matrix6d::Identity();  // well conditioned
+    Eigen::PermutationMatrix<6> perm;
+    perm.setIdentity();
+    std::shuffle(perm.indices().data(), perm.indices().data() + 6, rng);
+    const Matrix6d j = perm * a;
+    Matrix6d jinv;
+    const StrutLoads l = strut_loads(j, pl.M, pl.gravity, &jinv);
+    const Eigen::FullPivLU<Matrix6d> lu(j);
+    if (!l.ok) {
+      ++refused;
+      EXPECT_LT(lu.rcond(), 1e-9) << "refused a well-conditioned J at " << k;
+      continue;
+    }
+    const Matrix6d ref = lu.inverse();
+    const double scale =
+        ref.cwiseAbs().maxCoeff() * j.cwiseAbs().maxCoeff() * ref.cwiseAbs().maxCoeff();
+    worst = std::max(worst, (jinv - ref).cwiseAbs().maxCoeff() / scale);
+    ASSERT_LT((jinv * j - Matrix6d::Identity()).cwiseAbs().maxCoeff(),
+              1e-12 * j.cwiseAbs().maxCoeff() * jinv.cwiseAbs().maxCoeff())
+        << "at " << k;
+  }
+  EXPECT_LT(worst, 1e-13);
+  std::printf(
+      "strut_loads inverse vs Eigen FullPivLU: worst %.2g (relative to |J^-1|^2 |J|), %d refused\n",
+      worst, refused);
+  const double inf = std::numeric_limits<double>::infinity();
+  for (const double bad : {std::nan(""), inf, -inf}) {
+    Matrix6d j = pl.J, m = pl.M;
+    Vector6d g = pl.gravity;
+    j(3, 2) = bad;
+    EXPECT_FALSE(strut_loads(j, pl.M, pl.gravity).ok);
+    m(1, 4) = bad;
+    EXPECT_FALSE(strut_loads(pl.J, m, pl.gravity).ok);
+    g[5] = bad;
+    EXPECT_FALSE(strut_loads(pl.J, pl.M, g).ok);
+  }
 }
 
 }  // namespace
