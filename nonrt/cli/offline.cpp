@@ -27,7 +27,6 @@
 #include "drivesim/config/reader.hpp"
 #include "drivesim/config/rig.hpp"
 #include "drivesim/core/batch.hpp"
-#include "drivesim/core/block_worker.hpp"
 #include "drivesim/nonrt/core_attach.hpp"
 #include "drivesim/recorder/offline_recording.hpp"
 #include "drivesim/version.hpp"
@@ -38,31 +37,16 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Formatting CSV (and MCAP) costs about a sixth of a tick's work, so it runs on its own thread:
-// the batch loop fills blocks of samples, the writer formats them, and a bounded pool of blocks
-// holds the loop back if the writer falls behind (memory stays bounded; the files are the same,
-// row for row). The writer runs at background priority: with a deep queue it can wait for a
-// core the pipeline's threads (the vehicle, the motion halves) leave idle, instead of taking a
-// share of theirs. The CSV takes every `decimate`th tick, the MCAP recording every tick.
-class AsyncSampleWriter {
+// What the run writes for each telemetry sample: the CSV takes every `decimate`th tick, the
+// MCAP recording every tick. It runs on run_batch's sink thread (SinkThread::kBackground): the
+// formatting (about a sixth of a tick's work) takes what the vehicle and motion threads leave of
+// the cores, and the files are the same, row for row.
+class SampleWriter {
  public:
-  AsyncSampleWriter(nonrt::TelemetryCsv& csv, std::uint64_t decimate,
-                    recorder::TelemetryWriter* mcap)
-      : csv_(csv),
-        decimate_(decimate),
-        mcap_(mcap),
-        worker_(
-            2048, 8, [this](const Item& i) { consume(i.first, i.second); },
-            core::BlockWorker<Item>::Priority::kBackground) {}
+  SampleWriter(nonrt::TelemetryCsv& csv, std::uint64_t decimate, recorder::TelemetryWriter* mcap)
+      : csv_(csv), decimate_(decimate), mcap_(mcap) {}
 
-  void write(const shm::TelemetrySample& s, std::uint64_t gap) { worker_.submit({s, gap}); }
-  // Writes what is left and joins the thread; rethrows the writer's error, if any.
-  void finish() { worker_.finish(); }
-
- private:
-  using Item = std::pair<shm::TelemetrySample, std::uint64_t>;
-
-  void consume(const shm::TelemetrySample& sample, std::uint64_t gap) {  // writer thread
+  void write(const shm::TelemetrySample& sample, std::uint64_t gap) {
     if (mcap_) mcap_->write(sample, gap);
     pending_gap_ += gap;
     if (n_++ % decimate_ == 0) {
@@ -71,14 +55,11 @@ class AsyncSampleWriter {
     }
   }
 
+ private:
   nonrt::TelemetryCsv& csv_;
   const std::uint64_t decimate_;
   recorder::TelemetryWriter* const mcap_;
-  // Writer thread only, on a cache line of its own (the loop's thread reads worker_'s members
-  // for every sample).
-  alignas(64) std::uint64_t n_ = 0;
-  std::uint64_t pending_gap_ = 0;
-  core::BlockWorker<Item> worker_;  // last: its thread starts after the members above
+  std::uint64_t n_ = 0, pending_gap_ = 0;
 };
 
 constexpr const char* kUsage = R"(usage: drivesim offline [options] --out DIR
@@ -109,7 +90,8 @@ options:
                         (washout, PIDs, the simulated rig) on a second thread, overlapped with
                         the next ticks' vehicle. Same output bit for bit. (default: 2 when the
                         motion chain runs and the machine has two or more CPUs, else 1; the
-                        CSV/MCAP writing has its own thread either way)
+                        CSV/MCAP writing has its own thread, at background priority,
+                        either way)
   -q, --quiet           no progress, only the summary line and errors
   -h, --help            this text
 
@@ -300,7 +282,7 @@ int offline_main(int argc, char** argv) {
             std::string(core::to_string(o.fault->kind)) + "@" + num(o.fault->time_s);
       mcap = recorder::open_offline_recording(*o.out, info);
     }
-    AsyncSampleWriter writer(csv, static_cast<std::uint64_t>(o.decimate), mcap.get());
+    SampleWriter writer(csv, static_cast<std::uint64_t>(o.decimate), mcap.get());
     // Overlapping the motion half pays only with a core for it (and nothing to overlap without).
     const int threads = !model.motion ? 1
                         : o.threads   ? o.threads
@@ -317,9 +299,8 @@ int offline_main(int argc, char** argv) {
             std::fprintf(stderr, "\rdrivesim offline: %.0f / %.0f s", t, duration);
           }
         },
-        threads == 2);
+        threads == 2, core::SinkThread::kBackground);
     if (show_progress && last_t >= 0) std::fputc('\n', stderr);
-    writer.finish();
     csv.flush();
     if (mcap) mcap->close(g_stop.load() ? "interrupted" : "completed");
     // The real-time factor covers the whole job, the last rows written included.

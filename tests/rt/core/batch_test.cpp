@@ -7,13 +7,16 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <memory>
 #include <numeric>
+#include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 using namespace drivesim;
@@ -39,8 +42,10 @@ struct RunSpec {
   std::string vehicle = "acura_tsx_lumped16.toml";
   bool motion = true;
   core::FaultInjection fault{};
-  double duration_s = 0;  // 0: the scenario's
+  double duration_s = 0;        // 0: the scenario's
   bool overlap_motion = false;  // run_batch's: motion halves on a second thread
+  core::SinkThread sink = core::SinkThread::kCaller;
+  int slow_sink_every = 0;  // > 0: the sink sleeps 20 ms every so many samples
 };
 
 BatchRun run(const RunSpec& spec) {
@@ -59,22 +64,28 @@ BatchRun run(const RunSpec& spec) {
   std::atomic<bool> stop{false};
   const double duration = spec.duration_s > 0 ? spec.duration_s : sc.duration_s;
   r.s.reserve(static_cast<std::size_t>(duration * 1000) + 1);
-  r.result = core::run_batch(pipe, *seg, sc, duration, stop,
-                             [&](const shm::TelemetrySample& t, std::uint64_t gap) {
-                               EXPECT_EQ(gap, 0u);
-                               r.s.push_back(t);
-                             },
-                             {}, spec.overlap_motion);
+  r.result = core::run_batch(
+      pipe, *seg, sc, duration, stop,
+      [&](const shm::TelemetrySample& t, std::uint64_t gap) {
+        EXPECT_EQ(gap, 0u);
+        r.s.push_back(t);
+        if (spec.slow_sink_every > 0 &&
+            r.s.size() % static_cast<std::size_t>(spec.slow_sink_every) == 0)
+          std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      },
+      {}, spec.overlap_motion, spec.sink);
   if (r.model.motion) {
     for (int i = 0; i < 6; ++i)
-      r.neutral_max_error_m =
-          std::max(r.neutral_max_error_m, std::abs(r.s.back().motion.length_meas_m[i] -
-                                                   r.model.motion->neutral_lengths_m[i]));
+      r.neutral_max_error_m = std::max(
+          r.neutral_max_error_m,
+          std::abs(r.s.back().motion.length_meas_m[i] - r.model.motion->neutral_lengths_m[i]));
   }
   return r;
 }
 
-double t_of(const shm::TelemetrySample& s) { return static_cast<double>(s.state.sim_time_ns) * 1e-9; }
+double t_of(const shm::TelemetrySample& s) {
+  return static_cast<double>(s.state.sim_time_ns) * 1e-9;
+}
 double speed(const shm::TelemetrySample& s) { return std::hypot(s.state.vx_mps, s.state.vy_mps); }
 
 // ---- Vehicle validation (issue 3) ---------------------------------------------------------------
@@ -104,9 +115,10 @@ TEST(Validation, Iso4138ConstantRadiusUndersteerGradientMatchesTheMeasuredCar) {
       sxx += (ay[i] - ma) * (ay[i] - ma);
     }
     const double k_deg_per_g = sxy / sxx * kG / kDeg;
-    std::printf("ISO 4138 (%s, virtual driver on R = 100 m): understeer gradient %.2f deg/g "
-                "over %.0f samples in 0.1–0.4 g (measured car 3.6)\n",
-                vehicle, k_deg_per_g, n);
+    std::printf(
+        "ISO 4138 (%s, virtual driver on R = 100 m): understeer gradient %.2f deg/g "
+        "over %.0f samples in 0.1–0.4 g (measured car 3.6)\n",
+        vehicle, k_deg_per_g, n);
     EXPECT_NEAR(k_deg_per_g, 3.6, 0.15 * 3.6) << vehicle;
   }
 }
@@ -139,8 +151,9 @@ TEST(Validation, Iso7401StepSteerYawResponse) {
       peak = std::max(peak, s.state.yaw_rate_radps);
     }
     const double response_s = t90 - t50, overshoot = peak / steady - 1.0;
-    std::printf("ISO 7401 (%s): steady yaw rate %.2f deg/s, response time %.3f s, overshoot %.1f %%\n",
-                vehicle, steady / kDeg, response_s, 100 * overshoot);
+    std::printf(
+        "ISO 7401 (%s): steady yaw rate %.2f deg/s, response time %.3f s, overshoot %.1f %%\n",
+        vehicle, steady / kDeg, response_s, 100 * overshoot);
     EXPECT_GT(steady, 0.0);
     EXPECT_GT(response_s, 0.05);  // a car, not a kinematic bicycle
     EXPECT_LT(response_s, 0.6);
@@ -167,8 +180,8 @@ TEST(Validation, Iso3888DoubleLaneChangeStaysInsideTheGates) {
         // The body's lateral extent in road coordinates, for its heading relative to the road.
         const double dpsi = s.state.yaw_rad - p.heading_rad;
         const double extent = half_w * std::cos(dpsi) + half_l * std::abs(std::sin(dpsi));
-        worst = std::min({worst, (g.left_m - (p.offset_m + extent)),
-                          ((p.offset_m - extent) - g.right_m)});
+        worst = std::min(
+            {worst, (g.left_m - (p.offset_m + extent)), ((p.offset_m - extent) - g.right_m)});
       }
     }
     std::printf("ISO 3888-1 (%s): entry %.1f km/h, smallest clearance to a gate limit %.3f m\n",
@@ -200,11 +213,11 @@ TEST(Validation, AccelBrakeTimesPlausibleAndGearsShift) {
       max_gear = std::max(max_gear, s.state.gear);
       rpm_max = std::max(rpm_max, s.state.engine_speed_radps * 60 / (2 * 3.14159265358979));
     }
-    std::printf("accel-brake (%s): 0–100 km/h %.2f s, braking from %.0f km/h: %.1f m in %.2f s, "
-                "top gear %d, %d gear changes, engine up to %.0f rpm\n",
-                vehicle, t100, 3.6 * speed(r.s[static_cast<std::size_t>(t_brake * 1000)]),
-                x_stop - x_brake,
-                t_stop - t_brake, max_gear, shifts, rpm_max);
+    std::printf(
+        "accel-brake (%s): 0–100 km/h %.2f s, braking from %.0f km/h: %.1f m in %.2f s, "
+        "top gear %d, %d gear changes, engine up to %.0f rpm\n",
+        vehicle, t100, 3.6 * speed(r.s[static_cast<std::size_t>(t_brake * 1000)]), x_stop - x_brake,
+        t_stop - t_brake, max_gear, shifts, rpm_max);
     ASSERT_GT(t100, 0) << "never reached 100 km/h";
     EXPECT_GT(t100, 6.0);
     EXPECT_LT(t100, 12.0);
@@ -230,7 +243,8 @@ TEST(Validation, HillHoldDriftsLessThanAMillimetreInTenSeconds) {
           t_of(s) > 5) {
         start = i + 1000;  // settled
         found = true;
-        for (std::size_t k = start; k <= start + 10000; ++k) found = found && r.s[k].state.brake > 0.2;
+        for (std::size_t k = start; k <= start + 10000; ++k)
+          found = found && r.s[k].state.brake > 0.2;
         ASSERT_TRUE(found) << "the brake was released within 11 s of stopping, at t = " << t_of(s);
       }
     }
@@ -238,8 +252,8 @@ TEST(Validation, HillHoldDriftsLessThanAMillimetreInTenSeconds) {
     const auto& a = r.s[start];
     const auto& b = r.s[start + 10000];
     const double drift = std::hypot(b.state.x_m - a.state.x_m, b.state.y_m - a.state.y_m);
-    std::printf("hill hold (%s): from t = %.1f s, pitch %.2f deg, drift %.4f mm in 10 s\n",
-                vehicle, t_of(a), a.state.pitch_rad / kDeg, 1e3 * drift);
+    std::printf("hill hold (%s): from t = %.1f s, pitch %.2f deg, drift %.4f mm in 10 s\n", vehicle,
+                t_of(a), a.state.pitch_rad / kDeg, 1e3 * drift);
     EXPECT_LT(drift, 1e-3) << vehicle;
   }
 }
@@ -261,12 +275,12 @@ Tracking tracking(const BatchRun& r) {
   for (const auto& s : r.s) {
     const shm::MotionState& ms = s.motion;
     for (std::size_t a = 0; a < 6; ++a)
-      tr.worst_pose_ratio = std::max(
-          tr.worst_pose_ratio, std::abs(ms.pose[a]) / m.washout.envelope.axis[a].position);
+      tr.worst_pose_ratio =
+          std::max(tr.worst_pose_ratio, std::abs(ms.pose[a]) / m.washout.envelope.axis[a].position);
     for (int i = 0; i < 6; ++i)
-      tr.stroke_margin_m = std::min({tr.stroke_margin_m,
-                                     ms.length_meas_m[i] - m.kinematics.limits.stroke_min_m,
-                                     m.kinematics.limits.stroke_max_m - ms.length_meas_m[i]});
+      tr.stroke_margin_m =
+          std::min({tr.stroke_margin_m, ms.length_meas_m[i] - m.kinematics.limits.stroke_min_m,
+                    m.kinematics.limits.stroke_max_m - ms.length_meas_m[i]});
     if (ms.supervisor_state != static_cast<std::uint8_t>(motion::MotionState::kRun)) continue;
     ++tr.run_ticks;
     for (int i = 0; i < 6; ++i) {
@@ -311,10 +325,11 @@ TEST(MotionBatch, EveryShippedScenarioStaysInsideTheEnvelopeAndTracks) {
     const Tracking tr = tracking(r);
     std::uint32_t faults = 0;
     for (const auto& s : r.s) faults |= s.motion.latched_fault;
-    std::printf("%-36s RUN %5.1f s, rms %.3f mm, lag %2.0f ms, pose ≤ %.2f of Table 1, stroke "
-                "margin ≥ %.0f mm\n",
-                name.c_str(), static_cast<double>(tr.run_ticks) * 1e-3, 1e3 * tr.rms_m,
-                1e3 * tr.lag_s, tr.worst_pose_ratio, 1e3 * tr.stroke_margin_m);
+    std::printf(
+        "%-36s RUN %5.1f s, rms %.3f mm, lag %2.0f ms, pose ≤ %.2f of Table 1, stroke "
+        "margin ≥ %.0f mm\n",
+        name.c_str(), static_cast<double>(tr.run_ticks) * 1e-3, 1e3 * tr.rms_m, 1e3 * tr.lag_s,
+        tr.worst_pose_ratio, 1e3 * tr.stroke_margin_m);
     EXPECT_EQ(faults, 0u) << name;
     EXPECT_GT(tr.run_ticks, r.s.size() / 2) << name;
     EXPECT_LE(tr.worst_pose_ratio, 1.0 + 1e-9) << name;
@@ -346,19 +361,22 @@ TEST(MotionBatch, InjectedFaultsParkThePlatform) {
     for (std::size_t k = 1; k < r.s.size(); ++k) {
       const auto& s = r.s[k];
       const double t = t_of(s);
-      if (t < f.time_s && s.motion.supervisor_state == static_cast<std::uint8_t>(motion::MotionState::kRun))
+      if (t < f.time_s &&
+          s.motion.supervisor_state == static_cast<std::uint8_t>(motion::MotionState::kRun))
         running_before = true;
       if (t >= f.time_s && homing_from < 0 && s.motion.homing) homing_from = t;
       for (int i = 0; i < 6; ++i)
-        worst_rate = std::max(worst_rate, std::abs(s.motion.length_meas_m[i] -
-                                                   r.s[k - 1].motion.length_meas_m[i]) / 1e-3);
+        worst_rate = std::max(
+            worst_rate,
+            std::abs(s.motion.length_meas_m[i] - r.s[k - 1].motion.length_meas_m[i]) / 1e-3);
     }
     const auto& last = r.s.back().motion;
-    std::printf("fault %-13s at %.1f s: homing from %.3f s, final %s, DAQ took over %d, park error "
-                "%.3f mm, strut speed ≤ %.2f m/s\n",
-                core::to_string(c.kind), f.time_s, homing_from,
-                motion::to_string(static_cast<motion::MotionState>(last.supervisor_state)),
-                last.daq_engaged, 1e3 * r.neutral_max_error_m, worst_rate);
+    std::printf(
+        "fault %-13s at %.1f s: homing from %.3f s, final %s, DAQ took over %d, park error "
+        "%.3f mm, strut speed ≤ %.2f m/s\n",
+        core::to_string(c.kind), f.time_s, homing_from,
+        motion::to_string(static_cast<motion::MotionState>(last.supervisor_state)),
+        last.daq_engaged, 1e3 * r.neutral_max_error_m, worst_rate);
     EXPECT_TRUE(running_before) << core::to_string(c.kind);
     EXPECT_GE(homing_from, f.time_s) << core::to_string(c.kind);
     EXPECT_LT(homing_from, f.time_s + 0.1) << core::to_string(c.kind);
@@ -378,8 +396,10 @@ TEST(MotionBatch, InjectedFaultsParkThePlatform) {
 
 // Stepped batch runs are deterministic: two runs give the same state and motion, bit for bit.
 TEST(MotionBatch, BatchRunsAreDeterministic) {
-  const BatchRun a = run({"iso3888-1-double-lane-change.toml", "acura_tsx_lumped16.toml", true, {}, 15});
-  const BatchRun b = run({"iso3888-1-double-lane-change.toml", "acura_tsx_lumped16.toml", true, {}, 15});
+  const BatchRun a =
+      run({"iso3888-1-double-lane-change.toml", "acura_tsx_lumped16.toml", true, {}, 15});
+  const BatchRun b =
+      run({"iso3888-1-double-lane-change.toml", "acura_tsx_lumped16.toml", true, {}, 15});
   ASSERT_EQ(a.s.size(), b.s.size());
   std::size_t differ = 0;
   for (std::size_t k = 0; k < a.s.size(); ++k) {
@@ -418,6 +438,61 @@ TEST(MotionBatch, OverlappedMotionHalvesGiveTheSameRunBitForBit) {
     // The fault did what it does (so the comparison covered it): parked at the end.
     if (f.kind != core::FaultInjection::Kind::kNone) {
       EXPECT_NE(b.s.back().motion.homing, 0) << core::to_string(f.kind);
+    }
+  }
+}
+
+// The sink on its own thread (drivesim offline's writer) gets the same samples in the same order,
+// every one, also when it is far slower than the pipeline (it sleeps: without the loop waiting
+// for it, the producer would lap the 8192-sample ring and the sink would see gaps).
+TEST(BatchSink, ASinkOnItsOwnThreadGetsEverySampleInOrder) {
+  for (bool overlap : {false, true}) {
+    RunSpec spec{"iso3888-1-double-lane-change.toml", "acura_tsx_lumped16.toml", true, {}, 10};
+    spec.overlap_motion = overlap;
+    const BatchRun a = run(spec);
+    spec.sink = core::SinkThread::kBackground;
+    spec.slow_sink_every = 500;
+    const BatchRun b = run(spec);
+    ASSERT_EQ(a.s.size(), 10000u);
+    ASSERT_EQ(b.s.size(), a.s.size()) << "overlap " << overlap;
+    std::size_t differ = 0;
+    for (std::size_t k = 0; k < a.s.size(); ++k) {
+      if (std::memcmp(&a.s[k].state, &b.s[k].state, sizeof(shm::VehicleState)) != 0 ||
+          std::memcmp(&a.s[k].motion, &b.s[k].motion, sizeof(shm::MotionState)) != 0)
+        ++differ;
+    }
+    EXPECT_EQ(differ, 0u) << "overlap " << overlap;
+  }
+}
+
+// A sink that fails (a full disk) stops the run, and run_batch rethrows its error once the
+// threads are joined, on either thread arrangement.
+TEST(BatchSink, ASinksErrorStopsTheRunAndIsRethrown) {
+  const config::RigConfig rig = config::load_rig(kSrc / "config/rig.toml");
+  const driver::Scenario sc =
+      driver::load_scenario(kSrc / "config/scenarios/iso3888-1-double-lane-change.toml");
+  for (core::SinkThread where : {core::SinkThread::kCaller, core::SinkThread::kBackground}) {
+    for (bool overlap : {false, true}) {
+      const core::CoreModel model = core::build_core_model(rig, &sc);
+      auto seg = std::make_unique<shm::CoreSegment>();
+      core::init_core_segment(*seg, model.period_ns);
+      core::CorePipeline pipe(model, *seg);
+      std::atomic<bool> stop{false};
+      std::uint64_t seen = 0;
+      try {
+        core::run_batch(
+            pipe, *seg, sc, 20.0, stop,
+            [&](const shm::TelemetrySample&, std::uint64_t) {
+              if (++seen == 3000) throw std::runtime_error("telemetry.csv: no space left");
+            },
+            {}, overlap, where);
+        ADD_FAILURE() << "no error";
+      } catch (const std::runtime_error& e) {
+        EXPECT_STREQ(e.what(), "telemetry.csv: no space left");
+      }
+      EXPECT_EQ(seen, 3000u);  // nothing after the error
+      // The run stopped soon after (the loop runs ahead of the sink by at most the ring).
+      EXPECT_LT(seg->status.ticks.load(), 20000u);
     }
   }
 }

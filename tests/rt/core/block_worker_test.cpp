@@ -1,13 +1,10 @@
-// core::BlockWorker: every item consumed once and in order, a consumer's error back to the
-// submitter, and the background priority on the worker thread only.
+// core::BlockWorker: every item consumed once and in order, and a consumer's error back to the
+// submitter.
 
 #include "drivesim/core/block_worker.hpp"
 
 #include <gtest/gtest.h>
-#include <sys/resource.h>
-#include <unistd.h>
 
-#include <atomic>
 #include <cstdint>
 #include <stdexcept>
 #include <vector>
@@ -42,30 +39,6 @@ TEST(BlockWorker, AConsumersErrorReachesTheSubmitter) {
     EXPECT_STREQ(e.what(), "disk full");
   }
   EXPECT_TRUE(thrown);
-}
-
-TEST(BlockWorker, BackgroundPriorityLowersOnlyTheWorkerThread) {
-  errno = 0;
-  const int submitter_before = getpriority(PRIO_PROCESS, static_cast<id_t>(gettid()));
-  std::atomic<int> worker_nice{-100}, normal_nice{-100};
-  {
-    BlockWorker<int> w(
-        1, 1,
-        [&](const int&) { worker_nice = getpriority(PRIO_PROCESS, static_cast<id_t>(gettid())); },
-        BlockWorker<int>::Priority::kBackground);
-    w.submit(0);
-    w.finish();
-  }
-  {
-    BlockWorker<int> w(1, 1, [&](const int&) {
-      normal_nice = getpriority(PRIO_PROCESS, static_cast<id_t>(gettid()));
-    });
-    w.submit(0);
-    w.finish();
-  }
-  EXPECT_EQ(worker_nice.load(), 19);
-  EXPECT_EQ(normal_nice.load(), submitter_before);  // a normal worker inherits the submitter's
-  EXPECT_EQ(getpriority(PRIO_PROCESS, static_cast<id_t>(gettid())), submitter_before);
 }
 
 }  // namespace

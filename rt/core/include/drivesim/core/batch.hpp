@@ -34,10 +34,21 @@ struct BatchResult {
   double realtime_factor() const noexcept { return wall_s > 0 ? sim_s / wall_s : 0; }
 };
 
+// Where run_batch calls its sink.
+enum class SinkThread {
+  kCaller,      // on the calling thread, between ticks
+  kBackground,  // on a thread of its own at background priority (nice 10), reading the
+                // telemetry ring itself: the sink's work (formatting, files) takes what the
+                // pipeline's threads leave of the cores, and the loop hands it no copies. The
+                // loop waits when the sink falls 6144 samples behind (the ring holds 8192), so
+                // nothing is lost however slow the sink is.
+};
+
 // Runs `duration_s` of the scenario on a pipeline bound to `seg` (the car is placed at the
-// scenario's start first). `sink` gets every telemetry sample with the ticks lost before it;
-// `progress` (may be empty) is called about once per simulated second; both on the calling
-// thread.
+// scenario's start first). `sink` gets every telemetry sample, in order, with the ticks lost
+// before it (0 in a batch run unless the sink is on the caller's thread and the ring is lapped);
+// `progress` (may be empty) is called about once per simulated second on the calling thread.
+// An exception the sink throws stops the run and is rethrown (after the threads are joined).
 //
 // `overlap_motion`: run each tick's motion half (chain, DAQ side, rig) on a second thread while
 // the calling thread goes on with the next ticks' vehicle halves (CorePipeline::vehicle_half).
@@ -47,6 +58,6 @@ BatchResult run_batch(CorePipeline& pipe, shm::CoreSegment& seg, const driver::S
                       double duration_s, const std::atomic<bool>& stop,
                       const std::function<void(const shm::TelemetrySample&, std::uint64_t)>& sink,
                       const std::function<void(double sim_s)>& progress = {},
-                      bool overlap_motion = false);
+                      bool overlap_motion = false, SinkThread sink_thread = SinkThread::kCaller);
 
 }  // namespace drivesim::core

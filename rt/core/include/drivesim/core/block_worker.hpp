@@ -2,10 +2,7 @@
 // A second thread that consumes items in submission order, handed over in blocks so the lock is
 // taken once per block rather than per item; a bounded pool of blocks holds the submitter back
 // when the consumer falls behind (memory stays bounded, nothing is dropped). For batch runs
-// (run_batch's motion halves, drivesim offline's CSV/MCAP writer); not rt-safe.
-
-#include <sys/resource.h>
-#include <unistd.h>
+// (run_batch's motion halves); not rt-safe.
 
 #include <condition_variable>
 #include <cstddef>
@@ -22,29 +19,16 @@ namespace drivesim::core {
 template <class T>
 class BlockWorker {
  public:
-  enum class Priority {
-    kNormal,
-    // The lowest nice value (19) for the worker thread: it runs when a core would otherwise
-    // idle, so work with a deep queue (a file writer) yields to the pipeline's own threads, and
-    // the submitter blocking on a full pool hands the core over. Best effort: if the system
-    // refuses, the worker runs at normal priority.
-    kBackground,
-  };
   // `consume` runs on the worker thread for every item, in order; an exception it throws stops
   // the consuming and is rethrown by the next submit() or by finish().
-  BlockWorker(std::size_t block_items, std::size_t blocks, std::function<void(const T&)> consume,
-              Priority priority = Priority::kNormal)
+  BlockWorker(std::size_t block_items, std::size_t blocks, std::function<void(const T&)> consume)
       : block_items_(block_items), pool_(blocks), consume_(std::move(consume)) {
     for (auto& slot : pool_) {
       slot.items.reserve(block_items_);
       free_.push_back(&slot.items);
     }
     fill_ = take_free();
-    thread_ = std::thread([this, priority] {
-      // Linux keeps the nice value per thread: this lowers only the worker.
-      if (priority == Priority::kBackground) (void)::setpriority(PRIO_PROCESS, ::gettid(), 19);
-      run();
-    });
+    thread_ = std::thread([this] { run(); });
   }
   ~BlockWorker() {
     try {
