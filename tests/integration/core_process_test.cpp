@@ -2,13 +2,12 @@
 // No timing assertions: only counts, exit codes and file contents.
 
 #include <gtest/gtest.h>
-
-#include <algorithm>
 #include <signal.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <filesystem>
@@ -63,8 +62,8 @@ class CoreProcess : public ::testing::Test {
 };
 
 TEST_F(CoreProcess, SteppedRunIsDeterministicAcrossProcesses) {
-  const std::string base = kBin + "/drivesim-core -q --config " + kRig + " --instance " + instance_ +
-                           " --stepped --duration 6 --telemetry-csv ";
+  const std::string base = kBin + "/drivesim-core -q --config " + kRig + " --instance " +
+                           instance_ + " --stepped --duration 6 --telemetry-csv ";
   const Result a = sh(base + (dir_ / "a.csv").string());
   ASSERT_EQ(a.status, 0) << a.out;
   const Result b = sh(base + (dir_ / "b.csv").string());
@@ -77,7 +76,9 @@ TEST_F(CoreProcess, SteppedRunIsDeterministicAcrossProcesses) {
 TEST_F(CoreProcess, PlotDrawsATelemetryCsvAndRefusesABadOne) {
   const fs::path csv = dir_ / "t.csv";
   ASSERT_EQ(sh(kBin + "/drivesim-core -q --config " + kRig + " --instance " + instance_ +
-               " --stepped --duration 3 --telemetry-csv " + csv.string()).status, 0);
+               " --stepped --duration 3 --telemetry-csv " + csv.string())
+                .status,
+            0);
   const Result r = sh(kBin + "/drivesim plot " + csv.string());
   ASSERT_EQ(r.status, 0) << r.out;
   const std::string svg = slurp(dir_ / "t.svg");
@@ -90,11 +91,13 @@ TEST_F(CoreProcess, PlotDrawsATelemetryCsvAndRefusesABadOne) {
   std::ofstream(dir_ / "bad.csv") << "t_s,x_m\n0,1\n0.001,oops\n";
   const Result bad = sh(kBin + "/drivesim plot " + (dir_ / "bad.csv").string());
   EXPECT_EQ(bad.status, 1);
-  EXPECT_NE(bad.out.find("bad.csv:3: column 'x_m': 'oops' is not a number"), std::string::npos) << bad.out;
+  EXPECT_NE(bad.out.find("bad.csv:3: column 'x_m': 'oops' is not a number"), std::string::npos)
+      << bad.out;
 }
 
 TEST_F(CoreProcess, VehicleInfoPrintsTheKeyFiguresAsJson) {
-  const Result st = sh(kBin + "/drivesim vehicle-info --vehicle " + kSrc + "/config/vehicles/acura_tsx.toml");
+  const Result st =
+      sh(kBin + "/drivesim vehicle-info --vehicle " + kSrc + "/config/vehicles/acura_tsx.toml");
   ASSERT_EQ(st.status, 0) << st.out;
   // The single-track file is built from the measured car: 3.6 deg/g.
   const auto at = st.out.find("\"understeer_gradient_deg_per_g\": ");
@@ -103,17 +106,18 @@ TEST_F(CoreProcess, VehicleInfoPrintsTheKeyFiguresAsJson) {
   const Result lm = sh(kBin + "/drivesim vehicle-info --vehicle " + kSrc +
                        "/config/vehicles/acura_tsx_lumped16.toml");
   ASSERT_EQ(lm.status, 0) << lm.out;
-  for (const char* k : {"mass_kg", "a_m", "b_m", "wheelbase_m", "iz_kgm2", "track_front_m",
-                        "track_rear_m", "cornering_stiffness_front_Nprad",
-                        "cornering_stiffness_rear_Nprad", "steering_ratio",
-                        "understeer_gradient_radpmps2"}) {
+  for (const char* k :
+       {"mass_kg", "a_m", "b_m", "wheelbase_m", "iz_kgm2", "track_front_m", "track_rear_m",
+        "cornering_stiffness_front_Nprad", "cornering_stiffness_rear_Nprad", "steering_ratio",
+        "understeer_gradient_radpmps2"}) {
     EXPECT_NE(lm.out.find(std::string("\"") + k + "\": "), std::string::npos) << k << lm.out;
   }
   EXPECT_NE(lm.out.find("\"mass_kg\": 1619,"), std::string::npos) << lm.out;
   EXPECT_NE(lm.out.find("\"track_front_m\": 1.56,"), std::string::npos) << lm.out;
   // The measured car's understeer gradient from each full model's effective stiffnesses.
   for (const char* f : {"acura_tsx_lumped16.toml", "acura_tsx_multibody14.toml"}) {
-    const Result v = sh(kBin + "/drivesim vehicle-info --vehicle " + kSrc + "/config/vehicles/" + f);
+    const Result v =
+        sh(kBin + "/drivesim vehicle-info --vehicle " + kSrc + "/config/vehicles/" + f);
     ASSERT_EQ(v.status, 0) << v.out;
     const auto k = v.out.find("\"understeer_gradient_deg_per_g\": ");
     ASSERT_NE(k, std::string::npos) << v.out;
@@ -129,7 +133,8 @@ TEST_F(CoreProcess, BadConfigurationIsRefusedNamingFileLineAndKey) {
   fs::copy(kSrc + "/config/vehicles", dir_ / "vehicles");
   std::ofstream(dir_ / "rig.toml") << "[rig]\nname='x'\nthreads='threads.toml'\n"
                                       "vehicle='vehicles/acura_tsx.toml'\n";
-  const Result r = sh(kBin + "/drivesim-core --config " + (dir_ / "rig.toml").string() + " --duration 1");
+  const Result r =
+      sh(kBin + "/drivesim-core --config " + (dir_ / "rig.toml").string() + " --duration 1");
   EXPECT_EQ(r.status, 2) << r.out;
   EXPECT_NE(r.out.find("threads.toml:3:"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("thread.core.period_us"), std::string::npos) << r.out;
@@ -149,10 +154,12 @@ TEST_F(CoreProcess, UsageErrorsExitTwoWithAHint) {
     EXPECT_EQ(v.out.rfind(std::string(prog) + " 0.", 0), 0u) << v.out;
   }
   // drivesim offline refuses bad options and files before it writes anything.
-  const Result no_out = sh(kBin + "/drivesim offline --scenario " + kSrc + "/config/scenarios/demo.toml");
+  const Result no_out =
+      sh(kBin + "/drivesim offline --scenario " + kSrc + "/config/scenarios/demo.toml");
   EXPECT_EQ(no_out.status, 2);
   EXPECT_NE(no_out.out.find("--out DIR is required"), std::string::npos) << no_out.out;
-  const Result bad_fault = sh(kBin + "/drivesim offline --out " + (dir_ / "x").string() + " --fault boom@3");
+  const Result bad_fault =
+      sh(kBin + "/drivesim offline --out " + (dir_ / "x").string() + " --fault boom@3");
   EXPECT_EQ(bad_fault.status, 2);
   EXPECT_NE(bad_fault.out.find("'boom' is not a fault kind"), std::string::npos) << bad_fault.out;
   EXPECT_FALSE(fs::exists(dir_ / "x"));
@@ -161,22 +168,55 @@ TEST_F(CoreProcess, UsageErrorsExitTwoWithAHint) {
 // drivesim offline: the columns, decimation, the summary line, and a fault that parks.
 TEST_F(CoreProcess, OfflineWritesTheTelemetryContractAndParksOnAFault) {
   const fs::path out = dir_ / "off";
-  const Result r = sh(kBin + "/drivesim offline --config " + kRig + " --scenario " + kSrc +
-                      "/config/scenarios/j-turn.toml --duration 16 --decimate 10 --fault estop@9 --out " +
-                      out.string());
+  const Result r =
+      sh(kBin + "/drivesim offline --config " + kRig + " --scenario " + kSrc +
+         "/config/scenarios/j-turn.toml --duration 16 --decimate 10 --fault estop@9 --out " +
+         out.string());
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_NE(r.out.find("× real time"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("fault e-stop"), std::string::npos) << r.out;
   const std::string c = slurp(out / "telemetry.csv");
   EXPECT_EQ(count_lines(c), 1u + 1600u);
   const std::string header = c.substr(0, c.find('\n'));
-  for (const char* col :
-       {"t_s", "x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "vx_mps", "vy_mps", "vz_mps",
-        "roll_rate_radps", "pitch_rate_radps", "yaw_rate_radps", "ax_mps2", "ay_mps2", "az_mps2",
-        "speed_mps", "steer_wheel_rad", "throttle", "brake", "gear", "engine_rpm", "fault",
-        "plat_x_m", "plat_y_m", "plat_z_m", "plat_roll_rad", "plat_pitch_rad", "plat_yaw_rad",
-        "plat_fx_mps2", "plat_fy_mps2", "plat_fz_mps2", "len_cmd_1_m", "len_cmd_6_m",
-        "len_meas_1_m", "len_meas_6_m", "valve_1", "valve_6", "homing"}) {
+  for (const char* col : {"t_s",
+                          "x_m",
+                          "y_m",
+                          "z_m",
+                          "roll_rad",
+                          "pitch_rad",
+                          "yaw_rad",
+                          "vx_mps",
+                          "vy_mps",
+                          "vz_mps",
+                          "roll_rate_radps",
+                          "pitch_rate_radps",
+                          "yaw_rate_radps",
+                          "ax_mps2",
+                          "ay_mps2",
+                          "az_mps2",
+                          "speed_mps",
+                          "steer_wheel_rad",
+                          "throttle",
+                          "brake",
+                          "gear",
+                          "engine_rpm",
+                          "fault",
+                          "plat_x_m",
+                          "plat_y_m",
+                          "plat_z_m",
+                          "plat_roll_rad",
+                          "plat_pitch_rad",
+                          "plat_yaw_rad",
+                          "plat_fx_mps2",
+                          "plat_fy_mps2",
+                          "plat_fz_mps2",
+                          "len_cmd_1_m",
+                          "len_cmd_6_m",
+                          "len_meas_1_m",
+                          "len_meas_6_m",
+                          "valve_1",
+                          "valve_6",
+                          "homing"}) {
     // (Appended: GCC 12 warns falsely, -Wrestrict, on literal + temporary string.)
     const std::string padded = std::string(",").append(header).append(",");
     EXPECT_NE(padded.find(std::string(",").append(col).append(",")), std::string::npos) << col;
@@ -186,14 +226,34 @@ TEST_F(CoreProcess, OfflineWritesTheTelemetryContractAndParksOnAFault) {
   EXPECT_NE(js.find("\"fault_injected\": \"estop@9\""), std::string::npos) << js;
 }
 
+// A full disk while drivesim offline writes: a clear error naming the file and exit status 1
+// (not an abort), on a 256 KiB tmpfs the test mounts (root only; skipped elsewhere).
+TEST_F(CoreProcess, OfflineOnAFullDiskSaysSoAndExitsOne) {
+  const fs::path mnt = dir_ / "small";
+  fs::create_directories(mnt);
+  if (sh("mount -t tmpfs -o size=256k tmpfs " + mnt.string()).status != 0) {
+    GTEST_SKIP() << "cannot mount a tmpfs here (not root?)";
+  }
+  const Result r =
+      sh(kBin + "/drivesim offline -q --config " + kRig + " --scenario " + kSrc +
+         "/config/scenarios/iso3888-1-double-lane-change.toml --out " + (mnt / "o").string());
+  sh("umount " + mnt.string());
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_NE(r.out.find("telemetry.csv: write failed: No space left on device"), std::string::npos)
+      << r.out;
+  EXPECT_EQ(r.out.find("terminate"), std::string::npos) << r.out;
+}
+
 TEST_F(CoreProcess, LiveCoreWithVirtualDriverAndRecorder) {
   const fs::path hist = dir_ / "latency.hist", csv = dir_ / "telemetry.csv";
   const std::string core = kBin + "/drivesim-core --config " + kRig + " --instance " + instance_ +
                            " --duration 4 --histogram-out " + hist.string() + " > " +
                            (dir_ / "core.log").string() + " 2>&1 &";
   const std::string drv = kBin + "/drivesim-driver -q --instance " + instance_ + " " + kSrc +
-                          "/config/scenarios/demo.toml > " + (dir_ / "driver.log").string() + " 2>&1 &";
-  const std::string rec = kBin + "/drivesim record -q --instance " + instance_ + " --csv " + csv.string();
+                          "/config/scenarios/demo.toml > " + (dir_ / "driver.log").string() +
+                          " 2>&1 &";
+  const std::string rec =
+      kBin + "/drivesim record -q --instance " + instance_ + " --csv " + csv.string();
   const Result r = sh("sh -c '" + core + " " + drv + " " + rec + "; wait'");
   ASSERT_EQ(r.status, 0) << r.out << slurp(dir_ / "core.log") << slurp(dir_ / "driver.log");
 
@@ -245,18 +305,20 @@ TEST_F(CoreProcess, LiveCoreWithVirtualDriverAndRecorder) {
 }
 
 TEST_F(CoreProcess, SecondCoreOnTheSameInstanceIsRefused) {
-  const Result r = sh("sh -c '" + kBin + "/drivesim-core -q --config " + kRig + " --instance " +
-                      instance_ + " --duration 3 & " + wait_for_segment(instance_) + kBin + "/drivesim-core --config " +
-                      kRig + " --instance " + instance_ + " --duration 1; echo second=$?; wait'");
+  const Result r =
+      sh("sh -c '" + kBin + "/drivesim-core -q --config " + kRig + " --instance " + instance_ +
+         " --duration 3 & " + wait_for_segment(instance_) + kBin + "/drivesim-core --config " +
+         kRig + " --instance " + instance_ + " --duration 1; echo second=$?; wait'");
   EXPECT_NE(r.out.find("second=1"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("in use"), std::string::npos) << r.out;
 }
 
 TEST_F(CoreProcess, StaleSegmentOfAKilledCoreIsReplaced) {
   const Result r = sh("sh -c '" + kBin + "/drivesim-core -q --config " + kRig + " --instance " +
-                      instance_ + " & p=$!; " + wait_for_segment(instance_) + "sleep 0.2; kill -9 $p; wait $p; ls /dev/shm/drivesim." +
-                      instance_ + ".core && " + kBin + "/drivesim-core -q --config " + kRig +
-                      " --instance " + instance_ + " --duration 0.5; echo again=$?'");
+                      instance_ + " & p=$!; " + wait_for_segment(instance_) +
+                      "sleep 0.2; kill -9 $p; wait $p; ls /dev/shm/drivesim." + instance_ +
+                      ".core && " + kBin + "/drivesim-core -q --config " + kRig + " --instance " +
+                      instance_ + " --duration 0.5; echo again=$?'");
   EXPECT_NE(r.out.find("again=0"), std::string::npos) << r.out;
 }
 
@@ -264,7 +326,8 @@ TEST_F(CoreProcess, RequireRtRefusesWithoutPrivilegeAndDegradesOtherwise) {
   if (::geteuid() != 0 || sh("sh -c 'command -v setpriv'").status != 0) {
     GTEST_SKIP() << "needs root and setpriv to run the core unprivileged";
   }
-  const std::string as_nobody = "setpriv --reuid=65534 --regid=65534 --clear-groups --inh-caps=-all ";
+  const std::string as_nobody =
+      "setpriv --reuid=65534 --regid=65534 --clear-groups --inh-caps=-all ";
   const Result refused = sh(as_nobody + kBin + "/drivesim-core --config " + kRig + " --instance " +
                             instance_ + " --duration 0.5 --require-rt");
   EXPECT_EQ(refused.status, 3) << refused.out;
