@@ -23,6 +23,11 @@ const Lumped16Axle& axle(const Lumped16Model& m, int i) noexcept {
   return i < 2 ? m.front : m.rear;
 }
 
+// Every element finite: x·0 is 0 for a finite element and NaN for an infinite or NaN one, so
+// the sum is 0 exactly when all are finite (a branch-free packed sum, as multibody14's; Eigen's
+// allFinite reduces with a test per element, callgrind: 179 instructions a tick against ~40).
+bool all_finite(const Lumped16Vector& v) noexcept { return (v * 0.0).sum() == 0.0; }
+
 // The road's tangent plane under one wheel, held over the step.
 struct RoadPlane {
   double x0_m = 0, y0_m = 0, z0_m = 0;  // point of the plane [m]
@@ -34,29 +39,31 @@ struct RoadPlane {
   }
 };
 
-// What the ODE holds over a step: road planes, steer angles, wheel-frame tyre forces.
+// What the ODE holds over a step: road planes, steer angles, wheel-frame tyre forces. No
+// initialisers (here and in Corners): the step writes every field before it reads it, and
+// zeroing them would cost more than the corner loops that fill them (callgrind).
 using C4 = std::array<double, kCorners>;  // one value per corner (FL, FR, RL, RR)
 
 struct Held {
-  std::array<RoadPlane, kCorners> road{};
-  // The same planes and the design attachments side by side (arrays indexed by corner), for the
+  // The road planes and the design attachments side by side (arrays indexed by corner), for the
   // corner loops that step two corners per SSE2 instruction.
-  C4 plane_x0{}, plane_y0{}, plane_z0{}, plane_dzdx{}, plane_dzdy{};
-  C4 nx{}, ny{}, nz{};     // road normals, earth
-  C4 abx{}, aby{}, abz{};  // attachments (wheel centre at static) from the CG, body [m]
-  std::array<double, kCorners> steer_rad{};
-  std::array<double, kCorners> steer_cos{}, steer_sin{};  // of steer_rad, once per step
-  std::array<double, kCorners> fx_n{};
-  std::array<double, kCorners> fy_n{};
-  std::array<double, kCorners> mz_nm{};
+  C4 plane_x0, plane_y0, plane_z0, plane_dzdx, plane_dzdy;
+  C4 nx, ny, nz;     // road normals, earth
+  C4 road_mu;        // friction coefficients under the wheels [-]
+  C4 abx, aby, abz;  // attachments (wheel centre at static) from the CG, body [m]
+  std::array<double, kCorners> steer_rad;
+  std::array<double, kCorners> steer_cos, steer_sin;  // of steer_rad, once per step
+  std::array<double, kCorners> fx_n;
+  std::array<double, kCorners> fy_n;
+  std::array<double, kCorners> mz_nm;
 };
 
 // The four corners at a state point, side by side (arrays indexed by corner).
 struct Corners {
-  C4 arx{}, ary{}, arz{};  // attachment (wheel centre at static) from the CG, earth [m]
-  C4 travel_m{};           // suspension compression (wheel up relative to the body) [m]
-  C4 travel_rate_mps{};    // its rate [m/s]
-  C4 normal_load_n{};      // >= 0 [N]
+  C4 arx, ary, arz;  // attachment (wheel centre at static) from the CG, earth [m]
+  C4 travel_m;       // suspension compression (wheel up relative to the body) [m]
+  C4 travel_rate_mps;  // its rate [m/s]
+  C4 normal_load_n;    // >= 0 [N]
 };
 
 // The corners at a state point (tyre deflection along the road normal under the wheel centre).
@@ -139,6 +146,21 @@ Attitude attitude(const Lumped16Vector& x) noexcept {
 }
 Attitude attitude_near(const Attitude& ref, const Lumped16Vector& x) noexcept {
   return body_attitude_near(ref, x(kLRoll), x(kLPitch), x(kLYaw));
+}
+
+// The step-start attitude: the last step's end values while x holds their angles and the chain
+// of sincos_step links is short, else libm's (`carried`: links behind the result, 0 for libm).
+Attitude start_attitude(const Lumped16State& s, std::uint32_t& carried) noexcept {
+  const std::array<double, 3>& a = s.attitude_angle_rad;
+  if (s.attitude_carried < kLumped16SincosCarryMax && a[0] == s.x(kLRoll) &&
+      a[1] == s.x(kLPitch) && a[2] == s.x(kLYaw)) {
+    carried = s.attitude_carried;
+    return body_attitude_from(a[0], a[1], a[2], {s.attitude_sin[0], s.attitude_cos[0]},
+                              {s.attitude_sin[1], s.attitude_cos[1]},
+                              {s.attitude_sin[2], s.attitude_cos[2]});
+  }
+  carried = 0;
+  return attitude(s.x);
 }
 
 // The ODE's derivative at x, whose attitude and corners the caller has evaluated (the first
@@ -464,7 +486,8 @@ namespace {
   n.rack_travel_m += n.rack_follow * (rack_cmd - n.rack_travel_m);
   n.rack_travel_m = std::clamp(n.rack_travel_m, -sp.rack_travel_max_m, sp.rack_travel_max_m);
   const SteeringKinematics kin = steering_kinematics(sp, n.rack_travel_m / sp.rack_per_rad_m);
-  const Attitude at0 = attitude(n.x);
+  std::uint32_t carried0 = 0;
+  const Attitude at0 = start_attitude(n, carried0);
   const Eigen::Matrix3d& R = at0.R;
   // Compliance and roll steer from the last tick's tyre outputs and this tick's suspension roll.
   std::array<double, kCorners> travel{};  // suspension compression [m]
@@ -476,12 +499,21 @@ namespace {
   Held h;
   h.steer_rad = {kin.left_angle_rad + delta_c[0], kin.right_angle_rad + delta_c[0], delta_c[1],
                  delta_c[1]};
-  // Held over the step: once, not in every RK4 stage; the rear wheels share one angle.
-  ::sincos(h.steer_rad[kFl], &h.steer_sin[kFl], &h.steer_cos[kFl]);
-  ::sincos(h.steer_rad[kFr], &h.steer_sin[kFr], &h.steer_cos[kFr]);
-  ::sincos(h.steer_rad[kRl], &h.steer_sin[kRl], &h.steer_cos[kRl]);
+  // Held over the step: once, not in every RK4 stage; off the last step's (a short chain of
+  // sincos_step links, as multibody14's) or libm's. The rear wheels share one angle.
+  const bool steer_carry = n.steer_carried < kLumped16SincosCarryMax;
+  n.steer_carried = steer_carry ? n.steer_carried + 1 : 1;
+  for (int i = 0; i < 3; ++i) {
+    const SinCos sc = steer_carry ? sincos_step(n.road_wheel_angle_rad[i],
+                                                {n.steer_sin[i], n.steer_cos[i]}, h.steer_rad[i])
+                                  : sincos_of(h.steer_rad[i]);
+    h.steer_sin[i] = sc.s;
+    h.steer_cos[i] = sc.c;
+  }
   h.steer_sin[kRr] = h.steer_sin[kRl];
   h.steer_cos[kRr] = h.steer_cos[kRl];
+  n.steer_sin = h.steer_sin;
+  n.steer_cos = h.steer_cos;
 
   // 2. Road planes and the corner kinematics at the tick start (also the first stage's).
   const Eigen::Vector3d v_b = n.x.segment<3>(kLVx);
@@ -489,7 +521,7 @@ namespace {
   for (int i = 0; i < kCorners; ++i) {
     const auto j = static_cast<std::size_t>(i);
     const Eigen::Vector3d a = n.x.segment<3>(kLX) + R * m.d.attach_body[i];
-    const RoadPlane& rp = h.road[j] = plane_at(road, a.x(), a.y(), n.hint[i]);
+    const RoadPlane rp = plane_at(road, a.x(), a.y(), n.hint[i]);
     h.plane_x0[j] = rp.x0_m;
     h.plane_y0[j] = rp.y0_m;
     h.plane_z0[j] = rp.z0_m;
@@ -498,6 +530,7 @@ namespace {
     h.nx[j] = rp.n.x();
     h.ny[j] = rp.n.y();
     h.nz[j] = rp.n.z();
+    h.road_mu[j] = rp.mu;
     h.abx[j] = m.d.attach_body[j].x();
     h.aby[j] = m.d.attach_body[j].y();
     h.abz[j] = m.d.attach_body[j].z();
@@ -526,7 +559,7 @@ namespace {
     wi.vx_mps = c * vc.x() + sn * vc.y();
     wi.vy_mps = -sn * vc.x() + c * vc.y();
     wi.brake_torque_capacity_nm = br.capacity_nm[i];
-    wi.mu = h.road[i].mu;
+    wi.mu = h.road_mu[i];
     if (i < 2) {
       wi.drive_torque_nm = i == kFl ? dout.left_wheel_torque_nm : dout.right_wheel_torque_nm;
       if (dout.park_lock) wi.brake_torque_capacity_nm += m.park_lock_torque_nm;
@@ -550,7 +583,7 @@ namespace {
   const Lumped16Vector slope = integrate_slope<kLumped16OdeSize>(
       m.integrator, n.integrator, n.x, dt_s, f0,
       [&](const Lumped16Vector& x) { return derivative_at(m, x, h, at0); });
-  if (!n.x.allFinite() || std::abs(n.x(kLVx)) > m.max_speed_mps) {
+  if (!all_finite(n.x) || std::abs(n.x(kLVx)) > m.max_speed_mps) {
     s = backup;
     ++s.non_finite_steps;
     return StepStatus::kNonFinite;
@@ -566,11 +599,17 @@ namespace {
   const Eigen::Vector3d v_mid = 0.5 * (v0 + n.x.segment<3>(kLVx));
   n.accel_body_mps2 = slope.segment<3>(kLVx) + w_mid.cross(v_mid);
   n.angular_accel_body_radps2 = slope.segment<3>(kLP);
-  // Loads at the end of the step: the corners only, not a whole derivative.
+  // Loads at the end of the step: the corners only, not a whole derivative. Its attitude is the
+  // next step's start (start_attitude) and specific_force_at()'s.
   {
+    const Attitude at1 = attitude_near(at0, n.x);
     Corners ke;
-    corners(m, n.x, attitude_near(at0, n.x).R, h, ke);
+    corners(m, n.x, at1.R, h, ke);
     n.wheel_load_n = ke.normal_load_n;
+    n.attitude_angle_rad = {at1.roll, at1.pitch, at1.yaw};
+    n.attitude_sin = {at1.sf, at1.st, at1.yaw_sc.s};
+    n.attitude_cos = {at1.cf, at1.ct, at1.yaw_sc.c};
+    n.attitude_carried = carried0 + 1;
   }
   n.road_wheel_angle_rad = h.steer_rad;
   n.engine_speed_radps = dout.engine_speed_radps;
@@ -615,8 +654,13 @@ Eigen::Vector3d specific_force_at(const Lumped16State& s,
   const Eigen::Vector3d w = s.x.segment<3>(kLP);
   const Eigen::Vector3d a = s.accel_body_mps2 + s.angular_accel_body_radps2.cross(point_body) +
                             w.cross(w.cross(point_body));
-  // Gravity in body axes, Rᵀ·(0, 0, g) = g·(third row of R): roll and pitch only.
-  const SinCos r = sincos_of(s.x(kLRoll)), p = sincos_of(s.x(kLPitch));
+  // Gravity in body axes, Rᵀ·(0, 0, g) = g·(third row of R): roll and pitch only. The step
+  // leaves the end-of-step sines and cosines in the state (the next step starts from them);
+  // libm's only when x no longer holds their angles.
+  const bool held =
+      s.attitude_angle_rad[0] == s.x(kLRoll) && s.attitude_angle_rad[1] == s.x(kLPitch);
+  const SinCos r = held ? SinCos{s.attitude_sin[0], s.attitude_cos[0]} : sincos_of(s.x(kLRoll));
+  const SinCos p = held ? SinCos{s.attitude_sin[1], s.attitude_cos[1]} : sincos_of(s.x(kLPitch));
   return a + kG * Eigen::Vector3d(-p.s, p.c * r.s, p.c * r.c);
 }
 

@@ -626,6 +626,64 @@ TEST(Lumped16, ComplianceSteerStaysBoundedAtTheLimitAndAtLongSteps) {
   }
 }
 
+TEST(Lumped16, CarriedAttitudeAndSteerSinesStayWithinTheirBoundOfLibm) {
+  // The step starts from the last step's end-of-step attitude sines and cosines and takes the
+  // steer's off the last step's (sincos_step links, re-taken from libm every
+  // kLumped16SincosCarryMax steps). Along a limit step steer (fast yaw, roll and pitch) on a
+  // sloped road they stay within that many links' bound (4.5e-16 each) of std::sin / std::cos of
+  // the state's angles, and belong to those angles; specific_force_at() gives libm's gravity
+  // components to the same bound.
+  drivesim::road::RoadSpec spec;
+  spec.start.x_m = -50.0;
+  spec.segments.push_back({});
+  spec.segments.back().length_m = 2000.0;
+  spec.lanes = 16;
+  spec.off_road_mu = 1.0;
+  spec.grades.push_back({60.0, 0.06, 40.0});
+  spec.cross_slope = 0.03;
+  const drivesim::road::Road rd = drivesim::road::Road::build(spec);
+  const Lumped16Model& m = tsx();
+  Lumped16State s = initial_lumped16_state(m, rd, 0, 0, 3.0, 25.0, Selector::N);
+  Lumped16Inputs in;
+  in.selector = Selector::N;
+  const double bound = kLumped16SincosCarryMax * 4.5e-16;
+  double worst = 0.0, worst_force = 0.0;
+  std::uint32_t max_carried = 0;
+  for (int i = 0; i < 4000; ++i) {
+    in.steering_wheel_angle_rad = s.time_s > 0.2 ? 2.5 : 0.0;
+    ASSERT_EQ(step(m, s, in, rd, kDt), StepStatus::kOk) << "t = " << s.time_s;
+    const double angle[3] = {s.x(kLRoll), s.x(kLPitch), s.x(kLYaw)};
+    for (int j = 0; j < 3; ++j) {
+      ASSERT_EQ(s.attitude_angle_rad[static_cast<std::size_t>(j)], angle[j]);
+      worst = std::max(
+          {worst, std::abs(s.attitude_sin[static_cast<std::size_t>(j)] - std::sin(angle[j])),
+           std::abs(s.attitude_cos[static_cast<std::size_t>(j)] - std::cos(angle[j]))});
+    }
+    // The steer's, of the road-wheel angles.
+    for (std::size_t k = 0; k < kCorners; ++k) {
+      const double a = s.road_wheel_angle_rad[k];
+      worst = std::max(
+          {worst, std::abs(s.steer_sin[k] - std::sin(a)), std::abs(s.steer_cos[k] - std::cos(a))});
+    }
+    // Gravity's part of the specific force against libm's sines and cosines of roll and pitch.
+    const Eigen::Vector3d f = specific_force_at(s, Eigen::Vector3d::Zero()) - s.accel_body_mps2;
+    const double sr = std::sin(angle[0]), cr = std::cos(angle[0]);
+    const double sp = std::sin(angle[1]), cp = std::cos(angle[1]);
+    const Eigen::Vector3d g = 9.80665 * Eigen::Vector3d(-sp, cp * sr, cp * cr);
+    worst_force = std::max(worst_force, (f - g).cwiseAbs().maxCoeff());
+    max_carried = std::max({max_carried, s.attitude_carried, s.steer_carried});
+  }
+  std::printf("carried attitude: worst |error| %.2e (bound %.2e), gravity %.2e m/s², longest "
+              "chain %u\n",
+              worst, bound, worst_force, max_carried);
+  EXPECT_LE(worst, bound);
+  // Two sines/cosines within the bound, their product, times g, plus the rounding of the
+  // subtraction of the acceleration (|a| < 20 m/s², a few ulp).
+  EXPECT_LE(worst_force, 9.80665 * 2.0 * bound + 1e-14);
+  EXPECT_EQ(max_carried, kLumped16SincosCarryMax);  // the carry was exercised
+  EXPECT_GT(std::abs(s.x(kLYaw) - 3.0), 0.5);       // the car turned
+}
+
 TEST(Lumped16, AvxAndBaselineVariantsOfTheStepGiveTheSameBits) {
   // step() runs its AVX2 variant where the CPU has it and the baseline x86-64 one elsewhere: the
   // same expressions without FMA, so the same bits (the tyre's own paths are the same for both:

@@ -36,6 +36,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <limits>
 
 #include "drivesim/road/road.hpp"
 #include "drivesim/vehicle/driveline.hpp"
@@ -139,6 +140,10 @@ struct Lumped16Inputs {
   Selector selector = Selector::N;
 };
 
+// Steps in a row whose attitude and steer sines and cosines come from sincos_step off the last
+// step's (each within a few ulp of libm's: sincos_step.hpp) before libm's are taken again.
+inline constexpr std::uint32_t kLumped16SincosCarryMax = 8;
+
 struct Lumped16State {
   Lumped16Vector x = Lumped16Vector::Zero();  // see Lumped16Index
   IntegratorState<kLumped16OdeSize> integrator{};
@@ -161,6 +166,21 @@ struct Lumped16State {
   int gear = 0;  // 1 … n in D, -1 in R, 0 in P/N
   double time_s = 0;
   std::uint64_t non_finite_steps = 0;  // steps refused for a non-finite result
+
+  // The end-of-step attitude's sines and cosines (roll, pitch, yaw) and the angles they are of:
+  // the next step starts from them instead of three libm sincos calls, if x still holds those
+  // angles (as multibody14's). They come from sincos_step off the step-start values, so they
+  // are re-taken from libm every kLumped16SincosCarryMax steps to keep the chain's rounding
+  // bounded (the NaN angles make the first step take them from libm).
+  std::array<double, 3> attitude_angle_rad{std::numeric_limits<double>::quiet_NaN(),
+                                           std::numeric_limits<double>::quiet_NaN(),
+                                           std::numeric_limits<double>::quiet_NaN()};
+  std::array<double, 3> attitude_sin{}, attitude_cos{};
+  std::uint32_t attitude_carried = 0;  // steps since they were last taken from libm
+  // The same for the road-wheel angles (road_wheel_angle_rad): the held steer's sines and
+  // cosines, from sincos_step off the last step's (the first step takes them from libm).
+  std::array<double, kCorners> steer_sin{}, steer_cos{};
+  std::uint32_t steer_carried = kLumped16SincosCarryMax;  // the next step takes libm's
 };
 
 // Fills model.d from the parameters (not rt-safe only in that it may be called at configure time;
