@@ -758,6 +758,7 @@ template <class P>
     a.len[i] = s[si].length_m;
     a.v[i] = s[si].velocity_mps;
     a.friction_force[i] = a.stop_force[i] = 0.0;
+    a.th[i] = a.ex[i] = 0.0;  // (the padding lanes keep these: no call fills them)
   }
   int n = static_cast<int>(std::ceil(dt_s / p.substep_s - 1e-9));
   n = std::clamp(n, 1, std::max(p.max_substeps, 1));
