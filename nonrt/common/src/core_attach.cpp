@@ -140,7 +140,8 @@ inline double scale_pow10(double a, int k) noexcept {
 // y < 2^30, and the exact product rounds to the integer y rounds to unless y lies within that
 // of a half-integer. Then (about one value in 10^7) and outside |8-x| <= 22 (|a| below ~1e-14
 // or above ~1e30) it returns false and the caller takes the shortest digits instead.
-bool nine_digits_by_scaling(double a, std::uint64_t& sig, int& e) noexcept {
+[[gnu::always_inline]] inline bool nine_digits_by_scaling(double a, std::uint64_t& sig,
+                                                          int& e) noexcept {
   const int e2 = static_cast<int>((std::bit_cast<std::uint64_t>(a) >> 52) & 0x7ff) - 1023;
   // x0 = floor(e2 · log10 2) <= log10 a < x0 + 1 + log10 2 (Dragonbox's floor_log10_pow2).
   int x = (e2 * 315653) >> 20;
