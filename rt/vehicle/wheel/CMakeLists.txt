@@ -2,7 +2,6 @@
 # (pure, rt-safe steps; see docs/vehicle/tire.md). Eigen is linked for the vehicle models that
 # use this library; the tyre and wheel steps themselves do not use it.
 add_library(drivesim_wheel STATIC
-  src/atan_quad.cpp
   src/tire.cpp
   src/tire_config.cpp
   src/wheel.cpp)

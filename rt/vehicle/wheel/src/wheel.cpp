@@ -62,8 +62,13 @@ double peak_slip_lower_bound(double c, double b, double e) noexcept {
 
 }  // namespace
 
-WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, WheelState& s,
-                       const WheelInput& in, double dt_s, WheelOutput& out) noexcept {
+namespace {
+
+// The step, compiled twice below (AVX2 and baseline x86-64).
+[[gnu::always_inline]] inline WheelStatus step_body(const WheelParams& wp,
+                                                    const MagicFormulaParams& tp, WheelState& s,
+                                                    const WheelInput& in, double dt_s,
+                                                    WheelOutput& out) noexcept {
   if (!(dt_s > 0.0 && dt_s <= kMaxDt) || !(wp.spin_inertia_kgm2 > 0.0) ||
       !all_finite(in.fz_n, in.vx_mps, in.vy_mps, in.drive_torque_nm, in.brake_torque_capacity_nm,
                   in.mu, s.omega_radps, s.deflection_x_m, s.deflection_y_m)) {
@@ -208,5 +213,39 @@ WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, Whee
                     .stuck = stuck};
   return WheelStatus::kOk;
 }
+
+// The AVX2 variant, with everything it calls inlined (flatten): the Magic Formula's 4-lane
+// libmvec calls (atan_pair.hpp) then need no wrapper call, and the rest gets AVX's 3-operand
+// forms (callgrind: ~10 % fewer instructions a wheel step). No FMA, and the same libmvec
+// functions as the baseline variant calls when rt::kUseAvx2 is set: the same bits
+// (wheel_test.cpp, AvxAndBaselineVariants…).
+__attribute__((target("avx2"), flatten)) WheelStatus step_avx2(const WheelParams& wp,
+                                                               const MagicFormulaParams& tp,
+                                                               WheelState& s, const WheelInput& in,
+                                                               double dt_s,
+                                                               WheelOutput& out) noexcept {
+  return step_body(wp, tp, s, in, dt_s, out);
+}
+WheelStatus step_baseline(const WheelParams& wp, const MagicFormulaParams& tp, WheelState& s,
+                          const WheelInput& in, double dt_s, WheelOutput& out) noexcept {
+  return step_body(wp, tp, s, in, dt_s, out);
+}
+
+}  // namespace
+
+WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, WheelState& s,
+                       const WheelInput& in, double dt_s, WheelOutput& out) noexcept {
+  return rt::kUseAvx2 ? step_avx2(wp, tp, s, in, dt_s, out)
+                      : step_baseline(wp, tp, s, in, dt_s, out);
+}
+
+namespace detail {
+WheelStatus step_wheel_variant(const WheelParams& wp, const MagicFormulaParams& tp, WheelState& s,
+                               const WheelInput& in, double dt_s, WheelOutput& out,
+                               bool avx2) noexcept {
+  return avx2 && rt::kUseAvx2 ? step_avx2(wp, tp, s, in, dt_s, out)
+                              : step_baseline(wp, tp, s, in, dt_s, out);
+}
+}  // namespace detail
 
 }  // namespace drivesim::vehicle

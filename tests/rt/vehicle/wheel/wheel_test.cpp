@@ -10,10 +10,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 
 #include "alloc_counter.hpp"
+#include "drivesim/rt/cpu_features.hpp"
 
 namespace {
 
@@ -330,6 +332,61 @@ TEST(Wheel, AnyInputAtAnyStepStaysFiniteAndWithinFriction) {
       ASSERT_LE(std::abs(r.out.fy_n), c.dy_n * (1 + 1e-9) + 1e-9) << dt << " " << i;
     }
   }
+}
+
+TEST(Wheel, AvxAndBaselineVariantsOfTheStepGiveTheSameBits) {
+  // step_wheel() runs its AVX2 variant where the CPU has it (rt::kUseAvx2) and the baseline
+  // x86-64 one elsewhere. With the same libmvec functions (the baseline variant calls the 4-lane
+  // ones through its AVX2 wrappers when kUseAvx2 is set) and no FMA, both give the same bits for
+  // random inputs and states over the whole input range, rejections included.
+  if (!drivesim::rt::kUseAvx2) {
+    std::printf("no AVX2 here (or DRIVESIM_NO_AVX2=1): both calls run the baseline variant\n");
+  }
+  Lcg rnd;
+  const auto bits = [](double v) {
+    std::uint64_t b;
+    std::memcpy(&b, &v, sizeof b);
+    return b;
+  };
+  int compared = 0;
+  for (double dt : {1e-4, 1e-3, 1e-2, 0.1}) {
+    Rig a, b;
+    for (int i = 0; i < 20000; ++i) {
+      if (i % 50 == 0) {  // hold each input for 50 steps
+        a.in.fz_n = rnd.uniform(-1000, 2 * tyre().dim.max_load_n);
+        a.in.vx_mps = rnd.uniform(-70, 70) * (rnd.uniform(0, 1) < 0.2 ? 0.0 : 1.0);
+        a.in.vy_mps = rnd.uniform(-10, 10) * (rnd.uniform(0, 1) < 0.3 ? 0.0 : 1.0);
+        a.in.drive_torque_nm = rnd.uniform(-3000, 3000);
+        a.in.brake_torque_capacity_nm = rnd.uniform(-100, 5000);
+        a.in.mu = rnd.uniform(-0.1, 1.5);
+        b.in = a.in;
+      }
+      const WheelStatus sa = detail::step_wheel_variant(a.wp, tyre(), a.s, a.in, dt, a.out, true);
+      const WheelStatus sb = detail::step_wheel_variant(b.wp, tyre(), b.s, b.in, dt, b.out, false);
+      ASSERT_EQ(sa, sb) << dt << " " << i;
+      const double va[] = {
+          a.out.fx_n,      a.out.fy_n,         a.out.mz_nm,       a.out.my_nm,
+          a.out.kappa,     a.out.alpha_rad,    a.out.omega_radps, a.out.effective_radius_m,
+          a.s.omega_radps, a.s.deflection_x_m, a.s.deflection_y_m};
+      const double vb[] = {
+          b.out.fx_n,      b.out.fy_n,         b.out.mz_nm,       b.out.my_nm,
+          b.out.kappa,     b.out.alpha_rad,    b.out.omega_radps, b.out.effective_radius_m,
+          b.s.omega_radps, b.s.deflection_x_m, b.s.deflection_y_m};
+      for (std::size_t k = 0; k < std::size(va); ++k) {
+        ASSERT_EQ(bits(va[k]), bits(vb[k])) << "dt " << dt << " step " << i << " value " << k;
+      }
+      ASSERT_EQ(a.s.stuck, b.s.stuck);
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 80000);
+  // A rejected step (non-finite input) the same way in both.
+  Rig a, b;
+  a.in.vx_mps = b.in.vx_mps = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(detail::step_wheel_variant(a.wp, tyre(), a.s, a.in, kDt, a.out, true),
+            WheelStatus::kInvalidInput);
+  EXPECT_EQ(detail::step_wheel_variant(b.wp, tyre(), b.s, b.in, kDt, b.out, false),
+            WheelStatus::kInvalidInput);
 }
 
 TEST(Wheel, TheStepNeverAllocates) {

@@ -11,6 +11,15 @@
 #include "drivesim/rt/cpu_features.hpp"
 #include "drivesim/rt/vector_math.hpp"
 
+#if defined(__SSE2__) && defined(__GLIBC__) && defined(__x86_64__)
+#include <immintrin.h>
+extern "C" {
+__m256d _ZGVdN4v_atan(__m256d);  // libmvec, the vector ABI's 4-lane AVX2 variants
+__m256d _ZGVdN4v_cos(__m256d);
+}
+#define DRIVESIM_ATAN_QUAD_AVX2 1
+#endif
+
 namespace drivesim::vehicle::detail {
 
 using rt::atan_pair;
@@ -29,10 +38,30 @@ inline Double2 cos_pair_first_quadrant(Double2 x) noexcept { return cos_pair(x);
 struct Double2x2 {
   Double2 a, b;
 };
-// src/atan_quad.cpp: the out-of-line AVX2 wrappers (only they are compiled for AVX2: a function
-// target attribute), called only when rt::kUseAvx2 (rt/cpu_features.hpp) is set.
-Double2x2 atan_quad_avx2(Double2 a, Double2 b) noexcept;
-Double2x2 cos_quad_avx2(Double2 a, Double2 b) noexcept;
+// The AVX2 wrappers, called only when rt::kUseAvx2 (rt/cpu_features.hpp) is set. Compiled for
+// AVX2 (a function target attribute) and inline: a caller compiled for AVX2 as well (the wheel
+// step's AVX2 variant, wheel.cpp) gets them without a call; elsewhere the compiler emits one
+// out-of-line AVX2 copy and calls it, so the rest of the binary runs on any x86-64.
+#if DRIVESIM_ATAN_QUAD_AVX2
+__attribute__((target("avx2"))) inline Double2x2 split_quad(__m256d y) noexcept {
+  return {static_cast<Double2>(_mm256_castpd256_pd128(y)),
+          static_cast<Double2>(_mm256_extractf128_pd(y, 1))};
+}
+__attribute__((target("avx2"))) inline Double2x2 atan_quad_avx2(Double2 a, Double2 b) noexcept {
+  return split_quad(
+      _ZGVdN4v_atan(_mm256_set_m128d(static_cast<__m128d>(b), static_cast<__m128d>(a))));
+}
+__attribute__((target("avx2"))) inline Double2x2 cos_quad_avx2(Double2 a, Double2 b) noexcept {
+  return split_quad(
+      _ZGVdN4v_cos(_mm256_set_m128d(static_cast<__m128d>(b), static_cast<__m128d>(a))));
+}
+#else
+// Never called (rt::kUseAvx2 is false without x86-64): the pair path, for completeness.
+inline Double2x2 atan_quad_avx2(Double2 a, Double2 b) noexcept {
+  return {atan_pair(a), atan_pair(b)};
+}
+inline Double2x2 cos_quad_avx2(Double2 a, Double2 b) noexcept { return {cos_pair(a), cos_pair(b)}; }
+#endif
 
 inline Double2x2 atan_quad(Double2 a, Double2 b) noexcept {
   if (rt::kUseAvx2) return atan_quad_avx2(a, b);

@@ -102,4 +102,12 @@ enum class WheelStatus : std::uint8_t {
 WheelStatus step_wheel(const WheelParams& wp, const MagicFormulaParams& tp, WheelState& s,
                        const WheelInput& in, double dt_s, WheelOutput& out) noexcept;
 
+namespace detail {
+// step_wheel() in its AVX2 variant (avx2 true, where rt::kUseAvx2 is set) or its baseline x86-64
+// one, for the test that they give the same bits (step_wheel() picks the AVX2 one where it can).
+WheelStatus step_wheel_variant(const WheelParams& wp, const MagicFormulaParams& tp, WheelState& s,
+                               const WheelInput& in, double dt_s, WheelOutput& out,
+                               bool avx2) noexcept;
+}  // namespace detail
+
 }  // namespace drivesim::vehicle
