@@ -51,6 +51,11 @@ struct Held {
   C4 nx, ny, nz;     // road normals, earth
   C4 road_mu;        // friction coefficients under the wheels [-]
   C4 abx, aby, abz;  // attachments (wheel centre at static) from the CG, body [m]
+  // The axles' parameters per corner (once per step, so that the stages' corner loops step
+  // four corners per instruction instead of picking the front or rear axle per corner).
+  C4 fpx, fpy, fpz;  // force points (roll centres) from the CG, body [m]
+  C4 unsprung_kg, preload_n, rate_npm, damping_nspm;
+  C4 bump_m, bump_npm, rebound_m, rebound_npm;  // clearances [m] and stop stiffnesses [N/m]
   std::array<double, kCorners> steer_rad;
   std::array<double, kCorners> steer_cos, steer_sin;  // of steer_rad, once per step
   std::array<double, kCorners> fx_n;
@@ -112,21 +117,18 @@ void corners(const Lumped16Model& m, const Lumped16Vector& x, const Eigen::Matri
 
 // Suspension force per corner, earth vertical: pushes the body up and the wheel down (> 0 in
 // compression; spring preload, damper, bump/rebound stops and the anti-roll bar) [N].
-std::array<double, kCorners> suspension_forces(const Lumped16Model& m, const Corners& k) noexcept {
-  std::array<double, kCorners> f{};
-  for (int i = 0; i < kCorners; ++i) {
-    const Lumped16Axle& a = axle(m, i);
-    const auto j = static_cast<std::size_t>(i);
+std::array<double, kCorners> suspension_forces(const Lumped16Model& m, const Held& h,
+                                               const Corners& k) noexcept {
+  std::array<double, kCorners> f;
+  for (std::size_t j = 0; j < kCorners; ++j) {
     const double travel = k.travel_m[j];
-    double fi = m.d.spring_preload_n[i] + a.wheel_rate_n_per_m * travel +
-                a.damping_n_s_per_m * k.travel_rate_mps[j];
-    if (travel > a.bump_clearance_m) {
-      fi += a.bump_stiffness_n_per_m * (travel - a.bump_clearance_m);
-    }
-    if (travel < -a.rebound_clearance_m) {
-      fi += a.rebound_stiffness_n_per_m * (travel + a.rebound_clearance_m);
-    }
-    f[i] = fi;
+    double fi = h.preload_n[j] + h.rate_npm[j] * travel + h.damping_nspm[j] * k.travel_rate_mps[j];
+    // The stops as selects (the sum or the value as it was), not branches: four corners at once.
+    const double bump = fi + h.bump_npm[j] * (travel - h.bump_m[j]);
+    fi = travel > h.bump_m[j] ? bump : fi;
+    const double rebound = fi + h.rebound_npm[j] * (travel + h.rebound_m[j]);
+    fi = travel < -h.rebound_m[j] ? rebound : fi;
+    f[j] = fi;
   }
   // Anti-roll bars: force on the left corner k·(s_L − s_R), the opposite on the right.
   for (int ax = 0; ax < 2; ++ax) {
@@ -170,14 +172,13 @@ void derivative(const Lumped16Model& m, const Lumped16Vector& x, const Held& h, 
   const Eigen::Matrix3d& R = at.R;
   const Eigen::Vector3d v_b = x.segment<3>(kLVx);
   const Eigen::Vector3d w_b = x.segment<3>(kLP);
-  const std::array<double, kCorners> fs = suspension_forces(m, k);
+  const std::array<double, kCorners> fs = suspension_forces(m, h, k);
 
   const double ms = m.d.sprung_mass_kg;
   const double r00 = R(0, 0), r01 = R(0, 1), r10 = R(1, 0), r11 = R(1, 1), r20 = R(2, 0),
                r21 = R(2, 1);
   const C4 &nx = h.nx, &ny = h.ny, &nz = h.nz, &fz = k.normal_load_n;
-  C4 mu;
-  for (int i = 0; i < kCorners; ++i) mu[static_cast<std::size_t>(i)] = axle(m, i).unsprung_mass_kg;
+  const C4& mu = h.unsprung_kg;
   // The tyre forces in earth axes, per corner (two corners per SSE2 instruction).
   C4 fhx, fhy, fhz, smz, wheel_acc;
   for (std::size_t j = 0; j < kCorners; ++j) {
@@ -235,11 +236,25 @@ void derivative(const Lumped16Model& m, const Lumped16Vector& x, const Held& h, 
   // horizontal acceleration, at the roll-centre point: the body's roll and pitch moments then
   // come from the sprung mass's inertia (the unsprung masses' own share is dropped, not
   // transferred through the suspension).
+  // (R·force point) × f_link with f_link = (lx, ly, 0), per corner side by side, summed in corner
+  // order: Eigen's product and cross product term by term, the zero terms kept, so the same bits
+  // (Eigen's 3x3 product sums rows 0 and 1 left to right as one packet, row 2 as a reduction).
+  const double r02 = R(0, 2), r12 = R(1, 2), r22 = R(2, 2);
+  C4 tqx, tqy, tqz;
+  for (std::size_t j = 0; j < kCorners; ++j) {
+    const double lx = fhx[j] - mu[j] * a_e.x(), ly = fhy[j] - mu[j] * a_e.y();
+    const double px = r00 * h.fpx[j] + r01 * h.fpy[j] + r02 * h.fpz[j];
+    const double py = r10 * h.fpx[j] + r11 * h.fpy[j] + r12 * h.fpz[j];
+    const double pz = r20 * h.fpx[j] + (r21 * h.fpy[j] + r22 * h.fpz[j]);
+    tqx[j] = py * 0.0 - pz * ly;
+    tqy[j] = pz * lx - px * 0.0;
+    tqz[j] = px * ly - py * lx;
+  }
   Eigen::Vector3d mom(mx, my, mz);
-  for (int i = 0; i < kCorners; ++i) {
-    const auto j = static_cast<std::size_t>(i);
-    const Eigen::Vector3d f_link(fhx[j] - mu[j] * a_e.x(), fhy[j] - mu[j] * a_e.y(), 0.0);
-    mom += (R * m.d.force_point_body[i]).cross(f_link);
+  for (std::size_t j = 0; j < kCorners; ++j) {
+    mom.x() += tqx[j];
+    mom.y() += tqy[j];
+    mom.z() += tqz[j];
   }
   dx.segment<3>(kLX) = R * v_b;
   dx.segment<3>(kLVx) = R.transpose() * a_e - w_b.cross(v_b);
@@ -534,6 +549,18 @@ namespace {
     h.abx[j] = m.d.attach_body[j].x();
     h.aby[j] = m.d.attach_body[j].y();
     h.abz[j] = m.d.attach_body[j].z();
+    h.fpx[j] = m.d.force_point_body[j].x();
+    h.fpy[j] = m.d.force_point_body[j].y();
+    h.fpz[j] = m.d.force_point_body[j].z();
+    const Lumped16Axle& ax = axle(m, i);
+    h.unsprung_kg[j] = ax.unsprung_mass_kg;
+    h.preload_n[j] = m.d.spring_preload_n[j];
+    h.rate_npm[j] = ax.wheel_rate_n_per_m;
+    h.damping_nspm[j] = ax.damping_n_s_per_m;
+    h.bump_m[j] = ax.bump_clearance_m;
+    h.bump_npm[j] = ax.bump_stiffness_n_per_m;
+    h.rebound_m[j] = ax.rebound_clearance_m;
+    h.rebound_npm[j] = ax.rebound_stiffness_n_per_m;
   }
   Corners ck;
   corners(m, n.x, R, h, ck);
