@@ -9,9 +9,7 @@ add_library(drivesim_motion_actuation STATIC
   src/actuation_config.cpp)
 target_include_directories(drivesim_motion_actuation PUBLIC include)
 target_link_libraries(drivesim_motion_actuation PUBLIC Eigen3::Eigen drivesim_config)
-# glibc's vector maths (libmvec) for the friction's paired tanh/exp (detail/tanh_exp_pair.hpp, rt/vector_math.hpp).
-target_link_libraries(drivesim_motion_actuation PRIVATE mvec m)
-# rt/cpu_features.hpp and rt/vector_math.hpp (detail/tanh_exp_pair.hpp includes the latter).
+# rt/cpu_features.hpp (the six-strut step's AVX2 or baseline variant).
 target_link_libraries(drivesim_motion_actuation PUBLIC drivesim_cpu)
 # The six-strut actuator step's square roots are one sqrtpd per vector only when sqrt need not
 # set errno, and strut_loads' row loops vectorise only when a comparison or division is not a

@@ -7,7 +7,6 @@
 #include <cstring>
 #include <limits>
 
-#include "drivesim/motion/detail/tanh_exp_pair.hpp"
 #include "drivesim/rt/cpu_features.hpp"
 
 namespace drivesim::motion {
@@ -57,36 +56,6 @@ inline Friction friction(const HydraulicActuatorParams& p, const ActuatorConstan
   const double slope =
       p.viscous_friction_n_s_per_m + (saturated ? 0.0 : level * (1.0 - th * th) / vs);
   return {force, slope};
-}
-
-// friction() of two struts, their tanh and exp from libmvec's pairs: what the derived model's
-// step uses (within the bound tests/rt/motion/actuation/hydraulic_actuator_test.cpp states
-// against libm). A pair call is skipped when both struts are beyond the speed its result stops
-// mattering at, as friction() skips its call per strut; a lane's result does not depend on the
-// other lane's, so the one-strut step (both lanes the same strut) gives the six-strut one's bits.
-inline void friction_pair(const HydraulicActuatorParams& p, const ActuatorConstants& m, double v0,
-                          double v1, Friction& f0, Friction& f1) noexcept {
-  const double vs = p.friction_smoothing_m_per_s;
-  const double vst = p.stribeck_velocity_m_per_s;
-  const double v[2] = {v0, v1};
-  bool saturated[2], negligible[2];
-  for (int j = 0; j < 2; ++j) {
-    saturated[j] = std::abs(v[j]) >= m.tanh_saturated_mps;
-    negligible[j] = v[j] * v[j] >= m.stribeck_negligible_m2ps2;
-  }
-  detail::Double2 th{0.0, 0.0}, ex{0.0, 0.0};
-  if (!(saturated[0] && saturated[1])) th = detail::tanh_pair(detail::Double2{v0 / vs, v1 / vs});
-  if (!(negligible[0] && negligible[1]))
-    ex = detail::exp_pair(detail::Double2{-(v0 * v0) / (vst * vst), -(v1 * v1) / (vst * vst)});
-  Friction* out[2] = {&f0, &f1};
-  for (int j = 0; j < 2; ++j) {
-    const double t = saturated[j] ? std::copysign(1.0, v[j]) : th[j];
-    const double peak = negligible[j] ? 0.0 : (p.static_friction_n - p.coulomb_friction_n) * ex[j];
-    const double level = p.coulomb_friction_n + peak;
-    out[j]->force = p.viscous_friction_n_s_per_m * v[j] + level * t;
-    out[j]->slope =
-        p.viscous_friction_n_s_per_m + (saturated[j] ? 0.0 : level * (1.0 - t * t) / vs);
-  }
 }
 
 // End-stop force (positive extending) and its damping slope −dF/dv ≥ 0. x is the piston
@@ -349,9 +318,8 @@ ActuatorOutput actuator_step(const ActuatorModel& m, HydraulicActuatorState& s, 
                              const ActuatorLoad& load, double dt_s) noexcept {
   const auto beta = [&m](double pr) noexcept { return bulk_modulus_tabulated_pa(m, pr); };
   const auto fric = [&m](double v) noexcept {
-    Friction f, same;
-    friction_pair(m.params, m.k, v, v, f, same);
-    return f;
+    const FrictionForce f = friction_tabulated(m, v);
+    return Friction{f.force_n, f.slope_n_s_per_m};
   };
   return step_impl(m.params, m.k, beta, fric, s, command, load, dt_s);
 }
@@ -539,27 +507,36 @@ struct SixStrutLanes {
   alignas(64) double u[kPadded], mass[kPadded], load_force[kPadded];
   alignas(64) double xv[kPadded], pa[kPadded], pb[kPadded], len[kPadded], v[kPadded];
   alignas(64) double friction_force[kPadded], stop_force[kPadded];
-  alignas(64) double th[kPadded], ex[kPadded];  // the sub-step's tanh(v/v_s), exp(−v²/v_st²)
 };
 
-// The friction's libmvec pairs for the six struts at the sub-step's (old) velocities:
-// friction_pair()'s calls, each skipped when both of its struts are past the speed it matters
-// at (the lanes' selects then ignore the value). All six first, from memory: a call clobbers
-// every vector register, so nothing else is live across them.
-[[gnu::always_inline]] inline void friction_calls(const ActuatorModel& m,
-                                                  SixStrutLanes& a) noexcept {
-  const double vs = m.params.friction_smoothing_m_per_s, vst = m.params.stribeck_velocity_m_per_s;
-  for (int i = 0; i < kActuatorCount; i += 2) {
-    const double v0 = a.v[i], v1 = a.v[i + 1];
-    detail::Double2 t2{0.0, 0.0}, e2{0.0, 0.0};
-    if (!((std::abs(v0) >= m.k.tanh_saturated_mps) & (std::abs(v1) >= m.k.tanh_saturated_mps)))
-      t2 = detail::tanh_pair(detail::Double2{v0 / vs, v1 / vs});
-    if (!((v0 * v0 >= m.k.stribeck_negligible_m2ps2) & (v1 * v1 >= m.k.stribeck_negligible_m2ps2)))
-      e2 = detail::exp_pair(detail::Double2{-(v0 * v0) / (vst * vst), -(v1 * v1) / (vst * vst)});
-    a.th[i] = t2[0];
-    a.th[i + 1] = t2[1];
-    a.ex[i] = e2[0];
-    a.ex[i + 1] = e2[1];
+// The rows (c0, c1, c2, c3) of a Hermite table at one native vector's indices, transposed into
+// the four coefficient vectors over the lanes (four 32-byte loads and eight shuffles for four
+// lanes instead of sixteen scalar loads).
+template <class V, class Index>
+[[gnu::always_inline]] inline void table_rows(const std::array<double, 4>* rows, Index i,
+                                              V (&c)[4]) noexcept {
+  const auto row = [rows](int k) noexcept {
+    Double4v r;
+    std::memcpy(&r, rows[static_cast<std::size_t>(k)].data(), sizeof r);
+    return r;
+  };
+  if constexpr (Native<V>::kWidth == 2) {
+    const Double4v r0 = row(i[0]), r1 = row(i[1]);
+    c[0] = __builtin_shufflevector(r0, r1, 0, 4);
+    c[1] = __builtin_shufflevector(r0, r1, 1, 5);
+    c[2] = __builtin_shufflevector(r0, r1, 2, 6);
+    c[3] = __builtin_shufflevector(r0, r1, 3, 7);
+  } else {
+    static_assert(Native<V>::kWidth == 4);
+    const Double4v r0 = row(i[0]), r1 = row(i[1]), r2 = row(i[2]), r3 = row(i[3]);
+    const Double4v t0 = __builtin_shufflevector(r0, r1, 0, 4, 2, 6);
+    const Double4v t1 = __builtin_shufflevector(r0, r1, 1, 5, 3, 7);
+    const Double4v t2 = __builtin_shufflevector(r2, r3, 0, 4, 2, 6);
+    const Double4v t3 = __builtin_shufflevector(r2, r3, 1, 5, 3, 7);
+    c[0] = __builtin_shufflevector(t0, t2, 0, 1, 4, 5);
+    c[1] = __builtin_shufflevector(t1, t3, 0, 1, 4, 5);
+    c[2] = __builtin_shufflevector(t0, t2, 2, 3, 6, 7);
+    c[3] = __builtin_shufflevector(t1, t3, 2, 3, 6, 7);
   }
 }
 
@@ -575,38 +552,52 @@ template <class V, int K>
   const P s = (sqrt(pr + t.p_atm_pa) - t.w0) * t.inv_dw;
   // s ≥ 0 here (sqrt is monotonic and p ≥ 0); only p = p_max lands on the last node.
   const P s0 = sel(s >= 0.0, s, splat<P>(0.0));  // (a NaN to 0: an index in the table)
-  const auto row = [&t](int k) noexcept {
-    Double4v r;
-    std::memcpy(&r, t.c[static_cast<std::size_t>(k)].data(), sizeof r);
-    return r;
-  };
   P c0, c1, c2, c3, fi;
   for (int k = 0; k < K; ++k) {
     Index i = __builtin_convertvector(s0.part[k], Index);
     i = i < BulkModulusTable::kIntervals - 1 ? i : BulkModulusTable::kIntervals - 1;
     fi.part[k] = __builtin_convertvector(i, V);
-    if constexpr (P::kWidth == 2) {
-      const Double4v r0 = row(i[0]), r1 = row(i[1]);
-      c0.part[k] = __builtin_shufflevector(r0, r1, 0, 4);
-      c1.part[k] = __builtin_shufflevector(r0, r1, 1, 5);
-      c2.part[k] = __builtin_shufflevector(r0, r1, 2, 6);
-      c3.part[k] = __builtin_shufflevector(r0, r1, 3, 7);
-    } else {
-      static_assert(P::kWidth == 4);
-      // Rows (c0, c1, c2, c3) of lanes 0…3 to the columns c_k over the lanes.
-      const Double4v r0 = row(i[0]), r1 = row(i[1]), r2 = row(i[2]), r3 = row(i[3]);
-      const Double4v t0 = __builtin_shufflevector(r0, r1, 0, 4, 2, 6);
-      const Double4v t1 = __builtin_shufflevector(r0, r1, 1, 5, 3, 7);
-      const Double4v t2 = __builtin_shufflevector(r2, r3, 0, 4, 2, 6);
-      const Double4v t3 = __builtin_shufflevector(r2, r3, 1, 5, 3, 7);
-      c0.part[k] = __builtin_shufflevector(t0, t2, 0, 1, 4, 5);
-      c1.part[k] = __builtin_shufflevector(t1, t3, 0, 1, 4, 5);
-      c2.part[k] = __builtin_shufflevector(t0, t2, 2, 3, 6, 7);
-      c3.part[k] = __builtin_shufflevector(t1, t3, 2, 3, 6, 7);
-    }
+    V c[4];
+    table_rows<V>(t.c.data(), i, c);
+    c0.part[k] = c[0];
+    c1.part[k] = c[1];
+    c2.part[k] = c[2];
+    c3.part[k] = c[3];
   }
   const P x = s - fi;
   return c0 + x * (c1 + x * (c2 + x * c3));
+}
+
+// friction_tabulated() in lanes (the same expressions): the index in lanes, each lane's four
+// coefficients of both tables loaded as rows and transposed.
+template <class V, int K>
+[[gnu::always_inline]] inline void friction_lanes(const ActuatorModel& m, const Pack<V, K>& v,
+                                                  Pack<V, K>& force, Pack<V, K>& slope) noexcept {
+  using P = Pack<V, K>;
+  using Index = typename Native<V>::Index;
+  const FrictionTable& t = m.friction;
+  const HydraulicActuatorParams& p = m.params;
+  const P zero = splat<P>(0.0);
+  const P av = abs(v);
+  const auto outside = (av >= m.k.tanh_saturated_mps) & (v * v >= m.k.stribeck_negligible_m2ps2);
+  const P s = sel(av < t.v_split, av * t.inv_h1,
+                  static_cast<double>(FrictionTable::kFine) + (av - t.v_split) * t.inv_h2);
+  constexpr double kLast = FrictionTable::kIntervals - 1;
+  const P s0 = sel(s >= 0.0, s, zero);  // (a NaN to 0)
+  const P s1 = sel(s0 < kLast, s0, splat<P>(kLast));
+  P n, sl;
+  for (int k = 0; k < K; ++k) {
+    const Index i = __builtin_convertvector(s1.part[k], Index);
+    const V x = s.part[k] - __builtin_convertvector(i, V);
+    V c[2][4];
+    table_rows<V>(t.force.data(), i, c[0]);
+    table_rows<V>(t.slope.data(), i, c[1]);
+    n.part[k] = c[0][0] + x * (c[0][1] + x * (c[0][2] + x * c[0][3]));
+    sl.part[k] = c[1][0] + x * (c[1][1] + x * (c[1][2] + x * c[1][3]));
+  }
+  const P sign = sign_of(v);
+  force = p.viscous_friction_n_s_per_m * v + sel(outside, p.coulomb_friction_n * sign, sign * n);
+  slope = p.viscous_friction_n_s_per_m + sel(outside, zero, sl);
 }
 
 // One sub-step h for the struts in the Pack (step_impl's loop body). in_table: every chamber's
@@ -625,21 +616,24 @@ template <class P>
   const double aa = d.area_a_m2, ab = d.area_b_m2, gain = d.valve_gain;
   const double ptr2 = d.transition2_pa2;
   const double kstop = p.end_stop_stiffness_n_per_m, cstop = p.end_stop_damping_n_s_per_m;
-  const double vs = p.friction_smoothing_m_per_s;
   const P u = load<P>(a.u), mass = load<P>(a.mass), load_force = load<P>(a.load_force);
   P xv = load<P>(a.xv), pa = load<P>(a.pa), pb = load<P>(a.pb), len = load<P>(a.len);
   P v = load<P>(a.v);
 
-  // Friction at the old velocity (friction_pair()'s expressions).
-  const auto saturated = abs(v) >= d.tanh_saturated_mps;
-  const auto negligible = v * v >= d.stribeck_negligible_m2ps2;
-  const P t = sel(saturated, sign_of(v), load<P>(a.th));
-  const P peak_full = (p.static_friction_n - p.coulomb_friction_n) * load<P>(a.ex);
-  const P peak = sel(negligible, zero, peak_full);
-  const P level = p.coulomb_friction_n + peak;
-  const P fr_force = p.viscous_friction_n_s_per_m * v + level * t;
-  const P smooth = level * (1.0 - t * t) / vs;
-  const P fr_slope = p.viscous_friction_n_s_per_m + sel(saturated, zero, smooth);
+  // Friction at the old velocity: friction_tabulated()'s expressions in lanes, or friction()
+  // lane by lane without a table.
+  P fr_force, fr_slope;
+  if (m.friction.built) {
+    friction_lanes(m, v, fr_force, fr_slope);
+  } else {
+    for (int k = 0; k < static_cast<int>(std::size(v.part)); ++k) {
+      for (int j = 0; j < P::kWidth; ++j) {
+        const Friction f = friction(p, d, v.part[k][j]);
+        fr_force.part[k][j] = f.force;
+        fr_slope.part[k][j] = f.slope;
+      }
+    }
+  }
 
   // Spool, openings, volumes and the two open edges' characteristics (orifice() inlined).
   xv = u + (xv - u) * spool_decay;
@@ -758,7 +752,6 @@ template <class P>
     a.len[i] = s[si].length_m;
     a.v[i] = s[si].velocity_mps;
     a.friction_force[i] = a.stop_force[i] = 0.0;
-    a.th[i] = a.ex[i] = 0.0;  // (the padding lanes keep these: no call fills them)
   }
   int n = static_cast<int>(std::ceil(dt_s / p.substep_s - 1e-9));
   n = std::clamp(n, 1, std::max(p.max_substeps, 1));
@@ -772,7 +765,6 @@ template <class P>
     in_table &=
         (a.pa[i] >= 0.0) & (a.pa[i] <= tab.p_max_pa) & (a.pb[i] >= 0.0) & (a.pb[i] <= tab.p_max_pa);
   for (int k = 0; k < n; ++k) {
-    friction_calls(m, a);
     substep_lanes<P>(m, a, h, spool_decay, in_table);
   }
 
@@ -890,6 +882,59 @@ double bulk_modulus_slope(const HydraulicActuatorParams& p, double p_pa) noexcep
 
 }  // namespace
 
+namespace {
+
+// The friction table (FrictionTable): nodes of N(|v|) = level·tanh(|v|/v_s) and
+// S(|v|) = level·(1 − tanh²)/v_s with their exact slopes (libm), Hermite per interval.
+void build_friction_table(ActuatorModel& m) noexcept {
+  const HydraulicActuatorParams& p = m.params;
+  FrictionTable& t = m.friction;
+  t.built = false;
+  const double vs = p.friction_smoothing_m_per_s, vst = p.stribeck_velocity_m_per_s;
+  const double tsat = m.k.tanh_saturated_mps, sneg = m.k.stribeck_negligible_m2ps2;
+  if (!(vs > 0.0) || !(vst > 0.0) || !finite(tsat) || !finite(sneg) || !(sneg >= 0.0)) return;
+  // Beyond v_max both cut-offs hold (sqrt rounded up a step, so v² ≥ sneg there).
+  t.v_max = std::max(tsat, std::nextafter(std::sqrt(sneg), kInf));
+  t.v_split = std::min(8.0 * vs, 0.5 * t.v_max);
+  t.inv_h1 = FrictionTable::kFine / t.v_split;
+  t.inv_h2 = FrictionTable::kCoarse / (t.v_max - t.v_split);
+  const double fc = p.coulomb_friction_n, dfs = p.static_friction_n - p.coulomb_friction_n;
+  struct Node {
+    double n, dn, s, ds;
+  };
+  const auto node = [&](double v) noexcept {
+    const double th = std::tanh(v / vs), e = std::exp(-(v * v) / (vst * vst));
+    const double level = fc + dfs * e, dlevel = dfs * e * (-2.0 * v / (vst * vst));
+    const double sech2 = 1.0 - th * th;
+    return Node{level * th, dlevel * th + level * sech2 / vs, level * sech2 / vs,
+                dlevel * sech2 / vs - level * 2.0 * th * sech2 / (vs * vs)};
+  };
+  const auto fill = [&t](int i, const Node& a, const Node& b, double h) noexcept {
+    const auto hermite = [h](double f0, double d0, double f1, double d1) noexcept {
+      return std::array<double, 4>{f0, h * d0, 3.0 * (f1 - f0) - 2.0 * h * d0 - h * d1,
+                                   2.0 * (f0 - f1) + h * d0 + h * d1};
+    };
+    t.force[static_cast<std::size_t>(i)] = hermite(a.n, a.dn, b.n, b.dn);
+    t.slope[static_cast<std::size_t>(i)] = hermite(a.s, a.ds, b.s, b.ds);
+  };
+  const double h1 = t.v_split / FrictionTable::kFine;
+  const double h2 = (t.v_max - t.v_split) / FrictionTable::kCoarse;
+  Node a = node(0.0);
+  for (int i = 0; i < FrictionTable::kFine; ++i) {
+    const Node b = node(i + 1 == FrictionTable::kFine ? t.v_split : (i + 1) * h1);
+    fill(i, a, b, h1);
+    a = b;
+  }
+  for (int j = 0; j < FrictionTable::kCoarse; ++j) {
+    const Node b = node(j + 1 == FrictionTable::kCoarse ? t.v_max : t.v_split + (j + 1) * h2);
+    fill(FrictionTable::kFine + j, a, b, h2);
+    a = b;
+  }
+  t.built = true;
+}
+
+}  // namespace
+
 ActuatorModel make_actuator_model(const HydraulicActuatorParams& p) noexcept {
   ActuatorModel m;
   m.params = p;
@@ -898,6 +943,7 @@ ActuatorModel make_actuator_model(const HydraulicActuatorParams& p) noexcept {
   t.built = false;
   const double p0 = p.atmospheric_pressure_pa;
   const double pmax = p.relief_pressure_pa;
+  build_friction_table(m);
   if (!(p.entrained_air_fraction > 0.0) || !(p0 > 0.0) || !(pmax > 0.0) || !std::isfinite(pmax))
     return m;  // β is the oil's constant (or the parameters are odd): the exact formula
   constexpr int n = BulkModulusTable::kIntervals;
@@ -931,6 +977,35 @@ double bulk_modulus_tabulated_pa(const ActuatorModel& m, double p_pa) noexcept {
   if (!t.built || !(p_pa >= 0.0 && p_pa <= t.p_max_pa))
     return effective_bulk_modulus_pa(m.params, p_pa);
   return table_lookup(t, p_pa);
+}
+
+FrictionForce friction_tabulated(const ActuatorModel& m, double v) noexcept {
+  const FrictionTable& t = m.friction;
+  const HydraulicActuatorParams& p = m.params;
+  if (!t.built) {
+    const Friction f = friction(p, m.k, v);
+    return {f.force, f.slope};
+  }
+  // The same expressions as friction_lanes() (the six-strut step), so both give the same bits.
+  const double av = std::abs(v);
+  const bool outside = (av >= m.k.tanh_saturated_mps) & (v * v >= m.k.stribeck_negligible_m2ps2);
+  const double s = av < t.v_split
+                       ? av * t.inv_h1
+                       : static_cast<double>(FrictionTable::kFine) + (av - t.v_split) * t.inv_h2;
+  constexpr double kLast = FrictionTable::kIntervals - 1;
+  const double s0 = s >= 0.0 ? s : 0.0;  // (a NaN to 0)
+  const double s1 = s0 < kLast ? s0 : kLast;
+  const int i = static_cast<int>(s1);
+  const double x = s - i;
+  const std::array<double, 4>& cf = t.force[static_cast<std::size_t>(i)];
+  const std::array<double, 4>& cs = t.slope[static_cast<std::size_t>(i)];
+  const double n = cf[0] + x * (cf[1] + x * (cf[2] + x * cf[3]));
+  const double sl = cs[0] + x * (cs[1] + x * (cs[2] + x * cs[3]));
+  const double sign = std::copysign(1.0, v);
+  FrictionForce o;
+  o.force_n = p.viscous_friction_n_s_per_m * v + (outside ? p.coulomb_friction_n * sign : sign * n);
+  o.slope_n_s_per_m = p.viscous_friction_n_s_per_m + (outside ? 0.0 : sl);
+  return o;
 }
 
 // ---- Load mapping ----------------------------------------------------------------------------

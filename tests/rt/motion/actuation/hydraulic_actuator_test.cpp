@@ -14,7 +14,6 @@
 #include <limits>
 #include <random>
 
-#include "drivesim/motion/detail/tanh_exp_pair.hpp"
 #include "rig.hpp"
 
 namespace drivesim::motion {
@@ -324,45 +323,6 @@ TEST(DerivedModel, StepFollowsTheExactStep) {
   EXPECT_LT(worst_p, 1.0);
 }
 
-// The derived model's friction takes tanh and exp from libmvec's pairs: within 4 ulp (libmvec's
-// documented bound) of std::tanh / std::exp over every argument the friction passes them:
-// tanh(v/v_s) below the saturation speed (|x| ≤ 22), exp(−v²/v_st²) below the Stribeck cut-off
-// (the shipped oil: x ≥ −34), swept densely, plus zero, tiny and subnormal arguments.
-TEST(DerivedModel, PackedTanhAndExpWithinFourUlpOfLibm) {
-  const ActuatorConstants k = derive_actuator_constants(params());
-  const double vs = params().friction_smoothing_m_per_s;
-  const double vst = params().stribeck_velocity_m_per_s;
-  const double tanh_max = k.tanh_saturated_mps / vs;
-  const double exp_min = -k.stribeck_negligible_m2ps2 / (vst * vst);
-  ASSERT_GT(tanh_max, 21.9);
-  ASSERT_LT(exp_min, -30.0);
-  const auto ulps = [](double got, double want) {
-    if (got == want) return 0.0;
-    const double ulp = std::nextafter(std::abs(want), INFINITY) - std::abs(want);
-    return std::abs(got - want) / ulp;
-  };
-  double worst_tanh = 0, worst_exp = 0;
-  constexpr int kPoints = 1'000'000;
-  for (int i = 0; i <= kPoints; i += 2) {
-    const double t0 = -tanh_max + 2.0 * tanh_max * i / kPoints;
-    const double t1 = -tanh_max + 2.0 * tanh_max * (i + 1) / kPoints;
-    const detail::Double2 th = detail::tanh_pair(detail::Double2{t0, t1});
-    worst_tanh = std::max({worst_tanh, ulps(th[0], std::tanh(t0)), ulps(th[1], std::tanh(t1))});
-    const double e0 = exp_min * i / kPoints, e1 = exp_min * (i + 1) / kPoints;
-    const detail::Double2 ex = detail::exp_pair(detail::Double2{e0, e1});
-    worst_exp = std::max({worst_exp, ulps(ex[0], std::exp(e0)), ulps(ex[1], std::exp(e1))});
-  }
-  for (double x : {0.0, -0.0, 1e-300, -1e-300, 4.9e-324, 1e-9, -1e-9, 1e-3, 0.5, -0.5}) {
-    const detail::Double2 th = detail::tanh_pair(detail::Double2{x, -x});
-    worst_tanh = std::max({worst_tanh, ulps(th[0], std::tanh(x)), ulps(th[1], std::tanh(-x))});
-    const detail::Double2 ex = detail::exp_pair(detail::Double2{-std::abs(x), x});
-    worst_exp = std::max(worst_exp, ulps(ex[0], std::exp(-std::abs(x))));
-  }
-  std::printf("libmvec pairs against libm: tanh %.2f ulp, exp %.2f ulp\n", worst_tanh, worst_exp);
-  EXPECT_LE(worst_tanh, 4.0);
-  EXPECT_LE(worst_exp, 4.0);
-}
-
 // The six-strut step (structure of arrays, vectorised) gives every strut exactly the bits of the
 // one-strut step over the same model: random commands (saturated, small, exactly null), loads,
 // both end stops and beyond, tick and non-tick steps, a non-finite command and load in one lane,
@@ -421,6 +381,53 @@ TEST(DerivedModel, SixStrutStepIsBitIdenticalToOneByOne) {
   }
   EXPECT_GT(nonfinite_seen, 0);  // the non-finite paths were exercised
   std::printf("six-strut step: %d strut steps compared bit for bit\n", compared);
+}
+
+// The derived model's friction table against the exact formula (libm's tanh and exp) over the
+// whole speed range: inside the table (|v| < v_max) and beyond it (the exact saturated values,
+// bit for bit), for the shipped seals and two others; the bound each is held to is stated.
+TEST(FrictionTable, WithinItsErrorBoundOverTheWholeRange) {
+  struct Case {
+    double vs, vst, fc, fs, force_bound_n, slope_bound;
+  };
+  const HydraulicActuatorParams shipped = params();
+  for (const Case c : {Case{shipped.friction_smoothing_m_per_s, shipped.stribeck_velocity_m_per_s,
+                            shipped.coulomb_friction_n, shipped.static_friction_n, 5e-9, 2e-5},
+                       Case{0.002, 0.01, 300.0, 500.0, 1e-8, 2e-5},
+                       Case{0.0005, 0.002, 80.0, 120.0, 5e-9, 2e-5}}) {
+    HydraulicActuatorParams p = shipped;
+    p.friction_smoothing_m_per_s = c.vs;
+    p.stribeck_velocity_m_per_s = c.vst;
+    p.coulomb_friction_n = c.fc;
+    p.static_friction_n = c.fs;
+    const ActuatorModel m = make_actuator_model(p);
+    ASSERT_TRUE(m.friction.built);
+    const double b = p.viscous_friction_n_s_per_m;
+    double worst_f = 0.0, worst_s = 0.0;
+    constexpr int kPoints = 1000000;
+    for (int k = 0; k <= kPoints; ++k) {
+      // Both signs, finest near 0 (where tanh bends), out to 1.5 × the table's end.
+      const double r = static_cast<double>(k) / kPoints;
+      const double v = (k % 2 == 0 ? 1.0 : -1.0) * 1.5 * m.friction.v_max * r * r;
+      const FrictionForce f = friction_tabulated(m, v);
+      const double th = std::tanh(v / c.vs);
+      const double level = c.fc + (c.fs - c.fc) * std::exp(-(v * v) / (c.vst * c.vst));
+      const double exact_f = b * v + level * th;
+      const double exact_s =
+          b + (std::abs(v) >= m.k.tanh_saturated_mps ? 0.0 : level * (1.0 - th * th) / c.vs);
+      if (std::abs(v) >= m.friction.v_max) {
+        ASSERT_EQ(f.force_n, b * v + std::copysign(c.fc, v)) << "v = " << v;
+        ASSERT_EQ(f.slope_n_s_per_m, b) << "v = " << v;
+      }
+      worst_f = std::max(worst_f, std::abs(f.force_n - exact_f));
+      worst_s = std::max(worst_s, std::abs(f.slope_n_s_per_m - exact_s));
+    }
+    std::printf(
+        "friction table (v_s %.4g, v_st %.4g, F_c %g, F_s %g): worst %.2g N, slope %.2g N·s/m\n",
+        c.vs, c.vst, c.fc, c.fs, worst_f, worst_s);
+    EXPECT_LT(worst_f, c.force_bound_n);
+    EXPECT_LT(worst_s, c.slope_bound);
+  }
 }
 
 // ---- Load mapping ----------------------------------------------------------------------------

@@ -151,11 +151,35 @@ struct ActuatorConstants {
 };
 ActuatorConstants derive_actuator_constants(const HydraulicActuatorParams& p) noexcept;
 
+// The friction's nonlinear part tabulated over the speeds where it needs tanh or exp
+// (|v| < v_max, beyond which tanh(v/v_s) is exactly ±1 and the Stribeck peak adds nothing, see
+// ActuatorConstants): N(|v|) = (F_c + (F_s − F_c)·e^{−v²/v_st²})·tanh(|v|/v_s) and the implicit
+// damping's S(|v|) = that level·(1 − tanh²)/v_s, as cubic Hermite interpolants of the exact
+// values and slopes: 1536 intervals on [0, 8·v_s] (the tanh bends within a few v_s) and 512
+// on the rest. Friction = b·v + sign(v)·N(|v|), slope b + S(|v|). Error against the exact
+// formula (libm): below 5e-9 N and 2e-5 N·s/m for the shipped seals (FrictionTable test: a
+// 10⁶-point sweep). Not built (the exact formula) for parameters without both cut-offs.
+struct FrictionTable {
+  static constexpr int kFine = 1536, kCoarse = 512, kIntervals = kFine + kCoarse;
+  bool built = false;
+  double v_split = 0, v_max = 0;  // [m/s]: the fine grid below v_split, the coarse one above
+  double inv_h1 = 0, inv_h2 = 0;  // inverse spacings [s/m]
+  std::array<std::array<double, 4>, kIntervals> force{}, slope{};  // Horner coefficients
+};
 struct ActuatorModel {
   HydraulicActuatorParams params;
-  ActuatorConstants k;    // derive_actuator_constants(params)
-  BulkModulusTable bulk;  // β(p) over [0, relief]
+  ActuatorConstants k;     // derive_actuator_constants(params)
+  BulkModulusTable bulk;   // β(p) over [0, relief]
+  FrictionTable friction;  // the friction's tanh/exp part over |v| < v_max
 };
+// The derived model's friction at a velocity: force (positive resists extension) [N] and its
+// slope dF/dv ≥ 0 without the Stribeck branch's negative part [N·s/m]: the table inside its
+// range, the exact saturated values beyond it (rt-safe).
+struct FrictionForce {
+  double force_n = 0;
+  double slope_n_s_per_m = 0;
+};
+FrictionForce friction_tabulated(const ActuatorModel& m, double v_mps) noexcept;
 
 // Derives the constants and builds the table (configure time; no allocation, but ~0.1 ms).
 ActuatorModel make_actuator_model(const HydraulicActuatorParams& p) noexcept;
@@ -163,8 +187,7 @@ ActuatorModel make_actuator_model(const HydraulicActuatorParams& p) noexcept;
 // β from the table (the exact formula outside its range) [Pa].
 double bulk_modulus_tabulated_pa(const ActuatorModel& m, double p_pa) noexcept;
 
-// actuator_step() over the derived model, β from the table and the friction's tanh/exp from
-// glibc's libmvec (two lanes per call; within 4 ulp of libm, tested) (rt-safe).
+// actuator_step() over the derived model, β and the friction from their tables (rt-safe).
 ActuatorOutput actuator_step(const ActuatorModel& m, HydraulicActuatorState& s, double command,
                              const ActuatorLoad& load, double dt_s) noexcept;
 
