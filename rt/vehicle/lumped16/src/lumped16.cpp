@@ -208,6 +208,15 @@ void derivative(const Lumped16Model& m, const Lumped16Vector& x, const Held& h, 
     dx(kLWheelZ + i) = x(kLWheelVz + i);
     dx(kLWheelVz + i) = wheel_acc[static_cast<std::size_t>(i)];
   }
+  // The moments' products four corners at a time; the sums below in corner order, as before.
+  C4 sus_mx, sus_my, smz_x, smz_y, smz_z;
+  for (std::size_t j = 0; j < kCorners; ++j) {
+    sus_mx[j] = k.ary[j] * fs[j];
+    sus_my[j] = k.arx[j] * fs[j];
+    smz_x[j] = smz[j] * nx[j];
+    smz_y[j] = smz[j] * ny[j];
+    smz_z[j] = smz[j] * nz[j];
+  }
   double f_hx = 0.0, f_hy = 0.0;        // horizontal forces on the car, earth [N]
   double f_z_body = -ms * kG;           // vertical force on the sprung mass [N]
   double mx = 0.0, my = 0.0, mz = 0.0;  // moment about the sprung CG, earth [N·m]
@@ -217,11 +226,11 @@ void derivative(const Lumped16Model& m, const Lumped16Vector& x, const Held& h, 
     f_hx += fhx[j];
     f_hy += fhy[j];
     f_z_body += fs[j];
-    mx += k.ary[j] * fs[j];
-    my -= k.arx[j] * fs[j];
-    mx += smz[j] * nx[j];
-    my += smz[j] * ny[j];
-    mz += smz[j] * nz[j];
+    mx += sus_mx[j];
+    my -= sus_my[j];
+    mx += smz_x[j];
+    my += smz_y[j];
+    mz += smz_z[j];
   }
   // Aerodynamic drag at the CG along the body x (R·(−drag, 0, 0)).
   const double drag = 0.5 * m.air_density_kg_per_m3 * m.drag_area_m2 * v_b.x() * std::abs(v_b.x());
