@@ -1,5 +1,6 @@
 // Cost per call of the road queries the vehicle models and the virtual driver make every tick:
-// Road::surface (one per wheel), Road::project and Road::pose_at (the driver's preview), each
+// Road::surface (one per wheel), Road::project, Road::pose_at and Road::point_at (the driver's
+// path points, position only), each
 // walking along a shipped scenario's road by one tick's travel at 80 km/h (22.2 mm) with its hint
 // kept, as in a run. Roads: ISO 3888-1 (straights), city stop-and-go (arcs and clothoids),
 // ISO 4138 (one arc of several laps). Run: build/bin/road_queries_bench (docs/performance.md).
@@ -66,11 +67,22 @@ void BM_PoseAt(benchmark::State& st) {
   }
 }
 
+void BM_PointAt(benchmark::State& st) {
+  const road::Road& r = road_of(static_cast<int>(st.range(0)));
+  road::RoadHint hint;
+  double s = 1.0;
+  for (auto _ : st) {
+    benchmark::DoNotOptimize(r.point_at(s, kOffset, hint));
+    s = next_s(r, s);
+  }
+}
+
 // Arg: 0 ISO 3888-1, 1 city stop-and-go, 2 ISO 4138. The surface and project rows include one
 // pose_at (to place the query point); subtract BM_PoseAt's row for the query alone.
 BENCHMARK(BM_Surface)->Arg(0)->Arg(1)->Arg(2);
 BENCHMARK(BM_Project)->Arg(0)->Arg(1)->Arg(2);
 BENCHMARK(BM_PoseAt)->Arg(0)->Arg(1)->Arg(2);
+BENCHMARK(BM_PointAt)->Arg(0)->Arg(1)->Arg(2);
 
 }  // namespace
 
