@@ -65,8 +65,8 @@ struct Held {
 
 // The four corners at a state point, side by side (arrays indexed by corner).
 struct Corners {
-  C4 arx, ary, arz;  // attachment (wheel centre at static) from the CG, earth [m]
-  C4 travel_m;       // suspension compression (wheel up relative to the body) [m]
+  C4 arx, ary, arz;    // attachment (wheel centre at static) from the CG, earth [m]
+  C4 travel_m;         // suspension compression (wheel up relative to the body) [m]
   C4 travel_rate_mps;  // its rate [m/s]
   C4 normal_load_n;    // >= 0 [N]
 };
@@ -154,8 +154,8 @@ Attitude attitude_near(const Attitude& ref, const Lumped16Vector& x) noexcept {
 // of sincos_step links is short, else libm's (`carried`: links behind the result, 0 for libm).
 Attitude start_attitude(const Lumped16State& s, std::uint32_t& carried) noexcept {
   const std::array<double, 3>& a = s.attitude_angle_rad;
-  if (s.attitude_carried < kLumped16SincosCarryMax && a[0] == s.x(kLRoll) &&
-      a[1] == s.x(kLPitch) && a[2] == s.x(kLYaw)) {
+  if (s.attitude_carried < kLumped16SincosCarryMax && a[0] == s.x(kLRoll) && a[1] == s.x(kLPitch) &&
+      a[2] == s.x(kLYaw)) {
     carried = s.attitude_carried;
     return body_attitude_from(a[0], a[1], a[2], {s.attitude_sin[0], s.attitude_cos[0]},
                               {s.attitude_sin[1], s.attitude_cos[1]},

@@ -673,9 +673,10 @@ TEST(Lumped16, CarriedAttitudeAndSteerSinesStayWithinTheirBoundOfLibm) {
     worst_force = std::max(worst_force, (f - g).cwiseAbs().maxCoeff());
     max_carried = std::max({max_carried, s.attitude_carried, s.steer_carried});
   }
-  std::printf("carried attitude: worst |error| %.2e (bound %.2e), gravity %.2e m/s², longest "
-              "chain %u\n",
-              worst, bound, worst_force, max_carried);
+  std::printf(
+      "carried attitude: worst |error| %.2e (bound %.2e), gravity %.2e m/s², longest "
+      "chain %u\n",
+      worst, bound, worst_force, max_carried);
   EXPECT_LE(worst, bound);
   // Two sines/cosines within the bound, their product, times g, plus the rounding of the
   // subtraction of the acceleration (|a| < 20 m/s², a few ulp).
