@@ -193,7 +193,10 @@ void CorePipeline::motion_tick(const TickHandoff& h) noexcept {
     in.measured_force_n = force;
     in.measurement_fresh = fresh;
     in.measurement_dt_s = fresh_dt_s;
-    if (!link) in.measured_pose_hint = &data_.rig.pose;  // the rig's pose for `meas`
+    if (!link) {
+      in.measured_pose_hint = &data_.rig.pose;  // the rig's pose for `meas`
+      if (data_.rig.pose_solved) in.measured_pose_error_m = &data_.rig.pose_error_m;
+    }
     // The start-up park is followed by a RESUME; after a fault in motion the operator decides.
     // Before the first run two latches are the power-up itself, not faults: feedback missing
     // (the DAQ link coming up after the core) and a limit breach (the rig rests on its end stops).

@@ -14,8 +14,8 @@ Pose to_pose(const Pose6& p) noexcept { return make_pose(p[0], p[1], p[2], p[3],
 // all_finite over six, without the call and the early exit: x·0 is 0 for a finite x and NaN
 // otherwise, so the sum is 0 exactly when all six are finite (the same answer).
 bool finite6(const ActuatorArray& a) noexcept {
-  const double z = ((a[0] * 0.0 + a[1] * 0.0) + (a[2] * 0.0 + a[3] * 0.0)) +
-                   (a[4] * 0.0 + a[5] * 0.0);
+  const double z =
+      ((a[0] * 0.0 + a[1] * 0.0) + (a[2] * 0.0 + a[3] * 0.0)) + (a[4] * 0.0 + a[5] * 0.0);
   return z == 0.0;
 }
 
@@ -151,10 +151,14 @@ void step(const MotionChainModel& m, MotionChainState& s, const MotionChainInput
   // Newton then needs one update instead of two. Should that fail, from the last pose.
   // The in-process rig hands over the pose it solved for these very lengths: FK from it
   // confirms it in one evaluation.
+  // It may have told us that FK's residual already, which is what confirming would find.
   FkResult fk{s.measured_pose, FkStatus::kInvalidLengths, 0, 0};
-  if (in.feedback_ok && in.measured_pose_hint &&
-      !confirm_pose(m.kinematics, meas, *in.measured_pose_hint, m.fk, fk))
+  if (in.feedback_ok && in.measured_pose_hint && in.measured_pose_error_m) {
+    fk = {*in.measured_pose_hint, FkStatus::kConverged, 0, *in.measured_pose_error_m};
+  } else if (in.feedback_ok && in.measured_pose_hint &&
+             !confirm_pose(m.kinematics, meas, *in.measured_pose_hint, m.fk, fk)) {
     fk = forward_kinematics(m.kinematics, meas, *in.measured_pose_hint, m.fk);
+  }
   const bool extrapolate =
       in.feedback_ok && in.measurement_fresh && s.pose_history >= 2 && !fk.ok();
   if (extrapolate) {
@@ -327,9 +331,11 @@ void step(const MotionChainModel& m, RigPlantState& s, const ActuatorArray& valv
       fk = forward_kinematics(m.kinematics, l, predicted, m.fk, &j_new, &jinv);
   }
   if (!fk.ok()) fk = forward_kinematics(m.kinematics, l, s.pose, m.fk, &j_new);
+  s.pose_solved = fk.ok();
   if (fk.ok()) {
     s.pose = fk.pose;
     s.jacobian = j_new;
+    s.pose_error_m = fk.max_error_m;
   }
   ++s.steps;
 }

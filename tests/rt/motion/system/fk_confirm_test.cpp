@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 #include <random>
 
@@ -38,4 +39,58 @@ TEST(FkConfirm, StrutLengthsAreFksFirstEvaluationBitForBit) {
     }
   }
   EXPECT_EQ(checked, 20000L * kActuatorCount);
+}
+
+// The in-process rig tells the chain its own FK's residual for the lengths it measured; the chain
+// then takes the rig's pose without confirming it. Two chains on the same rig, one told and one
+// confirming, give the same output bit for bit through a lively manoeuvre (and the rig's FK did
+// converge on most ticks, so the told path was the one taken).
+TEST(FkConfirm, TheRigsResidualGivesTheChainTheSameAnswerAsConfirming) {
+  const MotionChainModel m =
+      load_motion_chain(DRIVESIM_SOURCE_DIR "/config/platform/seed_6dof.toml");
+  constexpr double kDt = 1e-3;
+  RigPlantState plant;
+  MotionChainState told, confirming;
+  const ActuatorArray start = rest_on_end_stops(m);
+  reset(m, plant, start);
+  reset(m, told, WashoutInput{}, start);
+  reset(m, confirming, WashoutInput{}, start);
+  MotionChainOutput a, b;
+  long solved = 0, compared = 0;
+  for (int k = 0; k < 12000; ++k) {
+    const double t = k * kDt;
+    MotionChainInput in;
+    in.time_s = t;
+    // Rest until the start-up park, then a weave of lateral and longitudinal cues with yaw.
+    in.cue.specific_force_mps2 =
+        Eigen::Vector3d(t > 4 ? 2.0 * std::sin(1.3 * t) : 0.0,
+                        t > 4 ? 3.0 * std::sin(2.1 * t) : 0.0, kStandardGravity);
+    in.cue.angular_rate_radps = Eigen::Vector3d(0, 0, t > 4 ? 0.3 * std::cos(0.9 * t) : 0.0);
+    in.core_heartbeat = static_cast<std::uint64_t>(k + 1);
+    in.resume_request = a.supervisor.state == MotionState::kParked;
+    for (int i = 0; i < kActuatorCount; ++i) {
+      in.measured_length_m[i] = plant.out[i].length_m;
+      in.measured_force_n[i] = plant.out[i].force_n;
+    }
+    in.measured_pose_hint = &plant.pose;
+    MotionChainInput in_told = in;
+    if (plant.pose_solved) {
+      in_told.measured_pose_error_m = &plant.pose_error_m;
+      ++solved;
+    }
+    step(m, told, in_told, kDt, a);
+    step(m, confirming, in, kDt, b);
+    ASSERT_EQ(std::memcmp(a.valve_command.data(), b.valve_command.data(), sizeof a.valve_command),
+              0)
+        << "tick " << k;
+    ASSERT_EQ(std::memcmp(a.measured_pose.data(), b.measured_pose.data(), sizeof(Pose)), 0)
+        << "tick " << k;
+    ASSERT_EQ(a.fk_status, b.fk_status) << "tick " << k;
+    ASSERT_EQ(a.supervisor.state, b.supervisor.state) << "tick " << k;
+    ++compared;
+    step(m, plant, a.valve_command, kDt);
+  }
+  EXPECT_EQ(compared, 12000);
+  EXPECT_GT(solved, 11000);
+  EXPECT_EQ(a.supervisor.state, MotionState::kRun);  // it did follow the weave
 }

@@ -118,6 +118,11 @@ struct MotionChainInput {
   // when there is one: FK of the measurement starts from it and is already converged (one
   // evaluation, no update). Null over the DAQ link, where no such pose exists.
   const Pose* measured_pose_hint = nullptr;
+  // With the hint, when the rig's own FK (with this chain's FkOptions) converged on exactly
+  // measured_length_m at the hint, that FK's residual (RigPlantState::pose_error_m): the chain
+  // takes the hint as it is instead of confirming it (the same answer, bit for bit: both form
+  // the lengths with the same expressions, FkConfirm tests).
+  const double* measured_pose_error_m = nullptr;
   bool resume_request = false;  // operator RESUME
   bool park_request = false;    // operator PARK
 };
@@ -169,6 +174,10 @@ struct RigPlantState {
   std::array<HydraulicActuatorState, kActuatorCount> actuator{};
   std::array<ActuatorOutput, kActuatorCount> out{};
   Pose pose = Pose::Zero();  // the plant's own pose (FK of its lengths, from the last one)
+  // `pose` is the converged FK (the model's FkOptions) of exactly out[].length_m, with this
+  // residual [m] (false after a failed FK, or at reset).
+  bool pose_solved = false;
+  double pose_error_m = 0;
   // J at `pose`, from the FK that found it (the next step's load mapping needs it there).
   Matrix6d jacobian = Matrix6d::Zero();
   bool jacobian_valid = false;
