@@ -1,14 +1,13 @@
 #pragma once
-// Two arguments at once in one SSE2 register: atan, sin, cos, tanh and exp from glibc's vector
+// Two arguments at once in one SSE2 register: atan, sin and cos from glibc's vector
 // maths library (libmvec, the x86-64 vector function ABI's 2-lane SSE variants _ZGVbN2v_*), for
 // about the cost of one scalar libm call. Lane by lane: a lane's result does not depend on the
-// other lane. Used by the Magic Formula kernel, the steering's Ackermann angles and the
-// actuators' friction (rt-safe, header only; a user links `mvec m`).
+// other lane. Used by the Magic Formula kernel and the steering's Ackermann angles (rt-safe,
+// header only; a user links `mvec m`).
 //
 // Accuracy: libmvec documents at most 4 ulp. The users' tests measure each function against
 // libm over the domain it is used on and assert the bound stated there
-// (tests/rt/vehicle/wheel/tire_test.cpp, tests/rt/vehicle/powertrain/steering_test.cpp,
-// tests/rt/motion/actuation/hydraulic_actuator_test.cpp).
+// (tests/rt/vehicle/wheel/tire_test.cpp, tests/rt/vehicle/powertrain/steering_test.cpp).
 
 #include <cmath>
 
@@ -18,8 +17,6 @@ extern "C" {
 __m128d _ZGVbN2v_atan(__m128d);
 __m128d _ZGVbN2v_sin(__m128d);
 __m128d _ZGVbN2v_cos(__m128d);
-__m128d _ZGVbN2v_tanh(__m128d);
-__m128d _ZGVbN2v_exp(__m128d);
 }
 #define DRIVESIM_LIBMVEC_PAIRS 1
 #endif
@@ -43,14 +40,10 @@ using Double2 = double __attribute__((vector_size(16)));
 DRIVESIM_PAIR(atan_pair, _ZGVbN2v_atan)
 DRIVESIM_PAIR(sin_pair, _ZGVbN2v_sin)
 DRIVESIM_PAIR(cos_pair, _ZGVbN2v_cos)
-DRIVESIM_PAIR(tanh_pair, _ZGVbN2v_tanh)
-DRIVESIM_PAIR(exp_pair, _ZGVbN2v_exp)
 #else
 DRIVESIM_PAIR(atan_pair, std::atan)
 DRIVESIM_PAIR(sin_pair, std::sin)
 DRIVESIM_PAIR(cos_pair, std::cos)
-DRIVESIM_PAIR(tanh_pair, std::tanh)
-DRIVESIM_PAIR(exp_pair, std::exp)
 #endif
 #undef DRIVESIM_PAIR
 
